@@ -1,0 +1,1 @@
+"""hexgait's gait generator: RBF network, reward, reinforcement learner, network bank, metrics."""

@@ -1,0 +1,1 @@
+"""One module per `hexgait` subcommand: add_arguments(parser) and run(args)."""

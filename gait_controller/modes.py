@@ -1,0 +1,14 @@
+"""Learner modes by name.  Paper mode is the paper as faithfully as the text allows."""
+
+from __future__ import annotations
+
+from .learner import PAPER, LearnerParams
+
+MODES: dict[str, LearnerParams] = {"paper": PAPER}
+
+
+def params_for(mode: str) -> LearnerParams:
+    try:
+        return MODES[mode]
+    except KeyError:
+        raise ValueError(f"unknown learner mode {mode!r}; known: {', '.join(sorted(MODES))}") from None

@@ -1,0 +1,215 @@
+"""Kinematic static-stability model of the six-legged robot (paper section 2, DESIGN section 2).
+
+Geometry (body frame, x forward along the centre line, centre of gravity at the origin):
+
+===  ============  =========  ======
+leg  name          hip x      side
+===  ============  =========  ======
+1    left-front    +H         y = +w
+2    left-middle   0          y = +w
+3    left-rear     -H         y = +w
+4    right-rear    -H         y = -w
+5    right-middle  0          y = -w
+6    right-front   +H         y = -w
+===  ============  =========  ======
+
+``H = hip_spacing`` (12 units).  Each leg has ``leglim`` units of backward travel left; its foot
+stands at ``hip x + leglim - max_leglim / 2``.  A leg in return stroke (swing) is carried forward to
+``leglim = max_leglim``, so a leg newly put down touches ground at its foremost position.
+
+One call of :meth:`HexapodPlant.step` is one gait step (Eq. 2-6):
+
+1. the commanded stance set forms the new support polygon (swing legs at their foremost position);
+2. ``sply``: the centre of gravity lies in the new polygon (boundary counts as inside);
+3. ``str``: ``sply`` and the old and new polygons' traces on the centre line overlap (Eq. 3);
+4. stable: the body advances ``dx = min(v_d, lim_p, lim_l)`` (Eq. 4-5) and the stance legs lose
+   ``dx * max_leglim`` of travel (Eq. 6); unstable: the robot falls, ``dx = 0`` and the state is
+   left exactly as it was, so the next step starts again from the previous configuration.
+
+The polygon's trace on the centre line has a closed form here: every left foot has ``y = +w`` and
+every right foot ``y = -w``, so a point of the convex hull lies on ``y = 0`` exactly when it mixes
+left and right feet half and half.  The trace is therefore
+``[(min left x + min right x) / 2, (max left x + max right x) / 2]`` and does not depend on ``w``;
+with no stance foot on one side there is no trace (and no stability).  ``tests/test_plant.py``
+checks this against a general convex-hull containment test.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+LEG_NAMES = ("left-front", "left-middle", "left-rear", "right-rear", "right-middle", "right-front")
+LEFT_LEGS = (0, 1, 2)
+RIGHT_LEGS = (3, 4, 5)
+NUM_LEGS = 6
+
+
+class PlantError(ValueError):
+    """A command or parameter the plant refuses; the message names the value."""
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of one gait step.
+
+    ``dx``, ``lim_p`` and ``lim_l`` are normalised by ``max_leglim``.  Where a limit is undefined
+    (no trace, no stance leg) it is reported as 0.0 rather than NaN, so that logs stay finite.
+    """
+
+    stable: bool
+    dx: float
+    lim_p: float
+    lim_l: float
+    sply: bool  # configuration stability of the new polygon (Eq. 2)
+    traces_overlap: bool  # old and new centre-line traces intersect (Eq. 3, second clause)
+    stance: tuple[bool, ...]  # the stance set that was tried (commanded and able to bear load)
+
+    @property
+    def fell(self) -> bool:
+        return not self.stable
+
+    @property
+    def legs_down(self) -> int:
+        return sum(self.stance)
+
+
+def centre_line_trace(foot_x: list[float], stance: list[bool] | tuple[bool, ...]):
+    """Interval ``(lo, hi)`` where the stance feet's convex hull crosses the centre line, or None."""
+    left = [foot_x[i] for i in LEFT_LEGS if stance[i]]
+    right = [foot_x[i] for i in RIGHT_LEGS if stance[i]]
+    if not left or not right:
+        return None
+    return ((min(left) + min(right)) / 2.0, (max(left) + max(right)) / 2.0)
+
+
+def _check_real(name: str, value: float, lo: float | None = None, hi: float | None = None) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise PlantError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise PlantError(f"{name} must be finite, got {value!r}")
+    if lo is not None and value < lo or hi is not None and value > hi:
+        raise PlantError(f"{name} must lie in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+class HexapodPlant:
+    """The paper's simplified hexapod (section 2) as resolved in DESIGN section 2.
+
+    State: per leg the backward travel left (units) and whether it is in power stroke, the body
+    position ``x`` (units), step and fall counters, and which legs can bear load (``leg_ok``).
+    Start state: all six legs in power stroke with ``leglim = max_leglim / 2``.
+    """
+
+    def __init__(self, hip_spacing: float = 12.0, max_leglim: float = 10.0):
+        self.hip_spacing = _check_real("hip_spacing", hip_spacing, 0.0)
+        self.max_leglim = _check_real("max_leglim", max_leglim)
+        if self.max_leglim <= 0.0:
+            raise PlantError(f"max_leglim must be positive, got {max_leglim!r}")
+        h = self.hip_spacing
+        self.hip_x = (h, 0.0, -h, -h, 0.0, h)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start state: all legs down at half travel, all legs able to bear load."""
+        self._leglim = [self.max_leglim / 2.0] * NUM_LEGS
+        self._stance = [True] * NUM_LEGS
+        self.leg_ok = [True] * NUM_LEGS
+        self.x = 0.0
+        self.steps = 0
+        self.falls = 0
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def leglim(self) -> tuple[float, ...]:
+        """Backward travel left per leg, normalised to [0, 1]: the network input (Eq. 9)."""
+        m = self.max_leglim
+        return tuple(v / m for v in self._leglim)
+
+    @property
+    def leglim_units(self) -> tuple[float, ...]:
+        return tuple(self._leglim)
+
+    @property
+    def stance(self) -> tuple[bool, ...]:
+        return tuple(self._stance)
+
+    def foot_x(self) -> list[float]:
+        half = self.max_leglim / 2.0
+        return [hx + lim - half for hx, lim in zip(self.hip_x, self._leglim)]
+
+    def set_state(self, leglim: list[float], stance: list[bool]) -> None:
+        """Put the legs in a given configuration (normalised leglim), e.g. the paper's start vector.
+
+        A leg in return stroke always has full travel left; a swing leg given less is refused.
+        """
+        if len(leglim) != NUM_LEGS or len(stance) != NUM_LEGS:
+            raise PlantError("set_state needs six leglim values and six stance flags")
+        units = []
+        for i, (v, s) in enumerate(zip(leglim, stance)):
+            v = _check_real(f"leglim_{i + 1}", v, 0.0, 1.0)
+            if not s and v != 1.0:
+                raise PlantError(f"leg {i + 1} is in return stroke, so its leglim must be 1, got {v!r}")
+            units.append(v * self.max_leglim)
+        self._leglim = units
+        self._stance = [bool(s) for s in stance]
+
+    def get_state(self) -> dict:
+        """Everything that defines the plant, as plain JSON types (for FMU state save/restore)."""
+        return {
+            "leglim": list(self._leglim),
+            "stance": list(self._stance),
+            "leg_ok": list(self.leg_ok),
+            "x": self.x,
+            "steps": self.steps,
+            "falls": self.falls,
+        }
+
+    def restore_state(self, state: dict) -> None:
+        self._leglim = [float(v) for v in state["leglim"]]
+        self._stance = [bool(v) for v in state["stance"]]
+        self.leg_ok = [bool(v) for v in state["leg_ok"]]
+        self.x = float(state["x"])
+        self.steps = int(state["steps"])
+        self.falls = int(state["falls"])
+
+    # -- dynamics ----------------------------------------------------------------------------
+    def step(self, stance, v_d: float) -> StepResult:
+        """Apply one commanded configuration (six booleans, True = power stroke) at speed v_d.
+
+        A leg whose ``leg_ok`` is False cannot bear load: commanded down, it stays in the air.
+        """
+        if len(stance) != NUM_LEGS:
+            raise PlantError(f"stance needs six values, got {len(stance)}")
+        v_d = _check_real("v_d", v_d, 0.0, 1.0)
+        new = [bool(s) and ok for s, ok in zip(stance, self.leg_ok)]
+        m = self.max_leglim
+        feet = self.foot_x()  # swing legs already sit at their foremost position
+        old_trace = centre_line_trace(feet, self._stance)
+        new_trace = centre_line_trace(feet, new)
+        self.steps += 1
+
+        sply = new_trace is not None and new_trace[0] <= 0.0 <= new_trace[1]
+        overlap = (
+            old_trace is not None
+            and new_trace is not None
+            and max(old_trace[0], new_trace[0]) <= min(old_trace[1], new_trace[1])
+        )
+        lim_p = max(new_trace[1], 0.0) / m if new_trace is not None else 0.0
+        down = [self._leglim[i] for i in range(NUM_LEGS) if new[i]]
+        lim_l = min(down) / m if down else 0.0
+
+        if not (sply and overlap):
+            self.falls += 1
+            return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, tuple(new))
+
+        dx = min(v_d, lim_p, lim_l)
+        travel = dx * m
+        for i in range(NUM_LEGS):
+            # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
+            self._leglim[i] = max(self._leglim[i] - travel, 0.0) if new[i] else m
+        self._stance = new
+        self.x += travel
+        return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new))
