@@ -1,21 +1,32 @@
-"""hexgait bench: throughput figures, measured side by side in one run (ratios are what to quote)."""
+"""hexgait bench: throughput figures, measured side by side in one run (ratios are what to quote).
 
+These machines are shared and noisy: absolute numbers wander, ratios measured in one run hold.
+Each benchmark is a function returning a list of result dicts with at least ``name``; the heavier
+ones live beside the code they measure and are imported only when run.
+"""
 
 from __future__ import annotations
 
-HELP = "throughput benchmarks, measured side by side in one run"
-
 import argparse
+import importlib
 import json
 import time
 
+HELP = "throughput benchmarks, measured side by side in one run"
+
+# name -> "module:function"; run in this order.
+BENCHMARKS = {
+    "learner": "gait_controller.commands.bench:bench_learner",
+}
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seeds", type=int, default=4, help="seeds per speed for the learner benchmark (default 4)")
+    p.add_argument("--seeds", type=int, default=4, help="seeds per speed for the learner benchmarks (default 4)")
+    p.add_argument("--only", default=None, help=f"comma-separated subset of: {', '.join(BENCHMARKS)}")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def bench_learner(seeds: int) -> dict:
+def bench_learner(seeds: int = 4) -> list[dict]:
     """In-process training (paper mode, one core): learner + plant + reward steps per second."""
     from ..training import train
 
@@ -25,14 +36,33 @@ def bench_learner(seeds: int) -> dict:
         for seed in range(seeds):
             steps += train(v_d, seed).steps
     elapsed = time.perf_counter() - t0
-    return {"name": "learner_inprocess", "steps": steps, "seconds": elapsed, "steps_per_second": steps / elapsed}
+    return [{"name": "learner_inprocess", "unit": "steps/s", "steps": steps, "seconds": elapsed,
+             "steps_per_second": steps / elapsed}]
 
 
 def run(args: argparse.Namespace) -> int:
-    results = [bench_learner(args.seeds)]
+    from ..cli import CliError
+
+    names = list(BENCHMARKS) if not args.only else [n.strip() for n in args.only.split(",") if n.strip()]
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        raise CliError(f"unknown benchmark(s) {', '.join(unknown)}; known: {', '.join(BENCHMARKS)}")
+    results: list[dict] = []
+    for name in names:
+        module, func = BENCHMARKS[name].split(":")
+        out = getattr(importlib.import_module(module), func)(seeds=args.seeds)
+        results.extend(out)
+        if not args.json:
+            for r in out:
+                print(format_result(r), flush=True)
     if args.json:
         print(json.dumps({"benchmarks": results}))
-    else:
-        for r in results:
-            print(f"{r['name']:<24} {r['steps_per_second']:>10.0f} steps/s  ({r['steps']} steps in {r['seconds']:.2f} s)")
     return 0
+
+
+def format_result(r: dict) -> str:
+    if "steps_per_second" in r:
+        return f"{r['name']:<28} {r['steps_per_second']:>12.0f} steps/s  ({r['steps']} steps in {r['seconds']:.2f} s)"
+    if "us_per_step" in r:
+        return f"{r['name']:<28} {r['us_per_step']:>12.1f} µs/gait step"
+    return f"{r['name']:<28} " + ", ".join(f"{k}={v}" for k, v in r.items() if k != "name")
