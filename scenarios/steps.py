@@ -1,0 +1,155 @@
+"""One gait step of a run, as the runner sees it, the logger writes it and the review reads it back.
+
+The record is flat on purpose: Foxglove's Plot and State Transitions panels address message fields
+by path (``/hexapod/step.p_3``), and flat fields keep those paths short and obvious.
+
+Observers (the MCAP logger, the progress bar, tests) follow the runner through the hooks of
+:class:`RunObserver`, in the spirit of libcosim's observers: the co-simulation loop knows nothing
+about logging, the logger knows nothing about FMUs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+from gait_controller.reward import reward as eq13_reward
+
+NUM_LEGS = 6
+NS_PER_S = 1_000_000_000
+
+
+def time_ns(step: int, gait_period: float) -> int:
+    """Simulation time of the end of gait step ``step`` in integer nanoseconds.
+
+    Computed from the integer step count (never by adding T again and again), so every log time
+    is exact for the usual periods and never decreases.
+    """
+    return step * round(gait_period * NS_PER_S)
+
+
+@dataclass(frozen=True)
+class GaitStep:
+    """The outcome of gait step ``step`` (1-based), known at ``t = step * gait_period``.
+
+    ``p`` is the configuration the controller commanded for this step; ``legs_down`` counts the
+    legs that actually bore load (commanded down and able to: a failed leg stays in the air);
+    ``leglim``, ``x`` and ``falls`` are the plant's state after the step; ``reward`` is Eq. 13 for
+    the step (with the commanded configuration, as the learner credits it).
+    """
+
+    step: int
+    t_ns: int
+    v_d: float
+    p: tuple[bool, ...]
+    leglim: tuple[float, ...]
+    x: float
+    dx: float
+    stable: bool
+    falls: int
+    legs_down: int
+    rule_count: int
+    reward: float
+    leg_ok: tuple[bool, ...]
+
+    @property
+    def t(self) -> float:
+        return self.t_ns / NS_PER_S
+
+    @property
+    def stance(self) -> tuple[bool, ...]:
+        """Legs bearing load: commanded down and able to."""
+        return tuple(p and ok for p, ok in zip(self.p, self.leg_ok))
+
+    def to_message(self) -> dict:
+        """The flat ``/hexapod/step`` message (see :data:`STEP_SCHEMA`)."""
+        m: dict = {"step": self.step, "t": self.t, "v_d": self.v_d}
+        for i in range(NUM_LEGS):
+            m[f"p_{i + 1}"] = self.p[i]
+        for i in range(NUM_LEGS):
+            m[f"leglim_{i + 1}"] = self.leglim[i]
+        m.update(x=self.x, dx=self.dx, stable=self.stable, falls=self.falls, legs_down=self.legs_down,
+                 rule_count=self.rule_count, reward=self.reward)
+        for i in range(NUM_LEGS):
+            m[f"leg_ok_{i + 1}"] = self.leg_ok[i]
+        m["failed_legs"] = sum(1 for ok in self.leg_ok if not ok)
+        return m
+
+    @classmethod
+    def from_message(cls, m: dict, t_ns: int) -> "GaitStep":
+        return cls(
+            step=int(m["step"]), t_ns=t_ns, v_d=float(m["v_d"]),
+            p=tuple(bool(m[f"p_{i + 1}"]) for i in range(NUM_LEGS)),
+            leglim=tuple(float(m[f"leglim_{i + 1}"]) for i in range(NUM_LEGS)),
+            x=float(m["x"]), dx=float(m["dx"]), stable=bool(m["stable"]), falls=int(m["falls"]),
+            legs_down=int(m["legs_down"]), rule_count=int(m["rule_count"]), reward=float(m["reward"]),
+            leg_ok=tuple(bool(m[f"leg_ok_{i + 1}"]) for i in range(NUM_LEGS)),
+        )
+
+
+def make_step(
+    step: int, gait_period: float, v_d: float, p, leglim, x: float, dx: float, stable: bool,
+    falls: int, rule_count: int, leg_ok, legs_down: int | None = None,
+) -> GaitStep:
+    """Assemble a record from co-simulation outputs; refuses NaN/inf so no log ever holds one."""
+    p = tuple(bool(v) for v in p)
+    leg_ok = tuple(bool(v) for v in leg_ok)
+    leglim = tuple(float(v) for v in leglim)
+    values = {"v_d": v_d, "x": x, "dx": dx, **{f"leglim_{i + 1}": v for i, v in enumerate(leglim)}}
+    bad = [f"{k} = {v!r}" for k, v in values.items() if not math.isfinite(float(v))]
+    if bad:
+        raise ValueError(f"gait step {step}: non-finite output(s) from the co-simulation: {', '.join(bad)}")
+    if legs_down is None:
+        legs_down = sum(1 for a, ok in zip(p, leg_ok) if a and ok)
+    r = eq13_reward(bool(stable), float(dx), float(v_d), p)
+    return GaitStep(step, time_ns(step, gait_period), float(v_d), p, leglim, float(x), float(dx), bool(stable),
+                    int(falls), int(legs_down), int(rule_count), r, leg_ok)
+
+
+@dataclass(frozen=True)
+class RunStart:
+    """What observers learn when the co-simulation has been initialised (t = 0)."""
+
+    scenario: object  # scenarios.scenario.Scenario (kept loose to avoid an import cycle)
+    leglim: tuple[float, ...]  # start configuration, all legs down
+    x: float
+    metadata: dict[str, str]  # FMU GUIDs, sha256, versions...
+
+
+class RunObserver(Protocol):
+    """Hooks the runner calls; all optional to implement in spirit, all called in this order."""
+
+    def simulation_initialized(self, start: RunStart) -> None: ...
+
+    def step_complete(self, step: GaitStep) -> None: ...
+
+    def simulation_failed(self, t_ns: int, message: str) -> None: ...
+
+    def simulation_finished(self, t_ns: int, summary: dict) -> None: ...
+
+
+STEP_SCHEMA: dict = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "hexgait.GaitStep",
+    "description": "Outcome of one gait step of the hexapod (paper section 2); legs 1-3 left front to rear, 4-6 right rear to front.",
+    "type": "object",
+    "properties": {
+        "step": {"type": "integer", "minimum": 1, "description": "gait step number, 1-based"},
+        "t": {"type": "number", "minimum": 0, "description": "simulation time at the end of the step, s"},
+        "v_d": {"type": "number", "minimum": 0, "maximum": 1, "description": "desired furthering per step, fraction of max_leglim"},
+        **{f"p_{i}": {"type": "boolean", "description": f"leg {i} commanded in power stroke (stance)"} for i in range(1, 7)},
+        **{f"leglim_{i}": {"type": "number", "minimum": 0, "maximum": 1, "description": f"leg {i} backward travel left, normalised"} for i in range(1, 7)},
+        "x": {"type": "number", "description": "body position along the walk, plant units"},
+        "dx": {"type": "number", "minimum": 0, "maximum": 1, "description": "furthering of this step, fraction of max_leglim"},
+        "stable": {"type": "boolean", "description": "transition stability str of this step (false = fall)"},
+        "falls": {"type": "integer", "minimum": 0, "description": "falls since the start"},
+        "legs_down": {"type": "integer", "minimum": 0, "maximum": 6, "description": "legs bearing load in this step"},
+        "rule_count": {"type": "integer", "minimum": 0, "description": "rules in the controller's network"},
+        "reward": {"type": "number", "description": "paper Eq. 13 for this step"},
+        **{f"leg_ok_{i}": {"type": "boolean", "description": f"leg {i} can bear load (false = failed)"} for i in range(1, 7)},
+        "failed_legs": {"type": "integer", "minimum": 0, "maximum": 6, "description": "legs with leg_ok false"},
+    },
+    "additionalProperties": False,
+}
+STEP_SCHEMA["required"] = list(STEP_SCHEMA["properties"])
