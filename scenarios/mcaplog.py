@@ -1,0 +1,329 @@
+"""The MCAP log of a scenario run, for Foxglove and for ``hexgait review``.
+
+:class:`McapLogger` is an observer of the runner (see :class:`scenarios.steps.RunObserver`); it
+writes one MCAP file, JSON-encoded, every channel with a JSON Schema:
+
+=================  =========================  =================================================
+topic              schema                     content
+=================  =========================  =================================================
+``/hexapod/step``  ``hexgait.GaitStep``       one flat message per gait step (steps.STEP_SCHEMA)
+``/tf``            ``foxglove.FrameTransform``  world -> body (the body's walk along x)
+``/scene``         ``foxglove.SceneUpdate``   body, legs, feet (stance feet coloured), the
+                                              support polygon and the centre of gravity
+``/log``           ``foxglove.Log``           run start/end, speed changes, leg faults, falls,
+                                              warnings and errors
+=================  =========================  =================================================
+
+Log times are simulation time in integer nanoseconds (gait step n at ``n * gait_period``), never
+wall-clock time: the same scenario run twice gives byte-identical files.  The MCAP metadata
+record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed; the scenario file
+itself is an attachment.
+
+:meth:`McapLogger.close` finishes the file (summary, indexes) and is safe to call from a
+``finally`` block after a failure or Ctrl-C: the file is then still complete and readable, and
+its ``/log`` ends with the error that stopped the run.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+
+from .steps import NUM_LEGS, STEP_SCHEMA, GaitStep, RunStart
+
+FOXGLOVE_DIR = Path(__file__).parent / "foxglove"
+LAYOUT_PATH = FOXGLOVE_DIR / "hexgait-layout.json"
+
+TOPIC_STEP = "/hexapod/step"
+TOPIC_TF = "/tf"
+TOPIC_SCENE = "/scene"
+TOPIC_LOG = "/log"
+
+# Plant geometry for drawing (DESIGN 2): hips at x = +H, 0, -H, -H, 0, +H; left legs at y = +w,
+# right legs at y = -w; foot x = hip x + leglim_units - max_leglim / 2.
+HIP_SPACING = 12.0
+HALF_WIDTH = 6.0
+MAX_LEGLIM = 10.0
+HIP_X = (HIP_SPACING, 0.0, -HIP_SPACING, -HIP_SPACING, 0.0, HIP_SPACING)
+SIDE_Y = (HALF_WIDTH,) * 3 + (-HALF_WIDTH,) * 3
+# Drawing only: 1 plant unit = 5 cm, so the robot is about 1.4 m long in Foxglove's 3D panel.
+SCENE_SCALE = 0.05
+BODY_Z = 4.0  # hip height, units
+SWING_Z = 2.0  # foot height of a leg in return stroke, units
+
+LOG_LEVEL = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+LOG_NAME = "hexgait"
+
+
+@lru_cache(maxsize=None)
+def foxglove_schema(name: str) -> dict:
+    """One of the shipped Foxglove schemas ("SceneUpdate", "FrameTransform", "Log") as a dict."""
+    return json.loads((FOXGLOVE_DIR / f"{name}.json").read_text(encoding="utf-8"))
+
+
+def schemas() -> dict[str, dict]:
+    """topic -> (schema name, JSON Schema) of every channel, for writers and validating tests."""
+    return {
+        TOPIC_STEP: STEP_SCHEMA,
+        TOPIC_TF: foxglove_schema("FrameTransform"),
+        TOPIC_SCENE: foxglove_schema("SceneUpdate"),
+        TOPIC_LOG: foxglove_schema("Log"),
+    }
+
+
+def minified(obj: dict) -> bytes:
+    """Compact, key-order-preserving JSON without NaN/inf (allow_nan=False raises on them)."""
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode("utf-8")
+
+
+def stamp(t_ns: int) -> dict:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
+# -- scene geometry --------------------------------------------------------------------------------
+
+def _vec(x: float, y: float, z: float) -> dict:
+    s = SCENE_SCALE
+    return {"x": x * s, "y": y * s, "z": z * s}
+
+
+def _pose(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> dict:
+    return {"position": _vec(x, y, z), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> dict:
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+STANCE_COLOR = _color(1.0, 0.55, 0.0)
+SWING_COLOR = _color(0.7, 0.7, 0.75)
+FAILED_COLOR = _color(0.85, 0.1, 0.1)
+BODY_COLOR = _color(0.25, 0.35, 0.55, 0.9)
+POLYGON_COLOR = _color(0.1, 0.75, 0.3)
+FALL_COLOR = _color(0.9, 0.1, 0.1)
+
+
+def convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Counter-clockwise hull (Andrew's monotone chain), for drawing the support polygon."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def foot_positions(leglim: tuple[float, ...], stance: tuple[bool, ...]) -> list[tuple[float, float, float]]:
+    """Feet in the body frame (plant units): stance feet on the ground, swing feet lifted."""
+    out = []
+    for i in range(NUM_LEGS):
+        fx = HIP_X[i] + leglim[i] * MAX_LEGLIM - MAX_LEGLIM / 2.0
+        out.append((fx, SIDE_Y[i], 0.0 if stance[i] else SWING_Z))
+    return out
+
+
+def scene_update(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], leg_ok: tuple[bool, ...],
+                 stable: bool = True) -> dict:
+    """The hexapod as one foxglove.SceneUpdate entity in the ``body`` frame."""
+    ts = stamp(t_ns)
+    feet = foot_positions(leglim, stance)
+    legs_points, legs_colors, spheres = [], [], []
+    for i, (fx, fy, fz) in enumerate(feet):
+        color = FAILED_COLOR if not leg_ok[i] else (STANCE_COLOR if stance[i] else SWING_COLOR)
+        hip_y = SIDE_Y[i] * 0.66
+        legs_points += [_vec(HIP_X[i], hip_y, BODY_Z), _vec(fx, fy, fz)]
+        legs_colors += [color, color]
+        size = 1.6 if stance[i] else 1.0
+        spheres.append({"pose": _pose(fx, fy, fz), "size": _vec(size, size, size), "color": color})
+    hull = convex_hull([(f[0], f[1]) for f, s in zip(feet, stance) if s])
+    lines = [{
+        "type": 2, "pose": _pose(), "thickness": 0.03, "scale_invariant": False,
+        "points": legs_points, "color": SWING_COLOR, "colors": legs_colors, "indices": [],
+    }]
+    if len(hull) >= 2:
+        lines.append({
+            "type": 1, "pose": _pose(), "thickness": 0.02, "scale_invariant": False,
+            "points": [_vec(x, y, 0.05) for x, y in hull], "color": POLYGON_COLOR, "colors": [], "indices": [],
+        })
+    # The centre of gravity's ground projection: green when the step was stable, red on a fall.
+    spheres.append({"pose": _pose(0.0, 0.0, 0.05), "size": _vec(1.2, 1.2, 0.3),
+                    "color": POLYGON_COLOR if stable else FALL_COLOR})
+    body_len = 2 * HIP_SPACING + 4.0
+    entity = {
+        "timestamp": ts, "frame_id": "body", "id": "hexapod", "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": True,
+        "metadata": [{"key": "legs_down", "value": str(sum(stance))}],
+        "arrows": [],
+        "cubes": [{"pose": _pose(0.0, 0.0, BODY_Z), "size": _vec(body_len, 2 * HALF_WIDTH * 0.66, 1.5),
+                   "color": BODY_COLOR}],
+        "spheres": spheres, "cylinders": [], "lines": lines, "triangles": [], "texts": [], "models": [],
+    }
+    return {"deletions": [], "entities": [entity]}
+
+
+def frame_transform(t_ns: int, x_units: float) -> dict:
+    return {
+        "timestamp": stamp(t_ns), "parent_frame_id": "world", "child_frame_id": "body",
+        "translation": _vec(x_units, 0.0, 0.0), "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    }
+
+
+def log_message(t_ns: int, level: str, message: str) -> dict:
+    return {"timestamp": stamp(t_ns), "level": LOG_LEVEL[level], "message": message, "name": LOG_NAME,
+            "file": "", "line": 0}
+
+
+# -- the logger ------------------------------------------------------------------------------------
+
+class McapLogger:
+    """Observer that writes a run to one MCAP file (see the module docstring).
+
+    ``scene=False`` leaves out /tf and /scene (smaller files, faster runs); /hexapod/step and /log
+    are always written.
+    """
+
+    def __init__(self, path: str | Path, scene: bool = True):
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.scene = scene
+        self._file = open(self.path, "wb")
+        # zstd chunks: deterministic for the same input, and read by Foxglove.
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library="hexgait")
+        self._channels: dict[str, int] = {}
+        self._last_t = 0
+        self._prev: GaitStep | None = None
+        self._closed = False
+        self._failed = False
+        self.messages = 0
+        topics = [TOPIC_STEP, TOPIC_LOG] + ([TOPIC_TF, TOPIC_SCENE] if scene else [])
+        all_schemas = schemas()
+        for topic in topics:
+            schema = all_schemas[topic]
+            sid = self._writer.register_schema(schema["title"], "jsonschema", minified(schema))
+            self._channels[topic] = self._writer.register_channel(topic, "json", sid)
+
+    # -- writing ---------------------------------------------------------------------------------
+    def write(self, topic: str, t_ns: int, message: dict) -> None:
+        """Write one message; log times are forced never to go backwards."""
+        t_ns = max(int(t_ns), self._last_t)
+        self._last_t = t_ns
+        self._writer.add_message(self._channels[topic], log_time=t_ns, data=minified(message), publish_time=t_ns)
+        self.messages += 1
+
+    def log(self, t_ns: int, level: str, message: str) -> None:
+        self.write(TOPIC_LOG, t_ns, log_message(max(t_ns, self._last_t), level, message))
+
+    # -- RunObserver -----------------------------------------------------------------------------
+    def simulation_initialized(self, start: RunStart) -> None:
+        sc = start.scenario
+        meta = {"scenario": sc.name, "scenario_file": Path(sc.source).name, "description": sc.description,
+                "steps": str(sc.steps), "gait_period": repr(sc.gait_period), "algorithm": sc.algorithm,
+                "step_size": repr(sc.step_size), "learning": str(sc.learning).lower(), "seed": str(sc.seed),
+                "transient": str(sc.expect.transient)}
+        meta.update({k: str(v) for k, v in sorted(start.metadata.items())})
+        self._writer.add_metadata("hexgait", meta)
+        if sc.text:
+            self._writer.add_attachment(create_time=0, log_time=0, name=Path(sc.source).name,
+                                        media_type="application/toml", data=sc.text.encode("utf-8"))
+        if self.scene:
+            self.write(TOPIC_TF, 0, frame_transform(0, start.x))
+            self.write(TOPIC_SCENE, 0, scene_update(0, start.leglim, (True,) * NUM_LEGS, (True,) * NUM_LEGS))
+        self.log(0, "info", f"run {sc.name!r} started: {sc.steps} gait steps of {sc.gait_period:g} s, "
+                            f"{sc.algorithm} h = {sc.step_size:g} s, learning {'on' if sc.learning else 'off'}, seed {sc.seed}")
+
+    def step_complete(self, s: GaitStep) -> None:
+        prev = self._prev
+        t0 = max(s.t_ns - (s.t_ns // s.step if s.step else 0), 0)  # start of this gait step
+        prev_v = prev.v_d if prev else None
+        prev_ok = prev.leg_ok if prev else (True,) * NUM_LEGS
+        if prev is not None and s.v_d != prev_v:
+            self.log(t0, "info", f"speed change at gait step {s.step}: v_d {prev_v:g} -> {s.v_d:g}")
+        elif prev is None:
+            self.log(t0, "info", f"v_d = {s.v_d:g} from gait step 1")
+        for i, (a, b) in enumerate(zip(prev_ok, s.leg_ok)):
+            if a and not b:
+                self.log(t0, "warning", f"leg {i + 1} failed at gait step {s.step} (leg_ok_{i + 1} = false)")
+            elif b and not a:
+                self.log(t0, "info", f"leg {i + 1} restored at gait step {s.step} (leg_ok_{i + 1} = true)")
+        self.write(TOPIC_STEP, s.t_ns, s.to_message())
+        if self.scene:
+            self.write(TOPIC_TF, s.t_ns, frame_transform(s.t_ns, s.x))
+            self.write(TOPIC_SCENE, s.t_ns, scene_update(s.t_ns, s.leglim, s.stance, s.leg_ok, s.stable))
+        if not s.stable:
+            down = "".join("1" if v else "0" for v in s.p)
+            self.log(s.t_ns, "warning", f"fall at gait step {s.step} (fall {s.falls}): configuration p = {down} "
+                                        f"is not transition-stable; the robot stays where it was")
+        self._prev = s
+
+    def simulation_failed(self, t_ns: int, message: str) -> None:
+        self._failed = True
+        self.log(t_ns, "error", message)
+
+    def simulation_finished(self, t_ns: int, summary: dict) -> None:
+        parts = ", ".join(f"{k} {v}" for k, v in summary.items())
+        self.log(t_ns, "info", f"run finished: {parts}")
+
+    # -- closing -----------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Finish the MCAP file (summary and indexes) and close it; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> "McapLogger":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# -- reading ---------------------------------------------------------------------------------------
+
+def read_log(path: str | Path) -> dict:
+    """Everything ``hexgait review`` needs from a log: steps, log lines, metadata, attachments.
+
+    Returns ``{"steps": [GaitStep], "logs": [(t_ns, level, message)], "metadata": {...},
+    "attachments": {name: bytes}, "messages": {topic: count}}``.
+    """
+    from mcap.reader import make_reader
+
+    path = Path(path)
+    steps: list[GaitStep] = []
+    logs: list[tuple[int, int, str]] = []
+    counts: dict[str, int] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, message in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == TOPIC_STEP:
+                steps.append(GaitStep.from_message(json.loads(message.data), message.log_time))
+            elif channel.topic == TOPIC_LOG:
+                m = json.loads(message.data)
+                logs.append((message.log_time, m["level"], m["message"]))
+        f.seek(0)
+        reader = make_reader(f)
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        f.seek(0)
+        reader = make_reader(f)
+        attachments = {a.name: a.data for a in reader.iter_attachments()}
+    return {"steps": steps, "logs": logs, "metadata": metadata, "attachments": attachments, "messages": counts}

@@ -1,0 +1,180 @@
+"""``hexgait review``: what a run did, from its MCAP log alone.
+
+The review reads ``/hexapod/step`` and ``/log`` back, cuts the run into segments exactly as the
+scenario's expectations do (:func:`scenarios.scenario.find_segments`: constant v_d and leg_ok
+stretches, ramps between them) and reports per segment the mean dx against v_d, the mean legs in
+power stroke against the bound 6k/(k+1) (DESIGN 3), the falls and the gait's name
+(:func:`gait_controller.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
+The first ``transient`` steps of every segment are left out of the figures (the settling after a
+change; the run's own setting, stored in the log's metadata, default 5).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .scenario import DEFAULT_TRANSIENT, find_segments
+from .steps import GaitStep
+
+
+class ReviewError(ValueError):
+    """A file that is not a readable hexgait log; the message says why."""
+
+
+def load_steps(path: str | Path) -> dict:
+    from .mcaplog import read_log
+
+    path = Path(path)
+    if not path.exists():
+        raise ReviewError(f"{path}: file not found")
+    try:
+        log = read_log(path)
+    except Exception as e:  # the mcap reader raises several types for damaged files
+        raise ReviewError(f"{path}: not a readable MCAP file ({type(e).__name__}: {e})") from None
+    if "hexgait" not in log["metadata"] and not log["steps"]:
+        raise ReviewError(f"{path}: no hexgait metadata and no /hexapod/step messages: not a hexgait run log")
+    return log
+
+
+def review(path: str | Path, transient: int | None = None) -> dict:
+    """The review of one log as a JSON-ready dict (see the module docstring)."""
+    from gait_controller.metrics import legs_down_bound
+
+    from .runner import segment_stats
+
+    log = load_steps(path)
+    steps: list[GaitStep] = log["steps"]
+    meta = log["metadata"].get("hexgait", {})
+    if transient is None:
+        transient = int(meta.get("transient", DEFAULT_TRANSIENT))
+    errors = [m for _t, level, m in log["logs"] if level >= 4]
+    report: dict = {
+        "log": str(path),
+        "scenario": meta.get("scenario", ""),
+        "planned_steps": int(meta["steps"]) if "steps" in meta else None,
+        "steps": len(steps),
+        "falls": sum(1 for s in steps if not s.stable),
+        "x": steps[-1].x if steps else 0.0,
+        "mean_dx": sum(s.dx for s in steps) / len(steps) if steps else 0.0,
+        "rules": steps[-1].rule_count if steps else 0,
+        "transient": transient,
+        "errors": errors,
+        "segments": [],
+    }
+    if not steps:
+        return report
+    segs = find_segments([s.v_d for s in steps], [s.leg_ok for s in steps], first_step=steps[0].step)
+    for seg in segs:
+        entry = {
+            "first": seg.first, "last": seg.last, "kind": seg.kind, "label": seg.label(),
+            "v_d": seg.v_d_first if seg.kind == "constant" else [seg.v_d_first, seg.v_d_last],
+            "failed_legs": [i + 1 for i, ok in enumerate(seg.leg_ok) if not ok],
+        }
+        # Ramps are reviewed whole (there is no steady state to wait for); constant stretches
+        # without their settling steps.
+        st = segment_stats(steps, seg, transient if seg.kind == "constant" else 0)
+        if st is None:  # shorter than the transient: reviewed whole, flagged
+            st = segment_stats(steps, seg, 0)
+            entry["short"] = True
+        entry.update(evaluated=[st["first"], st["last"]], mean_dx=st["mean_dx"], legs_down=st["legs_down"],
+                     falls=st["falls"], gait=st["gait"])
+        if seg.kind == "constant" and seg.v_d_first > 0 and not entry["failed_legs"]:
+            entry["legs_down_bound"] = legs_down_bound(seg.v_d_first)
+        report["segments"].append(entry)
+    return report
+
+
+def format_review(report: dict) -> str:
+    """The review as a few lines of text for the terminal."""
+    planned = report["planned_steps"]
+    head = f"{report['log']}: scenario {report['scenario']!r}, {report['steps']} gait steps"
+    if planned is not None and planned != report["steps"]:
+        head += f" of {planned} planned (the run stopped early)"
+    lines = [
+        head,
+        f"falls {report['falls']}, x {report['x']:.1f} units, mean dx {report['mean_dx']:.3f}, {report['rules']} rules at the end",
+        f"{'segment':<34} {'v_d':>11} {'mean dx':>8} {'legs down':>9} {'bound':>6} {'falls':>5}  gait",
+    ]
+    for s in report["segments"]:
+        v = f"{s['v_d']:g}" if s["kind"] == "constant" else f"{s['v_d'][0]:g}->{s['v_d'][1]:g}"
+        bound = f"{s['legs_down_bound']:.2f}" if "legs_down_bound" in s else "-"
+        steps = f"steps {s['first']}-{s['last']}" + (f" (leg {'/'.join(map(str, s['failed_legs']))} failed)" if s["failed_legs"] else "")
+        if s["kind"] == "ramp":
+            steps += " ramp"
+        lines.append(f"{steps:<34} {v:>11} {s['mean_dx']:>8.3f} {s['legs_down']:>9.2f} {bound:>6} {s['falls']:>5}  {s['gait']}")
+    lines.append(f"(constant segments without their first {report['transient']} steps; legs down = legs bearing load;"
+                 f" bound = 6k/(k+1), k = floor(1/v_d))")
+    for e in report["errors"]:
+        lines.append(f"ERROR in the log: {e}")
+    return "\n".join(lines)
+
+
+WHOLE_RUN_MAX_STEPS = 160  # longer runs are drawn as one window per segment
+WINDOW_STEPS = 28  # about what paper Figs 6-8 show
+
+
+def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) -> Path:
+    """The run's gait diagram like paper Figs 6-8: legs 1-6 against gait step, filled circle =
+    power stroke (bearing load).
+
+    Runs up to 160 steps are drawn whole with a red mark at the start of every segment; longer
+    runs as one panel per segment (its last 28 steps, titled with the segment and its gait), as
+    thousands of steps in one row would be unreadable.
+    """
+    from gait_controller.figures import gait_diagram_png
+
+    log = load_steps(path_log)
+    steps: list[GaitStep] = log["steps"]
+    if not steps:
+        raise ReviewError(f"{path_log}: the log has no gait steps to draw")
+    report = report or review(path_log)
+    title = f"{report['scenario']}: {report['steps']} gait steps, {report['falls']} falls"
+    if len(steps) <= WHOLE_RUN_MAX_STEPS:
+        marks = [(s["first"], _short_label(s)) for s in report["segments"]]
+        return gait_diagram_png([s.stance for s in steps], png, title, first_step=steps[0].step, segments=marks)
+    return _segment_panels(steps, report, Path(png), title)
+
+
+def _short_label(seg: dict) -> str:
+    label = f"v_d {seg['v_d']:g}" if seg["kind"] == "constant" else f"ramp {seg['v_d'][0]:g}->{seg['v_d'][1]:g}"
+    if seg["failed_legs"]:
+        label += f", leg {'/'.join(map(str, seg['failed_legs']))} out"
+    return label
+
+
+def _segment_panels(steps: list[GaitStep], report: dict, png: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by_step = {s.step: s for s in steps}
+    segs = report["segments"]
+    fig, axes = plt.subplots(len(segs), 1, figsize=(9.0, 1.9 * len(segs) + 0.6), dpi=110, squeeze=False)
+    for ax, seg in zip(axes[:, 0], segs):
+        last = seg["last"]
+        first = max(seg["first"], last - WINDOW_STEPS + 1)
+        window = [by_step[n] for n in range(first, last + 1)]
+        for j in range(6):
+            on = [s.step for s in window if s.stance[j]]
+            off = [s.step for s in window if not s.stance[j]]
+            ax.plot(on, [j + 1] * len(on), "o", color="black", markersize=6, linestyle="none")
+            ax.plot(off, [j + 1] * len(off), "o", markerfacecolor="white", markeredgecolor="black", markersize=6,
+                    linestyle="none", markeredgewidth=0.8)
+        fell = [s.step for s in window if not s.stable]
+        if fell:
+            ax.plot(fell, [0.3] * len(fell), "x", color="tab:red", markersize=5, linestyle="none")
+        ax.set_ylim(6.6, 0.0)
+        ax.set_yticks(range(1, 7), [f"leg {j}" for j in range(1, 7)], fontsize=7)
+        ax.set_xlim(first - 0.8, last + 0.8)
+        ax.tick_params(axis="x", labelsize=7)
+        ax.set_title(f"{seg['label']}: {seg['gait']}, {seg['legs_down']:.2f} legs down, mean dx {seg['mean_dx']:.3f}"
+                     + (f", {len(fell)} falls shown (x)" if fell else ""), fontsize=8, loc="left")
+        ax.spines[["top", "right"]].set_visible(False)
+    axes[-1, 0].set_xlabel("gait step")
+    fig.suptitle(title + " (last steps of each segment)", fontsize=9)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png)
+    plt.close(fig)
+    return png
