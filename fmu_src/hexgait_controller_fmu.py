@@ -1,0 +1,265 @@
+"""GaitController.fmu: the learned RBF gait generator (paper sections 3-4, DESIGN section 4) as an
+FMI 2.0 co-simulation slave.
+
+An adapter only: network, reward, learner and bank are ``gait_controller/{network,reward,learner,
+bank,rng}.py``, packed into the FMU as ``hexgait_gc_runtime``; the trained networks are the JSON
+resource ``gait_bank.json``.
+
+Timing (DESIGN section 5): in the doStep that *starts* at gait boundary k*T the controller reads
+v_d and leglim_1..6 and decides the strokes p_1..p_6 of gait step k+1; they show from the end of
+that doStep on and are held in every other doStep.
+
+- ``learning = false`` (default): the bank network trained nearest to v_d decides (ties go to the
+  slower network); v_d = 0 means stand still, all legs down.
+- ``learning = true``: online reinforcement learning from scratch, the same core as ``hexgait
+  train``: the learner starts from two random rules drawn from ``SeededRandom(seed)``; at each
+  boundary k > 0 it first credits the previous decision with the Eq. 13 reward of the ``stable`` and
+  ``dx`` inputs (and the v_d and strokes of that decision), then decides.  The random draws come in
+  the order of in-process training, so the decisions equal ``train(v_d, seed)`` step by step.
+"""
+
+from __future__ import annotations
+
+import os
+
+from pythonfmu import Boolean as _Boolean
+from pythonfmu import Fmi2Slave
+from pythonfmu import Integer as _Integer
+from pythonfmu import Real as _Real
+from pythonfmu.default_experiment import DefaultExperiment
+
+from hexgait_gc_runtime.bank import BankError, bank_from_dict
+from hexgait_gc_runtime.fmu_support import (
+    STEPPING,
+    TERMINATED,
+    GaitClock,
+    Refusal,
+    SlaveCore,
+    VarSpec,
+    deep_copy_json,
+    no_direct_feedthrough,
+    state_from_bytes,
+    state_to_bytes,
+)
+from hexgait_gc_runtime.learner import GaitLearner, LearnerParams
+from hexgait_gc_runtime.network import RBFNetwork
+from hexgait_gc_runtime.reward import reward
+from hexgait_gc_runtime.rng import SeededRandom
+
+LEGS = range(1, 7)
+BANK_RESOURCE = "gait_bank.json"
+STAND_STILL = (True,) * 6
+
+# The one variable table of this FMU: registration, checks, docs and README are driven by it.
+CONTROLLER_TABLE: list[VarSpec] = (
+    [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step, fraction of max_leglim (0 = stand still, all legs down)", 0.0, 1.0)]
+    + [VarSpec(f"leglim_{i}", "Real", "input", 0.5, f"leg {i} remaining backward travel from the plant, normalised by max_leglim, dimensionless", 0.0, 1.0) for i in LEGS]
+    + [
+        VarSpec("stable", "Boolean", "input", True, "the plant's last transition was stable (for the online-learning reward, Eq. 13)"),
+        VarSpec("dx", "Real", "input", 0.0, "the plant's furthering of the last gait step, normalised by max_leglim (for the reward, Eq. 13)", 0.0, 1.0),
+    ]
+    + [VarSpec(f"p_{i}", "Boolean", "output", True, f"stroke of leg {i} in the next configuration: true = power stroke (stance), false = return stroke") for i in LEGS]
+    + [
+        VarSpec("rule_count", "Integer", "output", 0, "rules in the network in use, count (0 while standing still on the bank)"),
+        VarSpec("decisions", "Integer", "output", 0, "gait decisions made so far (gait boundaries passed), count"),
+        VarSpec("reward", "Real", "output", 0.0, "Eq. 13 reward of the previous decision, from the stable/dx inputs, dimensionless"),
+        VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step, s (must be positive)", 0.0, None),
+        VarSpec("learning", "Boolean", "parameter", False, "true: online reinforcement learning from scratch; false: play the trained bank"),
+        VarSpec("seed", "Integer", "parameter", 0, "seed of the learner's random numbers (initial rules, new-rule jitter, exploration)"),
+    ]
+)
+
+
+def load_bank_resource(resources: str | None):
+    """(records, None) or (None, message): the bank is read once per instance and never trusted blindly."""
+    import json
+
+    path = os.path.join(resources or ".", BANK_RESOURCE)
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except FileNotFoundError:
+        return None, f"weights resource {BANK_RESOURCE} is missing (looked for {path})"
+    except OSError as e:
+        return None, f"weights resource {path} cannot be read: {e.strerror}"
+    try:
+        data = json.loads(text)
+    except ValueError as e:
+        return None, f"weights resource {path} is corrupt: not valid JSON ({e})"
+    try:
+        records = sorted(bank_from_dict(data, path), key=lambda r: r.v_d)
+    except BankError as e:
+        return None, f"weights resource is corrupt: {e}"
+    modes = {r.params.mode for r in records}
+    if len(modes) != 1:
+        return None, f"weights resource {path} mixes learner modes {sorted(modes)}"
+    return records, None
+
+
+class GaitController(Fmi2Slave):
+    """RBF-network gait generator with optional online learning.  Variables: ``CONTROLLER_TABLE``."""
+
+    author = "hexgait"
+    description = "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): RBF network, bank of trained networks, optional online RL"
+    version = "1.0"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.5)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.core = SlaveCore(self, CONTROLLER_TABLE, "GaitController")
+        self.clock = GaitClock(1.0)
+        self.bank, self.bank_error = load_bank_resource(self.resources)
+        self.learner: GaitLearner | None = None
+        # (v_d, strokes) of the decision being carried out now: the reward read at the next
+        # boundary belongs to it (DESIGN 5).
+        self.last_decision: tuple[float, tuple[bool, ...]] | None = None
+
+    def to_xml(self, model_options=dict()):  # noqa: B006 - pythonfmu's signature
+        root = super().to_xml(model_options)
+        no_direct_feedthrough(root)
+        return root
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.core.start_time = float(start_time)
+
+    def enter_initialization_mode(self):
+        self.core.guarded("fmi2EnterInitializationMode", self.core.enter_initialization)
+
+    def exit_initialization_mode(self):
+        self.core.guarded("fmi2ExitInitializationMode", self._exit_initialization)
+
+    def _exit_initialization(self) -> None:
+        core = self.core
+        core.phase = STEPPING
+        if self.bank_error is not None:
+            core.latch(self.bank_error)
+            return
+        try:
+            core.check_parameters()
+            period = core.get("gait_period")
+            if not period > 0.0:
+                raise Refusal(f"gait_period = {period!r} refused: it must be a positive number of seconds")
+        except Refusal as e:
+            core.latch(str(e))
+            return
+        self.clock = GaitClock(float(period))
+        self.clock.start = core.start_time
+        if core.get("learning"):
+            self.learner = GaitLearner(self.params, SeededRandom(int(core.get("seed"))))
+            core.log(f"GaitController: learning from scratch, {self.params.mode} mode, seed {int(core.get('seed'))}")
+
+    @property
+    def params(self) -> LearnerParams:
+        """The learner constants the bank was trained with (one mode per bank)."""
+        return self.bank[0].params
+
+    def terminate(self):
+        self.core.phase = TERMINATED
+
+    # -- stepping -------------------------------------------------------------------------------
+    def do_step(self, current_time, step_size):
+        return bool(self.core.guarded("fmi2DoStep", lambda: self._step(current_time, step_size), False))
+
+    def _step(self, t: float, h: float) -> bool:
+        core = self.core
+        core.begin_step(t, h)
+        starts, _ends, k = self.clock.begin(t, h)
+        if starts:
+            self._decide(k)
+        self.clock.commit()
+        return True
+
+    def _decide(self, k: int) -> None:
+        core = self.core
+        v_d = float(core.get("v_d"))
+        x = tuple(float(core.get(f"leglim_{i}")) for i in LEGS)
+        if self.last_decision is not None:
+            prev_vd, prev_stance = self.last_decision
+            r = reward(bool(core.get("stable")), float(core.get("dx")), prev_vd, prev_stance)
+            core.set_output("reward", r)
+            if self.learner is not None and self.learner.has_pending_decision:
+                self.learner.reinforce(r)
+        if v_d == 0.0:
+            stance, rules = STAND_STILL, (self.learner.network.rule_count if self.learner is not None else 0)
+        elif self.learner is not None:
+            stance = self.learner.decide(x)
+            rules = self.learner.network.rule_count
+        else:
+            net = self.nearest_network(v_d)
+            stance, rules = net.output(x), net.rule_count
+        self.last_decision = (v_d, tuple(stance))
+        for i, s in zip(LEGS, stance):
+            core.set_output(f"p_{i}", bool(s))
+        core.set_output("rule_count", rules)
+        core.set_output("decisions", k + 1)
+
+    def nearest_network(self, v_d: float) -> RBFNetwork:
+        """The bank network trained at the speed nearest to v_d (the first, i.e. slower, on a tie)."""
+        best = min(self.bank, key=lambda r: abs(r.v_d - v_d))
+        return best.network
+
+    # -- variable access without exceptions (pythonfmu turns any exception into fmi2Fatal) ------------
+    def get_real(self, vrs):
+        return self.core.get_values(vrs, _Real, float, 0.0)
+
+    def get_integer(self, vrs):
+        return self.core.get_values(vrs, _Integer, int, 0)
+
+    def get_boolean(self, vrs):
+        return self.core.get_values(vrs, _Boolean, bool, False)
+
+    def set_real(self, vrs, values):
+        self.core.set_values(vrs, values, _Real)
+
+    def set_integer(self, vrs, values):
+        self.core.set_values(vrs, values, _Integer)
+
+    def set_boolean(self, vrs, values):
+        self.core.set_values(vrs, values, _Boolean)
+
+    # -- FMU state: network, RNG, phase, counters, pending decision, as plain JSON ---------------------
+    def _get_fmu_state(self):
+        return self.core.guarded("fmi2GetFMUstate", self._snapshot, {})
+
+    def _snapshot(self) -> dict:
+        last = None if self.last_decision is None else {"v_d": self.last_decision[0], "stance": list(self.last_decision[1])}
+        return deep_copy_json(
+            {
+                "model": "GaitController",
+                "state_version": 1,
+                "core": self.core.get_state(),
+                "clock": self.clock.get_state(),
+                "learner": None if self.learner is None else self.learner.get_state(),
+                "last_decision": last,
+            }
+        )
+
+    def _set_fmu_state(self, state):
+        self.core.guarded("fmi2SetFMUstate", lambda: self._restore(state))
+
+    def _restore(self, state) -> None:
+        if not isinstance(state, dict) or state.get("model") != "GaitController" or state.get("state_version") != 1:
+            detail = state.get("corrupt_state") if isinstance(state, dict) else None
+            raise Refusal(f"fmi2SetFMUstate refused: not a GaitController state{f' ({detail})' if detail else ''}")
+        s = deep_copy_json(state)
+        learner = None
+        if s["learner"] is not None:
+            ls = s["learner"]
+            params = LearnerParams.from_dict(ls["params"])
+            net = RBFNetwork(ls["centres"], ls["weights"], params.activation_floor)
+            learner = GaitLearner(params, SeededRandom(0), network=net)
+            learner.set_state(ls)
+        self.core.set_state(s["core"])
+        self.clock.set_state(s["clock"])
+        self.learner = learner
+        last = s["last_decision"]
+        self.last_decision = None if last is None else (float(last["v_d"]), tuple(bool(v) for v in last["stance"]))
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return state_to_bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state):
+        return state_from_bytes(state)

@@ -1,0 +1,187 @@
+"""HexapodPlant.fmu: the paper's static-stability hexapod (DESIGN sections 2 and 4) as an FMI 2.0
+co-simulation slave.
+
+An adapter only: the model is ``plant_models/hexapod.py``, packed into the FMU as
+``hexgait_plant_runtime.hexapod``; this file maps FMI variables and the timing protocol onto it.
+
+Timing (DESIGN section 5): gait step k+1 happens in the communication step that *ends* at the gait
+boundary (k+1)*T; it applies the strokes p_1..p_6, v_d and leg_ok_1..6 present at the inputs during
+that doStep.  Every other doStep holds the outputs.  The step size h must divide T.
+"""
+
+from __future__ import annotations
+
+from pythonfmu import Boolean as _Boolean
+from pythonfmu import Fmi2Slave
+from pythonfmu import Integer as _Integer
+from pythonfmu import Real as _Real
+from pythonfmu.default_experiment import DefaultExperiment
+
+from hexgait_plant_runtime.fmu_support import (
+    STEPPING,
+    TERMINATED,
+    GaitClock,
+    Refusal,
+    SlaveCore,
+    VarSpec,
+    deep_copy_json,
+    no_direct_feedthrough,
+    state_from_bytes,
+    state_to_bytes,
+)
+from hexgait_plant_runtime.hexapod import HexapodPlant as PlantModel
+
+LEGS = range(1, 7)
+LEG_WORDS = ("left-front", "left-middle", "left-rear", "right-rear", "right-middle", "right-front")
+
+# The one variable table of this FMU: registration, checks, docs and README are driven by it.
+PLANT_TABLE: list[VarSpec] = (
+    [VarSpec(f"p_{i}", "Boolean", "input", True, f"commanded stroke of leg {i} ({LEG_WORDS[i - 1]}): true = power stroke (stance), false = return stroke") for i in LEGS]
+    + [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step, fraction of max_leglim (1 = 1 max_leglim per step), Eq. 5", 0.0, 1.0)]
+    + [VarSpec(f"leg_ok_{i}", "Boolean", "input", True, f"leg {i} can bear load (false: commanded down, it stays in the air)") for i in LEGS]
+    + [VarSpec(f"leglim_{i}", "Real", "output", 0.5, f"leg {i} remaining backward travel, normalised by max_leglim (1 = foremost), dimensionless", 0.0, 1.0) for i in LEGS]
+    + [
+        VarSpec("x", "Real", "output", 0.0, "body position along the walk, length units (same units as max_leglim)"),
+        VarSpec("dx", "Real", "output", 0.0, "furthering of the last gait step, normalised by max_leglim, Eq. 4", 0.0, 1.0),
+        VarSpec("stable", "Boolean", "output", True, "the last transition was stable (str, Eq. 3); false = the robot fell and did not move"),
+        VarSpec("falls", "Integer", "output", 0, "unstable transitions since the start, count"),
+        VarSpec("steps", "Integer", "output", 0, "gait steps since the start, count"),
+        VarSpec("lim_p", "Real", "output", 0.0, "front end of the new support polygon's centre-line trace, normalised by max_leglim (0 if none), Eq. 5"),
+        VarSpec("lim_l", "Real", "output", 0.0, "least remaining travel of the stance legs, normalised by max_leglim (0 if none), Eq. 5"),
+        VarSpec("legs_down", "Integer", "output", 6, "legs in power stroke after the last gait step, count"),
+        VarSpec("sply", "Boolean", "output", True, "the centre of gravity lies in the last tried support polygon (configuration stability, Eq. 2)"),
+        VarSpec("hip_spacing", "Real", "parameter", 12.0, "distance between neighbouring hips along the body, length units", 0.0, None),
+        VarSpec("max_leglim", "Real", "parameter", 10.0, "full backward travel of a leg, length units (must be positive)", 0.0, None),
+        VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step, s (must be positive)", 0.0, None),
+    ]
+)
+
+
+class HexapodPlant(Fmi2Slave):
+    """Six-legged robot, one gait step per gait period.  Variables: ``PLANT_TABLE``."""
+
+    author = "hexgait"
+    description = "Static-stability hexapod of Dynamic gait pattern generation with reinforcement learning (IFAC 2005), one gait step per gait_period"
+    version = "1.0"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.5)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.core = SlaveCore(self, PLANT_TABLE, "HexapodPlant")
+        self.clock = GaitClock(1.0)
+        self.plant = PlantModel()
+
+    def to_xml(self, model_options=dict()):  # noqa: B006 - pythonfmu's signature
+        root = super().to_xml(model_options)
+        no_direct_feedthrough(root)
+        return root
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.core.start_time = float(start_time)
+
+    def enter_initialization_mode(self):
+        self.core.guarded("fmi2EnterInitializationMode", self.core.enter_initialization)
+
+    def exit_initialization_mode(self):
+        self.core.guarded("fmi2ExitInitializationMode", self._exit_initialization)
+
+    def _exit_initialization(self):
+        core = self.core
+        core.phase = STEPPING
+        try:
+            core.check_parameters()
+            self.plant = PlantModel(core.get("hip_spacing"), core.get("max_leglim"))
+            self.clock = self._clock(core.get("gait_period"))
+        except (Refusal, ValueError) as e:
+            core.latch(str(e))
+
+    def _clock(self, period) -> GaitClock:
+        if not period > 0.0:
+            raise Refusal(f"gait_period = {period!r} refused: it must be a positive number of seconds")
+        clock = GaitClock(float(period))
+        clock.start = self.core.start_time
+        return clock
+
+    def terminate(self):
+        self.core.phase = TERMINATED
+
+    # -- stepping -------------------------------------------------------------------------------
+    def do_step(self, current_time, step_size):
+        return bool(self.core.guarded("fmi2DoStep", lambda: self._step(current_time, step_size), False))
+
+    def _step(self, t: float, h: float) -> bool:
+        core = self.core
+        core.begin_step(t, h)
+        _starts, ends, _k = self.clock.begin(t, h)
+        if ends:
+            stance = [bool(core.get(f"p_{i}")) for i in LEGS]
+            self.plant.leg_ok = [bool(core.get(f"leg_ok_{i}")) for i in LEGS]
+            res = self.plant.step(stance, float(core.get("v_d")))
+            self._show(res)
+        self.clock.commit()
+        return True
+
+    def _show(self, res) -> None:
+        core, plant = self.core, self.plant
+        for i, v in zip(LEGS, plant.leglim):
+            core.set_output(f"leglim_{i}", v)
+        core.set_output("x", plant.x)
+        core.set_output("dx", res.dx)
+        core.set_output("stable", res.stable)
+        core.set_output("falls", plant.falls)
+        core.set_output("steps", plant.steps)
+        core.set_output("lim_p", res.lim_p)
+        core.set_output("lim_l", res.lim_l)
+        core.set_output("legs_down", sum(plant.stance))
+        core.set_output("sply", res.sply)
+
+    # -- variable access without exceptions (pythonfmu turns any exception into fmi2Fatal) ------------
+    def get_real(self, vrs):
+        return self.core.get_values(vrs, _Real, float, 0.0)
+
+    def get_integer(self, vrs):
+        return self.core.get_values(vrs, _Integer, int, 0)
+
+    def get_boolean(self, vrs):
+        return self.core.get_values(vrs, _Boolean, bool, False)
+
+    def set_real(self, vrs, values):
+        self.core.set_values(vrs, values, _Real)
+
+    def set_integer(self, vrs, values):
+        self.core.set_values(vrs, values, _Integer)
+
+    def set_boolean(self, vrs, values):
+        self.core.set_values(vrs, values, _Boolean)
+
+    # -- FMU state: everything, as plain JSON ----------------------------------------------------------
+    def _get_fmu_state(self):
+        return self.core.guarded("fmi2GetFMUstate", self._snapshot, {})
+
+    def _snapshot(self) -> dict:
+        return deep_copy_json(
+            {"model": "HexapodPlant", "state_version": 1, "core": self.core.get_state(), "clock": self.clock.get_state(), "plant": self.plant.get_state()}
+        )
+
+    def _set_fmu_state(self, state):
+        self.core.guarded("fmi2SetFMUstate", lambda: self._restore(state))
+
+    def _restore(self, state) -> None:
+        if not isinstance(state, dict) or state.get("model") != "HexapodPlant" or state.get("state_version") != 1:
+            detail = state.get("corrupt_state") if isinstance(state, dict) else None
+            raise Refusal(f"fmi2SetFMUstate refused: not a HexapodPlant state{f' ({detail})' if detail else ''}")
+        s = deep_copy_json(state)
+        self.core.set_state(s["core"])
+        self.plant = PlantModel(self.core.get("hip_spacing"), self.core.get("max_leglim"))
+        self.plant.restore_state(s["plant"])
+        self.clock.set_state(s["clock"])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return state_to_bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state):
+        return state_from_bytes(state)
+

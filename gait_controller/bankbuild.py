@@ -1,0 +1,176 @@
+"""Training the gait bank that GaitController.fmu plays: one converged network per speed of a grid.
+
+A seed *succeeds* at speed v when training converges (DESIGN 3) and the frozen network, played
+from the plant's start state, walks: the last ``CONVERGENCE_WINDOW`` of ``REPLAY_STEPS`` steps are
+all stable with dx = v.  The second test matters: training converges on the trajectory the learner
+happened to be on, and many converged networks (most at v = 0.9, in our runs) get stuck in a fall
+loop when started afresh, which is how the FMU starts them.
+
+Determinism: speed v is trained with seed ``base_seed``; if that seed does not succeed the next
+seed (``base_seed + 1``, ...) is tried, up to ``max_tries`` seeds.  Each bank
+entry records the seed that converged and the seeds that failed before it (``extra``), so a bank is
+fixed by its :class:`BankConfig` and rebuilding it gives the same weights, bit for bit.
+
+Caching: a trained bank is written to ``<cache_dir>/bank-<key>.json``, where the key hashes the
+config, the learner constants of the mode, and the source of the learner and plant.  A second build
+with the same key reads the file instead of training again; any change to config or code trains anew.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .bank import NetworkRecord, load_bank, save_bank
+from .modes import params_for
+from .network import RBFNetwork
+from .training import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
+
+# The grid: every tenth plus the two ends' halves and full speed, so the nearest network to any
+# v_d in (0, 1] is at most 0.05 away.
+DEFAULT_SPEEDS: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 1.0)
+# The learner mode of the bank.  Switch to "improved" here once gait_controller/modes.py has it.
+DEFAULT_MODE = "paper"
+DEFAULT_MAX_TRIES = 20
+# Steps a frozen network must walk from the start state (the last CONVERGENCE_WINDOW all good).
+REPLAY_STEPS = 200
+
+# Source files whose change must invalidate a cached bank.
+_FINGERPRINT_FILES = (
+    "gait_controller/rng.py",
+    "gait_controller/network.py",
+    "gait_controller/reward.py",
+    "gait_controller/learner.py",
+    "gait_controller/training.py",
+    "plant_models/hexapod.py",
+    "gait_controller/bankbuild.py",
+)
+
+
+class BankBuildError(RuntimeError):
+    """A speed for which no seed converged, or a config that cannot be trained."""
+
+
+@dataclass(frozen=True)
+class BankConfig:
+    """Everything that determines a bank."""
+
+    speeds: tuple[float, ...] = DEFAULT_SPEEDS
+    mode: str = DEFAULT_MODE
+    base_seed: int = 0
+    max_tries: int = DEFAULT_MAX_TRIES
+    max_steps: int = MAX_STEPS
+
+    def __post_init__(self):
+        bad = [v for v in self.speeds if not 0.0 < v <= 1.0]
+        if not self.speeds or bad:
+            raise BankBuildError(f"bank speeds must lie in (0, 1]; got {bad or 'none'}")
+        if len(set(self.speeds)) != len(self.speeds):
+            raise BankBuildError(f"bank speeds repeat: {list(self.speeds)}")
+        if self.max_tries < 1 or self.max_steps < 1:
+            raise BankBuildError("max_tries and max_steps must be positive")
+        params_for(self.mode)  # unknown mode -> ValueError naming the known ones
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["speeds"] = list(self.speeds)
+        return d
+
+    def key(self) -> str:
+        """Cache key: config + learner constants + source of learner and plant."""
+        root = Path(__file__).resolve().parent.parent
+        h = hashlib.sha256()
+        h.update(json.dumps({"config": self.to_dict(), "params": params_for(self.mode).to_dict()}, sort_keys=True).encode())
+        for rel in _FINGERPRINT_FILES:
+            h.update(rel.encode())
+            h.update((root / rel).read_bytes())
+        return h.hexdigest()[:16]
+
+
+@dataclass
+class BankBuild:
+    path: Path
+    records: list[NetworkRecord]
+    reused: bool
+    replaced_seeds: dict[float, list[int]] = field(default_factory=dict)  # speed -> seeds that failed
+
+
+def good_tail_from_start(network: RBFNetwork, v_d: float, steps: int = REPLAY_STEPS) -> int:
+    """Play the frozen network from the plant's start state; length of the final run of good steps."""
+    from plant_models import HexapodPlant
+
+    plant = HexapodPlant()
+    run = 0
+    for _ in range(steps):
+        res = plant.step(network.output(plant.leglim), v_d)
+        run = run + 1 if good_step(res.stable, res.dx, v_d) else 0
+    return run
+
+
+def train_speed(v_d: float, config: BankConfig) -> NetworkRecord:
+    """The first succeeding seed from base_seed on, with the failed seeds and why recorded."""
+    params = params_for(config.mode)
+    failed: list[int] = []
+    why: dict[str, str] = {}
+    for seed in range(config.base_seed, config.base_seed + config.max_tries):
+        res = train(v_d, seed, params, max_steps=config.max_steps)
+        if not res.converged:
+            failed.append(seed)
+            why[str(seed)] = f"not converged in {res.steps} steps"
+            continue
+        tail = good_tail_from_start(res.network, v_d)
+        if tail < CONVERGENCE_WINDOW:
+            failed.append(seed)
+            why[str(seed)] = f"converged in {res.steps} steps but does not walk from the start state"
+            continue
+        extra = {"seeds_tried": failed + [seed], "failed_seeds": failed, "failures": why, "replay": {"steps": REPLAY_STEPS, "good_tail": tail}}
+        return NetworkRecord(res.network, res.v_d, seed, res.steps, True, params, extra)
+    raise BankBuildError(
+        f"no seed succeeded at v_d = {v_d:g} (seeds {config.base_seed}..{config.base_seed + config.max_tries - 1}, "
+        f"{config.max_steps} steps each; " + "; ".join(f"seed {k}: {v}" for k, v in why.items()) + "); raise max_tries or drop this speed"
+    )
+
+
+def train_bank(config: BankConfig, progress: bool = True) -> list[NetworkRecord]:
+    """Train every speed of the grid, in order (deterministic; a tqdm bar on stderr)."""
+    speeds = list(config.speeds)
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(speeds), desc=f"training bank ({config.mode})", unit="speed", file=sys.stderr)
+        except ImportError:  # progress is a nicety, never a reason to fail
+            bar = None
+    records = []
+    try:
+        for v in speeds:
+            records.append(train_speed(v, config))
+            if bar is not None:
+                bar.set_postfix_str(f"v_d={v:g} seed {records[-1].seed}")
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return records
+
+
+def build_bank(config: BankConfig, cache_dir: str | Path, force: bool = False, progress: bool = True) -> BankBuild:
+    """The bank for config: read from the cache if present (and not forced), else trained and cached."""
+    cache_dir = Path(cache_dir)
+    path = cache_dir / f"bank-{config.key()}.json"
+    if path.is_file() and not force:
+        records = load_bank(path)
+        return BankBuild(path, records, True, _replaced(records))
+    records = train_bank(config, progress)
+    tmp = path.with_suffix(".json.partial")
+    save_bank(records, tmp, build={"config": config.to_dict(), "key": config.key(), "mode": config.mode})
+    tmp.replace(path)  # a failed or interrupted build never leaves a half-written cache entry
+    return BankBuild(path, records, False, _replaced(records))
+
+
+def _replaced(records: list[NetworkRecord]) -> dict[float, list[int]]:
+    return {r.v_d: list((r.extra or {}).get("failed_seeds", [])) for r in records if (r.extra or {}).get("failed_seeds")}

@@ -1,0 +1,510 @@
+"""A small fmpy master for the two hexgait FMUs: Gauss-Seidel or Jacobi, a chosen step size.
+
+Two layers, both meant to be built on:
+
+- :class:`FmuInstance`: one FMU instance through fmpy, variables by name, the FMU's log captured
+  (``loggingOn`` is on), every failed FMI call raised as :class:`FmuCallError` carrying the FMU's
+  own error lines.
+- :class:`CoupledSimulation`: GaitController and HexapodPlant wired as in DESIGN section 4
+  (``p_i`` -> plant, ``leglim_i``/``stable``/``dx`` -> controller), stepped with h = T / steps_per_gait
+  in Gauss-Seidel (controller first, its outputs passed on before the plant steps) or Jacobi order
+  (both step from the same exchanged values; needs h <= T/2, DESIGN 5).  Observers see the run;
+  :meth:`CoupledSimulation.run` returns one :class:`GaitStepRecord` per gait step.
+
+Time is counted in integers: communication step n starts at ``t = n * h`` (seconds, passed to the
+FMUs) and ``t_ns = n * T_ns // steps_per_gait`` (integer nanoseconds, for logs), exact at every gait
+boundary; nothing is accumulated by repeated addition.
+
+Example::
+
+    from scenarios.master import CoupledSimulation, Observer
+
+    class Printer(Observer):
+        def gait_step_complete(self, sim, record):
+            print(record.k, record.x, record.p)
+
+    sim = CoupledSimulation("build/GaitController.fmu", "build/HexapodPlant.fmu",
+                            algorithm="jacobi", steps_per_gait=2, observers=[Printer()])
+    result = sim.run(gait_steps=100, v_d=0.9)
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Mapping
+from ctypes import byref
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+CONTROLLER = "controller"
+PLANT = "plant"
+LEGS = range(1, 7)
+STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+# The coupling of DESIGN section 4: (from instance, output) -> (to instance, input).
+CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
+    tuple((CONTROLLER, f"p_{i}", PLANT, f"p_{i}") for i in LEGS)
+    + tuple((PLANT, f"leglim_{i}", CONTROLLER, f"leglim_{i}") for i in LEGS)
+    + ((PLANT, "stable", CONTROLLER, "stable"), (PLANT, "dx", CONTROLLER, "dx"))
+)
+
+
+class MasterError(RuntimeError):
+    """A co-simulation that cannot run as asked; the message says why."""
+
+
+class FmuCallError(MasterError):
+    """An FMI call that did not return fmi2OK/fmi2Warning, with the FMU's own error lines."""
+
+    def __init__(self, instance: str, function: str, status: int, t: float | None, lines: list["LogLine"]):
+        self.instance, self.function, self.status, self.t, self.lines = instance, function, status, t, lines
+        where = f" at t = {t!r}" if t is not None else ""
+        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else "illegal status"
+        said = "; ".join(line.message for line in lines) or "the FMU logged no reason"
+        super().__init__(f"{instance}: {function} failed with status {status} ({label}){where}: {said}")
+
+
+@dataclass(frozen=True)
+class LogLine:
+    instance: str
+    status: int
+    category: str
+    message: str
+
+    @property
+    def label(self) -> str:
+        return STATUS_LABELS[self.status] if 0 <= self.status < len(STATUS_LABELS) else str(self.status)
+
+
+class FmuInstance:
+    """One co-simulation FMU instance driven through fmpy, with variables by name.
+
+    ``log`` collects every message the FMU logs (the FMU is instantiated with loggingOn = true);
+    ``on_log`` is called with each :class:`LogLine` as it arrives.
+    """
+
+    def __init__(self, path: str | Path, instance_name: str, on_log: Callable[[LogLine], None] | None = None):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi1 import calloc, free
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+        from fmpy.logging import addLoggerProxy
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise MasterError(f"FMU not found: {self.path} (build it with `hexgait build`)")
+        self.name = instance_name
+        self.on_log = on_log
+        self.log: list[LogLine] = []
+        self._mark = 0
+        self.md = read_model_description(str(self.path))
+        if self.md.coSimulation is None:
+            raise MasterError(f"{self.path} is not a co-simulation FMU")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self._unzip = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix=f"hexgait_{instance_name}_"))
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(self._log_callback)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(callbacks))  # formats printf-style messages before our callback sees them
+        self._callbacks = callbacks  # kept alive as long as the instance
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self._unzip,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self._call("fmi2Instantiate", None, lambda: self.fmu.instantiate(callbacks=callbacks, loggingOn=True))
+        self._open = True
+
+    # -- logging --------------------------------------------------------------------------------
+    def _log_callback(self, _env, _name, status, category, message) -> None:
+        line = LogLine(self.name, int(status), (category or b"").decode("utf-8", "replace"), (message or b"").decode("utf-8", "replace"))
+        self.log.append(line)
+        if self.on_log is not None:
+            self.on_log(line)
+
+    def _call(self, function: str, t: float | None, fn: Callable[[], Any]) -> Any:
+        from fmpy.fmi1 import FMICallException
+
+        mark = len(self.log)
+        try:
+            return fn()
+        except FMICallException as e:
+            errors = [line for line in self.log[mark:] if line.status >= 2] or self.log[mark:]
+            raise FmuCallError(self.name, e.function, e.status, t, errors) from None
+        except Exception as e:
+            if function == "fmi2Instantiate":
+                raise FmuCallError(self.name, function, 4, t, self.log[mark:]) from e
+            raise
+
+    # -- variables ------------------------------------------------------------------------------
+    def _vrs(self, names: Iterable[str]) -> dict[str, list[tuple[str, int]]]:
+        groups: dict[str, list[tuple[str, int]]] = {"Real": [], "Integer": [], "Boolean": []}
+        for n in names:
+            v = self.variables.get(n)
+            if v is None:
+                raise MasterError(f"{self.name} ({self.md.modelName}) has no variable {n!r}")
+            if v.type not in groups:
+                raise MasterError(f"{self.name}.{n} has type {v.type}, which this master does not handle")
+            groups[v.type].append((n, v.valueReference))
+        return groups
+
+    def names(self, causality: str) -> list[str]:
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    def set(self, values: Mapping[str, Any], t: float | None = None) -> None:
+        """Set variables by name (one FMI call per type)."""
+        groups = self._vrs(values)
+        setters = {"Real": (self.fmu.setReal, float), "Integer": (self.fmu.setInteger, int), "Boolean": (self.fmu.setBoolean, bool)}
+        for kind, items in groups.items():
+            if items:
+                setter, cast = setters[kind]
+                self._call(f"fmi2Set{kind}", t, lambda: setter([vr for _, vr in items], [cast(values[n]) for n, _ in items]))
+
+    def get(self, names: Iterable[str], t: float | None = None) -> dict[str, Any]:
+        """Read variables by name (one FMI call per type); Booleans come back as bool."""
+        groups = self._vrs(list(names))
+        out: dict[str, Any] = {}
+        getters = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Boolean": self.fmu.getBoolean}
+        for kind, items in groups.items():
+            if items:
+                vals = self._call(f"fmi2Get{kind}", t, lambda: getters[kind]([vr for _, vr in items]))
+                for (n, _), v in zip(items, vals):
+                    out[n] = bool(v) if kind == "Boolean" else v
+        return out
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def initialize(self, parameters: Mapping[str, Any] | None = None, inputs: Mapping[str, Any] | None = None, start_time: float = 0.0) -> None:
+        """setupExperiment, parameters and start inputs in initialisation mode, exitInitializationMode."""
+        self._call("fmi2SetupExperiment", start_time, lambda: self.fmu.setupExperiment(startTime=start_time))
+        self._call("fmi2EnterInitializationMode", start_time, self.fmu.enterInitializationMode)
+        if parameters:
+            self.set(parameters, start_time)
+        if inputs:
+            self.set(inputs, start_time)
+        self._call("fmi2ExitInitializationMode", start_time, self.fmu.exitInitializationMode)
+
+    def do_step(self, t: float, h: float) -> None:
+        self._call("fmi2DoStep", t, lambda: self.fmu.doStep(t, h))
+
+    def get_state(self):
+        return self._call("fmi2GetFMUstate", None, self.fmu.getFMUstate)
+
+    def set_state(self, state) -> None:
+        self._call("fmi2SetFMUstate", None, lambda: self.fmu.setFMUstate(state))
+
+    def free_state(self, state) -> None:
+        self._call("fmi2FreeFMUstate", None, lambda: self.fmu.freeFMUstate(state))
+
+    def serialize_state(self, state) -> bytes:
+        return self._call("fmi2SerializeFMUstate", None, lambda: self.fmu.serializeFMUstate(state))
+
+    def deserialize_state(self, data: bytes):
+        return self._call("fmi2DeSerializeFMUstate", None, lambda: self.fmu.deSerializeFMUstate(data))
+
+    def reset(self) -> None:
+        self._call("fmi2Reset", None, self.fmu.reset)
+
+    def errors(self) -> list[LogLine]:
+        return [line for line in self.log if line.status >= 3]
+
+    def close(self) -> None:
+        """Terminate (if possible), free the instance and delete the unzipped FMU; safe to call twice."""
+        if not getattr(self, "_open", False):
+            return
+        self._open = False
+        try:
+            self.fmu.terminate()
+        except Exception:  # noqa: BLE001 - a failed instance may refuse to terminate; free it anyway
+            pass
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._unzip, ignore_errors=True)
+
+    def __enter__(self) -> "FmuInstance":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class GaitStepRecord:
+    """One gait step k (1-based), as seen at the boundary where it ended (t_ns = k * T_ns)."""
+
+    k: int
+    t_ns: int
+    v_d: float
+    p: tuple[bool, ...]  # strokes the plant applied in this step (the controller's decision k-1)
+    leglim: tuple[float, ...]  # plant outputs after the step
+    x: float
+    dx: float
+    stable: bool
+    falls: int
+    legs_down: int
+    rule_count: int
+
+    @staticmethod
+    def from_values(k: int, t_ns: int, v_d: float, values: Mapping[str, Any]) -> "GaitStepRecord":
+        c, p = CONTROLLER + ".", PLANT + "."
+        return GaitStepRecord(
+            k,
+            t_ns,
+            v_d,
+            tuple(bool(values[f"{c}p_{i}"]) for i in LEGS),
+            tuple(values[f"{p}leglim_{i}"] for i in LEGS),
+            values[p + "x"],
+            values[p + "dx"],
+            bool(values[p + "stable"]),
+            values[p + "falls"],
+            values[p + "legs_down"],
+            values[c + "rule_count"],
+        )
+
+
+class Observer:
+    """Hooks a run calls; subclass and override what you need (all default to doing nothing).
+
+    ``values`` maps "controller.NAME" / "plant.NAME" to every output and coupled input, read after
+    the step.  ``simulation_finished`` is always called, also when the run failed (``error`` set),
+    so a logger can close its file in one place.
+    """
+
+    def simulation_initialized(self, sim: "CoupledSimulation", t_ns: int, values: Mapping[str, Any]) -> None:
+        pass
+
+    def step_complete(self, sim: "CoupledSimulation", n: int, t_ns: int, values: Mapping[str, Any]) -> None:
+        pass
+
+    def gait_step_complete(self, sim: "CoupledSimulation", record: GaitStepRecord) -> None:
+        pass
+
+    def log_message(self, sim: "CoupledSimulation", line: LogLine) -> None:
+        pass
+
+    def simulation_finished(self, sim: "CoupledSimulation", t_ns: int, error: BaseException | None) -> None:
+        pass
+
+
+@dataclass
+class RunResult:
+    records: list[GaitStepRecord]
+    log: list[LogLine]
+    communication_steps: int
+    t_ns: int
+    wall_seconds: float
+    error: BaseException | None = None
+
+    @property
+    def us_per_gait_step(self) -> float:
+        return 1e6 * self.wall_seconds / len(self.records) if self.records else float("nan")
+
+
+Inputs = Callable[[int, int], Mapping[str, Any]]
+
+
+@dataclass
+class CoupledSimulation:
+    """GaitController + HexapodPlant, coupled as in DESIGN 4, stepped as in DESIGN 5.
+
+    ``steps_per_gait`` fixes h = gait_period / steps_per_gait.  Gauss-Seidel accepts any
+    steps_per_gait >= 1; Jacobi needs >= 2, because with h = T the plant would step from a command
+    the controller has not decided yet.  Parameters go to the named FMU before initialisation;
+    gait_period is given to both.
+    """
+
+    controller_fmu: str | Path
+    plant_fmu: str | Path
+    algorithm: str = "gauss-seidel"
+    steps_per_gait: int = 1
+    gait_period: float = 1.0
+    controller_parameters: Mapping[str, Any] = field(default_factory=dict)
+    plant_parameters: Mapping[str, Any] = field(default_factory=dict)
+    observers: list[Observer] = field(default_factory=list)
+    start_time: float = 0.0
+
+    def __post_init__(self):
+        if self.algorithm not in ALGORITHMS:
+            raise MasterError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
+        if isinstance(self.steps_per_gait, bool) or not isinstance(self.steps_per_gait, int) or self.steps_per_gait < 1:
+            raise MasterError(f"steps_per_gait must be an integer >= 1, got {self.steps_per_gait!r}")
+        if self.algorithm == "jacobi" and self.steps_per_gait < 2:
+            raise MasterError(
+                "Jacobi needs h <= T/2 (steps_per_gait >= 2): with h = T the plant would apply the "
+                "previous command, because both FMUs step from the same exchanged values (DESIGN 5)"
+            )
+        if not self.gait_period > 0.0:
+            raise MasterError(f"gait_period must be positive, got {self.gait_period!r}")
+        self.h = self.gait_period / self.steps_per_gait
+        self.period_ns = round(self.gait_period * 1e9)
+        self.log: list[LogLine] = []
+
+    def t_ns(self, n: int) -> int:
+        """Integer nanoseconds of communication point n (exact at gait boundaries)."""
+        return n * self.period_ns // self.steps_per_gait
+
+    def _on_log(self, line: LogLine) -> None:
+        self.log.append(line)
+        for o in self.observers:
+            o.log_message(self, line)
+
+    def run(self, gait_steps: int, v_d: float | None = None, inputs: Inputs | None = None) -> RunResult:
+        """Run ``gait_steps`` gait steps and return one record per step.
+
+        ``v_d`` (if given) is set on both FMUs for the whole run; ``inputs(n, t_ns)`` (if given) is
+        called before communication step n and returns external inputs by name: "v_d" goes to both
+        FMUs, "leg_ok_3" to the plant, "controller.NAME" / "plant.NAME" to one FMU.  Coupled inputs
+        (p_i of the plant, leglim_i/stable/dx of the controller) cannot be set from outside.
+        On an FMU failure the run raises :class:`FmuCallError`; observers still get
+        ``simulation_finished`` with the error.
+        """
+        if isinstance(gait_steps, bool) or not isinstance(gait_steps, int) or gait_steps < 0:
+            raise MasterError(f"gait_steps must be a non-negative integer, got {gait_steps!r}")
+        records: list[GaitStepRecord] = []
+        self.log = []
+        n = 0
+        error: BaseException | None = None
+        fmus: dict[str, FmuInstance] = {}
+        t0 = time.perf_counter()
+        try:
+            fmus[CONTROLLER] = FmuInstance(self.controller_fmu, CONTROLLER, self._on_log)
+            fmus[PLANT] = FmuInstance(self.plant_fmu, PLANT, self._on_log)
+            ext = dict(inputs(0, 0)) if inputs is not None else {}
+            if v_d is not None:
+                ext.setdefault("v_d", v_d)
+            routed = self._route(ext, fmus)
+            cp = {"gait_period": self.gait_period, **self.controller_parameters}
+            pp = {"gait_period": self.gait_period, **self.plant_parameters}
+            fmus[CONTROLLER].initialize(cp, routed[CONTROLLER], self.start_time)
+            fmus[PLANT].initialize(pp, routed[PLANT], self.start_time)
+            outs = {name: f.names("output") for name, f in fmus.items()}
+            values = self._read(fmus, outs, None)
+            self._exchange(fmus, values, None, None)
+            for o in self.observers:
+                o.simulation_initialized(self, self.t_ns(0), dict(values))
+            total = gait_steps * self.steps_per_gait
+            current_vd = routed[PLANT].get("v_d", 0.0)
+            for n in range(total):
+                t = self.start_time + n * self.h
+                if inputs is not None and n > 0:
+                    routed = self._route(dict(inputs(n, self.t_ns(n))), fmus)
+                    for name, vals in routed.items():
+                        if vals:
+                            fmus[name].set(vals, t)
+                    current_vd = routed[PLANT].get("v_d", current_vd)
+                if self.algorithm == "gauss-seidel":
+                    fmus[CONTROLLER].do_step(t, self.h)
+                    values.update(self._read(fmus, outs, t, only=CONTROLLER))
+                    self._exchange(fmus, values, t, PLANT)
+                    fmus[PLANT].do_step(t, self.h)
+                    values.update(self._read(fmus, outs, t, only=PLANT))
+                    self._exchange(fmus, values, t, CONTROLLER)
+                else:
+                    fmus[CONTROLLER].do_step(t, self.h)
+                    fmus[PLANT].do_step(t, self.h)
+                    values.update(self._read(fmus, outs, t))
+                    self._exchange(fmus, values, t, None)
+                t_end = self.t_ns(n + 1)
+                for o in self.observers:
+                    o.step_complete(self, n + 1, t_end, dict(values))
+                if (n + 1) % self.steps_per_gait == 0:
+                    rec = GaitStepRecord.from_values((n + 1) // self.steps_per_gait, t_end, float(current_vd), values)
+                    records.append(rec)
+                    for o in self.observers:
+                        o.gait_step_complete(self, rec)
+            n = total
+        except BaseException as e:
+            error = e
+            raise
+        finally:
+            wall = time.perf_counter() - t0
+            for f in fmus.values():
+                f.close()
+            for o in self.observers:
+                o.simulation_finished(self, self.t_ns(n), error)
+        return RunResult(records, list(self.log), n, self.t_ns(n), wall)
+
+    # -- helpers --------------------------------------------------------------------------------
+    def _read(self, fmus, outs, t, only: str | None = None) -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for name, f in fmus.items():
+            if only is None or name == only:
+                for k, v in f.get(outs[name], t).items():
+                    values[f"{name}.{k}"] = v
+        return values
+
+    def _exchange(self, fmus, values, t, only_to: str | None) -> None:
+        """Pass outputs on to the coupled inputs (of one FMU, or of both)."""
+        per_target: dict[str, dict[str, Any]] = {CONTROLLER: {}, PLANT: {}}
+        for src, out, dst, inp in CONNECTIONS:
+            if only_to is None or dst == only_to:
+                v = values[f"{src}.{out}"]
+                per_target[dst][inp] = v
+                values[f"{dst}.{inp}"] = v
+        for dst, vals in per_target.items():
+            if vals:
+                fmus[dst].set(vals, t)
+
+    @staticmethod
+    def _route(ext: Mapping[str, Any], fmus: Mapping[str, FmuInstance]) -> dict[str, dict[str, Any]]:
+        coupled = {(dst, inp) for _s, _o, dst, inp in CONNECTIONS}
+        routed: dict[str, dict[str, Any]] = {CONTROLLER: {}, PLANT: {}}
+        for key, value in ext.items():
+            if "." in key:
+                inst, name = key.split(".", 1)
+                if inst not in fmus:
+                    raise MasterError(f"external input {key!r}: no instance {inst!r} (have {', '.join(fmus)})")
+                targets = [inst]
+            else:
+                name = key
+                targets = [i for i, f in fmus.items() if name in f.names("input") and (i, name) not in coupled]
+                if not targets:
+                    raise MasterError(f"external input {key!r} is not a free input of either FMU")
+            for inst in targets:
+                if (inst, name) in coupled:
+                    raise MasterError(f"{inst}.{name} is driven by the coupling; it cannot be set from outside")
+                if name not in fmus[inst].names("input"):
+                    raise MasterError(f"{inst}.{name} is not an input")
+                routed[inst][name] = value
+        return routed
+
+
+def bench_cosim(
+    controller_fmu: str | Path = "build/GaitController.fmu",
+    plant_fmu: str | Path = "build/HexapodPlant.fmu",
+    gait_steps: int = 500,
+    v_d: float = 0.9,
+    algorithm: str = "gauss-seidel",
+    steps_per_gait: int = 1,
+) -> dict:
+    """Per-gait-step cost of the coupled pair through fmpy (µs), excluding loading the FMUs."""
+
+    class Clock(Observer):
+        def simulation_initialized(self, sim, t_ns, values):
+            self.t0 = time.perf_counter()
+
+        def gait_step_complete(self, sim, record):
+            self.t1 = time.perf_counter()
+
+    clock = Clock()
+    sim = CoupledSimulation(controller_fmu, plant_fmu, algorithm=algorithm, steps_per_gait=steps_per_gait, observers=[clock])
+    result = sim.run(gait_steps, v_d=v_d)
+    seconds = clock.t1 - clock.t0
+    return {
+        "name": f"cosim_fmpy_{algorithm.replace('-', '_')}_h_T/{steps_per_gait}",
+        "gait_steps": gait_steps,
+        "seconds": seconds,
+        "us_per_gait_step": 1e6 * seconds / max(len(result.records), 1),
+        "steps_per_second": len(result.records) / seconds if seconds > 0 else float("nan"),
+    }
