@@ -476,24 +476,24 @@ def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Sc
 
     expect, ats = _expect(c, data.get("expect", {}), steps)
 
+    if steps is not None and speed is not None:
+        # Checks that need the whole profile: each expected segment must exist and be long enough.
+        # Run even when other keys have problems, so that the user sees everything at once.
+        profile = Scenario(name="", steps=steps, speed_kind=speed[0], speed_points=speed[1], faults=faults)
+        segments = profile.segments()
+        for key, at in ats:
+            seg = next(g for g in segments if g.first <= at <= g.last)
+            if seg.kind != "constant":
+                c.add(key, f"step {at} lies in a ramp ({seg.label()}); pick a step in a constant stretch")
+            elif not seg.evaluated(expect.transient):
+                c.add(key, f"the segment of step {at} ({seg.label()}) is not longer than expect.transient = {expect.transient}")
     if c.problems:
         raise ScenarioError(source, c.problems)
-    scenario = Scenario(
+    return Scenario(
         name=name, steps=steps, description=description, gait_period=period, algorithm=algorithm,
         step_size=step_size, speed_kind=speed[0], speed_points=speed[1], faults=faults,
         learning=learning, seed=seed, log_scene=scene, expect=expect, source=source, text=text,
     )
-    # Checks that need the whole profile: each expected segment must exist and be long enough.
-    segments = scenario.segments()
-    for key, at in ats:
-        seg = next(s for s in segments if s.first <= at <= s.last)
-        if seg.kind != "constant":
-            c.add(key, f"step {at} lies in a ramp ({seg.label()}); pick a step in a constant stretch")
-        elif not seg.evaluated(expect.transient):
-            c.add(key, f"the segment of step {at} ({seg.label()}) is not longer than expect.transient = {expect.transient}")
-    if c.problems:
-        raise ScenarioError(source, c.problems)
-    return scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -1,0 +1,240 @@
+"""The MCAP log (scenarios/mcaplog.py), written by the runner from an in-process co-simulation
+(plant_models + bank networks, the stand-in for the FMUs): schemas, times, NaN, determinism,
+failed and interrupted runs, and the scene geometry of DESIGN section 2."""
+
+import json
+import math
+
+import jsonschema
+import pytest
+from mcap.reader import make_reader
+
+from gait_controller.bank import NetworkRecord
+from gait_controller.learner import PAPER
+from gait_controller.reward import reward
+from gait_controller.training import train
+from scenarios.mcaplog import (
+    HIP_X,
+    LAYOUT_PATH,
+    STANCE_COLOR,
+    SWING_COLOR,
+    foot_positions,
+    read_log,
+    scene_update,
+    schemas,
+)
+from scenarios.runner import InProcessCoSimulation, RunError, run_scenario
+from scenarios.scenario import loads_scenario
+
+SCENARIO = """
+name = "mcap-test"
+description = "two speeds and a leg fault"
+steps = 90
+faults = [[70, 2, false], [80, 2, true]]
+[speed]
+steps = [[1, 0.8], [41, 0.4]]
+[controller]
+seed = 7
+[expect]
+max_falls = 100
+"""
+
+
+@pytest.fixture(scope="module")
+def bank():
+    """Two converged paper-mode networks that walk from the plant's start state."""
+    out = []
+    for v_d, seed in ((0.8, 0), (0.4, 1)):
+        r = train(v_d, seed)
+        assert r.converged
+        out.append(NetworkRecord(r.network, v_d, seed, r.steps, r.converged, PAPER))
+    return out
+
+
+@pytest.fixture(scope="module")
+def logged(bank, tmp_path_factory):
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    sc = loads_scenario(SCENARIO, "mcap-test.toml")
+    result = run_scenario(sc, InProcessCoSimulation(bank), out=path)
+    return path, result
+
+
+def messages(path):
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            yield schema, channel, message
+
+
+def no_nan(text: str):
+    def refuse(c):
+        raise AssertionError(f"non-finite constant {c} in a message")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_every_message_validates_against_its_schema_and_has_no_nan(logged):
+    path, _ = logged
+    want = schemas()
+    validators = {topic: jsonschema.Draft202012Validator(s) for topic, s in want.items()}
+    seen = {}
+    for schema, channel, message in messages(path):
+        assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+        # The embedded schema is the shipped one (minified), named as Foxglove expects.
+        assert json.loads(schema.data) == want[channel.topic]
+        assert schema.name == want[channel.topic]["title"]
+        msg = no_nan(message.data.decode())
+        validators[channel.topic].validate(msg)
+        seen[channel.topic] = seen.get(channel.topic, 0) + 1
+    assert seen["/hexapod/step"] == 90
+    assert seen["/tf"] == seen["/scene"] == 91  # t = 0 plus every step
+    assert seen["/log"] >= 4
+    assert {"foxglove.SceneUpdate", "foxglove.FrameTransform", "foxglove.Log"} <= {s["title"] for s in want.values()}
+
+
+def test_log_times_are_simulation_time_and_never_decrease(logged):
+    path, _ = logged
+    last = -1
+    for _s, channel, message in messages(path):  # file order, not sorted by the reader
+        assert message.log_time >= last
+        assert message.publish_time == message.log_time
+        last = message.log_time
+        if channel.topic == "/hexapod/step":
+            m = json.loads(message.data)
+            assert message.log_time == m["step"] * 1_000_000_000  # gait step n ends at n * T
+            assert m["t"] == m["step"] * 1.0
+    assert last == 90 * 1_000_000_000
+
+
+def test_step_messages_are_the_run_and_reward_is_eq13(logged):
+    path, result = logged
+    log = read_log(path)
+    assert log["steps"] == result.steps
+    for s in log["steps"]:
+        assert s.reward == reward(s.stable, s.dx, s.v_d, s.p)  # Eq. 13 from the logged step
+        assert s.legs_down == sum(1 for p, ok in zip(s.p, s.leg_ok) if p and ok)
+        assert s.v_d == (0.8 if s.step <= 40 else 0.4)
+        assert s.leg_ok[1] == (not 70 <= s.step < 80)
+    falls = [s.falls for s in log["steps"]]
+    assert falls == sorted(falls) and falls[-1] == sum(1 for s in log["steps"] if not s.stable)
+
+
+def test_log_channel_names_speed_changes_faults_and_falls(logged):
+    path, result = logged
+    log = read_log(path)
+    text = [(t, level, m) for t, level, m in log["logs"]]
+    assert text[0][2].startswith("run 'mcap-test' started: 90 gait steps")
+    assert (40_000_000_000, 2, "speed change at gait step 41: v_d 0.8 -> 0.4") in text
+    assert (69_000_000_000, 3, "leg 2 failed at gait step 70 (leg_ok_2 = false)") in text
+    assert (79_000_000_000, 2, "leg 2 restored at gait step 80 (leg_ok_2 = true)") in text
+    fall_lines = [m for _t, level, m in text if m.startswith("fall at gait step")]
+    assert len(fall_lines) == sum(1 for s in result.steps if not s.stable) > 0
+    assert text[-1][2].startswith("run finished: scenario mcap-test, steps 90")
+
+
+def test_metadata_and_scenario_attachment(logged):
+    path, _ = logged
+    log = read_log(path)
+    meta = log["metadata"]["hexgait"]
+    assert meta["scenario"] == "mcap-test" and meta["seed"] == "7" and meta["steps"] == "90"
+    assert meta["algorithm"] == "gauss-seidel" and meta["cosimulation"] == "in-process (no FMUs)"
+    assert log["attachments"] == {"mcap-test.toml": SCENARIO.encode()}
+
+
+def test_same_scenario_twice_gives_byte_identical_files(bank, tmp_path):
+    sc = loads_scenario(SCENARIO, "mcap-test.toml")
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    run_scenario(sc, InProcessCoSimulation(bank), out=a)
+    run_scenario(sc, InProcessCoSimulation(bank), out=b)
+    assert a.read_bytes() == b.read_bytes()
+
+
+class Failing:
+    """Wraps a co-simulation and fails at one gait step, as a crashing FMU would."""
+
+    def __init__(self, inner, at: int, exc: BaseException):
+        self.inner, self.at, self.exc, self.n = inner, at, exc, 0
+        self.metadata = inner.metadata
+        self.closed = False
+
+    def start(self):
+        return self.inner.start()
+
+    def gait_step(self, v_d, leg_ok):
+        self.n += 1
+        if self.n == self.at:
+            raise self.exc
+        return self.inner.gait_step(v_d, leg_ok)
+
+    def close(self):
+        self.closed = True
+
+
+def test_a_run_that_fails_midway_leaves_a_finished_log_that_says_what_failed(bank, tmp_path):
+    path = tmp_path / "failed.mcap"
+    sc = loads_scenario(SCENARIO, "mcap-test.toml")
+    cosim = Failing(InProcessCoSimulation(bank), 25, RuntimeError("fmi2DoStep of HexapodPlant returned fmi2Error"))
+    with pytest.raises(RunError, match="gait step 25") as info:
+        run_scenario(sc, cosim, out=path)
+    assert cosim.closed
+    assert len(info.value.result.steps) == 24
+    log = read_log(path)  # the summary section is there: the file was finished
+    assert len(log["steps"]) == 24
+    t, level, message = log["logs"][-1]
+    assert level == 4  # ERROR
+    assert message == ("co-simulation failed at gait step 25 (t = 24 s): RuntimeError: "
+                       "fmi2DoStep of HexapodPlant returned fmi2Error")
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count > 0
+
+
+def test_ctrl_c_also_leaves_a_finished_log(bank, tmp_path):
+    path = tmp_path / "interrupted.mcap"
+    sc = loads_scenario(SCENARIO, "mcap-test.toml")
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(sc, Failing(InProcessCoSimulation(bank), 10, KeyboardInterrupt()), out=path)
+    log = read_log(path)
+    assert len(log["steps"]) == 9
+    assert log["logs"][-1][1:] == (4, "interrupted (Ctrl-C) during gait step 10 of 90")
+
+
+def test_scene_geometry_follows_design_2():
+    """Foot x = hip x + leglim * max_leglim - max_leglim / 2; hips at +12, 0, -12, -12, 0, +12."""
+    assert HIP_X == (12.0, 0.0, -12.0, -12.0, 0.0, 12.0)
+    feet = foot_positions((0.5,) * 6, (True,) * 6)
+    assert [f[0] for f in feet] == [12.0, 0.0, -12.0, -12.0, 0.0, 12.0]
+    assert [f[1] for f in feet] == [6.0, 6.0, 6.0, -6.0, -6.0, -6.0]
+    feet = foot_positions((1.0, 0.0, 1.0, 1.0, 0.2, 1.0), (False, True, False, False, True, False))
+    assert [f[0] for f in feet] == [17.0, -5.0, -7.0, -7.0, -3.0, 17.0]
+    assert [f[2] > 0 for f in feet] == [True, False, True, True, False, True]  # swing feet lifted
+
+    stance = (True, False, True, False, True, False)
+    msg = scene_update(3_000_000_000, (0.6, 1.0, 0.6, 1.0, 0.6, 1.0), stance, (True,) * 6)
+    jsonschema.validate(msg, schemas()["/scene"])
+    (entity,) = msg["entities"]
+    assert entity["frame_id"] == "body" and entity["timestamp"] == {"sec": 3, "nsec": 0}
+    feet_spheres = entity["spheres"][:6]
+    assert [s["color"] == STANCE_COLOR for s in feet_spheres] == list(stance)
+    assert [s["color"] == SWING_COLOR for s in feet_spheres] == [not s for s in stance]
+    polygon = [ln for ln in entity["lines"] if ln["type"] == 1]
+    assert len(polygon) == 1 and len(polygon[0]["points"]) == 3  # the tripod's support triangle
+
+
+def test_shipped_layout_shows_gait_diagram_plots_3d_and_log():
+    layout = json.loads(LAYOUT_PATH.read_text())
+    panels = layout["configById"]
+    st = [v for k, v in panels.items() if k.startswith("StateTransitions!")]
+    assert [p["value"] for p in st[0]["paths"]] == [f"/hexapod/step.p_{i}" for i in range(1, 7)]
+    plotted = {p["value"] for k, v in panels.items() if k.startswith("Plot!") for p in v["paths"]}
+    assert {"/hexapod/step.v_d", "/hexapod/step.dx", "/hexapod/step.x"} <= plotted
+    assert any(k.startswith("3D!") for k in panels) and any(k.startswith("RosOut!") for k in panels)
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)
+    # Every path the layout plots is a field of the step schema.
+    fields = set(schemas()["/hexapod/step"]["properties"])
+    for value in plotted | {p["value"] for p in st[0]["paths"]}:
+        assert value.split(".", 1)[1] in fields
+    assert not math.isnan(layout["playbackConfig"]["speed"])
