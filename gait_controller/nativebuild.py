@@ -1,0 +1,370 @@
+"""Building the Python-free native FMUs: ``build/native/GaitController.fmu`` and ``HexapodPlant.fmu``.
+
+The native FMUs are FMI 2.0 co-simulation FMUs written in C (``native/``): the same variables,
+defaults, timing protocol (DESIGN 5) and refusals as the pythonfmu FMUs of ``fmu_src/``, for hosts
+that have no Python (fmusim, the FMU Compliance Checker, OMSimulator, Simulink, Dymola, libcosim).
+
+One variable table per FMU drives everything.  The table is the pythonfmu slave's own
+(``CONTROLLER_TABLE`` in ``fmu_src/hexgait_controller_fmu.py``, ``PLANT_TABLE`` in
+``fmu_src/hexgait_plant_fmu.py``), read in a child process so that the slave's runtime imports do
+not linger here; from it this module writes
+
+- ``modelDescription.xml`` (names, value references in table order, causality, variability,
+  initial, start, min/max, descriptions: what pythonfmu writes for the same row), and
+- ``<model>_variables.h``, the C view of the same rows (value reference macros and a ``VarInfo``
+  array the C code checks ranges and writes messages from).
+
+The FMU then holds::
+
+    modelDescription.xml
+    binaries/linux64/<model>.so        compiled here with the system C compiler
+    sources/                           every C file and header needed to rebuild, flat
+    sources/buildDescription.xml       FMI 3.0-style build description (FMI 2.0.4 allows it)
+    resources/gait_bank.json           controller only: the same bank JSON the pythonfmu FMU reads
+    documentation/rebuild.txt          the exact compiler command
+
+The bank travels as the very JSON file the pythonfmu controller reads; the C side parses it with a
+small purpose-built reader (``native/bank_json.c``), so there is one weights file, not two.
+
+Rebuilding on another platform, inside ``sources/`` (see :data:`CFLAGS`)::
+
+    cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -ffp-contract=off -fno-fast-math -I. \\
+       -o GaitController.so fmu_common.c gait_controller_fmu.c rbf_network.c bank_json.c -lm
+
+Floating point: the C code repeats the Python operations in the Python order; ``-ffp-contract=off``
+forbids fused multiply-adds and no ``-ffast-math`` keeps IEEE semantics, so results are equal bit
+for bit on x86-64 and aarch64.  On 32-bit x86 add ``-msse2 -mfpmath=sse`` (x87 registers keep
+excess precision otherwise).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+ROOT = Path(__file__).resolve().parent.parent
+NATIVE_DIR = ROOT / "native"
+BANK_RESOURCE = "gait_bank.json"
+PLATFORM = "linux64"
+GENERATION_TOOL = "hexgait nativebuild"
+
+# The compiler flags that matter for bit-for-bit equality with the Python models:
+# -ffp-contract=off (no fused multiply-add), -fno-fast-math (IEEE semantics, no reassociation).
+CFLAGS = (
+    "-std=c99",
+    "-O2",
+    "-fPIC",
+    "-shared",
+    "-fvisibility=hidden",
+    "-ffp-contract=off",
+    "-fno-fast-math",
+    "-Wall",
+    "-I.",
+)
+LIBS = ("-lm",)
+COMMON_FILES = ("fmu_common.c", "fmu_common.h", "fmi2/fmi2Functions.h", "fmi2/fmi2FunctionTypes.h", "fmi2/fmi2TypesPlatform.h", "fmi2/README.md")
+
+
+class NativeBuildError(RuntimeError):
+    """The native FMUs could not be built; the message says which step failed and why."""
+
+
+@dataclass(frozen=True)
+class NativeModel:
+    """What goes into one native FMU."""
+
+    model: str  # model identifier, FMU file stem
+    slave_script: str  # the pythonfmu slave in fmu_src/ whose table this FMU shares
+    slave_module: str
+    table_name: str
+    runtime_package: str  # the slave's runtime package (staged so its table can be imported)
+    sources: tuple[str, ...]  # C files compiled (relative to native/)
+    headers: tuple[str, ...]
+    needs_bank: bool
+    description: str
+
+
+CONTROLLER = NativeModel(
+    "GaitController",
+    "hexgait_controller_fmu.py",
+    "hexgait_controller_fmu",
+    "CONTROLLER_TABLE",
+    "hexgait_gc_runtime",
+    ("fmu_common.c", "gait_controller_fmu.c", "rbf_network.c", "bank_json.c"),
+    ("rbf_network.h",),
+    True,
+    "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): "
+    "RBF network bank, native C build (no Python; online learning not included)",
+)
+PLANT = NativeModel(
+    "HexapodPlant",
+    "hexgait_plant_fmu.py",
+    "hexgait_plant_fmu",
+    "PLANT_TABLE",
+    "hexgait_plant_runtime",
+    ("fmu_common.c", "hexapod_plant_fmu.c", "hexapod_plant.c"),
+    ("hexapod_plant.h",),
+    False,
+    "Static-stability hexapod of Dynamic gait pattern generation with reinforcement learning (IFAC 2005), "
+    "one gait step per gait_period, native C build (no Python)",
+)
+MODELS = (CONTROLLER, PLANT)
+
+
+# -- the variable tables -------------------------------------------------------------------------
+
+_TABLE_SNIPPET = """
+import dataclasses, importlib, json, sys
+sys.path.insert(0, sys.argv[1])
+mod = importlib.import_module(sys.argv[2])
+print(json.dumps([dataclasses.asdict(s) for s in getattr(mod, sys.argv[3])]))
+"""
+
+
+def load_table(model: NativeModel) -> list[dict[str, Any]]:
+    """The pythonfmu slave's variable table as dicts (name, kind, causality, start, description, lo, hi).
+
+    The slave script imports its runtime package (which exists only inside the FMU), so the
+    package is staged the way the pythonfmu build stages it and the table is read in a child
+    process: nothing of the slave stays in this process's ``sys.modules``.
+    """
+    from fmu_src import packaging
+
+    recipe = {r.model: r for r in packaging.RECIPES}[model.model]
+    with tempfile.TemporaryDirectory(prefix="hexgait_table_") as tmp:
+        packaging.stage_runtime(recipe, Path(tmp))
+        shutil.copy2(ROOT / "fmu_src" / model.slave_script, Path(tmp) / model.slave_script)
+        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+        proc = subprocess.run(
+            [sys.executable, "-c", _TABLE_SNIPPET, tmp, model.slave_module, model.table_name],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp,
+        )
+    if proc.returncode != 0:
+        raise NativeBuildError(f"cannot read {model.table_name} from fmu_src/{model.slave_script}:\n{proc.stderr}")
+    return json.loads(proc.stdout)
+
+
+def _variability(row: dict) -> str:
+    # The rules of fmu_support.make_variable: parameters fixed; Booleans, Integers and outputs discrete.
+    if row["causality"] == "parameter":
+        return "fixed"
+    if row["kind"] in ("Boolean", "Integer") or row["causality"] == "output":
+        return "discrete"
+    return "continuous"
+
+
+def _start_text(row: dict) -> str:
+    v = row["start"]
+    if row["kind"] == "Boolean":
+        return "true" if v else "false"
+    if row["kind"] == "Integer":
+        return str(int(v))
+    return repr(float(v))
+
+
+def model_description_xml(model: NativeModel, table: list[dict], guid: str) -> str:
+    """modelDescription.xml for one native FMU (value reference = table row index, as pythonfmu)."""
+    caps = {
+        "modelIdentifier": model.model,
+        "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "false",
+        "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0",
+        "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    }
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="2.0" modelName="{model.model}" guid="{guid}" '
+        f'description={quoteattr(model.description)} author="hexgait" version="1.0" '
+        f'generationTool="{GENERATION_TOOL}" variableNamingConvention="structured" numberOfEventIndicators="0">',
+        "  <CoSimulation " + " ".join(f'{k}="{v}"' for k, v in caps.items()) + ">",
+        "    <SourceFiles>",
+        *[f'      <File name="{s}"/>' for s in model.sources],
+        "    </SourceFiles>",
+        "  </CoSimulation>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="Refused calls and bad values (always logged)"/>',
+        '    <Category name="logAll" description="Informational messages (with loggingOn)"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0.0" stopTime="100.0" stepSize="0.5"/>',
+        "  <ModelVariables>",
+    ]
+    outputs = []
+    for vr, row in enumerate(table):
+        attrs = f'name="{row["name"]}" valueReference="{vr}" description={quoteattr(row["description"])} causality="{row["causality"]}"'
+        attrs += f' variability="{_variability(row)}"'
+        if row["causality"] == "output":
+            attrs += ' initial="exact"'
+            outputs.append(vr + 1)
+        typ = f'start="{_start_text(row)}"'
+        if row["kind"] == "Real":
+            if row.get("lo") is not None:
+                typ += f' min="{row["lo"]:.16g}"'
+            if row.get("hi") is not None:
+                typ += f' max="{row["hi"]:.16g}"'
+        lines += [f"    <!-- {vr + 1} -->", f"    <ScalarVariable {attrs}>", f'      <{row["kind"]} {typ}/>', "    </ScalarVariable>"]
+    lines += ["  </ModelVariables>", "  <ModelStructure>"]
+    if outputs:
+        lines.append("    <Outputs>")
+        # Outputs change only inside doStep, never when an input is set: no direct feedthrough.
+        lines += [f'      <Unknown index="{i}" dependencies=""/>' for i in outputs]
+        lines.append("    </Outputs>")
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _c_double(v: float | None) -> str:
+    return "0.0" if v is None else repr(float(v))
+
+
+def variables_header(model: NativeModel, table: list[dict], guid: str) -> str:
+    """``<model>_variables.h``: the C view of the variable table (generated, do not edit)."""
+    kinds = {"Real": "VT_REAL", "Integer": "VT_INTEGER", "Boolean": "VT_BOOLEAN"}
+    causes = {"parameter": "CAUS_PARAMETER", "input": "CAUS_INPUT", "output": "CAUS_OUTPUT"}
+    guard = f"HEXGAIT_{model.model.upper()}_VARIABLES_H"
+    out = [
+        f"/* {model.model}: the variable table, generated by gait_controller/nativebuild.py from",
+        f" * {model.table_name} in fmu_src/{model.slave_script}.  Do not edit: rebuild instead. */",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        "",
+        '#include "fmu_common.h"',
+        "",
+        f'#define MODEL_IDENTIFIER_STR "{model.model}"',
+        f'#define MODEL_GUID "{guid}"',
+        f"#define NUM_VARIABLES {len(table)}",
+        "",
+    ]
+    out += [f"#define VR_{row['name']} {vr}" for vr, row in enumerate(table)]
+    out += ["", "static const VarInfo VARIABLES[NUM_VARIABLES] = {"]
+    for row in table:
+        start = float(row["start"]) if row["kind"] == "Real" else float(int(row["start"]))
+        lo, hi = row.get("lo"), row.get("hi")
+        out.append(
+            f"    {{{_c_string(row['name'])}, {kinds[row['kind']]}, {causes[row['causality']]}, {repr(start)}, "
+            f"{_c_string(row['description'])}, {int(lo is not None)}, {int(hi is not None)}, {_c_double(lo)}, {_c_double(hi)}}},"
+        )
+    out += ["};", "", f"#if NUM_VARIABLES > FMU_MAX_VARS", "#error raise FMU_MAX_VARS in fmu_common.h", "#endif", "", "#endif", ""]
+    return "\n".join(out)
+
+
+def build_description_xml(model: NativeModel) -> str:
+    """sources/buildDescription.xml (the FMI 3.0 schema, which FMI 2.0.4 adopts for sources/)."""
+    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in model.sources)
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<fmiBuildDescription fmiVersion="3.0">\n'
+        f'  <BuildConfiguration modelIdentifier="{model.model}" description="shared library for any platform with a C99 compiler">\n'
+        f'    <SourceFileSet language="C99" compilerOptions="{" ".join(f for f in CFLAGS if f not in ("-shared", "-fPIC", "-I.", "-Wall"))}">\n'
+        f"{files}\n"
+        '      <IncludeDirectory name="."/>\n'
+        "    </SourceFileSet>\n"
+        '    <Library name="m" description="the C maths library (link with -lm where it is separate)"/>\n'
+        "  </BuildConfiguration>\n"
+        "</fmiBuildDescription>\n"
+    )
+
+
+def compile_command(model: NativeModel, output: str, cc: str = "cc") -> list[str]:
+    """The compiler command, run inside ``sources/`` (the same one documentation/rebuild.txt shows)."""
+    return [cc, *CFLAGS, "-o", output, *model.sources, *LIBS]
+
+
+def _guid(model: NativeModel, table: list[dict], bank_bytes: bytes | None) -> str:
+    """Deterministic: the same sources, table and bank give the same GUID (and the same FMU)."""
+    h = hashlib.sha256()
+    h.update(model.model.encode())
+    h.update(json.dumps(table, sort_keys=True).encode())
+    for rel in sorted(set(model.sources + model.headers + COMMON_FILES)):
+        h.update(rel.encode())
+        h.update((NATIVE_DIR / rel).read_bytes())
+    if bank_bytes is not None:
+        h.update(bank_bytes)
+    return "{" + str(uuid.UUID(h.hexdigest()[:32])) + "}"
+
+
+def _zip_dir(src: Path, dest: Path) -> None:
+    """Deterministic zip: sorted entries, fixed timestamps."""
+    tmp = dest.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(p for p in src.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(src).as_posix(), date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, path.read_bytes())
+    os.replace(tmp, dest)
+
+
+def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | Path | None = None, cc: str | None = None) -> Path:
+    """Build one native FMU into ``out_dir`` and return its path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cc = cc or os.environ.get("CC") or "cc"
+    if shutil.which(cc) is None:
+        raise NativeBuildError(f"no C compiler: {cc!r} not found on PATH (set CC to your compiler)")
+    bank_bytes = None
+    if model.needs_bank:
+        if bank_path is None:
+            raise NativeBuildError(f"{model.model}.fmu needs a bank of trained networks (bank_path)")
+        bank_bytes = Path(bank_path).read_bytes()
+    table = load_table(model)
+    guid = _guid(model, table, bank_bytes)
+    with tempfile.TemporaryDirectory(prefix=f"hexgait_native_{model.model}_") as tmp:
+        root = Path(tmp) / "fmu"
+        src = root / "sources"
+        (src / "fmi2").mkdir(parents=True)
+        for rel in model.sources + model.headers + COMMON_FILES:
+            shutil.copy2(NATIVE_DIR / rel, src / rel)
+        (src / f"{model.model}_variables.h").write_text(variables_header(model, table, guid), encoding="utf-8")
+        (src / "buildDescription.xml").write_text(build_description_xml(model), encoding="utf-8")
+        (root / "modelDescription.xml").write_text(model_description_xml(model, table, guid), encoding="utf-8")
+        so = f"{model.model}.so"
+        cmd = compile_command(model, so, cc)
+        doc = root / "documentation"
+        doc.mkdir()
+        (doc / "rebuild.txt").write_text(
+            f"Rebuild the {model.model} shared library from sources/ (run inside sources/):\n\n    {' '.join(compile_command(model, so))}\n\n"
+            "and put it at binaries/<platform>/" + model.model + ".so (.dll on Windows, .dylib on macOS).\n"
+            "Keep -ffp-contract=off and leave out -ffast-math: results then match the Python models bit for bit.\n",
+            encoding="utf-8",
+        )
+        proc = subprocess.run(cmd, cwd=src, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise NativeBuildError(f"compiling {model.model} failed:\n$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+        binaries = root / "binaries" / PLATFORM
+        binaries.mkdir(parents=True)
+        shutil.move(str(src / so), binaries / so)
+        if model.needs_bank:
+            (root / "resources").mkdir()
+            (root / "resources" / BANK_RESOURCE).write_bytes(bank_bytes)
+        dest = out_dir / f"{model.model}.fmu"
+        _zip_dir(root, dest)
+    return dest
+
+
+def build_native(out_dir: str | Path, bank_path: str | Path, cc: str | None = None) -> dict[str, Path]:
+    """Both native FMUs into ``out_dir``: ``{"GaitController": path, "HexapodPlant": path}``."""
+    return {m.model: build_native_fmu(m, out_dir, bank_path if m.needs_bank else None, cc) for m in MODELS}

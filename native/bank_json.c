@@ -1,0 +1,554 @@
+/* Reading the trained bank (resources/bank.json) in C: a small JSON reader and the bank checks.
+ *
+ * The controller FMU carries the very JSON file the pythonfmu controller reads, so both builds run
+ * the same weights.  The reader is purpose-built: it keeps the whole document as a tree (the bank is
+ * small), reports the line and column of a syntax error, and its checks follow
+ * gait_controller/bank.py (same keys, same limits), each message naming the file, the place and the
+ * bad value.  Numbers are converted by strtod, which glibc and the MSVC runtime round correctly, so
+ * the shortest round-trip reprs Python writes come back as the very same doubles; the decimal point
+ * is swapped for the C locale's own first, so a host that called setlocale() cannot change them.
+ */
+#include "rbf_network.h"
+
+#include <errno.h>
+#include <locale.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef enum { J_NULL, J_FALSE, J_TRUE, J_NUMBER, J_STRING, J_ARRAY, J_OBJECT } JType;
+
+typedef struct JValue {
+    JType type;
+    double num;
+    char *str;             /* J_STRING */
+    int n;                 /* J_ARRAY, J_OBJECT: number of items */
+    struct JValue *items;  /* J_ARRAY, J_OBJECT */
+    char **keys;           /* J_OBJECT */
+} JValue;
+
+typedef struct {
+    const char *s;
+    size_t len, pos;
+    int depth;
+    char err[256];
+} JParser;
+
+#define J_MAX_DEPTH 64
+
+static void j_free(JValue *v) {
+    int i;
+    if (v->type == J_STRING) free(v->str);
+    if (v->type == J_ARRAY || v->type == J_OBJECT) {
+        for (i = 0; i < v->n; i++) {
+            j_free(&v->items[i]);
+            if (v->type == J_OBJECT) free(v->keys[i]);
+        }
+        free(v->items);
+        free(v->keys);
+    }
+    v->type = J_NULL;
+}
+
+static void j_error(JParser *p, const char *what) {
+    size_t i;
+    int line = 1, col = 1;
+    if (p->err[0]) return; /* keep the first error */
+    for (i = 0; i < p->pos && i < p->len; i++) {
+        if (p->s[i] == '\n') {
+            line++;
+            col = 1;
+        } else {
+            col++;
+        }
+    }
+    /* The wording of Python's json.JSONDecodeError, so both builds report a broken file alike. */
+    snprintf(p->err, sizeof p->err, "%s: line %d column %d (char %lu)", what, line, col, (unsigned long)p->pos);
+}
+
+static void j_skip_ws(JParser *p) {
+    while (p->pos < p->len) {
+        char c = p->s[p->pos];
+        if (c == ' ' || c == '\t' || c == '\n' || c == '\r') p->pos++;
+        else break;
+    }
+}
+
+static int j_literal(JParser *p, const char *word) {
+    size_t n = strlen(word);
+    if (p->len - p->pos >= n && memcmp(p->s + p->pos, word, n) == 0) {
+        p->pos += n;
+        return 1;
+    }
+    return 0;
+}
+
+static int j_parse_value(JParser *p, JValue *out);
+
+static int j_hex4(JParser *p, unsigned *cp) {
+    unsigned v = 0;
+    int k;
+    if (p->len - p->pos < 4) return 0;
+    for (k = 0; k < 4; k++) {
+        char c = p->s[p->pos + k];
+        v <<= 4;
+        if (c >= '0' && c <= '9') v |= (unsigned)(c - '0');
+        else if (c >= 'a' && c <= 'f') v |= (unsigned)(c - 'a' + 10);
+        else if (c >= 'A' && c <= 'F') v |= (unsigned)(c - 'A' + 10);
+        else return 0;
+    }
+    p->pos += 4;
+    *cp = v;
+    return 1;
+}
+
+static int j_parse_string(JParser *p, char **out) {
+    /* The decoded text is never longer than the raw text. */
+    size_t start = ++p->pos, cap, n = 0;
+    char *buf;
+    size_t end = start;
+    while (end < p->len && p->s[end] != '"') end += p->s[end] == '\\' ? 2 : 1;
+    cap = end - start + 1;
+    buf = (char *)malloc(cap + 4);
+    if (!buf) {
+        j_error(p, "out of memory");
+        return 0;
+    }
+    for (;;) {
+        char c;
+        if (p->pos >= p->len) {
+            free(buf);
+            j_error(p, "Unterminated string");
+            return 0;
+        }
+        c = p->s[p->pos++];
+        if (c == '"') break;
+        if ((unsigned char)c < 0x20) {
+            p->pos--;
+            free(buf);
+            j_error(p, "Invalid control character in string");
+            return 0;
+        }
+        if (c != '\\') {
+            buf[n++] = c;
+            continue;
+        }
+        if (p->pos >= p->len) {
+            free(buf);
+            j_error(p, "Unterminated string");
+            return 0;
+        }
+        c = p->s[p->pos++];
+        switch (c) {
+        case '"': buf[n++] = '"'; break;
+        case '\\': buf[n++] = '\\'; break;
+        case '/': buf[n++] = '/'; break;
+        case 'b': buf[n++] = '\b'; break;
+        case 'f': buf[n++] = '\f'; break;
+        case 'n': buf[n++] = '\n'; break;
+        case 'r': buf[n++] = '\r'; break;
+        case 't': buf[n++] = '\t'; break;
+        case 'u': {
+            unsigned cp;
+            if (!j_hex4(p, &cp)) {
+                free(buf);
+                j_error(p, "Invalid \\uXXXX escape");
+                return 0;
+            }
+            /* Non-ASCII text is never compared by the bank checks; keep it as UTF-8 anyway
+             * (a lone surrogate becomes U+FFFD). */
+            if (cp >= 0xD800 && cp <= 0xDFFF) cp = 0xFFFD;
+            if (cp < 0x80) {
+                buf[n++] = (char)cp;
+            } else if (cp < 0x800) {
+                buf[n++] = (char)(0xC0 | (cp >> 6));
+                buf[n++] = (char)(0x80 | (cp & 0x3F));
+            } else {
+                buf[n++] = (char)(0xE0 | (cp >> 12));
+                buf[n++] = (char)(0x80 | ((cp >> 6) & 0x3F));
+                buf[n++] = (char)(0x80 | (cp & 0x3F));
+            }
+            break;
+        }
+        default:
+            p->pos--;
+            free(buf);
+            j_error(p, "Invalid \\escape");
+            return 0;
+        }
+    }
+    buf[n] = '\0';
+    *out = buf;
+    return 1;
+}
+
+static int j_parse_number(JParser *p, JValue *out) {
+    char tok[64];
+    size_t start = p->pos, n;
+    char point = localeconv()->decimal_point[0];
+    char *end;
+    const char *s = p->s;
+    if (p->pos < p->len && s[p->pos] == '-') p->pos++;
+    if (j_literal(p, "Infinity")) { /* Python's json reads these; the checks refuse them */
+        out->type = J_NUMBER;
+        out->num = s[start] == '-' ? -HUGE_VAL : HUGE_VAL;
+        return 1;
+    }
+    if (p->pos >= p->len || s[p->pos] < '0' || s[p->pos] > '9') {
+        p->pos = start;
+        j_error(p, "Expecting value");
+        return 0;
+    }
+    if (s[p->pos] == '0') p->pos++;
+    else while (p->pos < p->len && s[p->pos] >= '0' && s[p->pos] <= '9') p->pos++;
+    if (p->pos < p->len && s[p->pos] == '.') {
+        p->pos++;
+        if (p->pos >= p->len || s[p->pos] < '0' || s[p->pos] > '9') {
+            j_error(p, "Invalid number");
+            return 0;
+        }
+        while (p->pos < p->len && s[p->pos] >= '0' && s[p->pos] <= '9') p->pos++;
+    }
+    if (p->pos < p->len && (s[p->pos] == 'e' || s[p->pos] == 'E')) {
+        p->pos++;
+        if (p->pos < p->len && (s[p->pos] == '+' || s[p->pos] == '-')) p->pos++;
+        if (p->pos >= p->len || s[p->pos] < '0' || s[p->pos] > '9') {
+            j_error(p, "Invalid number");
+            return 0;
+        }
+        while (p->pos < p->len && s[p->pos] >= '0' && s[p->pos] <= '9') p->pos++;
+    }
+    n = p->pos - start;
+    if (n >= sizeof tok) {
+        p->pos = start;
+        j_error(p, "Number too long");
+        return 0;
+    }
+    memcpy(tok, s + start, n);
+    tok[n] = '\0';
+    {
+        char *dot = strchr(tok, '.');
+        if (dot) *dot = point;
+    }
+    out->type = J_NUMBER;
+    out->num = strtod(tok, &end);
+    return 1;
+}
+
+static int j_parse_container(JParser *p, JValue *out, int is_object) {
+    int cap = 0;
+    char close = is_object ? '}' : ']';
+    out->type = is_object ? J_OBJECT : J_ARRAY;
+    out->n = 0;
+    out->items = NULL;
+    out->keys = NULL;
+    if (++p->depth > J_MAX_DEPTH) {
+        j_error(p, "Nesting too deep");
+        return 0;
+    }
+    p->pos++; /* the opening bracket */
+    j_skip_ws(p);
+    if (p->pos < p->len && p->s[p->pos] == close) {
+        p->pos++;
+        p->depth--;
+        return 1;
+    }
+    for (;;) {
+        char *key = NULL;
+        j_skip_ws(p);
+        if (is_object) {
+            if (p->pos >= p->len || p->s[p->pos] != '"') {
+                j_error(p, "Expecting property name enclosed in double quotes");
+                return 0;
+            }
+            if (!j_parse_string(p, &key)) return 0;
+            j_skip_ws(p);
+            if (p->pos >= p->len || p->s[p->pos] != ':') {
+                free(key);
+                j_error(p, "Expecting ':' delimiter");
+                return 0;
+            }
+            p->pos++;
+        }
+        if (out->n == cap) {
+            int ncap = cap ? 2 * cap : 8;
+            JValue *items = (JValue *)realloc(out->items, sizeof(JValue) * (size_t)ncap);
+            char **keys;
+            if (!items) {
+                free(key);
+                j_error(p, "out of memory");
+                return 0;
+            }
+            out->items = items;
+            keys = (char **)realloc(out->keys, sizeof(char *) * (size_t)ncap);
+            if (!keys) {
+                free(key);
+                j_error(p, "out of memory");
+                return 0;
+            }
+            out->keys = keys;
+            cap = ncap;
+        }
+        out->keys[out->n] = key;
+        out->items[out->n].type = J_NULL;
+        out->n++;
+        if (!j_parse_value(p, &out->items[out->n - 1])) return 0;
+        j_skip_ws(p);
+        if (p->pos < p->len && p->s[p->pos] == ',') {
+            p->pos++;
+            continue;
+        }
+        if (p->pos < p->len && p->s[p->pos] == close) {
+            p->pos++;
+            p->depth--;
+            return 1;
+        }
+        j_error(p, is_object ? "Expecting ',' delimiter or '}'" : "Expecting ',' delimiter or ']'");
+        return 0;
+    }
+}
+
+static int j_parse_value(JParser *p, JValue *out) {
+    char c;
+    out->type = J_NULL;
+    j_skip_ws(p);
+    if (p->pos >= p->len) {
+        j_error(p, "Expecting value");
+        return 0;
+    }
+    c = p->s[p->pos];
+    if (c == '{') return j_parse_container(p, out, 1);
+    if (c == '[') return j_parse_container(p, out, 0);
+    if (c == '"') {
+        out->type = J_STRING;
+        out->str = NULL;
+        if (!j_parse_string(p, &out->str)) {
+            out->type = J_NULL;
+            return 0;
+        }
+        return 1;
+    }
+    if (j_literal(p, "true")) { out->type = J_TRUE; return 1; }
+    if (j_literal(p, "false")) { out->type = J_FALSE; return 1; }
+    if (j_literal(p, "null")) { out->type = J_NULL; return 1; }
+    if (j_literal(p, "NaN")) { out->type = J_NUMBER; out->num = NAN; return 1; }
+    return j_parse_number(p, out);
+}
+
+static const JValue *j_get(const JValue *obj, const char *key) {
+    int i;
+    if (obj->type != J_OBJECT) return NULL;
+    for (i = 0; i < obj->n; i++)
+        if (strcmp(obj->keys[i], key) == 0) return &obj->items[i];
+    return NULL;
+}
+
+/* ---- bank checks -------------------------------------------------------------------------- */
+
+static int fail(char *err, int err_size, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err, (size_t)err_size, fmt, ap);
+    va_end(ap);
+    return -1;
+}
+
+static const char *type_name(const JValue *v) {
+    switch (v->type) {
+    case J_NULL: return "null";
+    case J_TRUE:
+    case J_FALSE: return "bool";
+    case J_NUMBER: return "number";
+    case J_STRING: return "str";
+    case J_ARRAY: return "list";
+    default: return "dict";
+    }
+}
+
+static int is_string(const JValue *v, const char *s) { return v && v->type == J_STRING && strcmp(v->str, s) == 0; }
+
+static int read_rows(const JValue *rows, const char *name, const char *where, int count, double *dst, char *err, int es) {
+    int i, j;
+    for (i = 0; i < count; i++) {
+        const JValue *row = &rows->items[i];
+        if (row->type != J_ARRAY || row->n != RBF_NUM_LEGS)
+            return fail(err, es, "%s: %s row %d has %d values, expected 6", where, name, i + 1,
+                        row->type == J_ARRAY ? row->n : 0);
+        for (j = 0; j < RBF_NUM_LEGS; j++) {
+            const JValue *v = &row->items[j];
+            if (v->type != J_NUMBER)
+                return fail(err, es, "%s: %s row %d holds a non-numeric value (a JSON %s)", where, name, i + 1, type_name(v));
+            if (!isfinite(v->num))
+                return fail(err, es, "%s: %s row %d holds a non-finite value %g", where, name, i + 1, v->num);
+            dst[i * RBF_NUM_LEGS + j] = v->num;
+        }
+    }
+    return 0;
+}
+
+static int read_network(const JValue *d, const char *where, RbfNetwork *net, char *err, int es) {
+    static const char *required[] = {"v_d", "seed", "steps", "converged", "params", "centres", "weights"};
+    const JValue *fmt, *ver, *v_d, *params, *floor, *centres, *weights;
+    char missing[128] = "";
+    size_t k;
+    if (d->type != J_OBJECT) return fail(err, es, "%s: expected a JSON object, got %s", where, type_name(d));
+    fmt = j_get(d, "format");
+    if (!is_string(fmt, "hexgait.network"))
+        return fail(err, es, "%s: 'format' must be 'hexgait.network', got %s", where,
+                    fmt && fmt->type == J_STRING ? fmt->str : (fmt ? type_name(fmt) : "nothing"));
+    ver = j_get(d, "format_version");
+    if (!ver || ver->type != J_NUMBER || ver->num != 1.0)
+        return fail(err, es, "%s: unsupported format_version (this hexgait reads 1)", where);
+    for (k = 0; k < sizeof required / sizeof required[0]; k++) {
+        if (!j_get(d, required[k])) {
+            if (missing[0]) strncat(missing, ", ", sizeof missing - strlen(missing) - 1);
+            strncat(missing, required[k], sizeof missing - strlen(missing) - 1);
+        }
+    }
+    if (missing[0]) return fail(err, es, "%s: missing key(s) %s", where, missing);
+    v_d = j_get(d, "v_d");
+    if (v_d->type != J_NUMBER || !isfinite(v_d->num) || v_d->num < 0.0 || v_d->num > 1.0) {
+        if (v_d->type == J_NUMBER) return fail(err, es, "%s: v_d must be a number in [0, 1], got %.17g", where, v_d->num);
+        return fail(err, es, "%s: v_d must be a number in [0, 1], got a JSON %s", where, type_name(v_d));
+    }
+    params = j_get(d, "params");
+    floor = j_get(params, "activation_floor");
+    if (params->type != J_OBJECT) return fail(err, es, "%s: 'params' must be an object, got %s", where, type_name(params));
+    /* LearnerParams defaults the floor to 0.78 when the key is absent. */
+    if (floor && (floor->type != J_NUMBER || !isfinite(floor->num)))
+        return fail(err, es, "%s: params.activation_floor must be a finite number", where);
+    centres = j_get(d, "centres");
+    weights = j_get(d, "weights");
+    if (centres->type != J_ARRAY) return fail(err, es, "%s: 'centres' must be a list, got %s", where, type_name(centres));
+    if (weights->type != J_ARRAY) return fail(err, es, "%s: 'weights' must be a list, got %s", where, type_name(weights));
+    if (centres->n != weights->n) return fail(err, es, "%s: %d centres but %d weight rows", where, centres->n, weights->n);
+    if (centres->n == 0) return fail(err, es, "%s: the network has no rules", where);
+    net->v_d = v_d->num;
+    net->activation_floor = floor ? floor->num : 0.78;
+    net->rule_count = centres->n;
+    net->centres = (double *)calloc((size_t)centres->n * RBF_NUM_LEGS, sizeof(double));
+    net->weights = (double *)calloc((size_t)centres->n * RBF_NUM_LEGS, sizeof(double));
+    if (!net->centres || !net->weights) return fail(err, es, "%s: out of memory", where);
+    if (read_rows(centres, "centre", where, centres->n, net->centres, err, es)) return -1;
+    if (read_rows(weights, "weight", where, weights->n, net->weights, err, es)) return -1;
+    return 0;
+}
+
+static int read_bank(const JValue *root, const char *path, RbfBank *bank, char *err, int es) {
+    const JValue *fmt = j_get(root, "format"), *ver, *nets;
+    char where[4096 + 64];
+    int i;
+    if (root->type != J_OBJECT || !is_string(fmt, "hexgait.bank"))
+        return fail(err, es, "%s: not a hexgait bank ('format' must be 'hexgait.bank')", path);
+    ver = j_get(root, "format_version");
+    if (!ver || ver->type != J_NUMBER || ver->num != 1.0)
+        return fail(err, es, "%s: unsupported format_version (this hexgait reads 1)", path);
+    nets = j_get(root, "networks");
+    if (!nets || nets->type != J_ARRAY || nets->n == 0) return fail(err, es, "%s: 'networks' must be a non-empty list", path);
+    bank->networks = (RbfNetwork *)calloc((size_t)nets->n, sizeof(RbfNetwork));
+    if (!bank->networks) return fail(err, es, "%s: out of memory", path);
+    bank->count = nets->n;
+    for (i = 0; i < nets->n; i++) {
+        snprintf(where, sizeof where, "%s: networks[%d]", path, i);
+        if (read_network(&nets->items[i], where, &bank->networks[i], err, es)) return -1;
+    }
+    return 0;
+}
+
+/* Learner modes must agree across the bank (one set of learner constants per bank). */
+static int check_modes(const JValue *root, const char *path, char *err, int es) {
+    const JValue *nets = j_get(root, "networks");
+    const char *first = NULL, *other = NULL;
+    int i;
+    for (i = 0; i < nets->n; i++) {
+        const JValue *params = j_get(&nets->items[i], "params");
+        const JValue *mode = params ? j_get(params, "mode") : NULL;
+        const char *m = mode && mode->type == J_STRING ? mode->str : "paper"; /* LearnerParams default */
+        if (!first) first = m;
+        else if (strcmp(first, m) != 0 && !other) other = m;
+    }
+    if (other) {
+        const char *a = strcmp(first, other) < 0 ? first : other, *b = a == first ? other : first;
+        return fail(err, es, "weights resource %s mixes learner modes ['%s', '%s', ...]", path, a, b);
+    }
+    return 0;
+}
+
+/* Stable sort by v_d, as Python's sorted(records, key=v_d): the order decides ties. */
+static void sort_by_speed(RbfBank *bank) {
+    int i, j;
+    for (i = 1; i < bank->count; i++) {
+        RbfNetwork key = bank->networks[i];
+        for (j = i - 1; j >= 0 && bank->networks[j].v_d > key.v_d; j--) bank->networks[j + 1] = bank->networks[j];
+        bank->networks[j + 1] = key;
+    }
+}
+
+int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, char *err, int err_size) {
+    FILE *f;
+    char *text;
+    long size;
+    size_t got;
+    JParser p;
+    JValue root;
+    int rc;
+    char bank_err[1024];
+
+    bank->count = 0;
+    bank->networks = NULL;
+    f = fopen(path, "rb");
+    if (!f) {
+        if (errno == ENOENT) return fail(err, err_size, "weights resource %s is missing (looked for %s)", resource_name, path);
+        return fail(err, err_size, "weights resource %s cannot be read: %s", path, strerror(errno));
+    }
+    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
+        fclose(f);
+        return fail(err, err_size, "weights resource %s cannot be read: %s", path, strerror(errno));
+    }
+    text = (char *)malloc((size_t)size + 1);
+    if (!text) {
+        fclose(f);
+        return fail(err, err_size, "weights resource %s cannot be read: out of memory (%ld bytes)", path, size);
+    }
+    got = fread(text, 1, (size_t)size, f);
+    fclose(f);
+    text[got] = '\0';
+
+    memset(&p, 0, sizeof p);
+    p.s = text;
+    p.len = got;
+    rc = j_parse_value(&p, &root);
+    if (rc) {
+        j_skip_ws(&p);
+        if (p.pos != p.len) {
+            j_error(&p, "Extra data");
+            rc = 0;
+        }
+    }
+    if (!rc) {
+        j_free(&root);
+        free(text);
+        return fail(err, err_size, "weights resource %s is corrupt: not valid JSON (%s)", path, p.err);
+    }
+    rc = read_bank(&root, path, bank, bank_err, (int)sizeof bank_err);
+    if (rc) fail(err, err_size, "weights resource is corrupt: %s", bank_err);
+    else rc = check_modes(&root, path, err, err_size);
+    j_free(&root);
+    free(text);
+    if (rc) rbf_bank_free(bank);
+    else sort_by_speed(bank);
+    return rc;
+}
+
+void rbf_bank_free(RbfBank *bank) {
+    int i;
+    for (i = 0; i < bank->count; i++) {
+        free(bank->networks[i].centres);
+        free(bank->networks[i].weights);
+    }
+    free(bank->networks);
+    bank->networks = NULL;
+    bank->count = 0;
+}

@@ -1,0 +1,135 @@
+/* GaitController.fmu in C: the trained bank's RBF networks behind the FMI interface of DESIGN 4,
+ * doing what fmu_src/hexgait_controller_fmu.py does with learning = false.
+ *
+ * Timing (DESIGN 5): in the doStep that starts at gait boundary k*T the controller reads v_d and
+ * leglim_1..6 and decides the strokes p_1..p_6 of gait step k+1: the bank network trained nearest
+ * to v_d decides (the slower one on a tie); v_d = 0 means stand still, all legs down.  The strokes
+ * show from the end of that doStep on and are held in every other doStep.  At each boundary k > 0
+ * it first shows the Eq. 13 reward of the previous decision, from the stable and dx inputs.
+ *
+ * Online learning is not part of the native build: `learning = true` is refused when it is set.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmu_common.h"
+#include "GaitController_variables.h"
+#include "rbf_network.h"
+
+typedef struct {
+    CommonState c;
+    int has_last;                     /* a decision is being carried out */
+    double last_v_d;                  /* its v_d ... */
+    int last_stance[RBF_NUM_LEGS];    /* ... and strokes: the next reward belongs to it (DESIGN 5) */
+} ControllerState;
+
+const char *const MODEL_ID = MODEL_IDENTIFIER_STR;
+const char *const MODEL_GUID_STR = MODEL_GUID;
+const VarInfo *const MODEL_VARS = VARIABLES;
+const int MODEL_NUM_VARS = NUM_VARIABLES;
+const int MODEL_VR_GAIT_PERIOD = VR_gait_period;
+const size_t MODEL_STATE_SIZE = sizeof(ControllerState);
+
+#define BANK_RESOURCE "gait_bank.json"
+
+static const int VR_P[RBF_NUM_LEGS] = {VR_p_1, VR_p_2, VR_p_3, VR_p_4, VR_p_5, VR_p_6};
+static const int VR_LEGLIM[RBF_NUM_LEGS] = {VR_leglim_1, VR_leglim_2, VR_leglim_3, VR_leglim_4, VR_leglim_5, VR_leglim_6};
+
+void model_instantiate(Instance *inst, const char *resource_dir) {
+    const char *dir = resource_dir ? resource_dir : ".";
+    char *path = (char *)malloc(strlen(dir) + sizeof("/" BANK_RESOURCE));
+    RbfBank *bank = (RbfBank *)calloc(1, sizeof(RbfBank));
+    if (!path || !bank) {
+        free(path);
+        free(bank);
+        strcpy(inst->resource_error, "out of memory while loading the weights resource");
+        return;
+    }
+    sprintf(path, "%s/%s", dir, BANK_RESOURCE);
+    if (rbf_bank_load(path, BANK_RESOURCE, bank, inst->resource_error, (int)sizeof inst->resource_error) != 0) {
+        free(bank);
+    } else {
+        inst->resources = bank;
+        fmu_info(inst, "loaded %d networks from %s", bank->count, path);
+    }
+    free(path);
+}
+
+void model_free_resources(Instance *inst) {
+    if (inst->resources) {
+        rbf_bank_free((RbfBank *)inst->resources);
+        free(inst->resources);
+        inst->resources = NULL;
+    }
+}
+
+const char *model_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size) {
+    (void)inst;
+    if (vr == VR_learning && value != 0.0) {
+        snprintf(buf, size,
+                 "learning = True refused: the native GaitController plays the trained bank only (no online learning); "
+                 "use the pythonfmu GaitController.fmu (hexgait build) for learning = true");
+        return buf;
+    }
+    return NULL;
+}
+
+int model_exit_initialization(Instance *inst, char *buf, size_t size) {
+    ControllerState *s = (ControllerState *)inst->state;
+    (void)buf;
+    (void)size;
+    s->has_last = 0;
+    return 0;
+}
+
+/* gait_controller/reward.py, Eq. 13, the same operations in the same order (pow, exp from libm,
+ * as CPython's float ** and math.exp use them). */
+static double reward_eq13(int stable, double dx, double v_d, const int stance[RBF_NUM_LEGS]) {
+    static volatile double two = 2.0, width = 0.05; /* volatile: keep pow() at run time, as Python */
+    double main_term;
+    int n = 0, j;
+    if (!stable) {
+        int left = stance[0] || stance[1] || stance[2];
+        int right = stance[3] || stance[4] || stance[5];
+        main_term = left && right ? -2.5 : -3.5;
+    } else if (dx == 0.0) {
+        main_term = -2.5;
+    } else {
+        main_term = 5.5 * exp(-pow(dx - v_d, two) / (2.0 * pow(width, two))) + -2.5;
+    }
+    for (j = 0; j < RBF_NUM_LEGS; j++) n += stance[j] ? 1 : 0;
+    return main_term + 0.35 * (double)n;
+}
+
+int model_do_step(Instance *inst, int starts, int ends, long long k, char *buf, size_t size) {
+    ControllerState *s = (ControllerState *)inst->state;
+    const RbfBank *bank = (const RbfBank *)inst->resources;
+    double x[RBF_NUM_LEGS], v_d;
+    int out[RBF_NUM_LEGS], j, rules;
+    (void)ends;
+    (void)buf;
+    (void)size;
+    if (!starts) return 0; /* hold */
+    v_d = s->c.r[VR_v_d];
+    for (j = 0; j < RBF_NUM_LEGS; j++) x[j] = s->c.r[VR_LEGLIM[j]];
+    if (s->has_last) s->c.r[VR_reward] = reward_eq13(s->c.iv[VR_stable], s->c.r[VR_dx], s->last_v_d, s->last_stance);
+    if (v_d == 0.0) {
+        for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = 1; /* stand still: all legs down */
+        rules = 0;
+    } else {
+        const RbfNetwork *net = &bank->networks[rbf_bank_select(bank, v_d)];
+        rbf_output(net, x, out);
+        rules = net->rule_count;
+    }
+    s->has_last = 1;
+    s->last_v_d = v_d;
+    for (j = 0; j < RBF_NUM_LEGS; j++) {
+        s->last_stance[j] = out[j];
+        s->c.iv[VR_P[j]] = out[j];
+    }
+    s->c.iv[VR_rule_count] = rules;
+    s->c.iv[VR_decisions] = (int)(k + 1);
+    return 0;
+}

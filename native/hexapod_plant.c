@@ -1,0 +1,125 @@
+/* See hexapod_plant.h.  Comments "py:" quote the Python line each block mirrors. */
+#include "hexapod_plant.h"
+
+static const int LEFT_LEGS[3] = {0, 1, 2};
+static const int RIGHT_LEGS[3] = {3, 4, 5};
+
+void hex_plant_init(HexPlant *p, double hip_spacing, double max_leglim) {
+    double h = hip_spacing;
+    p->hip_spacing = hip_spacing;
+    p->max_leglim = max_leglim;
+    p->hip_x[0] = h;
+    p->hip_x[1] = 0.0;
+    p->hip_x[2] = -h;
+    p->hip_x[3] = -h;
+    p->hip_x[4] = 0.0;
+    p->hip_x[5] = h;
+    hex_plant_reset(p);
+}
+
+void hex_plant_reset(HexPlant *p) {
+    int i;
+    for (i = 0; i < HEX_NUM_LEGS; i++) {
+        p->leglim[i] = p->max_leglim / 2.0;
+        p->stance[i] = 1;
+        p->leg_ok[i] = 1;
+    }
+    p->x = 0.0;
+    p->steps = 0;
+    p->falls = 0;
+}
+
+double hex_plant_leglim_normalised(const HexPlant *p, int i) { return p->leglim[i] / p->max_leglim; }
+
+/* Python's min()/max() over a list keep the first element unless a later one is strictly
+ * smaller/larger; these do the same, so ties and signed zeros come out identical. */
+static double py_min2(double a, double b) { return b < a ? b : a; }
+static double py_max2(double a, double b) { return b > a ? b : a; }
+
+/* py: centre_line_trace(foot_x, stance) -> (lo, hi) or None (returns 0). */
+static int centre_line_trace(const double feet[HEX_NUM_LEGS], const int stance[HEX_NUM_LEGS], double *lo, double *hi) {
+    double lmin = 0.0, lmax = 0.0, rmin = 0.0, rmax = 0.0;
+    int nl = 0, nr = 0, k;
+    for (k = 0; k < 3; k++) {
+        int i = LEFT_LEGS[k];
+        if (!stance[i]) continue;
+        if (nl == 0) {
+            lmin = lmax = feet[i];
+        } else {
+            lmin = py_min2(lmin, feet[i]);
+            lmax = py_max2(lmax, feet[i]);
+        }
+        nl++;
+    }
+    for (k = 0; k < 3; k++) {
+        int i = RIGHT_LEGS[k];
+        if (!stance[i]) continue;
+        if (nr == 0) {
+            rmin = rmax = feet[i];
+        } else {
+            rmin = py_min2(rmin, feet[i]);
+            rmax = py_max2(rmax, feet[i]);
+        }
+        nr++;
+    }
+    if (nl == 0 || nr == 0) return 0;
+    *lo = (lmin + rmin) / 2.0;
+    *hi = (lmax + rmax) / 2.0;
+    return 1;
+}
+
+void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, HexStepResult *out) {
+    int new_stance[HEX_NUM_LEGS];
+    double feet[HEX_NUM_LEGS];
+    double m = p->max_leglim;
+    double half = p->max_leglim / 2.0;
+    double old_lo = 0.0, old_hi = 0.0, new_lo = 0.0, new_hi = 0.0;
+    double lim_p, lim_l, dx, travel;
+    int has_old, has_new, sply, overlap, i, ndown = 0;
+
+    for (i = 0; i < HEX_NUM_LEGS; i++) {
+        new_stance[i] = (command[i] != 0) && p->leg_ok[i];
+        out->stance[i] = new_stance[i];
+        /* py: hx + lim - half  (left to right) */
+        feet[i] = (p->hip_x[i] + p->leglim[i]) - half;
+    }
+    has_old = centre_line_trace(feet, p->stance, &old_lo, &old_hi);
+    has_new = centre_line_trace(feet, new_stance, &new_lo, &new_hi);
+    p->steps += 1;
+
+    sply = has_new && new_lo <= 0.0 && 0.0 <= new_hi;
+    overlap = has_old && has_new && py_max2(old_lo, new_lo) <= py_min2(old_hi, new_hi);
+    lim_p = has_new ? py_max2(new_hi, 0.0) / m : 0.0;
+    lim_l = 0.0;
+    {
+        double down_min = 0.0;
+        for (i = 0; i < HEX_NUM_LEGS; i++) {
+            if (!new_stance[i]) continue;
+            down_min = ndown == 0 ? p->leglim[i] : py_min2(down_min, p->leglim[i]);
+            ndown++;
+        }
+        if (ndown > 0) lim_l = down_min / m;
+    }
+    out->lim_p = lim_p;
+    out->lim_l = lim_l;
+    out->sply = sply;
+    out->traces_overlap = overlap;
+
+    if (!(sply && overlap)) {
+        p->falls += 1;
+        out->stable = 0;
+        out->dx = 0.0;
+        return;
+    }
+    /* py: dx = min(v_d, lim_p, lim_l) */
+    dx = py_min2(py_min2(v_d, lim_p), lim_l);
+    travel = dx * m;
+    for (i = 0; i < HEX_NUM_LEGS; i++) {
+        /* Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l. */
+        p->leglim[i] = new_stance[i] ? py_max2(p->leglim[i] - travel, 0.0) : m;
+        p->stance[i] = new_stance[i];
+    }
+    p->x += travel;
+    out->stable = 1;
+    out->dx = dx;
+}

@@ -1,0 +1,39 @@
+/* RBF network inference of paper section 3 (Eq. 7-10) and the trained bank, in C.
+ *
+ * A twin of gait_controller/network.py (RBFNetwork.output): activation
+ *   a_i = 1 - (|x0-c0| + |x1-c1| + ... + |x5-c5|) / 6      (summed left to right, as Python does)
+ * set to 0 unless a_i > floor (0.78), then leg j is in power stroke when sum_i w_ij a_i > 0, the
+ * sum running over the rules in order and skipping inactive ones.  Same operations, same order:
+ * bit-for-bit equal results (tests/test_native_controller.py).
+ */
+#ifndef HEXGAIT_RBF_NETWORK_H
+#define HEXGAIT_RBF_NETWORK_H
+
+#define RBF_NUM_LEGS 6
+
+typedef struct {
+    double v_d;              /* the speed the network was trained for */
+    double activation_floor; /* params.activation_floor of the network file */
+    int rule_count;
+    double *centres;         /* rule_count x 6, row-major */
+    double *weights;         /* rule_count x 6, row-major: weights[i*6+j] = w_ij */
+} RbfNetwork;
+
+typedef struct {
+    int count;
+    RbfNetwork *networks; /* sorted as in the file (by v_d) */
+} RbfBank;
+
+/* The commanded configuration for input x (six normalised leglim values): out[j] = 1 for power stroke. */
+void rbf_output(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF_NUM_LEGS]);
+
+/* Index of the network serving speed v_d: the nearest v_d, the first one on a tie. */
+int rbf_bank_select(const RbfBank *bank, double v_d);
+
+/* Read a bank JSON file (format "hexgait.bank", as gait_controller/bank.py writes it), sorted by v_d.
+ * Returns 0 on success; otherwise fills err with the message the pythonfmu controller gives for the
+ * same fault (missing, unreadable, not JSON, not a valid bank), naming the file and the bad value. */
+int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, char *err, int err_size);
+void rbf_bank_free(RbfBank *bank);
+
+#endif
