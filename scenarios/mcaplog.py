@@ -271,6 +271,10 @@ class McapLogger:
                                         f"is not transition-stable; the robot stays where it was")
         self._prev = s
 
+    def message(self, t_ns: int, level: str, text: str) -> None:
+        """A line from outside the model (an FMU's own log, a warning of the runner)."""
+        self.log(t_ns, level, text)
+
     def simulation_failed(self, t_ns: int, message: str) -> None:
         self._failed = True
         self.log(t_ns, "error", message)

@@ -16,6 +16,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Callable
 from typing import Protocol
 
 from .scenario import Scenario, Segment
@@ -45,18 +46,20 @@ class StepOutputs:
 
 
 class CoSimulation(Protocol):
-    """The interface the runner drives; one gait step per :meth:`gait_step`."""
+    """The interface the runner drives.
+
+    The co-simulation owns the stepping loop (the fmpy master has its own): :meth:`run` calls
+    ``on_start(leglim, x)`` once initialised, then ``on_step(outputs)`` after every gait step; it
+    asks ``inputs(k)`` for the external inputs of gait step k (1-based): ``(v_d, leg_ok)``.
+    Exceptions raised by the callbacks (and Ctrl-C) propagate out of :meth:`run`, after the
+    co-simulation has freed its FMUs.
+    """
 
     metadata: dict[str, str]
 
-    def start(self) -> tuple[tuple[float, ...], float]:
-        """Instantiate and initialise; return the start leglim (normalised) and x."""
-
-    def gait_step(self, v_d: float, leg_ok: tuple[bool, ...]) -> StepOutputs:
-        """Set the inputs and advance by one gait period."""
-
-    def close(self) -> None:
-        """Terminate and free the FMUs; safe after a failure and when called twice."""
+    def run(self, steps: int, inputs: Callable[[int], tuple[float, tuple[bool, ...]]],
+            on_start: Callable[[tuple[float, ...], float], None], on_step: Callable[[StepOutputs], None]) -> None:
+        """Run ``steps`` gait steps."""
 
 
 # -- in-process stand-in ---------------------------------------------------------------------------
@@ -80,11 +83,14 @@ class InProcessCoSimulation:
         self.metadata = {"cosimulation": "in-process (no FMUs)"}
         self.plant = None
 
-    def start(self):
+    def run(self, steps, inputs, on_start, on_step) -> None:
         from plant_models import HexapodPlant
 
         self.plant = HexapodPlant()
-        return self.plant.leglim, self.plant.x
+        on_start(self.plant.leglim, self.plant.x)
+        for k in range(1, steps + 1):
+            v_d, leg_ok = inputs(k)
+            on_step(self.gait_step(v_d, leg_ok))
 
     def _network(self, v_d: float):
         return min(self.networks, key=lambda r: (abs(r.v_d - v_d), r.v_d)).network
@@ -95,27 +101,181 @@ class InProcessCoSimulation:
         plant = self.plant
         plant.leg_ok = list(leg_ok)
         x = plant.leglim
-        if self.learner is not None:
+        if self.learner is not None and v_d > 0.0:
             p = self.learner.decide(x)
             rules = self.learner.network.rule_count
         elif v_d == 0.0:
-            p, rules = (True,) * NUM_LEGS, self._network(v_d).rule_count
+            p = (True,) * NUM_LEGS
+            rules = self.learner.network.rule_count if self.learner is not None else 0
         else:
             net = self._network(v_d)
             p, rules = net.output(x), net.rule_count
         res = plant.step(p, v_d)
-        if self.learner is not None:
+        if self.learner is not None and self.learner.has_pending_decision:
             self.learner.reinforce(reward(res.stable, res.dx, v_d, p))
-        return StepOutputs(tuple(p), plant.leglim, plant.x, res.dx, res.stable, plant.falls, rules, res.legs_down)
-
-    def close(self) -> None:
-        self.plant = None
+        # legs_down as the plant FMU reports it: legs in power stroke after the step (after a fall,
+        # the configuration the robot stayed in).
+        return StepOutputs(tuple(p), plant.leglim, plant.x, res.dx, res.stable, plant.falls, rules, sum(plant.stance))
 
 
 # -- the FMUs through the fmpy master ----------------------------------------------------------------
 
-def build_dir_default() -> Path:
-    return Path("build")
+CONTROLLER_FMU = "GaitController.fmu"
+PLANT_FMU = "HexapodPlant.fmu"
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def fmu_metadata(controller: Path, plant: Path) -> dict[str, str]:
+    """GUIDs, sha256 and generation tools of both FMUs, plus the versions of the host side."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from fmpy import read_model_description
+
+    meta: dict[str, str] = {"cosimulation": "fmpy master (scenarios.master)"}
+    for key, path in (("controller", controller), ("plant", plant)):
+        md = read_model_description(str(path))
+        meta[f"{key}_fmu"] = path.name
+        meta[f"{key}_guid"] = md.guid
+        meta[f"{key}_sha256"] = _sha256(path)
+        meta[f"{key}_generation_tool"] = md.generationTool or ""
+        meta[f"{key}_fmi_version"] = md.fmiVersion
+    for dist in ("hexgait", "fmpy", "mcap", "pythonfmu"):
+        try:
+            meta[f"{dist}_version"] = version(dist)
+        except PackageNotFoundError:
+            meta[f"{dist}_version"] = "not installed"
+    meta["python_version"] = sys.version.split()[0]
+    return meta
+
+
+class FmuCoSimulation:
+    """GaitController.fmu + HexapodPlant.fmu through :class:`scenarios.master.CoupledSimulation`.
+
+    The master does the stepping (Gauss-Seidel or Jacobi, h = T / steps_per_gait, DESIGN 5); this
+    adapter only feeds it the scenario's inputs at gait boundaries (v_d to both FMUs, leg_ok_i to
+    the plant), passes the controller's ``learning``/``seed`` parameters, and turns the master's
+    per-gait-step records into :class:`StepOutputs`.  FMU log lines at warning level or worse are
+    handed to ``on_fmu_log(level, text)``.
+    """
+
+    def __init__(self, build_dir: str | Path, algorithm: str = "gauss-seidel", gait_period: float = 1.0,
+                 step_size: float | None = None, learning: bool = False, seed: int = 0,
+                 on_fmu_log: Callable[[str, str], None] | None = None):
+        self.controller = Path(build_dir) / CONTROLLER_FMU
+        self.plant = Path(build_dir) / PLANT_FMU
+        for p in (self.controller, self.plant):
+            if not p.is_file():
+                raise FileNotFoundError(f"FMU not found: {p} (build it with `hexgait build --out {build_dir}`)")
+        self.algorithm = algorithm
+        self.gait_period = gait_period
+        h = step_size if step_size is not None else (gait_period / 2 if algorithm == "jacobi" else gait_period)
+        self.steps_per_gait = max(1, round(gait_period / h))
+        self.learning = learning
+        self.seed = seed
+        self.on_fmu_log = on_fmu_log
+        self.metadata = fmu_metadata(self.controller, self.plant)
+
+    def run(self, steps, inputs, on_start, on_step) -> None:
+        from .master import CoupledSimulation, Observer
+
+        spg = self.steps_per_gait
+        adapter = self
+        last: dict[str, object] = {}
+
+        class Forward(Observer):
+            def simulation_initialized(self, sim, t_ns, values):
+                on_start(tuple(values[f"plant.leglim_{i}"] for i in range(1, NUM_LEGS + 1)), values["plant.x"])
+
+            def gait_step_complete(self, sim, rec):
+                on_step(StepOutputs(tuple(rec.p), tuple(rec.leglim), rec.x, rec.dx, rec.stable, rec.falls,
+                                    rec.rule_count, rec.legs_down))
+
+            def log_message(self, sim, line):
+                if adapter.on_fmu_log is not None and line.status >= 1:  # warning and worse
+                    level = "warning" if line.status == 1 else "error"
+                    adapter.on_fmu_log(level, f"{line.instance} FMU: {line.message}")
+
+        def fmi_inputs(n: int, _t_ns: int) -> dict:
+            # Inputs change only at gait boundaries; send only what changed (fewer FMI calls).
+            if n % spg:
+                return {}
+            v_d, leg_ok = inputs(n // spg + 1) if n // spg < steps else inputs(steps)
+            want = {"v_d": v_d, **{f"leg_ok_{i + 1}": ok for i, ok in enumerate(leg_ok)}}
+            changed = {k: v for k, v in want.items() if last.get(k) != v}
+            last.update(want)
+            return changed
+
+        sim = CoupledSimulation(
+            self.controller, self.plant, algorithm=self.algorithm, steps_per_gait=spg, gait_period=self.gait_period,
+            controller_parameters={"learning": self.learning, "seed": self.seed}, observers=[Forward()],
+        )
+        sim.run(steps, inputs=fmi_inputs)
+
+
+def fmus_stale(build_dir: str | Path, bank_path: Path | None = None) -> list[str]:
+    """Why the FMUs in build_dir need building (empty list: they are up to date).
+
+    An FMU is stale when it is missing or older than a source file packed into it (its slave
+    script, runtime modules, fmu_support) or than the bank it carries.
+    """
+    from fmu_src.packaging import HERE, RECIPES, ROOT
+
+    reasons = []
+    for r in RECIPES:
+        fmu = Path(build_dir) / f"{r.model}.fmu"
+        if not fmu.is_file():
+            reasons.append(f"{fmu} is missing")
+            continue
+        sources = [HERE / r.script, HERE / "fmu_support.py"] + [ROOT / m for m in r.modules]
+        if r.needs_bank and bank_path is not None:
+            sources.append(bank_path)
+        newer = [str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)
+                 for p in sources if p.stat().st_mtime > fmu.stat().st_mtime]
+        if newer:
+            reasons.append(f"{fmu.name} is older than {', '.join(newer)}")
+    return reasons
+
+
+def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = False) -> list[str]:
+    """Build both FMUs (training the bank first, or reusing its cache) if missing or stale.
+
+    Uses the same functions as ``hexgait build --out BUILD_DIR`` with its defaults.  Returns the
+    reasons it built (empty: nothing to do).
+    """
+    from fmu_src.packaging import build_fmus
+    from gait_controller.bankbuild import BankConfig, build_bank
+
+    build_dir = Path(build_dir)
+    reasons = fmus_stale(build_dir)
+    if not reasons:
+        # Also stale if the bank's cache key changed (learner or plant code edited): the bank
+        # build below then trains anew; a cache hit costs a file read.
+        bank = build_bank(BankConfig(), build_dir / "cache", progress=progress)
+        reasons = fmus_stale(build_dir, bank.path)
+        if not reasons:
+            return []
+    else:
+        bank = None
+    if announce:
+        print(f"building the FMUs in {build_dir}: {'; '.join(reasons)}", file=sys.stderr, flush=True)
+    if bank is None:
+        bank = build_bank(BankConfig(), build_dir / "cache", progress=progress)
+    build_fmus(build_dir, bank.path)
+    return reasons
+
+
+def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | Path = "build",
+                  progress: bool = True, announce: bool = False) -> RunResult:
+    """``hexgait run``: build the FMUs if needed, run the scenario through the fmpy master, log it."""
+    ensure_fmus(build_dir, progress=progress, announce=announce)
+    cosim = FmuCoSimulation(build_dir, scenario.algorithm, scenario.gait_period, scenario.step_size,
+                            scenario.learning, scenario.seed)
+    return run_scenario(scenario, cosim, out=out, progress=progress)
 
 
 # -- the run -------------------------------------------------------------------------------------
@@ -216,49 +376,68 @@ def run_scenario(
     obs.append(bar)
     t_ns = 0
     n = 0
-    started = time.perf_counter()
+    started = False
+    wall_start = time.perf_counter()
     try:
         if out is not None:
             logger = McapLogger(out, scene=scenario.log_scene if log_scene is None else log_scene)
             obs.insert(0, logger)
-        leglim, x = cosim.start()
-        start = RunStart(scenario, tuple(leglim), float(x), dict(cosim.metadata))
-        for o in obs:
-            o.simulation_initialized(start)
-        for n, (v_d, leg_ok) in enumerate(scenario.profile(), start=1):
+        profile = scenario.profile()
+        meta = dict(cosim.metadata)
+        if hasattr(cosim, "on_fmu_log"):
+            # FMU log lines (warnings, errors) go to the observers at the current simulation time.
+            def on_fmu_log(level: str, text: str) -> None:
+                for o in obs:
+                    if hasattr(o, "message"):
+                        o.message(t_ns, level, text)
+
+            cosim.on_fmu_log = on_fmu_log
+
+        def inputs(k: int) -> tuple[float, tuple[bool, ...]]:
+            return profile[k - 1]
+
+        def on_start(leglim, x) -> None:
+            nonlocal started
+            started = True
+            start = RunStart(scenario, tuple(leglim), float(x), meta)
+            for o in obs:
+                o.simulation_initialized(start)
+
+        def on_step(o_: StepOutputs) -> None:
+            nonlocal n, t_ns
+            n += 1
             t_ns = time_ns(n - 1, scenario.gait_period)
-            o_ = cosim.gait_step(v_d, leg_ok)
+            v_d, leg_ok = profile[n - 1]
             step = make_step(n, scenario.gait_period, v_d, o_.p, o_.leglim, o_.x, o_.dx, o_.stable, o_.falls,
                              o_.rule_count, leg_ok, o_.legs_down)
             t_ns = step.t_ns
             result.steps.append(step)
             for o in obs:
                 o.step_complete(step)
+
+        cosim.run(scenario.steps, inputs, on_start, on_step)
         result.checks = evaluate(scenario, result.steps)
         summary = result.summary()
         summary["expectations"] = "hold" if result.ok else "FAILED: " + "; ".join(c.name for c in result.failed_checks)
         for o in obs:
             o.simulation_finished(t_ns, summary)
     except KeyboardInterrupt:
-        result.error = f"interrupted (Ctrl-C) during gait step {n} of {scenario.steps}"
+        result.error = f"interrupted (Ctrl-C) during gait step {n + 1} of {scenario.steps}"
         for o in obs:
             o.simulation_failed(t_ns, result.error)
         raise
     except Exception as e:
-        where = f"gait step {n} (t = {t_ns / 1e9:g} s)" if n else "start-up"
+        where = f"gait step {n + 1} (t = {t_ns / 1e9:g} s)" if started else "start-up"
         result.error = f"co-simulation failed at {where}: {type(e).__name__}: {e}"
         for o in obs:
             o.simulation_failed(t_ns, result.error)
         result.checks = evaluate(scenario, result.steps)
         raise RunError(result.error, result) from e
     finally:
-        result.seconds = time.perf_counter() - started
+        result.seconds = time.perf_counter() - wall_start
         bar.close()
-        try:
-            cosim.close()
-        finally:
-            if logger is not None:
-                logger.close()
+        if logger is not None:
+            logger.close()
     return result
 
 

@@ -1,0 +1,73 @@
+"""hexgait run: one scenario through the two FMUs (fmpy master), logged to MCAP, expectations checked."""
+
+from __future__ import annotations
+
+HELP = "run a scenario (TOML) through the two FMUs, write an MCAP log, check its expectations"
+
+import argparse
+import json
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario TOML file, or the name of a library scenario (e.g. speed-ramp)")
+    p.add_argument("--out", default=None, help="MCAP log to write (default build/runs/<scenario name>.mcap)")
+    p.add_argument("--build-dir", default="build", help="where the FMUs are (built there if missing or stale; default build)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def result_dict(result) -> dict:
+    return {
+        "scenario": result.scenario.name,
+        "out": str(result.out) if result.out else None,
+        "ok": result.ok,
+        "error": result.error,
+        "summary": result.summary(),
+        "seconds": result.seconds,
+        "checks": [c.to_dict() for c in result.checks],
+        "failed": [c.name for c in result.failed_checks],
+    }
+
+
+def format_result(result) -> str:
+    s = result.summary()
+    lines = [
+        f"scenario {s['scenario']!r}: {s['steps']} of {result.scenario.steps} gait steps in {result.seconds:.1f} s, "
+        f"{s['falls']} falls, x {s['x']:.1f} units, mean dx {s['mean_dx']:.3f}, {s['rules']} rules",
+    ]
+    if result.error:
+        lines.append(f"RUN FAILED: {result.error}")
+    for c in result.checks:
+        lines.append(f"  [{'ok' if c.ok else 'FAILED'}] {c.name}: {c.detail}")
+    if not result.checks:
+        lines.append("  (no expectations in the scenario)")
+    if result.out:
+        lines.append(f"log: {result.out}")
+    if result.ok:
+        lines.append("expectations hold")
+    elif result.failed_checks:
+        lines.append("expectations FAILED: " + "; ".join(c.name for c in result.failed_checks))
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from scenarios.runner import RunError, run_with_fmus
+    from scenarios.scenario import ScenarioError, load_scenario, resolve_scenario_path
+
+    from ..cli import CliError
+
+    try:
+        scenario = load_scenario(resolve_scenario_path(args.scenario))
+    except ScenarioError as e:
+        raise CliError(str(e)) from None
+    out = Path(args.out) if args.out else Path(args.build_dir) / "runs" / f"{scenario.name}.mcap"
+    try:
+        result = run_with_fmus(scenario, out, Path(args.build_dir), progress=not args.no_progress)
+    except RunError as e:
+        result = e.result
+    print(json.dumps(result_dict(result)) if args.json else format_result(result))
+    if result.error:
+        return 3
+    return 0 if result.ok else 1
