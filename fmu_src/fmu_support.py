@@ -48,6 +48,7 @@ class VarSpec:
     ``kind`` is Real, Integer or Boolean; ``causality`` is input, output or parameter.  Booleans and
     Integers are discrete; outputs are declared ``initial="exact"`` with ``start`` as their value until
     the first gait step; parameters are ``fixed`` (set before initialisation, never after).
+    ``unit`` ends the description in brackets (pythonfmu 0.7.0 writes no unit attribute).
     ``lo``/``hi`` are the legal range of a Real: written to the model description, and an input or
     parameter outside it is refused, never silently used.
     """
@@ -56,9 +57,15 @@ class VarSpec:
     kind: str
     causality: str
     start: Any
-    description: str
+    meaning: str
+    unit: str  # "s", "length units", "1" (dimensionless), "count", "boolean"
     lo: float | None = None
     hi: float | None = None
+
+    @property
+    def description(self) -> str:
+        """What the model description shows: the meaning, then the unit in brackets."""
+        return f"{self.meaning} [{self.unit}]"
 
     @property
     def is_input(self) -> bool:
@@ -85,7 +92,7 @@ class VarSpec:
             return
         v = float(value)
         if not math.isfinite(v) or (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
-            raise Refusal(f"{self.name} = {v!r} refused: must be {self.range_text()} ({self.description})")
+            raise Refusal(f"{self.name} = {v!r} refused: must be {self.range_text()} ({self.meaning})")
 
 
 class RangedReal(Real):
@@ -133,11 +140,11 @@ def make_variable(spec: VarSpec, getter: Callable[[], Any], setter: Callable[[An
 
 def table_markdown(table: list[VarSpec]) -> str:
     """The table as markdown (README and docstrings are generated from the same rows)."""
-    rows = ["| name | causality | type | start | description |", "|---|---|---|---|---|"]
+    rows = ["| name | causality | type | start | unit | meaning |", "|---|---|---|---|---|---|"]
     for s in table:
-        rng = f" [{s.lo:g}, {s.hi:g}]" if s.lo is not None and s.hi is not None else ""
+        rng = f" [{s.lo:g}, {s.hi:g}]" if s.lo is not None and s.hi is not None else (f" >= {s.lo:g}" if s.lo is not None else "")
         start = str(s.start).lower() if isinstance(s.start, bool) else repr(s.start)
-        rows.append(f"| `{s.name}` | {s.causality} | {s.kind}{rng} | {start} | {s.description} |")
+        rows.append(f"| `{s.name}` | {s.causality} | {s.kind}{rng} | {start} | {s.unit} | {s.meaning} |")
     return "\n".join(rows)
 
 

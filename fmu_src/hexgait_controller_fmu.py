@@ -52,20 +52,20 @@ STAND_STILL = (True,) * 6
 
 # The one variable table of this FMU: registration, checks, docs and README are driven by it.
 CONTROLLER_TABLE: list[VarSpec] = (
-    [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step, fraction of max_leglim (0 = stand still, all legs down)", 0.0, 1.0)]
-    + [VarSpec(f"leglim_{i}", "Real", "input", 0.5, f"leg {i} remaining backward travel from the plant, normalised by max_leglim, dimensionless", 0.0, 1.0) for i in LEGS]
+    [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step as a fraction of max_leglim; 0 = stand still, all legs down", "1", 0.0, 1.0)]
+    + [VarSpec(f"leglim_{i}", "Real", "input", 0.5, f"leg {i} remaining backward travel from the plant, normalised by max_leglim", "1", 0.0, 1.0) for i in LEGS]
     + [
-        VarSpec("stable", "Boolean", "input", True, "the plant's last transition was stable (for the online-learning reward, Eq. 13)"),
-        VarSpec("dx", "Real", "input", 0.0, "the plant's furthering of the last gait step, normalised by max_leglim (for the reward, Eq. 13)", 0.0, 1.0),
+        VarSpec("stable", "Boolean", "input", True, "the plant's last transition was stable (for the online-learning reward, Eq. 13)", "boolean"),
+        VarSpec("dx", "Real", "input", 0.0, "the plant's furthering of the last gait step, normalised by max_leglim (for the reward, Eq. 13)", "1", 0.0, 1.0),
     ]
-    + [VarSpec(f"p_{i}", "Boolean", "output", True, f"stroke of leg {i} in the next configuration: true = power stroke (stance), false = return stroke") for i in LEGS]
+    + [VarSpec(f"p_{i}", "Boolean", "output", True, f"stroke of leg {i} in the next configuration: true = power stroke (stance), false = return stroke", "boolean") for i in LEGS]
     + [
-        VarSpec("rule_count", "Integer", "output", 0, "rules in the network in use, count (0 while standing still on the bank)"),
-        VarSpec("decisions", "Integer", "output", 0, "gait decisions made so far (gait boundaries passed), count"),
-        VarSpec("reward", "Real", "output", 0.0, "Eq. 13 reward of the previous decision, from the stable/dx inputs, dimensionless"),
-        VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step, s (must be positive)", 0.0, None),
-        VarSpec("learning", "Boolean", "parameter", False, "true: online reinforcement learning from scratch; false: play the trained bank"),
-        VarSpec("seed", "Integer", "parameter", 0, "seed of the learner's random numbers (initial rules, new-rule jitter, exploration)"),
+        VarSpec("rule_count", "Integer", "output", 0, "rules in the network in use (0 while standing still on the bank)", "count"),
+        VarSpec("decisions", "Integer", "output", 0, "gait decisions made so far (gait boundaries passed)", "count"),
+        VarSpec("reward", "Real", "output", 0.0, "Eq. 13 reward of the previous decision, from the stable and dx inputs", "1"),
+        VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step (must be positive)", "s", 0.0, None),
+        VarSpec("learning", "Boolean", "parameter", False, "true: online reinforcement learning from scratch; false: play the trained bank", "boolean"),
+        VarSpec("seed", "Integer", "parameter", 0, "seed of the learner's random numbers (initial rules, new-rule jitter, exploration)", "1"),
     ]
 )
 

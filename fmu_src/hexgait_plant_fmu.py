@@ -36,23 +36,23 @@ LEG_WORDS = ("left-front", "left-middle", "left-rear", "right-rear", "right-midd
 
 # The one variable table of this FMU: registration, checks, docs and README are driven by it.
 PLANT_TABLE: list[VarSpec] = (
-    [VarSpec(f"p_{i}", "Boolean", "input", True, f"commanded stroke of leg {i} ({LEG_WORDS[i - 1]}): true = power stroke (stance), false = return stroke") for i in LEGS]
-    + [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step, fraction of max_leglim (1 = 1 max_leglim per step), Eq. 5", 0.0, 1.0)]
-    + [VarSpec(f"leg_ok_{i}", "Boolean", "input", True, f"leg {i} can bear load (false: commanded down, it stays in the air)") for i in LEGS]
-    + [VarSpec(f"leglim_{i}", "Real", "output", 0.5, f"leg {i} remaining backward travel, normalised by max_leglim (1 = foremost), dimensionless", 0.0, 1.0) for i in LEGS]
+    [VarSpec(f"p_{i}", "Boolean", "input", True, f"commanded stroke of leg {i} ({LEG_WORDS[i - 1]}): true = power stroke (stance), false = return stroke", "boolean") for i in LEGS]
+    + [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step as a fraction of max_leglim (Eq. 5)", "1", 0.0, 1.0)]
+    + [VarSpec(f"leg_ok_{i}", "Boolean", "input", True, f"leg {i} can bear load; false = commanded down, it stays in the air", "boolean") for i in LEGS]
+    + [VarSpec(f"leglim_{i}", "Real", "output", 0.5, f"leg {i} remaining backward travel, normalised by max_leglim (1 = foremost position)", "1", 0.0, 1.0) for i in LEGS]
     + [
-        VarSpec("x", "Real", "output", 0.0, "body position along the walk, length units (same units as max_leglim)"),
-        VarSpec("dx", "Real", "output", 0.0, "furthering of the last gait step, normalised by max_leglim, Eq. 4", 0.0, 1.0),
-        VarSpec("stable", "Boolean", "output", True, "the last transition was stable (str, Eq. 3); false = the robot fell and did not move"),
-        VarSpec("falls", "Integer", "output", 0, "unstable transitions since the start, count"),
-        VarSpec("steps", "Integer", "output", 0, "gait steps since the start, count"),
-        VarSpec("lim_p", "Real", "output", 0.0, "front end of the new support polygon's centre-line trace, normalised by max_leglim (0 if none), Eq. 5"),
-        VarSpec("lim_l", "Real", "output", 0.0, "least remaining travel of the stance legs, normalised by max_leglim (0 if none), Eq. 5"),
-        VarSpec("legs_down", "Integer", "output", 6, "legs in power stroke after the last gait step, count"),
-        VarSpec("sply", "Boolean", "output", True, "the centre of gravity lies in the last tried support polygon (configuration stability, Eq. 2)"),
-        VarSpec("hip_spacing", "Real", "parameter", 12.0, "distance between neighbouring hips along the body, length units", 0.0, None),
-        VarSpec("max_leglim", "Real", "parameter", 10.0, "full backward travel of a leg, length units (must be positive)", 0.0, None),
-        VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step, s (must be positive)", 0.0, None),
+        VarSpec("x", "Real", "output", 0.0, "body position along the walk (units of max_leglim)", "length units"),
+        VarSpec("dx", "Real", "output", 0.0, "furthering of the last gait step, normalised by max_leglim (Eq. 4)", "1", 0.0, 1.0),
+        VarSpec("stable", "Boolean", "output", True, "the last transition was stable (str, Eq. 3); false = the robot fell and did not move", "boolean"),
+        VarSpec("falls", "Integer", "output", 0, "unstable transitions since the start", "count"),
+        VarSpec("steps", "Integer", "output", 0, "gait steps since the start", "count"),
+        VarSpec("lim_p", "Real", "output", 0.0, "front end of the new support polygon's centre-line trace, normalised by max_leglim; 0 if none (Eq. 5)", "1"),
+        VarSpec("lim_l", "Real", "output", 0.0, "least remaining travel of the stance legs, normalised by max_leglim; 0 if none (Eq. 5)", "1"),
+        VarSpec("legs_down", "Integer", "output", 6, "legs in power stroke after the last gait step", "count"),
+        VarSpec("sply", "Boolean", "output", True, "the centre of gravity lies in the last tried support polygon (configuration stability, Eq. 2)", "boolean"),
+        VarSpec("hip_spacing", "Real", "parameter", 12.0, "distance between neighbouring hips along the body", "length units", 0.0, None),
+        VarSpec("max_leglim", "Real", "parameter", 10.0, "full backward travel of a leg (must be positive)", "length units", 0.0, None),
+        VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step (must be positive)", "s", 0.0, None),
     ]
 )
 

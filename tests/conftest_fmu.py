@@ -1,0 +1,126 @@
+"""Shared helpers of the FMU tests (tests/test_fmu_*.py): one build per test session, small drivers.
+
+The FMUs are built once per pytest process into a session temp directory, with a small bank
+(speeds 0.1, 0.4, 0.9: the paper's three) so that the suite stays fast; the default 12-speed bank
+is what `hexgait build` trains.  Test modules import the ``fmus`` fixture from here.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gait_controller.bankbuild import BankConfig, build_bank
+from scenarios.master import CONNECTIONS, CONTROLLER, PLANT, FmuInstance
+
+TEST_SPEEDS = (0.1, 0.4, 0.9)
+_BUILT: dict[str, Path] = {}
+
+
+def build_test_fmus(base: Path) -> dict[str, Path]:
+    """Build once per process (a module-level cache, so every test module shares one build)."""
+    if not _BUILT:
+        from fmu_src.packaging import build_fmus
+
+        bank = build_bank(BankConfig(speeds=TEST_SPEEDS), base / "cache", progress=False)
+        _BUILT.update(build_fmus(base, bank.path))
+        _BUILT["bank"] = bank.path
+    return dict(_BUILT)
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    return build_test_fmus(tmp_path_factory.mktemp("fmus"))
+
+
+class Pair:
+    """Controller + plant stepped by hand, Gauss-Seidel with h = T (for state and learning tests)."""
+
+    def __init__(self, fmus: dict[str, Path], controller_parameters=None, v_d: float = 0.9, names=("controller", "plant")):
+        self.c = FmuInstance(fmus["GaitController"], names[0])
+        self.p = FmuInstance(fmus["HexapodPlant"], names[1])
+        self.v_d = v_d
+        self.n = 0
+        self.initialize(controller_parameters or {})
+
+    def initialize(self, controller_parameters) -> None:
+        self.c.initialize(controller_parameters, {"v_d": self.v_d})
+        self.p.initialize({}, {"v_d": self.v_d})
+        self.c_out, self.p_out = self.c.names("output"), self.p.names("output")
+
+    def step(self, count: int = 1) -> list[dict]:
+        """count gait steps; per step the controller's decision and everything the plant shows."""
+        out = []
+        for _ in range(count):
+            t = float(self.n)
+            leg = self.p.get(self.p_out)
+            self.c.set({inp: leg[o] for s, o, d, inp in CONNECTIONS if d == CONTROLLER})
+            self.c.do_step(t, 1.0)
+            ctl = self.c.get(self.c_out)
+            self.p.set({inp: ctl[o] for s, o, d, inp in CONNECTIONS if d == PLANT})
+            self.p.do_step(t, 1.0)
+            out.append({"controller": ctl, "plant": self.p.get(self.p_out)})
+            self.n += 1
+        return out
+
+    def close(self) -> None:
+        self.c.close()
+        self.p.close()
+
+
+# libcosim (a third-party C++ master) runs in a child process: it loads the FMUs with its own FMI
+# library, and a crash there must fail one test, not the whole session.
+LIBCOSIM_SCRIPT = r"""
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimSlave import CosimLocalSlave
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimEnums import CosimVariableType
+from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
+
+a = json.loads(sys.argv[1])
+log_output_level(CosimLogLevel.ERROR)
+per_gait, steps, v_d = a["per_gait"], a["gait_steps"], a["v_d"]
+period_ns = 1_000_000_000
+ex = CosimExecution.from_step_size(period_ns // per_gait)
+c = ex.add_local_slave(CosimLocalSlave(fmu_path=a["controller"], instance_name="controller"))
+p = ex.add_local_slave(CosimLocalSlave(fmu_path=a["plant"], instance_name="plant"))
+
+def refs(index):
+    return {v.name.decode(): (v.reference, v.type) for v in ex.slave_variables(index)}
+
+cv, pv = refs(c), refs(p)
+# connect_* return the C status (0 = success), *_initial_value a bool.
+codes = []
+for i in range(1, 7):
+    codes.append(ex.connect_boolean_variables(c, cv[f"p_{i}"][0], p, pv[f"p_{i}"][0]))
+    codes.append(ex.connect_real_variables(p, pv[f"leglim_{i}"][0], c, cv[f"leglim_{i}"][0]))
+codes.append(ex.connect_boolean_variables(p, pv["stable"][0], c, cv["stable"][0]))
+codes.append(ex.connect_real_variables(p, pv["dx"][0], c, cv["dx"][0]))
+ok = all(code == 0 for code in codes)
+ok &= ex.real_initial_value(c, cv["v_d"][0], v_d)
+ok &= ex.real_initial_value(p, pv["v_d"][0], v_d)
+assert ok, "libcosim refused a connection or initial value"
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+records = []
+for k in range(1, steps + 1):
+    assert ex.step(per_gait), f"libcosim step failed at gait step {k}"
+    stroke = obs.last_boolean_values(c, [cv[f"p_{i}"][0] for i in range(1, 7)])
+    leglim = obs.last_real_values(p, [pv[f"leglim_{i}"][0] for i in range(1, 7)])
+    x, dx = obs.last_real_values(p, [pv["x"][0], pv["dx"][0]])
+    stable = obs.last_boolean_values(p, [pv["stable"][0]])[0]
+    records.append([[bool(s) for s in stroke], list(leglim), x, dx, bool(stable)])
+print(json.dumps(records))
+"""
+
+
+def run_libcosim(fmus: dict[str, Path], v_d: float, gait_steps: int, per_gait: int = 2) -> list:
+    args = {"controller": str(fmus["GaitController"]), "plant": str(fmus["HexapodPlant"]), "v_d": v_d, "gait_steps": gait_steps, "per_gait": per_gait}
+    proc = subprocess.run([sys.executable, "-c", LIBCOSIM_SCRIPT, json.dumps(args)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, f"libcosim run failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
+    return json.loads(proc.stdout.strip().splitlines()[-1])
