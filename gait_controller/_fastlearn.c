@@ -1,0 +1,776 @@
+/*
+ * hexgait fast path: the whole paper-mode training loop of gait_controller.training.train() for
+ * one seed, in C, bit for bit.
+ *
+ * Everything here mirrors a Python function operation by operation, in the same order, so that
+ * IEEE double arithmetic gives the very same bits:
+ *
+ *   rng_*            random.Random(seed): MT19937 seeded by init_by_array with the 32-bit words of
+ *                    |seed|, random() = (a >> 5, b >> 6) 53-bit construction, gauss() = Box-Muller
+ *                    with the cached second value, uniform(a, b) = a + (b - a) * random()
+ *   plant_step       plant_models.hexapod.HexapodPlant.step (all legs able to bear load)
+ *   reward           gait_controller.reward.reward (Eq. 13)
+ *   largest_sv       gait_controller.network.largest_singular_value (cyclic Jacobi on W^T W)
+ *   decide/reinforce gait_controller.learner.GaitLearner
+ *
+ * Python's min()/max() keep the first of equal values (that matters for -0.0 vs 0.0), so they are
+ * mirrored by py_min/py_max, never fmin/fmax.  pow(x, 2.0) goes through a volatile pointer
+ * because the compiler would otherwise turn it into x * x, while Python calls libm's pow.
+ *
+ * Speed comes from plain C plus two latency tricks that do not change a single operation:
+ *   - the normal draws of one seed are made ahead, GBUF at a time, in a tight loop (the
+ *     processor overlaps consecutive Box-Muller pairs); uniform draws, made only while building
+ *     the two initial rules, come before the first normal draw, so the stream order is unchanged;
+ *   - fl_train_batch runs up to MAX_LANES seeds in lockstep and interleaves their Jacobi
+ *     rotations, whose long dependency chains (divide, square root) otherwise leave the
+ *     processor idle.
+ *
+ * Build flags (gait_controller/fastpath.py): -O2 -ffp-contract=off, never -ffast-math: a fused
+ * multiply-add or a reassociated sum would change the last bits and, after a few thousand steps,
+ * the decisions.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define NLEGS 6
+#define MT_N 624
+#define MT_M 397
+#define GBUF 256 /* even: Box-Muller makes pairs */
+#define MAX_LANES 8
+
+/* ---- random.Random ------------------------------------------------------------------------ */
+
+typedef struct {
+    uint32_t mt[MT_N];
+    uint32_t tempered[MT_N]; /* the outputs of the current state, tempered */
+    int mti;
+    int has_gauss;
+    double gauss_next;
+    /* replay mode: draws supplied by the caller (gait_controller.rng.ReplaySource semantics) */
+    const double *draws;
+    long ndraws;
+    long pos;
+    int exhausted;
+    double twopi;
+    /* standard normal values made ahead (buffered mode, training only); gpos..glen unread */
+    int buffered;
+    int gpos, glen;
+    double gbuf[GBUF];
+} rng_t;
+
+static void mt_init_genrand(rng_t *r, uint32_t s) {
+    r->mt[0] = s;
+    for (int i = 1; i < MT_N; i++) {
+        r->mt[i] = (uint32_t)(1812433253U * (r->mt[i - 1] ^ (r->mt[i - 1] >> 30)) + (uint32_t)i);
+    }
+    r->mti = MT_N;
+}
+
+static void mt_init_by_array(rng_t *r, const uint32_t *key, int key_length) {
+    mt_init_genrand(r, 19650218U);
+    int i = 1, j = 0;
+    int k = (MT_N > key_length ? MT_N : key_length);
+    uint32_t *mt = r->mt;
+    for (; k; k--) {
+        mt[i] = (uint32_t)((mt[i] ^ ((mt[i - 1] ^ (mt[i - 1] >> 30)) * 1664525U)) + key[j] + (uint32_t)j);
+        i++;
+        j++;
+        if (i >= MT_N) {
+            mt[0] = mt[MT_N - 1];
+            i = 1;
+        }
+        if (j >= key_length) j = 0;
+    }
+    for (k = MT_N - 1; k; k--) {
+        mt[i] = (uint32_t)((mt[i] ^ ((mt[i - 1] ^ (mt[i - 1] >> 30)) * 1566083941U)) - (uint32_t)i);
+        i++;
+        if (i >= MT_N) {
+            mt[0] = mt[MT_N - 1];
+            i = 1;
+        }
+    }
+    mt[0] = 0x80000000U;
+}
+
+/* The reference genrand_int32 regenerates the state every 624 words and tempers each word as it
+ * is taken.  Here the regeneration and the tempering of all 624 words are done in one go, with
+ * the table lookup mag01[y & 1] written as a mask: the same words, in the same order, but in
+ * loops the compiler can run several words per instruction. */
+static void mt_generate(rng_t *r) {
+    uint32_t *mt = r->mt;
+    int kk;
+    for (kk = 0; kk < MT_N - MT_M; kk++) {
+        uint32_t y = (mt[kk] & 0x80000000U) | (mt[kk + 1] & 0x7fffffffU);
+        mt[kk] = mt[kk + MT_M] ^ (y >> 1) ^ ((0U - (y & 0x1U)) & 0x9908b0dfU);
+    }
+    for (; kk < MT_N - 1; kk++) {
+        uint32_t y = (mt[kk] & 0x80000000U) | (mt[kk + 1] & 0x7fffffffU);
+        mt[kk] = mt[kk + (MT_M - MT_N)] ^ (y >> 1) ^ ((0U - (y & 0x1U)) & 0x9908b0dfU);
+    }
+    uint32_t y = (mt[MT_N - 1] & 0x80000000U) | (mt[0] & 0x7fffffffU);
+    mt[MT_N - 1] = mt[MT_M - 1] ^ (y >> 1) ^ ((0U - (y & 0x1U)) & 0x9908b0dfU);
+    for (kk = 0; kk < MT_N; kk++) {
+        uint32_t t = mt[kk];
+        t ^= (t >> 11);
+        t ^= (t << 7) & 0x9d2c5680U;
+        t ^= (t << 15) & 0xefc60000U;
+        t ^= (t >> 18);
+        r->tempered[kk] = t;
+    }
+    r->mti = 0;
+}
+
+static inline uint32_t mt_genrand_uint32(rng_t *r) {
+    if (r->mti >= MT_N) mt_generate(r);
+    return r->tempered[r->mti++];
+}
+
+static inline double rng_random(rng_t *r) {
+    uint32_t a = mt_genrand_uint32(r) >> 5, b = mt_genrand_uint32(r) >> 6;
+    return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0);
+}
+
+static double replay_next(rng_t *r) {
+    if (r->pos >= r->ndraws) {
+        r->exhausted = 1;
+        return 0.0;
+    }
+    return r->draws[r->pos++];
+}
+
+static double rng_uniform(rng_t *r, double lo, double hi) {
+    if (r->draws) return replay_next(r);
+    /* a uniform draw after normals were made ahead would take the wrong place in the stream */
+    if (r->buffered && r->glen) r->exhausted = 2;
+    r->pos++;
+    return lo + (hi - lo) * rng_random(r);
+}
+
+/* Refill the buffer: exactly the z values that successive gauss() calls would compute.  In
+ * passes (uniforms, then logs, then the pairs), so that the library calls of neighbouring pairs
+ * overlap in the processor; each value is computed by the same operations as in gauss(). */
+static void rng_refill(rng_t *r) {
+    int i = 0;
+    if (r->has_gauss) { /* a cached second value comes first */
+        r->gbuf[i++] = r->gauss_next;
+        r->has_gauss = 0;
+    }
+    double u1[GBUF / 2], g[GBUF / 2], cs[GBUF / 2], sn[GBUF / 2];
+    int np = (GBUF - i) / 2;
+    for (int k = 0; k < np; k++) {
+        u1[k] = rng_random(r);
+        g[k] = rng_random(r);
+    }
+    for (int k = 0; k < np; k++) g[k] = log(1.0 - g[k]);
+    for (int k = 0; k < np; k++) g[k] = sqrt(-2.0 * g[k]);
+    for (int k = 0; k < np; k++) {
+        double x2pi = u1[k] * r->twopi;
+        cs[k] = cos(x2pi);
+        sn[k] = sin(x2pi);
+    }
+    for (int k = 0; k < np; k++) {
+        r->gbuf[i + 2 * k] = cs[k] * g[k];
+        r->gbuf[i + 2 * k + 1] = sn[k] * g[k];
+    }
+    r->gpos = 0;
+    r->glen = i + 2 * np;
+}
+
+static inline double rng_gauss(rng_t *r, double mu, double sigma) {
+    if (r->draws) return replay_next(r);
+    r->pos++;
+    if (r->buffered) {
+        if (r->gpos >= r->glen) rng_refill(r);
+        return mu + r->gbuf[r->gpos++] * sigma;
+    }
+    double z;
+    if (r->has_gauss) {
+        z = r->gauss_next;
+        r->has_gauss = 0;
+    } else {
+        double x2pi = rng_random(r) * r->twopi;
+        double g2rad = sqrt(-2.0 * log(1.0 - rng_random(r)));
+        z = cos(x2pi) * g2rad;
+        r->gauss_next = sin(x2pi) * g2rad;
+        r->has_gauss = 1;
+    }
+    return mu + z * sigma;
+}
+
+static void rng_seed(rng_t *r, const uint32_t *key, int nkey, double twopi) {
+    static const uint32_t zero = 0;
+    memset(r, 0, sizeof *r);
+    if (nkey <= 0) {
+        key = &zero;
+        nkey = 1;
+    }
+    mt_init_by_array(r, key, nkey);
+    r->twopi = twopi;
+}
+
+/* Test hook: a stream of draws, kinds[i] = 0 random(), 1 uniform(a[i], b[i]), 2 gauss(a[i], b[i]). */
+int fl_rng_stream(const uint32_t *key, int nkey, double twopi, long n, const int *kinds, const double *a,
+                  const double *b, double *out) {
+    rng_t *r = malloc(sizeof *r);
+    if (!r) return -1;
+    rng_seed(r, key, nkey, twopi);
+    for (long i = 0; i < n; i++) {
+        switch (kinds[i]) {
+            case 0: out[i] = rng_random(r); break;
+            case 1: out[i] = rng_uniform(r, a[i], b[i]); break;
+            default: out[i] = rng_gauss(r, a[i], b[i]); break;
+        }
+    }
+    free(r);
+    return 0;
+}
+
+/* ---- Python's min/max on two floats ------------------------------------------------------- */
+
+static inline double py_min(double cur, double v) { return (v < cur) ? v : cur; }
+static inline double py_max(double cur, double v) { return (v > cur) ? v : cur; }
+
+/* ---- parameters and results (mirrored by ctypes structures in fastpath.py) ---------------- */
+
+typedef struct {
+    double activation_floor;
+    double new_rule_below;
+    double centre_noise_sd;
+    double weight_noise_sd;
+    double gamma_factor;
+    double weight_clip;
+    int initial_rules;
+    int noise_on_inactive_rules;
+    /* plant */
+    double hip_spacing;
+    double max_leglim;
+    /* reward (gait_controller.reward constants; gauss_denominator = 2.0 * GAUSS_WIDTH**2) */
+    double no_side_support;
+    double both_sides_fell;
+    double no_furthering;
+    double gauss_peak;
+    double gauss_offset;
+    double gauss_denominator;
+    double per_leg_down;
+    /* training */
+    double dx_tolerance;
+    int max_steps;
+    int window;
+    double twopi; /* random.TWOPI */
+} fl_params;
+
+typedef struct {
+    int steps;
+    int converged;
+    int rules;
+    int window_legs_down; /* sum of legs down over the last min(window, steps) decisions */
+    int window_len;
+    long draws_used;
+    int error; /* 0 ok, 1 out of memory, 2 replay ran out of draws, 3 output buffer too small,
+                  4 a uniform draw after the normals had started (stream order) */
+} fl_result;
+
+/* ---- network ------------------------------------------------------------------------------ */
+
+typedef struct {
+    double *c; /* rules x 6 */
+    double *w; /* rules x 6 */
+    int n, cap;
+} net_t;
+
+static int net_grow(net_t *net) {
+    if (net->n < net->cap) return 0;
+    int cap = net->cap ? net->cap * 2 : 64;
+    double *c = realloc(net->c, sizeof(double) * NLEGS * (size_t)cap);
+    if (!c) return -1;
+    net->c = c;
+    double *w = realloc(net->w, sizeof(double) * NLEGS * (size_t)cap);
+    if (!w) return -1;
+    net->w = w;
+    net->cap = cap;
+    return 0;
+}
+
+static inline double raw_activation(const double *c, const double *x) {
+    return 1.0 - (fabs(x[0] - c[0]) + fabs(x[1] - c[1]) + fabs(x[2] - c[2]) + fabs(x[3] - c[3]) +
+                  fabs(x[4] - c[4]) + fabs(x[5] - c[5])) /
+                     6.0;
+}
+
+/* ---- largest singular value: network.largest_singular_value, same order of operations ----- */
+
+/* The Gram matrices of up to VL seeds side by side: a[p][q][lane].  Every lane's matrix is
+ * computed exactly as alone; the layout only lets the compiler do several lanes per instruction
+ * (the same IEEE operations, so the same bits). */
+#define VL MAX_LANES
+typedef struct {
+    double a[NLEGS][NLEGS][VL];
+} mat6v;
+
+static void gram_lane(mat6v *A, int l, const double *rows, int n) {
+    double g[NLEGS][NLEGS];
+    for (int p = 0; p < NLEGS; p++)
+        for (int q = 0; q < NLEGS; q++) g[p][q] = 0.0;
+    for (int i = 0; i < n; i++) {
+        const double *r = rows + (size_t)i * NLEGS;
+        for (int p = 0; p < NLEGS; p++) {
+            double rp = r[p];
+            if (rp != 0.0) {
+                for (int q = p; q < NLEGS; q++) g[p][q] += rp * r[q];
+            }
+        }
+    }
+    for (int p = 0; p < NLEGS; p++)
+        for (int q = 0; q < NLEGS; q++) A->a[p][q][l] = q >= p ? g[p][q] : g[q][p];
+}
+
+/* _jacobi_eigenvalues for lanes 0..k-1 of A (the rest ignored); out[l] = sqrt(max eigenvalue). */
+static void largest_sv_lanes(mat6v *A, int k, double *out) {
+    int on[VL];
+    for (int l = 0; l < VL; l++) on[l] = l < k;
+    for (int l = k; l < VL; l++) /* idle lanes: harmless numbers, results masked off */
+        for (int p = 0; p < NLEGS; p++)
+            for (int q = 0; q < NLEGS; q++) A->a[p][q][l] = p == q ? 1.0 : 0.0;
+    for (int sweep = 0; sweep < 50; sweep++) {
+        double off[VL], scale[VL];
+        for (int l = 0; l < VL; l++) off[l] = scale[l] = 0.0;
+        for (int p = 0; p < NLEGS; p++)
+            for (int q = p + 1; q < NLEGS; q++)
+                for (int l = 0; l < VL; l++) off[l] += A->a[p][q][l] * A->a[p][q][l];
+        for (int p = 0; p < NLEGS; p++)
+            for (int l = 0; l < VL; l++) scale[l] += A->a[p][p][l] * A->a[p][p][l];
+        int any = 0;
+        for (int l = 0; l < VL; l++) {
+            if (on[l] && (off[l] <= 1e-30 * scale[l] || off[l] == 0.0)) on[l] = 0;
+            any |= on[l];
+        }
+        if (!any) break;
+        for (int p = 0; p < NLEGS - 1; p++) {
+            for (int q = p + 1; q < NLEGS; q++) {
+                double c[VL], s[VL];
+                long act[VL]; /* all ones = rotate this lane (Python: skip when a[p][q] == 0) */
+                int any_act = 0;
+                for (int l = 0; l < VL; l++) {
+                    act[l] = (on[l] && A->a[p][q][l] != 0.0) ? -1L : 0L;
+                    any_act |= (int)(act[l] & 1);
+                }
+                if (!any_act) continue;
+                for (int l = 0; l < VL; l++) {
+                    double apq = A->a[p][q][l];
+                    double theta = (A->a[q][q][l] - A->a[p][p][l]) / (2.0 * apq);
+                    double t = copysign(1.0, theta) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                    c[l] = 1.0 / sqrt(t * t + 1.0);
+                    s[l] = t * c[l];
+                }
+                for (int kk = 0; kk < NLEGS; kk++) {
+                    for (int l = 0; l < VL; l++) {
+                        double akp = A->a[kk][p][l], akq = A->a[kk][q][l];
+                        double np = c[l] * akp - s[l] * akq;
+                        double nq = s[l] * akp + c[l] * akq;
+                        A->a[kk][p][l] = act[l] ? np : akp;
+                        A->a[kk][q][l] = act[l] ? nq : akq;
+                    }
+                }
+                for (int kk = 0; kk < NLEGS; kk++) {
+                    for (int l = 0; l < VL; l++) {
+                        double apk = A->a[p][kk][l], aqk = A->a[q][kk][l];
+                        double np = c[l] * apk - s[l] * aqk;
+                        double nq = s[l] * apk + c[l] * aqk;
+                        A->a[p][kk][l] = act[l] ? np : apk;
+                        A->a[q][kk][l] = act[l] ? nq : aqk;
+                    }
+                }
+            }
+        }
+    }
+    for (int l = 0; l < k; l++) {
+        double m = A->a[0][0][l];
+        for (int i = 1; i < NLEGS; i++) m = py_max(m, A->a[i][i][l]);
+        out[l] = sqrt(m);
+    }
+}
+
+/* Test hook for the singular value alone. */
+double fl_largest_sv(const double *rows, int n) {
+    mat6v A;
+    double out;
+    gram_lane(&A, 0, rows, n);
+    largest_sv_lanes(&A, 1, &out);
+    return out;
+}
+
+/* ---- plant -------------------------------------------------------------------------------- */
+
+typedef struct {
+    double leglim[NLEGS]; /* units */
+    int stance[NLEGS];
+    double hip_x[NLEGS];
+    double m, half;
+} plant_t;
+
+/* centre_line_trace: returns 0 when a side has no stance foot */
+static int trace(const double *feet, const int *st, double *lo, double *hi) {
+    int nl = 0, nr = 0;
+    double minl = 0, maxl = 0, minr = 0, maxr = 0;
+    for (int i = 0; i < 3; i++) {
+        if (!st[i]) continue;
+        if (!nl) {
+            minl = maxl = feet[i];
+        } else {
+            minl = py_min(minl, feet[i]);
+            maxl = py_max(maxl, feet[i]);
+        }
+        nl++;
+    }
+    for (int i = 3; i < 6; i++) {
+        if (!st[i]) continue;
+        if (!nr) {
+            minr = maxr = feet[i];
+        } else {
+            minr = py_min(minr, feet[i]);
+            maxr = py_max(maxr, feet[i]);
+        }
+        nr++;
+    }
+    if (!nl || !nr) return 0;
+    *lo = (minl + minr) / 2.0;
+    *hi = (maxl + maxr) / 2.0;
+    return 1;
+}
+
+static void plant_reset(plant_t *pl, double hip_spacing, double max_leglim) {
+    double h = hip_spacing;
+    double hx[NLEGS] = {h, 0.0, -h, -h, 0.0, h};
+    pl->m = max_leglim;
+    pl->half = max_leglim / 2.0;
+    for (int i = 0; i < NLEGS; i++) {
+        pl->hip_x[i] = hx[i];
+        pl->leglim[i] = max_leglim / 2.0;
+        pl->stance[i] = 1;
+    }
+}
+
+static int plant_step(plant_t *pl, const int *nw, double v_d, double *dx_out) {
+    double feet[NLEGS];
+    for (int i = 0; i < NLEGS; i++) feet[i] = pl->hip_x[i] + pl->leglim[i] - pl->half;
+    double olo, ohi, nlo, nhi;
+    int has_old = trace(feet, pl->stance, &olo, &ohi);
+    int has_new = trace(feet, nw, &nlo, &nhi);
+    int sply = has_new && nlo <= 0.0 && 0.0 <= nhi;
+    int overlap = has_old && has_new && py_max(olo, nlo) <= py_min(ohi, nhi);
+    double lim_p = has_new ? py_max(nhi, 0.0) / pl->m : 0.0;
+    int any = 0;
+    double mn = 0.0;
+    for (int i = 0; i < NLEGS; i++) {
+        if (!nw[i]) continue;
+        mn = any ? py_min(mn, pl->leglim[i]) : pl->leglim[i];
+        any = 1;
+    }
+    double lim_l = any ? mn / pl->m : 0.0;
+    if (!(sply && overlap)) {
+        *dx_out = 0.0;
+        return 0;
+    }
+    double dx = v_d;
+    dx = py_min(dx, lim_p);
+    dx = py_min(dx, lim_l);
+    double travel = dx * pl->m;
+    for (int i = 0; i < NLEGS; i++) {
+        pl->leglim[i] = nw[i] ? py_max(pl->leglim[i] - travel, 0.0) : pl->m;
+        pl->stance[i] = nw[i];
+    }
+    *dx_out = dx;
+    return 1;
+}
+
+/* ---- reward (Eq. 13) ---------------------------------------------------------------------- */
+
+static double (*volatile pow_fn)(double, double) = pow;
+
+static double reward(const fl_params *P, int stable, double dx, double v_d, const int *st) {
+    int count = 0;
+    for (int i = 0; i < NLEGS; i++) count += st[i] ? 1 : 0;
+    double main;
+    if (!stable) {
+        int left = st[0] || st[1] || st[2];
+        int right = st[3] || st[4] || st[5];
+        main = (left && right) ? P->both_sides_fell : P->no_side_support;
+    } else if (dx == 0.0) {
+        main = P->no_furthering;
+    } else {
+        /* CPython float_pow: pow(|d|, 2.0) for a negative base with an even integer exponent */
+        double d = dx - v_d;
+        double sq = (d == 1.0 || d == -1.0) ? 1.0 : pow_fn(fabs(d), 2.0);
+        main = P->gauss_peak * exp(-sq / P->gauss_denominator) + P->gauss_offset;
+    }
+    return main + P->per_leg_down * (double)count;
+}
+
+/* ---- training: one lane = one seed's train() ---------------------------------------------- */
+
+typedef struct {
+    int *stance, *rules, *stable;
+    double *dx, *reward;
+    double *centres, *weights;
+    int cap_rules;
+} fl_outputs;
+
+typedef struct {
+    rng_t rng;
+    net_t net;
+    plant_t pl;
+    double *acts;
+    int acts_cap;
+    double *noise;
+    int noise_cap;
+    int *win;
+    int win_cap;
+    double v_d;
+    int n, run, wsum, converged, err;
+    int st[NLEGS], down, bits, stable;
+    double dx, r;
+    fl_result *res;
+    fl_outputs out;
+} lane_t;
+
+static int ensure_d(double **p, int *cap, int need) {
+    if (*cap >= need) return 0;
+    int c = need * 2;
+    double *q = realloc(*p, sizeof(double) * (size_t)c);
+    if (!q) return -1;
+    *p = q;
+    *cap = c;
+    return 0;
+}
+
+static void lane_free(lane_t *L) {
+    free(L->net.c);
+    free(L->net.w);
+    free(L->acts);
+    free(L->noise);
+    free(L->win);
+}
+
+/* A fresh train(): seed the stream, two random rules (six centre values, then six weights). */
+static int lane_start(lane_t *L, const fl_params *P, double v_d, const uint32_t *key, int nkey,
+                      const double *draws, long ndraws, fl_result *res, const fl_outputs *out) {
+    rng_seed(&L->rng, key, nkey, P->twopi);
+    L->rng.buffered = 1;
+    if (draws) {
+        L->rng.draws = draws;
+        L->rng.ndraws = ndraws;
+    }
+    L->net.n = 0;
+    L->v_d = v_d;
+    L->n = L->run = L->wsum = L->converged = L->err = 0;
+    L->res = res;
+    if (out) L->out = *out;
+    else memset(&L->out, 0, sizeof L->out);
+    memset(res, 0, sizeof *res);
+    if (L->win_cap < P->window) {
+        int *w = realloc(L->win, sizeof(int) * (size_t)P->window);
+        if (!w) return L->err = 1;
+        L->win = w;
+        L->win_cap = P->window;
+    }
+    for (int r = 0; r < P->initial_rules; r++) {
+        if (net_grow(&L->net)) return L->err = 1;
+        double *c = L->net.c + (size_t)L->net.n * NLEGS, *w = L->net.w + (size_t)L->net.n * NLEGS;
+        for (int j = 0; j < NLEGS; j++) c[j] = rng_uniform(&L->rng, 0.0, 1.0);
+        for (int j = 0; j < NLEGS; j++) w[j] = rng_uniform(&L->rng, -P->weight_clip, P->weight_clip);
+        L->net.n++;
+    }
+    if (L->rng.exhausted) return L->err = (L->rng.exhausted == 1 ? 2 : 4);
+    plant_reset(&L->pl, P->hip_spacing, P->max_leglim);
+    return 0;
+}
+
+/* GaitLearner.decide, the plant step and the reward of one gait step. */
+static int lane_decide(lane_t *L, const fl_params *P) {
+    net_t *net = &L->net;
+    double x[NLEGS];
+    for (int i = 0; i < NLEGS; i++) x[i] = L->pl.leglim[i] / L->pl.m;
+    if (ensure_d(&L->acts, &L->acts_cap, net->n + 1)) return L->err = 1;
+    double *acts = L->acts;
+    double mx = 0.0;
+    for (int r = 0; r < net->n; r++) {
+        acts[r] = raw_activation(net->c + (size_t)r * NLEGS, x);
+        mx = r ? py_max(mx, acts[r]) : acts[r];
+    }
+    if (net->n == 0 || mx < P->new_rule_below) {
+        if (net_grow(net)) return L->err = 1;
+        double *c = net->c + (size_t)net->n * NLEGS, *w = net->w + (size_t)net->n * NLEGS;
+        for (int j = 0; j < NLEGS; j++) c[j] = x[j] + rng_gauss(&L->rng, 0.0, P->centre_noise_sd);
+        for (int j = 0; j < NLEGS; j++) w[j] = 0.0;
+        acts[net->n] = raw_activation(c, x);
+        net->n++;
+    }
+    double floor_ = P->activation_floor;
+    double sums[NLEGS] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    for (int r = 0; r < net->n; r++) {
+        double a = acts[r] > floor_ ? acts[r] : 0.0;
+        acts[r] = a;
+        if (a != 0.0) {
+            const double *w = net->w + (size_t)r * NLEGS;
+            for (int j = 0; j < NLEGS; j++) sums[j] += w[j] * a;
+        }
+    }
+    L->down = L->bits = 0;
+    for (int j = 0; j < NLEGS; j++) {
+        L->st[j] = sums[j] > 0.0;
+        L->down += L->st[j];
+        L->bits |= L->st[j] << j;
+    }
+    L->stable = plant_step(&L->pl, L->st, L->v_d, &L->dx);
+    L->r = reward(P, L->stable, L->dx, L->v_d, L->st);
+    return 0;
+}
+
+/* GaitLearner.reinforce with gamma = gamma_factor * sv, then the bookkeeping of train().
+ * Returns 1 when this seed's run is over (converged, out of steps or failed). */
+static int lane_update(lane_t *L, const fl_params *P, double sv) {
+    net_t *net = &L->net;
+    double gamma = P->gamma_factor * sv;
+    double clip = P->weight_clip, sd = P->weight_noise_sd;
+    int need = 0;
+    for (int k = 0; k < net->n; k++)
+        if (!(L->acts[k] == 0.0 && !P->noise_on_inactive_rules)) need += NLEGS;
+    if (ensure_d(&L->noise, &L->noise_cap, need + 1)) {
+        L->err = 1;
+        return 1;
+    }
+    /* the draws in the core's order (rule by rule, leg by leg), made before they are used */
+    if (L->rng.draws) {
+        for (int i = 0; i < need; i++) L->noise[i] = rng_gauss(&L->rng, 0.0, sd);
+    } else { /* the same as need gauss(0.0, sd) calls, taken from the buffer a chunk at a time */
+        rng_t *rg = &L->rng;
+        int i = 0;
+        while (i < need) {
+            if (rg->gpos >= rg->glen) rng_refill(rg);
+            int m = rg->glen - rg->gpos;
+            if (m > need - i) m = need - i;
+            const double *z = rg->gbuf + rg->gpos;
+            for (int j = 0; j < m; j++) L->noise[i + j] = 0.0 + z[j] * sd;
+            rg->gpos += m;
+            i += m;
+        }
+        rg->pos += need;
+    }
+    int used = 0;
+    for (int k = 0; k < net->n; k++) {
+        double a = L->acts[k];
+        if (a == 0.0 && !P->noise_on_inactive_rules) continue;
+        double step = gamma * L->r * a;
+        double *w = net->w + (size_t)k * NLEGS;
+        for (int j = 0; j < NLEGS; j++) {
+            double v = w[j] + step * (L->st[j] ? 1.0 : -1.0) + L->noise[used++];
+            w[j] = v > clip ? clip : (v < -clip ? -clip : v);
+        }
+    }
+    if (L->rng.exhausted) {
+        L->err = L->rng.exhausted == 1 ? 2 : 4;
+        return 1;
+    }
+    int n = L->n;
+    if (L->out.stance) L->out.stance[n] = L->bits;
+    if (L->out.rules) L->out.rules[n] = net->n;
+    if (L->out.stable) L->out.stable[n] = L->stable;
+    if (L->out.dx) L->out.dx[n] = L->dx;
+    if (L->out.reward) L->out.reward[n] = L->r;
+    int slot = n % P->window;
+    if (n >= P->window) L->wsum -= L->win[slot];
+    L->win[slot] = L->down;
+    L->wsum += L->down;
+    L->n = n + 1;
+    L->run = (L->stable && fabs(L->dx - L->v_d) <= P->dx_tolerance) ? L->run + 1 : 0;
+    if (L->run >= P->window) {
+        L->converged = 1;
+        return 1;
+    }
+    return L->n >= P->max_steps;
+}
+
+static void lane_finish(lane_t *L, const fl_params *P) {
+    fl_result *res = L->res;
+    res->steps = L->n;
+    res->converged = L->converged;
+    res->rules = L->net.n;
+    res->window_legs_down = L->wsum;
+    res->window_len = L->n < P->window ? L->n : P->window;
+    res->draws_used = L->rng.pos;
+    res->error = L->err;
+    if (!L->err && (L->out.centres || L->out.weights)) {
+        if (L->net.n > L->out.cap_rules) {
+            res->error = 3;
+        } else {
+            if (L->out.centres) memcpy(L->out.centres, L->net.c, sizeof(double) * NLEGS * (size_t)L->net.n);
+            if (L->out.weights) memcpy(L->out.weights, L->net.w, sizeof(double) * NLEGS * (size_t)L->net.n);
+        }
+    }
+}
+
+/*
+ * n train() runs, `lanes` of them in lockstep (1..MAX_LANES).  Seed i's key words are
+ * keys[key_off[i] .. key_off[i] + nkey[i]); draws (replay, NULL = the seed's stream) and out
+ * (NULL = none) are per seed or NULL.  Results go to res[i]; the return value is the number of
+ * seeds that failed (res[i].error != 0).
+ */
+int fl_train_batch(const fl_params *P, int n, const double *v_d, const uint32_t *keys, const int *key_off,
+                   const int *nkey, const double *const *draws, const long *ndraws, fl_result *res,
+                   const fl_outputs *out, int lanes) {
+    if (P->max_steps < 1 || P->window < 1) return n;
+    if (lanes < 1) lanes = 1;
+    if (lanes > MAX_LANES) lanes = MAX_LANES;
+    lane_t *L = calloc((size_t)lanes, sizeof *L);
+    if (!L) return n;
+    int slot_seed[MAX_LANES];
+    int next = 0, active = 0, failed = 0;
+    for (int l = 0; l < lanes; l++) slot_seed[l] = -1;
+    for (;;) {
+        /* fill idle lanes */
+        for (int l = 0; l < lanes; l++) {
+            while (slot_seed[l] < 0 && next < n) {
+                int i = next++;
+                if (lane_start(&L[l], P, v_d[i], keys + key_off[i], nkey[i], draws ? draws[i] : NULL,
+                               ndraws ? ndraws[i] : 0, &res[i], out ? &out[i] : NULL)) {
+                    lane_finish(&L[l], P);
+                    failed++;
+                    continue;
+                }
+                slot_seed[l] = i;
+                active++;
+            }
+        }
+        if (!active) break;
+        mat6v A;
+        int idx[MAX_LANES], k = 0;
+        for (int l = 0; l < lanes; l++) {
+            if (slot_seed[l] < 0) continue;
+            if (lane_decide(&L[l], P)) {
+                lane_finish(&L[l], P);
+                failed++;
+                slot_seed[l] = -1;
+                active--;
+                continue;
+            }
+            gram_lane(&A, k, L[l].net.w, L[l].net.n);
+            idx[k++] = l;
+        }
+        double sv[MAX_LANES];
+        largest_sv_lanes(&A, k, sv);
+        for (int j = 0; j < k; j++) {
+            int l = idx[j];
+            if (lane_update(&L[l], P, sv[j])) {
+                lane_finish(&L[l], P);
+                if (L[l].err) failed++;
+                slot_seed[l] = -1;
+                active--;
+            }
+        }
+    }
+    for (int l = 0; l < lanes; l++) lane_free(&L[l]);
+    free(L);
+    return failed;
+}
