@@ -125,10 +125,11 @@ MODELS = (CONTROLLER, PLANT)
 # -- the variable tables -------------------------------------------------------------------------
 
 _TABLE_SNIPPET = """
-import dataclasses, importlib, json, sys
+import importlib, json, sys
 sys.path.insert(0, sys.argv[1])
 mod = importlib.import_module(sys.argv[2])
-print(json.dumps([dataclasses.asdict(s) for s in getattr(mod, sys.argv[3])]))
+keys = ("name", "kind", "causality", "start", "description", "lo", "hi")
+print(json.dumps([{k: getattr(s, k) for k in keys} for s in getattr(mod, sys.argv[3])]))
 """
 
 

@@ -1,0 +1,235 @@
+/* pair_host: a minimal C co-simulation master for the two hexgait FMUs (no Python anywhere).
+ *
+ * It loads GaitController and HexapodPlant from two unpacked FMU folders, couples them as in
+ * DESIGN section 4 (p_i -> plant; leglim_i, stable, dx -> controller), steps them as in DESIGN 5
+ * (Gauss-Seidel: controller first, its outputs passed on before the plant steps; Jacobi: both from
+ * the same exchanged values), and prints one line per gait step:
+ *
+ *     k p1..p6 leglim1..6 dx x stable falls rule_count      (reals as %.17g: exact round trip)
+ *
+ * and finally "us_per_gait_step <value>" measured around the stepping loop only.
+ *
+ *     cc -std=c99 -O2 -I../ -o pair_host pair_host.c -ldl
+ *     ./pair_host CONTROLLER_DIR PLANT_DIR GAIT_STEPS STEPS_PER_GAIT gs|jacobi V_D [quiet]
+ *
+ * It is what tests/test_native_hosts.py uses to prove the native FMUs need no Python, and what
+ * bench_native() uses to time both FMU builds under one master with no interpreter overhead of
+ * its own (the pythonfmu FMUs need the host to provide libpython: run it with LD_PRELOAD then).
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "fmi2/fmi2Functions.h"
+
+typedef struct {
+    void *so;
+    fmi2Component c;
+    fmi2InstantiateTYPE *instantiate;
+    fmi2SetupExperimentTYPE *setup;
+    fmi2EnterInitializationModeTYPE *enter;
+    fmi2ExitInitializationModeTYPE *exit_init;
+    fmi2DoStepTYPE *do_step;
+    fmi2GetRealTYPE *get_real;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetBooleanTYPE *get_bool;
+    fmi2SetBooleanTYPE *set_bool;
+    fmi2GetIntegerTYPE *get_int;
+    fmi2TerminateTYPE *terminate;
+    fmi2FreeInstanceTYPE *free_instance;
+    char *xml;
+} Fmu;
+
+static void die(const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "pair_host: ");
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+    exit(1);
+}
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category, fmi2String message, ...) {
+    (void)env;
+    fprintf(stderr, "[%s] status %d %s: %s\n", name, (int)status, category, message);
+}
+
+static char *read_file(const char *path) {
+    FILE *f = fopen(path, "rb");
+    long n;
+    char *s;
+    if (!f) die("cannot open %s", path);
+    fseek(f, 0, SEEK_END);
+    n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    s = (char *)malloc((size_t)n + 1);
+    if (!s || fread(s, 1, (size_t)n, f) != (size_t)n) die("cannot read %s", path);
+    s[n] = '\0';
+    fclose(f);
+    return s;
+}
+
+/* The value of attribute attr inside the tag that starts at tag (copied into out). */
+static int attr(const char *tag, const char *attr_name, char *out, size_t size) {
+    const char *end = strchr(tag, '>'), *p;
+    char key[64];
+    snprintf(key, sizeof key, " %s=\"", attr_name);
+    p = strstr(tag, key);
+    if (!p || (end && p > end)) return 0;
+    p += strlen(key);
+    {
+        size_t n = strcspn(p, "\"");
+        if (n >= size) n = size - 1;
+        memcpy(out, p, n);
+        out[n] = '\0';
+    }
+    return 1;
+}
+
+static fmi2ValueReference vr_of(const Fmu *f, const char *name) {
+    const char *p = f->xml;
+    char buf[128];
+    while ((p = strstr(p, "<ScalarVariable")) != NULL) {
+        if (attr(p, "name", buf, sizeof buf) && strcmp(buf, name) == 0 && attr(p, "valueReference", buf, sizeof buf))
+            return (fmi2ValueReference)strtoul(buf, NULL, 10);
+        p++;
+    }
+    die("no variable %s", name);
+    return 0;
+}
+
+static void *sym(Fmu *f, const char *name) {
+    void *s = dlsym(f->so, name);
+    if (!s) die("missing %s", name);
+    return s;
+}
+
+static void check(fmi2Status s, const char *what) {
+    if (s > fmi2Warning) die("%s returned status %d", what, (int)s);
+}
+
+static void load(Fmu *f, const char *dir, const char *instance, double v_d) {
+    char path[4096], id[128], guid[128], uri[4200];
+    static fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
+    f->xml = read_file(path);
+    {
+        const char *cs = strstr(f->xml, "<CoSimulation");
+        const char *root = strstr(f->xml, "<fmiModelDescription");
+        if (!cs || !attr(cs, "modelIdentifier", id, sizeof id) || !root || !attr(root, "guid", guid, sizeof guid))
+            die("%s: not an FMI 2.0 co-simulation FMU", dir);
+    }
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, id);
+    f->so = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!f->so) die("dlopen %s: %s", path, dlerror());
+    f->instantiate = (fmi2InstantiateTYPE *)sym(f, "fmi2Instantiate");
+    f->setup = (fmi2SetupExperimentTYPE *)sym(f, "fmi2SetupExperiment");
+    f->enter = (fmi2EnterInitializationModeTYPE *)sym(f, "fmi2EnterInitializationMode");
+    f->exit_init = (fmi2ExitInitializationModeTYPE *)sym(f, "fmi2ExitInitializationMode");
+    f->do_step = (fmi2DoStepTYPE *)sym(f, "fmi2DoStep");
+    f->get_real = (fmi2GetRealTYPE *)sym(f, "fmi2GetReal");
+    f->set_real = (fmi2SetRealTYPE *)sym(f, "fmi2SetReal");
+    f->get_bool = (fmi2GetBooleanTYPE *)sym(f, "fmi2GetBoolean");
+    f->set_bool = (fmi2SetBooleanTYPE *)sym(f, "fmi2SetBoolean");
+    f->get_int = (fmi2GetIntegerTYPE *)sym(f, "fmi2GetInteger");
+    f->terminate = (fmi2TerminateTYPE *)sym(f, "fmi2Terminate");
+    f->free_instance = (fmi2FreeInstanceTYPE *)sym(f, "fmi2FreeInstance");
+    snprintf(uri, sizeof uri, "file://%s/resources", dir);
+    f->c = f->instantiate(instance, fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2False);
+    if (!f->c) die("%s: fmi2Instantiate failed", dir);
+    check(f->setup(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+    check(f->enter(f->c), "fmi2EnterInitializationMode");
+    {
+        fmi2ValueReference vr = vr_of(f, "v_d");
+        check(f->set_real(f->c, &vr, 1, &v_d), "fmi2SetReal v_d");
+    }
+    check(f->exit_init(f->c), "fmi2ExitInitializationMode");
+}
+
+int main(int argc, char **argv) {
+    Fmu ctl, plant;
+    fmi2ValueReference c_p[6], p_p[6], c_leg[7 + 1], p_leg[8], c_stable, p_stable, p_x, p_falls, c_rules;
+    fmi2Boolean strokes[6], stable;
+    fmi2Real leg[8], x;
+    fmi2Integer falls, rules;
+    long k, n, gait_steps, per_gait;
+    int jacobi, quiet, i;
+    double v_d, h, t;
+    struct timespec t0, t1;
+    char name[32];
+
+    if (argc < 7) die("usage: pair_host CONTROLLER_DIR PLANT_DIR GAIT_STEPS STEPS_PER_GAIT gs|jacobi V_D [quiet]");
+    gait_steps = atol(argv[3]);
+    per_gait = atol(argv[4]);
+    jacobi = strcmp(argv[5], "jacobi") == 0;
+    v_d = strtod(argv[6], NULL);
+    quiet = argc > 7;
+    memset(&ctl, 0, sizeof ctl);
+    memset(&plant, 0, sizeof plant);
+    load(&ctl, argv[1], "controller", v_d);
+    load(&plant, argv[2], "plant", v_d);
+    /* Coupled variables: six leglim plus dx, in one call each way. */
+    for (i = 0; i < 6; i++) {
+        snprintf(name, sizeof name, "p_%d", i + 1);
+        c_p[i] = vr_of(&ctl, name);
+        p_p[i] = vr_of(&plant, name);
+        snprintf(name, sizeof name, "leglim_%d", i + 1);
+        c_leg[i] = vr_of(&ctl, name);
+        p_leg[i] = vr_of(&plant, name);
+    }
+    c_leg[6] = vr_of(&ctl, "dx");
+    p_leg[6] = vr_of(&plant, "dx");
+    c_stable = vr_of(&ctl, "stable");
+    p_stable = vr_of(&plant, "stable");
+    p_x = vr_of(&plant, "x");
+    p_falls = vr_of(&plant, "falls");
+    c_rules = vr_of(&ctl, "rule_count");
+
+    h = 1.0 / (double)per_gait;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (k = 1; k <= gait_steps; k++) {
+        for (n = (k - 1) * per_gait; n < k * per_gait; n++) {
+            t = (double)n * h;
+            if (jacobi) {
+                check(ctl.do_step(ctl.c, t, h, fmi2True), "controller fmi2DoStep");
+                check(plant.do_step(plant.c, t, h, fmi2True), "plant fmi2DoStep");
+                check(ctl.get_bool(ctl.c, c_p, 6, strokes), "get p");
+                check(plant.get_real(plant.c, p_leg, 7, leg), "get leglim");
+                check(plant.get_bool(plant.c, &p_stable, 1, &stable), "get stable");
+                check(plant.set_bool(plant.c, p_p, 6, strokes), "set p");
+                check(ctl.set_real(ctl.c, c_leg, 7, leg), "set leglim");
+                check(ctl.set_bool(ctl.c, &c_stable, 1, &stable), "set stable");
+            } else {
+                check(ctl.do_step(ctl.c, t, h, fmi2True), "controller fmi2DoStep");
+                check(ctl.get_bool(ctl.c, c_p, 6, strokes), "get p");
+                check(plant.set_bool(plant.c, p_p, 6, strokes), "set p");
+                check(plant.do_step(plant.c, t, h, fmi2True), "plant fmi2DoStep");
+                check(plant.get_real(plant.c, p_leg, 7, leg), "get leglim");
+                check(plant.get_bool(plant.c, &p_stable, 1, &stable), "get stable");
+                check(ctl.set_real(ctl.c, c_leg, 7, leg), "set leglim");
+                check(ctl.set_bool(ctl.c, &c_stable, 1, &stable), "set stable");
+            }
+        }
+        if (!quiet) {
+            check(plant.get_real(plant.c, &p_x, 1, &x), "get x");
+            check(plant.get_int(plant.c, &p_falls, 1, &falls), "get falls");
+            check(ctl.get_int(ctl.c, &c_rules, 1, &rules), "get rule_count");
+            printf("%ld", k);
+            for (i = 0; i < 6; i++) printf(" %d", strokes[i] ? 1 : 0);
+            for (i = 0; i < 7; i++) printf(" %.17g", leg[i]);
+            printf(" %.17g %d %d %d\n", x, stable ? 1 : 0, (int)falls, (int)rules);
+        }
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    printf("us_per_gait_step %.6g\n", ((double)(t1.tv_sec - t0.tv_sec) * 1e6 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e3) / (double)gait_steps);
+    ctl.terminate(ctl.c);
+    plant.terminate(plant.c);
+    ctl.free_instance(ctl.c);
+    plant.free_instance(plant.c);
+    return 0;
+}

@@ -1,0 +1,247 @@
+"""The native C FMUs compute what the Python models compute, bit for bit (issue 6 point 2).
+
+- HexapodPlant.fmu (C) against ``plant_models.HexapodPlant`` on long random command sequences,
+  output by output (DESIGN 2, paper Eq. 2-6).
+- GaitController.fmu (C) against ``gait_controller`` (nearest bank network, RBFNetwork.output,
+  Eq. 10; reward Eq. 13) on long random inputs, and against the pythonfmu GaitController.fmu fed
+  the very same inputs.
+- The coupled native pair against the coupled pythonfmu pair under the fmpy master, Gauss-Seidel
+  h = T and Jacobi h = T/2, T/4 (DESIGN 5), at the paper's speeds.
+
+Floats are compared with ``float.hex``: equal means the same double, sign of zero included.
+"""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+from conftest_fmu import TEST_SPEEDS, fmus  # noqa: F401 - fmus is a fixture
+
+from gait_controller.bank import NetworkRecord, load_bank, save_bank
+from gait_controller.learner import PAPER
+from gait_controller.network import RBFNetwork
+from gait_controller.reward import reward
+from plant_models import HexapodPlant
+from scenarios.master import CoupledSimulation, FmuInstance
+
+LEGS = range(1, 7)
+
+
+@pytest.fixture(scope="session")
+def native(fmus, tmp_path_factory):  # noqa: F811 - pytest fixture injection
+    from gait_controller.nativebuild import build_native
+
+    return build_native(tmp_path_factory.mktemp("native"), fmus["bank"])
+
+
+def same(a, b) -> bool:
+    """Bit-for-bit equality of two outputs (floats by their exact hex form)."""
+    if isinstance(a, float) or isinstance(b, float):
+        return float(a).hex() == float(b).hex()
+    return a == b
+
+
+def assert_same_outputs(got: dict, want: dict, where: str) -> None:
+    bad = {k: (got[k], want[k]) for k in want if not same(got[k], want[k])}
+    assert not bad, f"{where}: native differs from Python in {bad}"
+
+
+# -- the plant --------------------------------------------------------------------------------------
+
+
+def random_commands(rng: random.Random, steps: int):
+    """Commands that walk: of up to four random stance sets the first the Python plant finds stable
+    is taken (else the last), so the run covers long stable stretches *and* falls; v_d is random
+    (with exact 0, 1 and tiny values), and now and then a leg cannot bear load."""
+    probe = HexapodPlant()
+    for n in range(steps):
+        v_d = rng.choice([rng.random(), rng.random(), 0.0, 1.0, 1e-9, round(rng.random(), 1)])
+        leg_ok = [rng.random() > 0.05 for _ in LEGS]
+        probe.leg_ok = leg_ok
+        for _try in range(4):
+            stance = [rng.random() < 0.6 for _ in LEGS]
+            saved = probe.get_state()
+            res = probe.step(stance, v_d)
+            if res.stable:
+                break
+            probe.restore_state(saved)
+        yield stance, v_d, leg_ok
+
+
+def plant_outputs(p: HexapodPlant, res) -> dict:
+    out = {f"leglim_{i}": v for i, v in zip(LEGS, p.leglim)}
+    out.update(x=p.x, dx=res.dx, stable=res.stable, falls=p.falls, steps=p.steps, lim_p=res.lim_p, lim_l=res.lim_l,
+               legs_down=sum(p.stance), sply=res.sply)
+    return out
+
+
+@pytest.mark.parametrize("hip_spacing,max_leglim,seed", [(12.0, 10.0, 1), (7.5, 3.3, 2)])
+def test_native_plant_equals_python_plant_bit_for_bit(native, hip_spacing, max_leglim, seed):
+    """DESIGN 2 / Eq. 2-6: 3000 random gait steps, every output equal after every step."""
+    rng = random.Random(seed)
+    ref = HexapodPlant(hip_spacing, max_leglim)
+    fmu = FmuInstance(native["HexapodPlant"], "plant")
+    try:
+        fmu.initialize({"hip_spacing": hip_spacing, "max_leglim": max_leglim})
+        names = fmu.names("output")
+        stable_steps = 0
+        for n, (stance, v_d, leg_ok) in enumerate(random_commands(rng, 3000)):
+            fmu.set({**{f"p_{i}": s for i, s in zip(LEGS, stance)}, **{f"leg_ok_{i}": ok for i, ok in zip(LEGS, leg_ok)}, "v_d": v_d})
+            fmu.do_step(float(n), 1.0)
+            ref.leg_ok = leg_ok
+            res = ref.step(stance, v_d)
+            stable_steps += res.stable
+            assert_same_outputs(fmu.get(names), plant_outputs(ref, res), f"gait step {n + 1}")
+        assert 500 < stable_steps < 2900, f"the sequence should mix walking and falling, got {stable_steps} stable steps"
+        assert ref.x > 0.0
+    finally:
+        fmu.close()
+
+
+# -- the controller -----------------------------------------------------------------------------------
+
+
+def random_bank(path, rng: random.Random) -> list[NetworkRecord]:
+    """Networks with many overlapping rules (centres in and a little beyond [0, 1], weights in
+    [-1, 1]) at a speed grid with ties: a harder test of Eq. 10 than a trained bank alone."""
+    records = []
+    for v_d in (0.05, 0.25, 0.5, 0.75, 1.0):
+        n = rng.randint(5, 80)
+        centres = [[rng.uniform(-0.1, 1.1) for _ in LEGS] for _ in range(n)]
+        weights = [[rng.uniform(-1.0, 1.0) for _ in LEGS] for _ in range(n)]
+        records.append(NetworkRecord(RBFNetwork(centres, weights), v_d, 0, 100, True, PAPER))
+    save_bank(records, path)
+    return records
+
+
+def random_inputs(rng: random.Random, bank: list[NetworkRecord], steps: int):
+    """Controller inputs: leglim near a rule centre half of the time (so rules fire), v_d random or
+    on the grid or at grid midpoints (ties), stable/dx random."""
+    for _ in range(steps):
+        v_d = rng.choice([rng.random(), rng.choice(bank).v_d, 0.0, 1.0, (bank[0].v_d + bank[1].v_d) / 2])
+        if rng.random() < 0.5:
+            net = rng.choice(bank).network
+            c = rng.choice(net.centres)
+            x = [min(1.0, max(0.0, v + rng.gauss(0.0, 0.05))) for v in c]
+        else:
+            x = [rng.choice([rng.random(), 1.0, 0.0]) for _ in LEGS]
+        stable = rng.random() < 0.7
+        dx = rng.choice([0.0, rng.random(), v_d])
+        yield v_d, x, stable, dx
+
+
+def reference_controller(bank: list[NetworkRecord]):
+    """What the pythonfmu controller does with learning = false, written from gait_controller."""
+    bank = sorted(bank, key=lambda r: r.v_d)
+    last = None
+
+    def decide(k, v_d, x, stable, dx):
+        nonlocal last
+        out = {}
+        if last is not None:
+            out["reward"] = reward(stable, dx, last[0], last[1])
+        if v_d == 0.0:
+            stance, rules = (True,) * 6, 0
+        else:
+            net = min(bank, key=lambda r: abs(r.v_d - v_d)).network
+            stance, rules = net.output(x), net.rule_count
+        last = (v_d, stance)
+        out.update({f"p_{i}": s for i, s in zip(LEGS, stance)}, rule_count=rules, decisions=k + 1)
+        return out
+
+    return decide
+
+
+def drive_controller(path, inputs, h_per_gait: int = 1):
+    """Outputs of a controller FMU after each gait boundary, for a list of inputs."""
+    fmu = FmuInstance(path, "controller")
+    try:
+        fmu.initialize({})
+        names = fmu.names("output")
+        out = []
+        n = 0
+        h = 1.0 / h_per_gait
+        for v_d, x, stable, dx in inputs:
+            fmu.set({"v_d": v_d, **{f"leglim_{i}": v for i, v in zip(LEGS, x)}, "stable": stable, "dx": dx})
+            for _ in range(h_per_gait):
+                fmu.do_step(n * h, h)
+                n += 1
+            out.append(fmu.get(names))
+        return out
+    finally:
+        fmu.close()
+
+
+@pytest.fixture(scope="module")
+def random_bank_fmu(tmp_path_factory):
+    from gait_controller.nativebuild import CONTROLLER, build_native_fmu
+
+    d = tmp_path_factory.mktemp("random_bank")
+    records = random_bank(d / "bank.json", random.Random(7))
+    return build_native_fmu(CONTROLLER, d, d / "bank.json"), records
+
+
+def test_native_controller_equals_network_output_random_bank(random_bank_fmu):
+    """Eq. 10 and the bank's nearest-network rule on 3000 random inputs: strokes, rule_count,
+    decisions and the Eq. 13 reward all equal, bit for bit."""
+    path, records = random_bank_fmu
+    rng = random.Random(11)
+    inputs = list(random_inputs(rng, records, 3000))
+    ref = reference_controller(records)
+    fired = 0
+    for k, (got, inp) in enumerate(zip(drive_controller(path, inputs), inputs)):
+        want = ref(k, *inp)
+        got = {key: got[key] for key in want}
+        assert_same_outputs(got, want, f"decision {k + 1}")
+        fired += any(got[f"p_{i}"] for i in LEGS) and not all(got[f"p_{i}"] for i in LEGS)
+    assert fired > 500, "too few inputs made rules fire: the test would not test Eq. 10"
+
+
+def test_native_controller_equals_network_output_trained_bank(native, fmus):  # noqa: F811
+    """The trained bank the FMUs carry (speeds 0.1, 0.4, 0.9), 2000 random inputs, h = T/2."""
+    records = load_bank(fmus["bank"])
+    assert sorted(r.v_d for r in records) == sorted(TEST_SPEEDS)
+    inputs = list(random_inputs(random.Random(5), records, 2000))
+    ref = reference_controller(records)
+    for k, (got, inp) in enumerate(zip(drive_controller(native["GaitController"], inputs, h_per_gait=2), inputs)):
+        want = ref(k, *inp)
+        assert_same_outputs({key: got[key] for key in want}, want, f"decision {k + 1}")
+
+
+def test_native_controller_equals_pythonfmu_controller(native, fmus):  # noqa: F811
+    """The same 1500 random inputs into both GaitController builds: every output equal."""
+    records = load_bank(fmus["bank"])
+    inputs = list(random_inputs(random.Random(9), records, 1500))
+    py = drive_controller(fmus["GaitController"], inputs)
+    nat = drive_controller(native["GaitController"], inputs)
+    for k, (a, b) in enumerate(zip(nat, py)):
+        assert set(a) == set(b)
+        assert_same_outputs(a, b, f"decision {k + 1}")
+
+
+# -- the coupled pair -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("v_d", [0.9, 0.4, 0.1])
+def test_native_pair_equals_pythonfmu_pair(native, fmus, v_d):  # noqa: F811
+    """DESIGN 5: 500 gait steps, Gauss-Seidel h = T and Jacobi h = T/2, T/4, native and pythonfmu
+    pairs (and the mixed pair) give identical records: strokes, leglim, x, dx, falls, rule_count."""
+    runs = {}
+    pairs = {
+        "python": (fmus["GaitController"], fmus["HexapodPlant"]),
+        "native": (native["GaitController"], native["HexapodPlant"]),
+        "mixed": (native["GaitController"], fmus["HexapodPlant"]),
+    }
+    for name, (c, p) in pairs.items():
+        for alg, spg in (("gauss-seidel", 1), ("jacobi", 2), ("jacobi", 4)):
+            if name != "native" and spg == 4:
+                continue  # keeps the test fast; the native T/4 run is compared with the rest
+            runs[(name, alg, spg)] = CoupledSimulation(c, p, algorithm=alg, steps_per_gait=spg).run(gait_steps=500, v_d=v_d).records
+    base = runs[("python", "gauss-seidel", 1)]
+    assert base[-1].x > 0.5 * 500 * v_d * 10, "the trained bank should walk"
+    for key, records in runs.items():
+        assert len(records) == 500
+        for a, b in zip(records, base):
+            assert a.p == b.p and a.stable == b.stable and a.falls == b.falls and a.rule_count == b.rule_count, (key, a.k)
+            assert all(same(u, v) for u, v in zip(a.leglim + (a.x, a.dx), b.leglim + (b.x, b.dx))), (key, a.k)
