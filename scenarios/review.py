@@ -96,7 +96,7 @@ def format_review(report: dict) -> str:
         f"{'segment':<34} {'v_d':>11} {'mean dx':>8} {'legs down':>9} {'bound':>6} {'falls':>5}  gait",
     ]
     for s in report["segments"]:
-        v = f"{s['v_d']:g}" if s["kind"] == "constant" else f"{s['v_d'][0]:g}->{s['v_d'][1]:g}"
+        v = f"{s['v_d']:g}" if s["kind"] == "constant" else f"{s['v_d'][0]:.3g}->{s['v_d'][1]:.3g}"
         bound = f"{s['legs_down_bound']:.2f}" if "legs_down_bound" in s else "-"
         steps = f"steps {s['first']}-{s['last']}" + (f" (leg {'/'.join(map(str, s['failed_legs']))} failed)" if s["failed_legs"] else "")
         if s["kind"] == "ramp":
@@ -136,7 +136,7 @@ def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) 
 
 
 def _short_label(seg: dict) -> str:
-    label = f"v_d {seg['v_d']:g}" if seg["kind"] == "constant" else f"ramp {seg['v_d'][0]:g}->{seg['v_d'][1]:g}"
+    label = f"v_d {seg['v_d']:g}" if seg["kind"] == "constant" else f"ramp {seg['v_d'][0]:.3g}->{seg['v_d'][1]:.3g}"
     if seg["failed_legs"]:
         label += f", leg {'/'.join(map(str, seg['failed_legs']))} out"
     return label

@@ -502,3 +502,71 @@ def evaluate(scenario: Scenario, steps: list[GaitStep]) -> list[Check]:
             checks.append(Check(f"{name} max_falls", st["falls"] <= se.max_falls,
                                 f"{st['falls']} falls over {where} (allowed: {se.max_falls})"))
     return checks
+
+
+# -- benchmark ----------------------------------------------------------------------------------------
+
+class _LoopClock:
+    """Observer timing the gait-step loop only (from initialisation to the last step)."""
+
+    def simulation_initialized(self, start: RunStart) -> None:
+        self.t0 = self.t1 = time.perf_counter()
+
+    def step_complete(self, step: GaitStep) -> None:
+        self.t1 = time.perf_counter()
+
+    def simulation_failed(self, t_ns: int, message: str) -> None:
+        pass
+
+    def simulation_finished(self, t_ns: int, summary: dict) -> None:
+        pass
+
+
+def bench_scenario(seeds: int = 4, build_dir: str | Path = "build", scenario: str = "speed-ramp",
+                   repeats: int = 3, **_ignored) -> list[dict]:
+    """Gait steps per second of one scenario, three ways, side by side in one run:
+
+    (a) ``scenario_inprocess``: the runner's loop on the Python plant and the bank (no FMUs, no log);
+    (b) ``scenario_fmu_nolog``: the two FMUs through the fmpy master, no log;
+    (c) ``scenario_fmu_mcap``: the same with the full MCAP log (/hexapod/step, /tf, /scene, /log).
+
+    Each is run ``repeats`` times; the best loop time counts (the machines are shared and noisy).
+    Loading the FMUs and finishing the file are not in the loop time; ``seeds`` is unused (the
+    `hexgait bench` registry passes it to every benchmark).
+    """
+    import tempfile
+
+    from gait_controller.bank import load_bank
+    from gait_controller.bankbuild import BankConfig, build_bank
+
+    from .scenario import load_scenario, resolve_scenario_path
+
+    sc = load_scenario(resolve_scenario_path(scenario))
+    build_dir = Path(build_dir)
+    ensure_fmus(build_dir, progress=False)
+    bank = load_bank(build_bank(BankConfig(), build_dir / "cache", progress=False).path)
+
+    def best(make, out_dir: Path | None) -> float:
+        times = []
+        for i in range(repeats):
+            clock = _LoopClock()
+            out = out_dir / f"bench{i}.mcap" if out_dir is not None else None
+            run_scenario(sc, make(), out=out, observers=(clock,))
+            times.append(clock.t1 - clock.t0)
+        return min(times)
+
+    def fmu():
+        return FmuCoSimulation(build_dir, sc.algorithm, sc.gait_period, sc.step_size, sc.learning, sc.seed)
+
+    results = []
+    with tempfile.TemporaryDirectory(prefix="hexgait_bench_") as tmp:
+        cases = (
+            ("scenario_inprocess", lambda: InProcessCoSimulation(bank, sc.learning, sc.seed), None),
+            ("scenario_fmu_nolog", fmu, None),
+            ("scenario_fmu_mcap", fmu, Path(tmp)),
+        )
+        for name, make, out_dir in cases:
+            seconds = best(make, out_dir)
+            results.append({"name": name, "unit": "steps/s", "scenario": sc.name, "steps": sc.steps,
+                            "seconds": seconds, "steps_per_second": sc.steps / seconds})
+    return results

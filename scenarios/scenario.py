@@ -121,7 +121,7 @@ class Segment:
         return range(self.first + transient, self.last + 1)
 
     def label(self) -> str:
-        v = f"v_d {self.v_d_first:g}" if self.kind == "constant" else f"ramp v_d {self.v_d_first:g} -> {self.v_d_last:g}"
+        v = f"v_d {self.v_d_first:g}" if self.kind == "constant" else f"ramp v_d {self.v_d_first:.3g} -> {self.v_d_last:.3g}"
         failed = [str(i + 1) for i, ok in enumerate(self.leg_ok) if not ok]
         legs = f", leg {'/'.join(failed)} failed" if failed else ""
         return f"steps {self.first}-{self.last} ({v}{legs})"

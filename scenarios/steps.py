@@ -33,8 +33,9 @@ def time_ns(step: int, gait_period: float) -> int:
 class GaitStep:
     """The outcome of gait step ``step`` (1-based), known at ``t = step * gait_period``.
 
-    ``p`` is the configuration the controller commanded for this step; ``legs_down`` counts the
-    legs that actually bore load (commanded down and able to: a failed leg stays in the air);
+    ``p`` is the configuration the controller commanded for this step and :attr:`stance` the part
+    of it the plant could try (a failed leg stays in the air); ``legs_down`` is the plant's count
+    of legs in power stroke after the step (after a fall: of the configuration it stayed in);
     ``leglim``, ``x`` and ``falls`` are the plant's state after the step; ``reward`` is Eq. 13 for
     the step (with the commanded configuration, as the learner credits it).
     """
@@ -144,7 +145,7 @@ STEP_SCHEMA: dict = {
         "dx": {"type": "number", "minimum": 0, "maximum": 1, "description": "furthering of this step, fraction of max_leglim"},
         "stable": {"type": "boolean", "description": "transition stability str of this step (false = fall)"},
         "falls": {"type": "integer", "minimum": 0, "description": "falls since the start"},
-        "legs_down": {"type": "integer", "minimum": 0, "maximum": 6, "description": "legs bearing load in this step"},
+        "legs_down": {"type": "integer", "minimum": 0, "maximum": 6, "description": "legs in power stroke after the step (plant output; after a fall, of the configuration the robot stayed in)"},
         "rule_count": {"type": "integer", "minimum": 0, "description": "rules in the controller's network"},
         "reward": {"type": "number", "description": "paper Eq. 13 for this step"},
         **{f"leg_ok_{i}": {"type": "boolean", "description": f"leg {i} can bear load (false = failed)"} for i in range(1, 7)},

@@ -109,9 +109,13 @@ def test_step_messages_are_the_run_and_reward_is_eq13(logged):
     path, result = logged
     log = read_log(path)
     assert log["steps"] == result.steps
+    prev_down = 6  # start: all legs down
     for s in log["steps"]:
         assert s.reward == reward(s.stable, s.dx, s.v_d, s.p)  # Eq. 13 from the logged step
-        assert s.legs_down == sum(1 for p, ok in zip(s.p, s.leg_ok) if p and ok)
+        # legs down from the plant: the tried configuration if stable; after a fall the state is
+        # unchanged (DESIGN 2), so the count of the configuration it stayed in.
+        assert s.legs_down == (sum(s.stance) if s.stable else prev_down)
+        prev_down = s.legs_down
         assert s.v_d == (0.8 if s.step <= 40 else 0.4)
         assert s.leg_ok[1] == (not 70 <= s.step < 80)
     falls = [s.falls for s in log["steps"]]
@@ -149,24 +153,19 @@ def test_same_scenario_twice_gives_byte_identical_files(bank, tmp_path):
 
 
 class Failing:
-    """Wraps a co-simulation and fails at one gait step, as a crashing FMU would."""
+    """Wraps a co-simulation and fails inside one gait step, as a crashing FMU would."""
 
     def __init__(self, inner, at: int, exc: BaseException):
-        self.inner, self.at, self.exc, self.n = inner, at, exc, 0
+        self.inner, self.at, self.exc = inner, at, exc
         self.metadata = inner.metadata
-        self.closed = False
 
-    def start(self):
-        return self.inner.start()
+    def run(self, steps, inputs, on_start, on_step):
+        def failing_inputs(k):
+            if k == self.at:
+                raise self.exc
+            return inputs(k)
 
-    def gait_step(self, v_d, leg_ok):
-        self.n += 1
-        if self.n == self.at:
-            raise self.exc
-        return self.inner.gait_step(v_d, leg_ok)
-
-    def close(self):
-        self.closed = True
+        self.inner.run(steps, failing_inputs, on_start, on_step)
 
 
 def test_a_run_that_fails_midway_leaves_a_finished_log_that_says_what_failed(bank, tmp_path):
@@ -175,7 +174,6 @@ def test_a_run_that_fails_midway_leaves_a_finished_log_that_says_what_failed(ban
     cosim = Failing(InProcessCoSimulation(bank), 25, RuntimeError("fmi2DoStep of HexapodPlant returned fmi2Error"))
     with pytest.raises(RunError, match="gait step 25") as info:
         run_scenario(sc, cosim, out=path)
-    assert cosim.closed
     assert len(info.value.result.steps) == 24
     log = read_log(path)  # the summary section is there: the file was finished
     assert len(log["steps"]) == 24

@@ -42,9 +42,9 @@ def run(args: argparse.Namespace) -> int:
         gait_png(out, png, report)
     print(format_review(report))
     print()
-    print(f"MCAP log:       {out.resolve()}")
+    print(f"MCAP log:        {out.resolve()}")
     if report["steps"]:
-        print(f"gait diagram:   {png.resolve()}")
+        print(f"gait diagram:    {png.resolve()}")
     print(f"Foxglove layout: {LAYOUT_PATH.resolve()}")
     print("open the log in Foxglove (File > Open local file), then Layouts > Import from file... and pick the layout")
     if result.error:
