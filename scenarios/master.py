@@ -34,7 +34,6 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
-from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,7 +96,6 @@ class FmuInstance:
             fmi2CallbackFunctions,
             fmi2CallbackLoggerTYPE,
         )
-        from fmpy.logging import addLoggerProxy
 
         self.path = Path(path)
         if not self.path.is_file():
@@ -115,7 +113,9 @@ class FmuInstance:
         callbacks.logger = fmi2CallbackLoggerTYPE(self._log_callback)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(callbacks))  # formats printf-style messages before our callback sees them
+        # No fmpy.logging.addLoggerProxy here: it keeps ONE global Python logger, so with two FMUs
+        # every message would be reported by the instance registered last.  Our callback gets the
+        # raw format string instead; hexgait FMUs log no printf arguments, only '%%' for '%'.
         self._callbacks = callbacks  # kept alive as long as the instance
         self.fmu = FMU2Slave(
             guid=self.md.guid,
@@ -128,7 +128,8 @@ class FmuInstance:
 
     # -- logging --------------------------------------------------------------------------------
     def _log_callback(self, _env, _name, status, category, message) -> None:
-        line = LogLine(self.name, int(status), (category or b"").decode("utf-8", "replace"), (message or b"").decode("utf-8", "replace"))
+        text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+        line = LogLine(self.name, int(status), (category or b"").decode("utf-8", "replace"), text)
         self.log.append(line)
         if self.on_log is not None:
             self.on_log(line)
