@@ -31,6 +31,10 @@ class RunError(RuntimeError):
         self.result = result
 
 
+class SetupError(RuntimeError):
+    """The FMUs could not be built or loaded, before any simulation started."""
+
+
 @dataclass(frozen=True)
 class StepOutputs:
     """What the co-simulation shows after one gait step (names as in DESIGN section 4)."""
@@ -272,9 +276,19 @@ def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = F
 def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | Path = "build",
                   progress: bool = True, announce: bool = False) -> RunResult:
     """``hexgait run``: build the FMUs if needed, run the scenario through the fmpy master, log it."""
-    ensure_fmus(build_dir, progress=progress, announce=announce)
-    cosim = FmuCoSimulation(build_dir, scenario.algorithm, scenario.gait_period, scenario.step_size,
-                            scenario.learning, scenario.seed)
+    from fmu_src.packaging import PackagingError
+    from gait_controller.bankbuild import BankBuildError
+
+    try:
+        ensure_fmus(build_dir, progress=progress, announce=announce)
+    except (PackagingError, BankBuildError, OSError) as e:
+        raise SetupError(f"cannot build the FMUs in {build_dir}: {e}") from e
+    try:
+        cosim = FmuCoSimulation(build_dir, scenario.algorithm, scenario.gait_period, scenario.step_size,
+                                scenario.learning, scenario.seed)
+    except Exception as e:  # a damaged FMU file: fmpy raises zip, XML or OS errors
+        raise SetupError(f"cannot read the FMUs in {build_dir} ({type(e).__name__}: {e}); "
+                         f"delete them and run again to rebuild") from e
     return run_scenario(scenario, cosim, out=out, progress=progress)
 
 

@@ -17,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
 
     from scenarios.mcaplog import LAYOUT_PATH
     from scenarios.review import format_review, gait_png, review
-    from scenarios.runner import RunError, run_with_fmus
+    from scenarios.runner import RunError, SetupError, run_with_fmus
     from scenarios.scenario import ScenarioError, load_scenario, resolve_scenario_path
 
     from ..cli import CliError
@@ -35,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
         result = run_with_fmus(scenario, out, build, progress=True, announce=True)
     except RunError as e:
         result = e.result
+    except SetupError as e:
+        raise CliError(str(e)) from None
     print(format_result(result))
     print()
     report = review(out)

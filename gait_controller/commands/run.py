@@ -53,7 +53,7 @@ def format_result(result) -> str:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from scenarios.runner import RunError, run_with_fmus
+    from scenarios.runner import RunError, SetupError, run_with_fmus
     from scenarios.scenario import ScenarioError, load_scenario, resolve_scenario_path
 
     from ..cli import CliError
@@ -67,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         result = run_with_fmus(scenario, out, Path(args.build_dir), progress=not args.no_progress)
     except RunError as e:
         result = e.result
+    except SetupError as e:
+        raise CliError(str(e)) from None
     print(json.dumps(result_dict(result)) if args.json else format_result(result))
     if result.error:
         return 3
