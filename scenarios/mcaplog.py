@@ -52,6 +52,7 @@ SCENE_SCALE = 0.05
 BODY_Z = 4.0  # hip height, units
 SWING_Z = 2.0  # foot height of a leg in return stroke, units
 
+STILL_WARNING_STEPS = 10
 LOG_LEVEL = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 LOG_NAME = "hexgait"
 
@@ -208,6 +209,8 @@ class McapLogger:
         self._channels: dict[str, int] = {}
         self._last_t = 0
         self._prev: GaitStep | None = None
+        self._still = 0  # consecutive stable steps without furthering
+        self._changing = 0  # consecutive steps whose v_d differs from the step before
         self._closed = False
         self._failed = False
         self.messages = 0
@@ -253,8 +256,16 @@ class McapLogger:
         prev_v = prev.v_d if prev else None
         prev_ok = prev.leg_ok if prev else (True,) * NUM_LEGS
         if prev is not None and s.v_d != prev_v:
-            self.log(t0, "info", f"speed change at gait step {s.step}: v_d {prev_v:g} -> {s.v_d:g}")
-        elif prev is None:
+            # A ramp changes v_d every step: one line where it starts, one where it settles.
+            if self._changing == 0:
+                self.log(t0, "info", f"speed change at gait step {s.step}: v_d {prev_v:.4g} -> {s.v_d:.4g}")
+            self._changing += 1
+        elif prev is not None and self._changing:
+            if self._changing > 1:
+                self.log(t0, "info", f"ramp done: v_d {s.v_d:.4g} from gait step {s.step - 1} on "
+                                     f"({self._changing} steps of changing v_d)")
+            self._changing = 0
+        if prev is None:
             self.log(t0, "info", f"v_d = {s.v_d:g} from gait step 1")
         for i, (a, b) in enumerate(zip(prev_ok, s.leg_ok)):
             if a and not b:
@@ -265,6 +276,14 @@ class McapLogger:
         if self.scene:
             self.write(TOPIC_TF, s.t_ns, frame_transform(s.t_ns, s.x))
             self.write(TOPIC_SCENE, s.t_ns, scene_update(s.t_ns, s.leglim, s.stance, s.leg_ok, s.stable))
+        # A robot that stands still although asked to walk is worth one warning per episode.
+        if s.stable and s.dx == 0.0 and s.v_d > 0.0:
+            self._still += 1
+            if self._still == STILL_WARNING_STEPS:
+                self.log(s.t_ns, "warning", f"no furthering in gait steps {s.step - STILL_WARNING_STEPS + 1}-{s.step} "
+                                            f"(v_d now {s.v_d:.4g}): the robot stands still")
+        else:
+            self._still = 0
         if not s.stable:
             down = "".join("1" if v else "0" for v in s.p)
             self.log(s.t_ns, "warning", f"fall at gait step {s.step} (fall {s.falls}): configuration p = {down} "
@@ -280,7 +299,7 @@ class McapLogger:
         self.log(t_ns, "error", message)
 
     def simulation_finished(self, t_ns: int, summary: dict) -> None:
-        parts = ", ".join(f"{k} {v}" for k, v in summary.items())
+        parts = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items())
         self.log(t_ns, "info", f"run finished: {parts}")
 
     # -- closing -----------------------------------------------------------------------------------

@@ -433,6 +433,10 @@ def run_scenario(
         result.checks = evaluate(scenario, result.steps)
         summary = result.summary()
         summary["expectations"] = "hold" if result.ok else "FAILED: " + "; ".join(c.name for c in result.failed_checks)
+        for c in result.failed_checks:
+            for o in obs:
+                if hasattr(o, "message"):
+                    o.message(t_ns, "warning", f"expectation failed: {c.name}: {c.detail}")
         for o in obs:
             o.simulation_finished(t_ns, summary)
     except KeyboardInterrupt:
