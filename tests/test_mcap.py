@@ -37,6 +37,9 @@ steps = [[1, 0.8], [41, 0.4]]
 seed = 7
 [expect]
 max_falls = 100
+[[expect.segment]]
+at = 60
+gait = "tetrapod-like"
 """
 
 
@@ -130,6 +133,12 @@ def test_log_channel_names_speed_changes_faults_and_falls(logged):
     assert (40_000_000_000, 2, "speed change at gait step 41: v_d 0.8 -> 0.4") in text
     assert (69_000_000_000, 3, "leg 2 failed at gait step 70 (leg_ok_2 = false)") in text
     assert (79_000_000_000, 2, "leg 2 restored at gait step 80 (leg_ok_2 = true)") in text
+    # With this bank the 0.4 network, entered from the 0.8 gait's leg positions, stands still: the
+    # log warns once, and the failed expectation is logged too.
+    still = [(t, level, m) for t, level, m in text if "the robot stands still" in m]
+    assert len(still) == 1 and still[0][1] == 3
+    assert any(level == 3 and m.startswith("expectation failed: expect.segment[0] steps 41-69 (v_d 0.4) gait: gait standing")
+               for _t, level, m in text)
     fall_lines = [m for _t, level, m in text if m.startswith("fall at gait step")]
     assert len(fall_lines) == sum(1 for s in result.steps if not s.stable) > 0
     assert text[-1][2].startswith("run finished: scenario mcap-test, steps 90")
