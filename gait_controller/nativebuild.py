@@ -174,7 +174,7 @@ def _start_text(row: dict) -> str:
         return "true" if v else "false"
     if row["kind"] == "Integer":
         return str(int(v))
-    return repr(float(v))
+    return f"{float(v):.16g}"  # as pythonfmu writes it
 
 
 def model_description_xml(model: NativeModel, table: list[dict], guid: str) -> str:

@@ -1,0 +1,113 @@
+"""What `hexgait build --native` packs (issue 6 point 1): a valid FMU with the pythonfmu FMU's
+interface (DESIGN 4), the same bank, no Python in the binary, and sources that rebuild it."""
+
+from __future__ import annotations
+
+import shlex
+import subprocess
+import zipfile
+from pathlib import Path
+
+import pytest
+from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
+from test_native_equivalence import native  # noqa: F401 - fixture
+
+MODELS = ("GaitController", "HexapodPlant")
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmpy_validate_is_clean(native, model):  # noqa: F811
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(native[model])) == []
+
+
+def _variables(path: Path) -> list[tuple]:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    return [
+        (v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.start, v.min, v.max, v.description)
+        for v in md.modelVariables
+    ]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_same_variables_as_the_pythonfmu_fmu(native, fmus, model):  # noqa: F811
+    """DESIGN 4: names, value references, types, causality, variability, initial, start, range and
+    description (with unit) equal the pythonfmu FMU's, row by row."""
+    from fmpy import read_model_description
+
+    assert _variables(native[model]) == _variables(fmus[model])
+    nat, py = read_model_description(str(native[model])), read_model_description(str(fmus[model]))
+    assert [u.variable.name for u in nat.outputs] == [u.variable.name for u in py.outputs]
+    assert all(u.dependencies == [] for u in nat.outputs)  # no direct feedthrough, as pythonfmu declares
+    for cap in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate", "canSerializeFMUstate"):
+        assert getattr(nat.coSimulation, cap) == getattr(py.coSimulation, cap), cap
+
+
+def test_controller_carries_the_same_bank(native, fmus):  # noqa: F811
+    with zipfile.ZipFile(native["GaitController"]) as a, zipfile.ZipFile(fmus["GaitController"]) as b:
+        bank = [n for n in b.namelist() if n.endswith("gait_bank.json")]
+        assert bank and a.read("resources/gait_bank.json") == b.read(bank[0])
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_binary_needs_no_python(native, tmp_path, model):  # noqa: F811
+    """The shared library links only libc and libm and references no Python symbol."""
+    with zipfile.ZipFile(native[model]) as z:
+        z.extractall(tmp_path)
+    so = tmp_path / "binaries" / "linux64" / f"{model}.so"
+    needed = subprocess.run(["readelf", "-d", str(so)], capture_output=True, text=True, check=True).stdout
+    libs = sorted(line.split("[")[1].rstrip("]") for line in needed.splitlines() if "(NEEDED)" in line)
+    assert all(lib.startswith(("libc.so", "libm.so")) for lib in libs), libs
+    undefined = subprocess.run(["nm", "-D", "--undefined-only", str(so)], capture_output=True, text=True, check=True).stdout
+    assert "Py" not in undefined
+    exported = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout
+    names = {line.split()[-1] for line in exported.splitlines()}
+    assert {"fmi2Instantiate", "fmi2DoStep", "fmi2SerializeFMUstate"} <= names
+    assert not [n for n in names if not n.startswith("fmi2") and not n.startswith("_")], "only the FMI API is exported"
+
+
+def test_build_is_deterministic(fmus, tmp_path):  # noqa: F811
+    from gait_controller.nativebuild import build_native
+
+    a = build_native(tmp_path / "a", fmus["bank"])
+    b = build_native(tmp_path / "b", fmus["bank"])
+    for model in MODELS:
+        assert a[model].read_bytes() == b[model].read_bytes(), model
+
+
+def test_rebuild_from_the_carried_sources(native, fmus, tmp_path):  # noqa: F811
+    """sources/ + documentation/rebuild.txt are enough: the documented cc command rebuilds both
+    libraries, and the FMUs with the rebuilt libraries walk exactly like the originals."""
+    from fmpy.model_description import read_build_description
+
+    rebuilt = {}
+    for model in MODELS:
+        root = tmp_path / model
+        with zipfile.ZipFile(native[model]) as z:
+            z.extractall(root)
+        (config,) = read_build_description(str(root / "sources" / "buildDescription.xml"), validate=True)
+        assert config.modelIdentifier == model
+        listed = set(config.sourceFileSets[0].sourceFiles)
+        assert listed <= {p.name for p in (root / "sources").iterdir()}
+        text = (root / "documentation" / "rebuild.txt").read_text()
+        cmd = next(line.strip() for line in text.splitlines() if line.strip().startswith("cc "))
+        assert set(shlex.split(cmd)) >= listed | {"-ffp-contract=off"}
+        so = root / "binaries" / "linux64" / f"{model}.so"
+        so.unlink()
+        proc = subprocess.run(shlex.split(cmd), cwd=root / "sources", capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        (root / "sources" / f"{model}.so").rename(so)
+        rebuilt[model] = tmp_path / f"{model}.fmu"
+        with zipfile.ZipFile(rebuilt[model], "w") as z:
+            for p in sorted(root.rglob("*")):
+                if p.is_file():
+                    z.write(p, p.relative_to(root).as_posix())
+    a, b = Pair(native, v_d=0.4), Pair(rebuilt, v_d=0.4, names=("c2", "p2"))
+    try:
+        assert a.step(200) == b.step(200)
+    finally:
+        a.close()
+        b.close()
