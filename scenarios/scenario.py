@@ -22,7 +22,8 @@ step ``n`` runs from ``t = (n-1) T`` to ``t = n T``)::
                                    # every v_d lies in [0, 1] (0 = stand still); steps ascend, <= steps
 
     faults = [[150, 3, false]]     # [step, leg, ok]: from gait step `step` on, the plant's leg_ok_<leg>
-                                   # is `ok`; leg 1..6 (1-3 left front to rear, 4-6 right rear to front)
+                                   # is `ok`; leg 1..6 (1-3 left front to rear, 4-6 right rear to front).
+                                   # A top-level key: it must come before the first [table] header
 
     [controller]
     learning = false               # online reinforcement learning inside the controller FMU
