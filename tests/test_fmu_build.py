@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -180,3 +181,70 @@ def test_hexgait_build_cli_writes_both_fmus_and_reuses_the_bank(tmp_path, fmus):
     assert json.loads(first.stdout)["bank"]["source"] == "trained" and json.loads(second.stdout)["bank"]["source"] == "cache"
     bad = build("--speeds", "1.5")
     assert bad.returncode == 2 and "speeds must lie in (0, 1]" in bad.stderr
+
+
+C_HOST = r"""
+/* A minimal non-Python FMI 2.0 host: load HexapodPlant, step three gait steps, then a bad v_d. */
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2Functions.h"
+static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c, fmi2String m, ...) { printf("log %d %s\n", s, m); }
+int main(int argc, char **argv) {
+  char lib[4096], res[4096];
+  snprintf(lib, sizeof lib, "%s/binaries/linux64/HexapodPlant.so", argv[1]);
+  snprintf(res, sizeof res, "file://%s/resources", argv[1]);
+  void *h = dlopen(lib, RTLD_NOW);
+  if (!h) { printf("dlopen failed: %s\n", dlerror()); return 3; }
+  fmi2InstantiateTYPE *inst = dlsym(h, "fmi2Instantiate");
+  fmi2SetupExperimentTYPE *setup = dlsym(h, "fmi2SetupExperiment");
+  fmi2EnterInitializationModeTYPE *enter = dlsym(h, "fmi2EnterInitializationMode");
+  fmi2ExitInitializationModeTYPE *exit_ = dlsym(h, "fmi2ExitInitializationMode");
+  fmi2DoStepTYPE *step = dlsym(h, "fmi2DoStep");
+  fmi2GetRealTYPE *getr = dlsym(h, "fmi2GetReal");
+  fmi2SetRealTYPE *setr = dlsym(h, "fmi2SetReal");
+  fmi2FreeInstanceTYPE *freei = dlsym(h, "fmi2FreeInstance");
+  fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+  fmi2Component c = inst("plant", fmi2CoSimulation, argv[2], res, &cb, fmi2False, fmi2True);
+  if (!c) { printf("instantiate failed\n"); return 4; }
+  setup(c, fmi2False, 0, 0, fmi2False, 0); enter(c); exit_(c);
+  fmi2ValueReference vd = atoi(argv[3]), x = atoi(argv[4]); fmi2Real v = 0.5, out = -1;
+  setr(c, &vd, 1, &v);
+  for (int k = 0; k < 3; k++) { fmi2Status s = step(c, k * 1.0, 1.0, fmi2True); getr(c, &x, 1, &out); printf("step %d status %d x %g\n", k + 1, s, out); }
+  v = 1.5; setr(c, &vd, 1, &v);
+  printf("bad status %d\n", step(c, 3.0, 1.0, fmi2True));
+  freei(c);
+  return 0;
+}
+"""
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler to build a non-Python host")
+def test_a_c_host_runs_the_plant_only_when_it_provides_libpython(fmus, tmp_path):
+    """README claim: pythonfmu binaries do not link libpython; a C host must preload it."""
+    import sysconfig
+
+    from fmpy import read_model_description
+
+    import fmpy
+
+    src = tmp_path / "host.c"
+    src.write_text(C_HOST)
+    exe = tmp_path / "host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["cc", "-o", str(exe), str(src), f"-I{headers}", "-ldl"], check=True, capture_output=True)
+    unzipped = tmp_path / "fmu"
+    zipfile.ZipFile(fmus["HexapodPlant"]).extractall(unzipped)
+    md = read_model_description(str(fmus["HexapodPlant"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    args = [str(exe), str(unzipped), md.guid, str(vr["v_d"]), str(vr["x"])]
+    bare = subprocess.run(args, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+    assert bare.returncode == 3 and "undefined symbol" in bare.stdout
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    # PYTHONHOME: an embedded interpreter finds its standard library from the host program's name
+    # and PATH, which in a C host point nowhere useful.
+    env = {"PATH": "/usr/bin:/bin", "LD_PRELOAD": str(libpython), "PYTHONHOME": sys.base_prefix}
+    ok = subprocess.run(args, capture_output=True, text=True, env=env)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "step 1 status 0 x 5" in ok.stdout and "bad status 2" in ok.stdout
+    assert "v_d = 1.5 refused" in ok.stdout

@@ -5,8 +5,6 @@ from __future__ import annotations
 import pytest
 from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
 
-from scenarios.master import FmuCallError
-
 
 def snapshot(pair: Pair):
     return pair.c.get_state(), pair.p.get_state()
@@ -86,7 +84,7 @@ def test_a_corrupt_serialized_state_is_refused_with_a_message(fmus):
     pair = Pair(fmus, {}, v_d=0.4)
     try:
         pair.step(3)
-        before = pair.step(0) or pair.c.get(pair.c.names("output"))
+        before = pair.c.get(pair.c.names("output"))
         bad = pair.c.deserialize_state(b"{not json")
         pair.c.set_state(bad)  # pythonfmu's SetFMUstate cannot fail; the error is logged...
         assert any("fmi2SetFMUstate refused: not a GaitController state" in line.message for line in pair.c.errors())
