@@ -13,6 +13,7 @@ Floats are compared with ``float.hex``: equal means the same double, sign of zer
 
 from __future__ import annotations
 
+import math
 import random
 
 import pytest
@@ -245,3 +246,77 @@ def test_native_pair_equals_pythonfmu_pair(native, fmus, v_d):  # noqa: F811
         for a, b in zip(records, base):
             assert a.p == b.p and a.stable == b.stable and a.falls == b.falls and a.rule_count == b.rule_count, (key, a.k)
             assert all(same(u, v) for u, v in zip(a.leglim + (a.x, a.dx), b.leglim + (b.x, b.dx))), (key, a.k)
+
+
+# -- knife edges: cases where one ulp decides the stroke ---------------------------------------------
+
+
+def knife_edge_bank(path, rng: random.Random, cases: int = 150):
+    """Networks built so that the last bit of the C arithmetic decides the output, one network per
+    case at its own v_d, with the input that puts it on the edge:
+
+    - sign cases: two active rules whose weighted activations cancel to a few ulps,
+      w2 = -w1 * a1 / a2 moved 0-2 ulps, so each leg's sum sum_i w_ij a_i is a rounding residue
+      whose sign follows every ulp of a1 and a2;
+    - floor cases: one rule and an input whose activation is the double nearest above or below the
+      0.78 floor of Eq. 10.
+
+    A C build that summed |x - c| in another order, multiplied by 1/6 instead of dividing by 6, or
+    fused a multiply-add would give other strokes here (random inputs almost never show it).
+    """
+    records, inputs = [], []
+    for i in range(cases):
+        v_d = (i + 1) / cases
+        c1 = [rng.uniform(0.2, 0.8) for _ in LEGS]
+        x = [min(1.0, max(0.0, v + rng.uniform(-0.05, 0.05))) for v in c1]
+        if i % 3:
+            c2 = [v + rng.uniform(-0.05, 0.05) for v in c1]
+            net = RBFNetwork([c1, c2], [[0.0] * 6, [0.0] * 6])
+            a1, a2 = net.raw_activations(x)
+            w1 = [rng.uniform(-1.0, 1.0) for _ in LEGS]
+            w2 = []
+            for w in w1:  # cancel, then move a few ulps off zero: the sign is then the rounding's
+                v = -w * a1 / a2
+                for _ in range(rng.randint(0, 2)):
+                    v = math.nextafter(v, rng.choice([-math.inf, math.inf]))
+                w2.append(v)
+            net = RBFNetwork([c1, c2], [w1, w2])
+        else:
+            # Walk x_1 away from the centre until the activation crosses the floor, then keep the
+            # two doubles on either side of the crossing (alternately).
+            net = RBFNetwork([c1], [[1.0] * 6])
+            step = 1e-3
+            x[0] = c1[0]
+            while net.raw_activations(x)[0] > 0.78 and x[0] < 1.0:
+                x[0] = min(1.0, x[0] + step)
+            lo, hi = c1[0], x[0]
+            for _ in range(80):  # bisect to adjacent doubles
+                mid = (lo + hi) / 2
+                if mid in (lo, hi):
+                    break
+                x[0] = mid
+                if net.raw_activations(x)[0] > 0.78:
+                    lo = mid
+                else:
+                    hi = mid
+            x[0] = lo if i % 2 else hi
+        records.append(NetworkRecord(net, v_d, 0, 100, True, PAPER))
+        inputs.append((v_d, list(x), True, 0.0))
+    save_bank(records, path)
+    return records, inputs
+
+
+def test_native_controller_on_knife_edges(tmp_path):
+    """Eq. 10 to the last bit: strokes equal where one ulp of an activation decides them."""
+    from gait_controller.nativebuild import CONTROLLER, build_native_fmu
+
+    records, inputs = knife_edge_bank(tmp_path / "bank.json", random.Random(3))
+    path = build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json")
+    ref = reference_controller(records)
+    mixed = 0
+    for k, (got, inp) in enumerate(zip(drive_controller(path, inputs), inputs)):
+        want = ref(k, *inp)
+        assert_same_outputs({key: got[key] for key in want}, want, f"knife-edge case {k + 1}")
+        strokes = [want[f"p_{i}"] for i in LEGS]
+        mixed += any(strokes) and not all(strokes)
+    assert mixed > 30, "the sign cases should give mixed strokes"
