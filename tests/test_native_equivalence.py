@@ -251,7 +251,7 @@ def test_native_pair_equals_pythonfmu_pair(native, fmus, v_d):  # noqa: F811
 # -- knife edges: cases where one ulp decides the stroke ---------------------------------------------
 
 
-def knife_edge_bank(path, rng: random.Random, cases: int = 150):
+def knife_edge_bank(path, rng: random.Random, cases: int = 600):
     """Networks built so that the last bit of the C arithmetic decides the output, one network per
     case at its own v_d, with the input that puts it on the edge:
 
@@ -267,7 +267,7 @@ def knife_edge_bank(path, rng: random.Random, cases: int = 150):
     records, inputs = [], []
     for i in range(cases):
         v_d = (i + 1) / cases
-        c1 = [rng.uniform(0.2, 0.8) for _ in LEGS]
+        c1 = [rng.uniform(0.25, 0.75) for _ in LEGS]
         x = [min(1.0, max(0.0, v + rng.uniform(-0.05, 0.05))) for v in c1]
         if i % 3:
             c2 = [v + rng.uniform(-0.05, 0.05) for v in c1]
@@ -285,10 +285,10 @@ def knife_edge_bank(path, rng: random.Random, cases: int = 150):
             # Walk x_1 away from the centre until the activation crosses the floor, then keep the
             # two doubles on either side of the crossing (alternately).
             net = RBFNetwork([c1], [[1.0] * 6])
-            step = 1e-3
-            x[0] = c1[0]
-            while net.raw_activations(x)[0] > 0.78 and x[0] < 1.0:
-                x[0] = min(1.0, x[0] + step)
+            x = [c1[0]] + [v + rng.choice([-0.2, 0.2]) + rng.uniform(-1e-3, 1e-3) for v in c1[1:]]  # sum of the rest ~1.0
+            step = 1e-3 if c1[0] < 0.5 else -1e-3  # towards the far end: the crossing is ~0.32 away
+            while net.raw_activations(x)[0] > 0.78:
+                x[0] += step
             lo, hi = c1[0], x[0]
             for _ in range(80):  # bisect to adjacent doubles
                 mid = (lo + hi) / 2
@@ -310,7 +310,7 @@ def test_native_controller_on_knife_edges(tmp_path):
     """Eq. 10 to the last bit: strokes equal where one ulp of an activation decides them."""
     from gait_controller.nativebuild import CONTROLLER, build_native_fmu
 
-    records, inputs = knife_edge_bank(tmp_path / "bank.json", random.Random(3))
+    records, inputs = knife_edge_bank(tmp_path / "bank.json", random.Random(5))
     path = build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json")
     ref = reference_controller(records)
     mixed = 0
@@ -319,4 +319,4 @@ def test_native_controller_on_knife_edges(tmp_path):
         assert_same_outputs({key: got[key] for key in want}, want, f"knife-edge case {k + 1}")
         strokes = [want[f"p_{i}"] for i in LEGS]
         mixed += any(strokes) and not all(strokes)
-    assert mixed > 30, "the sign cases should give mixed strokes"
+    assert mixed > 120, "the sign cases should give mixed strokes"
