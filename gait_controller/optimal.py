@@ -1,0 +1,455 @@
+"""The best periodic gait for the plant, found by exact search: the baseline learned gaits are judged by.
+
+Question: at desired speed ``v_d`` (and with one leg possibly unable to bear load), which periodic
+sequence of stance patterns keeps ``dx = v_d`` every gait step without a fall and has the most legs
+in power stroke on average?  And, with a failed leg, what is the highest speed that can still be
+walked at all?
+
+Method (exact, no heuristics)
+-----------------------------
+
+*States.*  A good step (stable, ``dx = v_d``) moves every stance leg back by exactly
+``d = v_d * max_leglim``, and a leg put down starts at ``max_leglim``.  So on a walk made of good
+steps a leg's travel left is ``max_leglim - m * d`` after ``m`` steps in stance, and the state is
+the vector ``m = (m_1..m_6)``, ``m_i = 0`` for a leg in return stroke, ``1 <= m_i <= k`` with
+``k = floor(1 / v_d)`` (a leg needs ``d`` of travel to take part in a good step).  Every periodic
+gait lives in this finite graph: along a cycle every leg must be lifted at some point (its travel
+runs out), after which its travel is on the ``max_leglim - m d`` lattice.  The start state of the
+plant (all legs at half travel) is a transient and not part of any cycle.
+
+*Transitions.*  From state ``m`` the command ``S`` (a set of legs in power stroke) is a *good*
+transition when the plant would find it stable (``sply`` and the centre-line traces overlap, Eq. 2-3)
+and ``dx = min(v_d, lim_p, lim_l) = v_d`` (Eq. 4-5): every stance leg has at least ``d`` travel and
+the front end of the new polygon's trace is at least ``d`` ahead of the centre of gravity.  These
+tests are evaluated in exact integer arithmetic: ``v_d`` is read as the decimal it is written as
+(``0.35`` is 35/100) and all lengths are scaled to integers, so no rounding can decide a boundary
+case.  The found cycle is then replayed on the real :class:`plant_models.HexapodPlant` (floats,
+``leg_ok`` included) and must give ``stable`` and ``|dx - v_d| <= 1e-9`` in every step, or the
+search reports an error.
+
+*Objective.*  Each transition earns the number of legs in power stroke of its pattern; the best
+periodic gait is the cycle of maximum mean weight in the good-transition graph.  Two exact steps:
+
+1. **Bound check.**  A leg stays down at most ``k`` steps and then needs at least one step in the
+   air, so the mean is at most ``n k / (k + 1)`` for ``n`` working legs (``6k/(k+1)``, DESIGN 3,
+   :func:`gait_controller.metrics.legs_down_bound`).  A cycle reaches this only if every leg
+   repeats "``k`` steps down, one step up", i.e. the gait has period ``k + 1`` and is fixed by the
+   legs' phase offsets.  All ``(k+1)^(n-1)`` offset vectors (leg 1's phase fixed by time shift) are
+   checked at once with numpy; any stable one is optimal, certified by the bound.
+2. **Maximum mean cycle.**  Otherwise the whole state graph (all ``(k+1)^n`` lattice states and all
+   commands, vectorised) is built, states without a good successor are pruned until none is left
+   (what remains is exactly the states from which the robot can walk for ever), and Howard's policy
+   iteration for the maximum cycle mean runs on the rest.  Its answer is optimal: no policy
+   improvement (neither in the cycle mean nor in the bias) is possible at termination.  The graph
+   is refused with a clear error above ``MAX_GENERAL_STATES`` states; it is only needed where the
+   bound is missed, which happens at high speeds (small ``k``, small graphs).
+
+*Highest walkable speed* with a failed leg: speeds ``0.99, 0.98, ... 0.01`` are tried from the
+top; a speed is walkable when the pruned graph of step 2 is non-empty (or step 1 already finds a
+gait).  The first walkable one is reported, with its best gait.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import numpy as np
+
+from plant_models import HexapodPlant
+from plant_models.hexapod import LEFT_LEGS, NUM_LEGS, RIGHT_LEGS
+
+from .metrics import legs_down_bound
+from .training import DX_TOLERANCE
+
+MAX_GENERAL_STATES = 3_000_000
+BOUND_CHUNK = 50_000
+SPEED_GRID_STEP = Fraction(1, 100)
+
+
+class OptimalError(ValueError):
+    """A request the exact search cannot answer; the message names the value."""
+
+
+@dataclass(frozen=True)
+class OptimalGait:
+    """The best periodic gait at one speed (or the news that there is none).
+
+    ``cycle``: the stance patterns of one period (True = power stroke), leg 1 first, applied from
+    the state ``start_leglim`` (normalised travel before the first pattern, 1.0 for legs in the air).
+    ``legs_down``: exact mean legs in power stroke as a fraction; ``legs_down_mean`` as a float.
+    """
+
+    v_d: float
+    failed_leg: int | None
+    walkable: bool
+    cycle: tuple[tuple[bool, ...], ...]
+    start_leglim: tuple[float, ...]
+    start_stance: tuple[bool, ...]
+    legs_down: Fraction
+    bound: float
+    method: str
+    states: int = 0
+    stance_runs: tuple[int, ...] = field(default=())
+
+    @property
+    def legs_down_mean(self) -> float:
+        return float(self.legs_down)
+
+    @property
+    def period(self) -> int:
+        return len(self.cycle)
+
+    @property
+    def bound_reached(self) -> bool:
+        """The mean reaches 6k/(k+1) (never with a failed leg)."""
+        return self.walkable and abs(self.legs_down_mean - self.bound) <= 1e-12
+
+    @property
+    def working_bound(self) -> float:
+        """n k / (k+1) for the n legs that can bear load: the bound a failed leg leaves."""
+        n = NUM_LEGS - (self.failed_leg is not None)
+        return self.bound * n / NUM_LEGS
+
+    @property
+    def working_bound_reached(self) -> bool:
+        return self.walkable and abs(self.legs_down_mean - self.working_bound) <= 1e-12
+
+    def to_dict(self) -> dict:
+        return {
+            "v_d": self.v_d,
+            "failed_leg": self.failed_leg,
+            "walkable": self.walkable,
+            "legs_down_mean": self.legs_down_mean if self.walkable else None,
+            "legs_down_exact": f"{self.legs_down.numerator}/{self.legs_down.denominator}" if self.walkable else None,
+            "bound": self.bound,
+            "bound_reached": self.bound_reached,
+            "working_bound": self.working_bound,
+            "working_bound_reached": self.working_bound_reached,
+            "period": self.period,
+            "cycle": [[int(s) for s in p] for p in self.cycle],
+            "start_leglim": list(self.start_leglim),
+            "start_stance": [int(s) for s in self.start_stance],
+            "method": self.method,
+            "states": self.states,
+        }
+
+
+# -- exact lattice model ---------------------------------------------------------------------
+class _Lattice:
+    """The plant's good-step rules on the ``max_leglim - m d`` lattice, in exact integers."""
+
+    def __init__(self, v_d: Fraction, failed_leg: int | None, hip_spacing: float, max_leglim: float):
+        h, L = Fraction(str(hip_spacing)), Fraction(str(max_leglim))
+        d = v_d * L
+        scale = math.lcm(h.denominator, L.denominator, d.denominator) * 2  # *2: L/2 must be an integer
+        self.L = int(L * scale)
+        self.d = int(d * scale)
+        hs = int(h * scale)
+        self.hip = np.array([hs, 0, -hs, -hs, 0, hs], dtype=np.int64)
+        self.k = math.floor(Fraction(1) / v_d) if v_d > 0 else 0
+        self.ok = np.array([i + 1 != failed_leg for i in range(NUM_LEGS)])
+        self.working = [i for i in range(NUM_LEGS) if self.ok[i]]
+        # Commands that only use legs able to bear load (a failed leg commanded down stays up, so
+        # commanding it changes nothing; leaving it out keeps the graph small).
+        self.masks = [m for m in range(1, 64) if all(self.ok[i] or not (m >> i) & 1 for i in range(NUM_LEGS))]
+
+    def feet(self, m: np.ndarray) -> np.ndarray:
+        """Foot x of every leg (scaled units) for states m (shape (N, 6)), before the body moves."""
+        lim = np.where(m > 0, self.L - m * self.d, self.L)
+        return self.hip + lim - self.L // 2
+
+    @staticmethod
+    def trace(feet: np.ndarray, stance: np.ndarray):
+        """Centre-line trace of the stance feet as (2*lo, 2*hi, exists), vectorised over rows."""
+        big = np.iinfo(np.int64).max // 4
+        fl, fr = feet[:, list(LEFT_LEGS)], feet[:, list(RIGHT_LEGS)]
+        sl, sr = stance[:, list(LEFT_LEGS)], stance[:, list(RIGHT_LEGS)]
+        lo = np.where(sl, fl, big).min(1) + np.where(sr, fr, big).min(1)
+        hi = np.where(sl, fl, -big).max(1) + np.where(sr, fr, -big).max(1)
+        return lo, hi, sl.any(1) & sr.any(1)
+
+    def good(self, m: np.ndarray, new: np.ndarray) -> np.ndarray:
+        """Which rows (state m, command new) are good steps: stable and dx == v_d (Eq. 2-5)."""
+        feet = self.feet(m)
+        olo, ohi, oex = self.trace(feet, m > 0)
+        nlo, nhi, nex = self.trace(feet, new)
+        sply = nex & (nlo <= 0) & (0 <= nhi)
+        overlap = oex & nex & (np.maximum(olo, nlo) <= np.minimum(ohi, nhi))
+        lim_p_ok = nhi >= 2 * self.d  # trace front end (2*hi) at least d ahead
+        lim_l_ok = ~(new & (m >= self.k)).any(1)  # every stance leg keeps >= d of travel
+        return sply & overlap & lim_p_ok & lim_l_ok
+
+    @staticmethod
+    def advance(m: np.ndarray, new: np.ndarray) -> np.ndarray:
+        return np.where(new, m + 1, 0)
+
+    def normalised_leglim(self, m) -> tuple[float, ...]:
+        return tuple(float(Fraction(self.L - mi * self.d, self.L)) if mi > 0 else 1.0 for mi in m)
+
+
+def _bits(mask: int) -> np.ndarray:
+    return np.array([(mask >> i) & 1 == 1 for i in range(NUM_LEGS)])
+
+
+def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
+    """Step 1: a gait where every working leg repeats k down / 1 up, or None.
+
+    Leg i with phase p is in the air at steps t with (t + p) % (k+1) == 0 and down otherwise; its
+    stance count at step t is then (t + p) % (k+1).  All phase vectors are tested together.
+    """
+    k, P = lat.k, lat.k + 1
+    legs = lat.working
+    if k < 1 or len(legs) < 2:
+        return None
+    work = lat.ok.astype(bool)
+    total = P ** (len(legs) - 1)
+    # Chunks, so that the first stable phase vector ends the search without building all of them.
+    for start in range(0, total, BOUND_CHUNK):
+        idx = np.arange(start, min(start + BOUND_CHUNK, total))
+        phases = np.zeros((len(idx), NUM_LEGS), dtype=np.int64)
+        for leg in legs[1:]:
+            phases[:, leg] = idx % P
+            idx = idx // P
+        for t in range(P):
+            # state before step t: stance count (t - 1 + p) % P on working legs (0 = in the air)
+            m = np.where(work, (t - 1 + phases) % P, 0)
+            new = work & ((t + phases) % P != 0)
+            phases = phases[lat.good(m, new)]
+            if len(phases) == 0:
+                break
+        if len(phases):
+            break
+    else:
+        return None
+    p = phases[0]
+    m0 = np.where(work, (p - 1) % P, 0)
+    cycle = [work & ((t + p) % P != 0) for t in range(P)]
+    return m0, cycle
+
+
+def _state_graph(lat: _Lattice):
+    """Step 2's graph: all lattice states, successor index per command (-1 = not a good step)."""
+    legs = lat.working
+    base = lat.k + 1
+    n = base ** len(legs)
+    if n > MAX_GENERAL_STATES:
+        raise OptimalError(
+            f"v_d = {lat.d / lat.L:g}: the full state graph has {n} states (limit {MAX_GENERAL_STATES}); "
+            "the general search is meant for speeds where the 6k/(k+1) bound is missed, which are fast ones"
+        )
+    idx = np.arange(n)
+    m = np.zeros((n, NUM_LEGS), dtype=np.int64)
+    weights = np.zeros(NUM_LEGS, dtype=np.int64)
+    w = 1
+    for leg in legs:
+        m[:, leg] = (idx // w) % base
+        weights[leg] = w
+        w *= base
+    succ = np.full((n, len(lat.masks)), -1, dtype=np.int64)
+    for j, mask in enumerate(lat.masks):
+        new = np.broadcast_to(_bits(mask), m.shape)
+        ok = lat.good(m, new)
+        nxt = lat.advance(m, new) @ weights
+        succ[:, j] = np.where(ok, nxt, -1)
+    return m, succ
+
+
+def _prune(succ: np.ndarray) -> np.ndarray:
+    """States from which an infinite walk of good steps exists (iterated removal of dead ends)."""
+    alive = np.ones(len(succ), dtype=bool)
+    while True:
+        has = ((succ >= 0) & alive[np.maximum(succ, 0)]).any(1)
+        new_alive = alive & has
+        if new_alive.sum() == alive.sum():
+            return alive
+        alive = new_alive
+
+
+def _howard(nodes: list[int], edges: dict[int, list[tuple[int, int, int]]]):
+    """Howard policy iteration for the maximum cycle mean.
+
+    ``edges[v]``: (successor, weight, command) with every successor in ``nodes``.  Returns
+    (best mean as Fraction, the policy dict v -> edge).  Exact: cycle means are Fractions and
+    biases are compared as Fractions, so termination is the true optimality condition.
+    """
+    policy = {v: max(edges[v], key=lambda e: e[1]) for v in nodes}
+    for _ in range(10_000):
+        eta, bias = _evaluate(nodes, policy)
+        changed = False
+        # First improve the cycle mean reached, then (among equal means) the bias.
+        for v in nodes:
+            best = max(edges[v], key=lambda e: eta[e[0]])
+            if eta[best[0]] > eta[v]:
+                policy[v] = best
+                changed = True
+        if not changed:
+            for v in nodes:
+                cur = bias[v]
+                cand = None
+                for e in edges[v]:
+                    if eta[e[0]] == eta[v]:
+                        val = e[1] - eta[v] + bias[e[0]]
+                        if val > cur:
+                            cur, cand = val, e
+                if cand is not None:
+                    policy[v] = cand
+                    changed = True
+        if not changed:
+            return max(eta.values()), policy, eta
+    raise OptimalError("Howard policy iteration did not terminate (this is a bug)")
+
+
+def _evaluate(nodes, policy):
+    """Cycle mean reached and bias of every node under a policy (a functional graph)."""
+    eta: dict[int, Fraction] = {}
+    bias: dict[int, Fraction] = {}
+    for start in nodes:
+        if start in eta:
+            continue
+        path, pos = [], {}
+        v = start
+        while v not in eta and v not in pos:
+            pos[v] = len(path)
+            path.append(v)
+            v = policy[v][0]
+        if v in pos:  # found a new cycle: path[pos[v]:]
+            cyc = path[pos[v]:]
+            # The bias is fixed to 0 at the cycle's lowest node: a choice that does not depend on
+            # the order nodes are visited in, which Howard's iteration needs to terminate.
+            r = cyc.index(min(cyc))
+            cyc = cyc[r:] + cyc[:r]
+            mean = Fraction(sum(policy[u][1] for u in cyc), len(cyc))
+            eta[cyc[0]], bias[cyc[0]] = mean, Fraction(0)
+            for u in reversed(cyc[1:]):
+                nxt = policy[u][0]
+                eta[u], bias[u] = mean, policy[u][1] - mean + bias[nxt]
+            path = path[: pos[v]]
+        for u in reversed(path):
+            nxt = policy[u][0]
+            eta[u], bias[u] = eta[nxt], policy[u][1] - eta[nxt] + bias[nxt]
+    return eta, bias
+
+
+def _general(lat: _Lattice):
+    """Step 2: (mean, start state, cycle masks, states alive) or None when nothing is walkable."""
+    m, succ = _state_graph(lat)
+    alive = _prune(succ)
+    nodes = [int(v) for v in np.flatnonzero(alive)]
+    if not nodes:
+        return None
+    edges = {}
+    for v in nodes:
+        edges[v] = [(int(s), bin(mask).count("1"), mask) for s, mask in zip(succ[v], lat.masks) if s >= 0 and alive[s]]
+    mean, policy, eta = _howard(nodes, edges)
+    v = next(u for u in nodes if eta[u] == mean)
+    seen = {}
+    while v not in seen:  # walk to the policy's cycle
+        seen[v] = True
+        v = policy[v][0]
+    start, cycle = v, []
+    while True:
+        nxt, _w, mask = policy[v]
+        cycle.append(_bits(mask))
+        v = nxt
+        if v == start:
+            break
+    return mean, m[start], cycle, len(nodes)
+
+
+def _check_on_plant(v_d: float, failed_leg: int | None, lat: _Lattice, m0, cycle, hip_spacing, max_leglim) -> None:
+    """Replay the cycle three times on the real plant: every step must be stable with dx == v_d."""
+    plant = HexapodPlant(hip_spacing, max_leglim)
+    plant.set_state(list(lat.normalised_leglim(m0)), [bool(v > 0) for v in m0])
+    if failed_leg is not None:
+        plant.leg_ok[failed_leg - 1] = False
+    for rep in range(3):
+        for t, pattern in enumerate(cycle):
+            res = plant.step([bool(s) for s in pattern], v_d)
+            if not res.stable or abs(res.dx - v_d) > DX_TOLERANCE:
+                raise OptimalError(
+                    f"v_d = {v_d!r}: the exact search's cycle fails on the float plant at step {t + 1} of period "
+                    f"{rep + 1} (stable={res.stable}, dx={res.dx!r}); please report this boundary case"
+                )
+
+
+def _runs(cycle) -> tuple[int, ...]:
+    """Longest stance run per leg within the (cyclic) period."""
+    out = []
+    P = len(cycle)
+    for j in range(NUM_LEGS):
+        col = [bool(p[j]) for p in cycle]
+        if all(col):
+            out.append(P)
+            continue
+        best = cur = 0
+        for s in col + col:
+            cur = cur + 1 if s else 0
+            best = max(best, cur)
+        out.append(best)
+    return tuple(out)
+
+
+def _check_args(v_d: float, failed_leg: int | None) -> None:
+    if isinstance(v_d, bool) or not isinstance(v_d, (int, float)) or not math.isfinite(v_d) or not 0.0 < v_d <= 1.0:
+        raise OptimalError(f"v_d must be a number in (0, 1], got {v_d!r}")
+    if failed_leg is not None and (isinstance(failed_leg, bool) or failed_leg not in range(1, NUM_LEGS + 1)):
+        raise OptimalError(f"failed_leg must be a leg number 1..6 (or None), got {failed_leg!r}")
+
+
+def optimal_gait(
+    v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.0, max_leglim: float = 10.0
+) -> OptimalGait:
+    """The periodic gait with the most legs in power stroke at speed v_d (see the module docstring)."""
+    _check_args(v_d, failed_leg)
+    lat = _Lattice(Fraction(str(float(v_d))), failed_leg, hip_spacing, max_leglim)
+    bound = legs_down_bound(v_d)
+    found = _bound_gait(lat)
+    if found is not None:
+        m0, cycle = found
+        mean = Fraction(sum(int(p.sum()) for p in cycle), len(cycle))
+        method, states = "bound gait (phase-offset enumeration)", 0
+    else:
+        gen = _general(lat)
+        if gen is None:
+            return OptimalGait(float(v_d), failed_leg, False, (), (), (), Fraction(0), bound, "max mean cycle (Howard): no cycle", 0)
+        mean, m0, cycle, states = gen
+        method = "max mean cycle (Howard policy iteration)"
+    _check_on_plant(float(v_d), failed_leg, lat, m0, cycle, hip_spacing, max_leglim)
+    pats = tuple(tuple(bool(s) for s in p) for p in cycle)
+    return OptimalGait(
+        float(v_d),
+        failed_leg,
+        True,
+        pats,
+        lat.normalised_leglim(m0),
+        tuple(bool(v > 0) for v in m0),
+        mean,
+        bound,
+        method,
+        states,
+        _runs(pats),
+    )
+
+
+def walkable(v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.0, max_leglim: float = 10.0) -> bool:
+    """Is there any periodic gait of good steps (no fall, dx == v_d) at this speed?"""
+    _check_args(v_d, failed_leg)
+    lat = _Lattice(Fraction(str(float(v_d))), failed_leg, hip_spacing, max_leglim)
+    if _bound_gait(lat) is not None:
+        return True
+    _m, succ = _state_graph(lat)
+    return bool(_prune(succ).any())
+
+
+def best_walkable_speed(
+    failed_leg: int | None, step: Fraction = SPEED_GRID_STEP, hip_spacing: float = 12.0, max_leglim: float = 10.0
+) -> OptimalGait | None:
+    """The highest speed on the grid ``step, 2*step, ... 1`` that is walkable, with its best gait."""
+    n = int(1 / step)
+    for i in range(n, 0, -1):
+        v = float(step * i)
+        if walkable(v, failed_leg, hip_spacing, max_leglim):
+            return optimal_gait(v, failed_leg, hip_spacing, max_leglim)
+    return None
