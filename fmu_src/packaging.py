@@ -89,7 +89,7 @@ def stage_runtime(recipe: FmuRecipe, stage: Path) -> Path:
 
 def build_fmu(recipe: FmuRecipe, out_dir: Path, bank_path: Path | None = None) -> Path:
     """Build one FMU into out_dir; returns the .fmu path."""
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()  # pythonfmu runs in a temporary working directory
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"hexgait_{recipe.model}_") as tmp:
         stage = Path(tmp) / "stage"

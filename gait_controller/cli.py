@@ -86,4 +86,8 @@ def parse_speeds(text: str) -> list[float]:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run as `python -m gait_controller.cli`: dispatch through the package module, so that the
+    # CliError the subcommands raise is the class main() catches (not a second __main__ copy).
+    from gait_controller.cli import main as _main
+
+    sys.exit(_main())

@@ -17,6 +17,8 @@ HELP = "throughput benchmarks, measured side by side in one run"
 # name -> "module:function"; run in this order.
 BENCHMARKS = {
     "learner": "gait_controller.commands.bench:bench_learner",
+    "cosim": "gait_controller.commands.bench:bench_cosim_pair",
+    "scenario": "scenarios.runner:bench_scenario",
 }
 
 
@@ -40,6 +42,22 @@ def bench_learner(seeds: int = 4) -> list[dict]:
              "steps_per_second": steps / elapsed}]
 
 
+def bench_cosim_pair(seeds: int = 4, build_dir: str = "build") -> list[dict]:
+    """Per-gait-step cost of the coupled pythonfmu pair through the fmpy master (µs), GS h=T and Jacobi h=T/2."""
+    from pathlib import Path
+
+    from scenarios.master import bench_cosim
+    from scenarios.runner import ensure_fmus
+
+    ensure_fmus(Path(build_dir), progress=False)
+    out = []
+    for algorithm, n in (("gauss-seidel", 1), ("jacobi", 2)):
+        r = bench_cosim(Path(build_dir) / "GaitController.fmu", Path(build_dir) / "HexapodPlant.fmu",
+                        algorithm=algorithm, steps_per_gait=n)
+        out.append({"name": f"cosim_pythonfmu_{algorithm}_h=T/{n}", **{k: v for k, v in r.items() if k != "name"}})
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from ..cli import CliError
 
@@ -61,8 +79,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def format_result(r: dict) -> str:
+    parts = []
+    if "us_per_gait_step" in r:
+        parts.append(f"{r['us_per_gait_step']:>10.1f} µs/gait step")
     if "steps_per_second" in r:
-        return f"{r['name']:<28} {r['steps_per_second']:>12.0f} steps/s  ({r['steps']} steps in {r['seconds']:.2f} s)"
-    if "us_per_step" in r:
-        return f"{r['name']:<28} {r['us_per_step']:>12.1f} µs/gait step"
-    return f"{r['name']:<28} " + ", ".join(f"{k}={v}" for k, v in r.items() if k != "name")
+        parts.append(f"{r['steps_per_second']:>10.0f} steps/s")
+    if "ratio" in r:
+        parts.append(f"ratio {r['ratio']:.1f}x")
+    if not parts:
+        parts.append(", ".join(f"{k}={v}" for k, v in r.items() if k != "name"))
+    return f"{r['name']:<36} " + "  ".join(parts)
