@@ -33,6 +33,9 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #define NLEGS 6
 #define MT_N 624
@@ -165,10 +168,25 @@ static void rng_refill(rng_t *r) {
     }
     for (int k = 0; k < np; k++) g[k] = log(1.0 - g[k]);
     for (int k = 0; k < np; k++) g[k] = sqrt(-2.0 * g[k]);
+    /* cos and sin of the angles, grouped by the argument range that decides libm's code path
+     * (|x| < 0.855469, < 2.426265, then the quadrant after reduction), so that its branches are
+     * predictable; every value is the same call on the same argument, stored in its own place. */
+    static const double edge[4] = {0.855469, 2.426265, 3.9269908169872414, 5.497787143782138};
+    int order[GBUF / 2], count[5] = {0, 0, 0, 0, 0}, start[5];
+    unsigned char bucket[GBUF / 2];
     for (int k = 0; k < np; k++) {
-        double x2pi = u1[k] * r->twopi;
-        cs[k] = cos(x2pi);
-        sn[k] = sin(x2pi);
+        double x = u1[k] * r->twopi;
+        u1[k] = x;
+        bucket[k] = (unsigned char)((x >= edge[0]) + (x >= edge[1]) + (x >= edge[2]) + (x >= edge[3]));
+        count[bucket[k]]++;
+    }
+    start[0] = 0;
+    for (int b = 1; b < 5; b++) start[b] = start[b - 1] + count[b - 1];
+    for (int k = 0; k < np; k++) order[start[bucket[k]]++] = k;
+    for (int j = 0; j < np; j++) {
+        int k = order[j];
+        cs[k] = cos(u1[k]);
+        sn[k] = sin(u1[k]);
     }
     for (int k = 0; k < np; k++) {
         r->gbuf[i + 2 * k] = cs[k] * g[k];
@@ -301,16 +319,16 @@ static inline double raw_activation(const double *c, const double *x) {
 
 /* ---- largest singular value: network.largest_singular_value, same order of operations ----- */
 
-/* The Gram matrices of up to VL seeds side by side: a[p][q][lane].  Every lane's matrix is
- * computed exactly as alone; the layout only lets the compiler do several lanes per instruction
- * (the same IEEE operations, so the same bits). */
-#define VL MAX_LANES
-typedef struct {
-    double a[NLEGS][NLEGS][VL];
-} mat6v;
+/* The largest singular values of up to MAX_LANES seeds at once.  The Gram matrix of each is made
+ * exactly as network.largest_singular_value makes it; the Jacobi sweeps then run on all of them
+ * side by side, entry (p, q) of every lane in one vector (GCC/Clang vector extension), so that one
+ * instruction does the same IEEE operation for several lanes.  Each lane's numbers are computed
+ * exactly as alone: a lane that must not rotate (converged, or a[p][q] == 0 where Python says
+ * `continue`) keeps its bits through a bitwise select, never through arithmetic.  Two widths: 8
+ * lanes, and 2 for the tail of a batch when few seeds are left. */
+typedef double mat6[NLEGS][NLEGS];
 
-static void gram_lane(mat6v *A, int l, const double *rows, int n) {
-    double g[NLEGS][NLEGS];
+static void gram(mat6 g, const double *rows, int n) {
     for (int p = 0; p < NLEGS; p++)
         for (int q = 0; q < NLEGS; q++) g[p][q] = 0.0;
     for (int i = 0; i < n; i++) {
@@ -323,81 +341,108 @@ static void gram_lane(mat6v *A, int l, const double *rows, int n) {
         }
     }
     for (int p = 0; p < NLEGS; p++)
-        for (int q = 0; q < NLEGS; q++) A->a[p][q][l] = q >= p ? g[p][q] : g[q][p];
+        for (int q = 0; q < p; q++) g[p][q] = g[q][p];
 }
 
-/* _jacobi_eigenvalues for lanes 0..k-1 of A (the rest ignored); out[l] = sqrt(max eigenvalue). */
-static void largest_sv_lanes(mat6v *A, int k, double *out) {
-    int on[VL];
-    for (int l = 0; l < VL; l++) on[l] = l < k;
-    for (int l = k; l < VL; l++) /* idle lanes: harmless numbers, results masked off */
-        for (int p = 0; p < NLEGS; p++)
-            for (int q = 0; q < NLEGS; q++) A->a[p][q][l] = p == q ? 1.0 : 0.0;
-    for (int sweep = 0; sweep < 50; sweep++) {
-        double off[VL], scale[VL];
-        for (int l = 0; l < VL; l++) off[l] = scale[l] = 0.0;
-        for (int p = 0; p < NLEGS; p++)
-            for (int q = p + 1; q < NLEGS; q++)
-                for (int l = 0; l < VL; l++) off[l] += A->a[p][q][l] * A->a[p][q][l];
-        for (int p = 0; p < NLEGS; p++)
-            for (int l = 0; l < VL; l++) scale[l] += A->a[p][p][l] * A->a[p][p][l];
-        int any = 0;
-        for (int l = 0; l < VL; l++) {
-            if (on[l] && (off[l] <= 1e-30 * scale[l] || off[l] == 0.0)) on[l] = 0;
-            any |= on[l];
-        }
-        if (!any) break;
-        for (int p = 0; p < NLEGS - 1; p++) {
-            for (int q = p + 1; q < NLEGS; q++) {
-                double c[VL], s[VL];
-                long act[VL]; /* all ones = rotate this lane (Python: skip when a[p][q] == 0) */
-                int any_act = 0;
-                for (int l = 0; l < VL; l++) {
-                    act[l] = (on[l] && A->a[p][q][l] != 0.0) ? -1L : 0L;
-                    any_act |= (int)(act[l] & 1);
-                }
-                if (!any_act) continue;
-                for (int l = 0; l < VL; l++) {
-                    double apq = A->a[p][q][l];
-                    double theta = (A->a[q][q][l] - A->a[p][p][l]) / (2.0 * apq);
-                    double t = copysign(1.0, theta) / (fabs(theta) + sqrt(theta * theta + 1.0));
-                    c[l] = 1.0 / sqrt(t * t + 1.0);
-                    s[l] = t * c[l];
-                }
-                for (int kk = 0; kk < NLEGS; kk++) {
-                    for (int l = 0; l < VL; l++) {
-                        double akp = A->a[kk][p][l], akq = A->a[kk][q][l];
-                        double np = c[l] * akp - s[l] * akq;
-                        double nq = s[l] * akp + c[l] * akq;
-                        A->a[kk][p][l] = act[l] ? np : akp;
-                        A->a[kk][q][l] = act[l] ? nq : akq;
-                    }
-                }
-                for (int kk = 0; kk < NLEGS; kk++) {
-                    for (int l = 0; l < VL; l++) {
-                        double apk = A->a[p][kk][l], aqk = A->a[q][kk][l];
-                        double np = c[l] * apk - s[l] * aqk;
-                        double nq = s[l] * apk + c[l] * aqk;
-                        A->a[p][kk][l] = act[l] ? np : apk;
-                        A->a[q][kk][l] = act[l] ? nq : aqk;
-                    }
-                }
-            }
-        }
+#define DEFINE_JACOBI(W)                                                                           \
+    typedef double vd##W __attribute__((vector_size(8 * W)));                                      \
+    typedef long long vm##W __attribute__((vector_size(8 * W)));                                   \
+                                                                                                   \
+    /* square roots lane by lane: sqrtpd is the same correctly rounded operation as sqrt() */     \
+    static inline vd##W vsqrt##W(vd##W x) {                                                        \
+        VSQRT_BODY(W)                                                                              \
+    }                                                                                              \
+                                                                                                   \
+    static inline vd##W vselect##W(vm##W mask, vd##W yes, vd##W no) {                              \
+        return (vd##W)(((vm##W)yes & mask) | ((vm##W)no & ~mask));                                 \
+    }                                                                                              \
+                                                                                                   \
+    /* _jacobi_eigenvalues for g[0..k-1] (k <= W); out[l] = sqrt(max eigenvalue of g[l]) */        \
+    static void jacobi##W(mat6 *g, int k, double *out) {                                           \
+        vd##W a[NLEGS][NLEGS];                                                                     \
+        const vm##W SIGN = (vm##W){0} + (long long)0x8000000000000000ULL; /* sign bit */          \
+        const vm##W ONE = (vm##W){0} + 0x3ff0000000000000LL;              /* bits of 1.0 */       \
+        int on[W];                                                                                 \
+        for (int l = 0; l < W; l++) on[l] = l < k;                                                 \
+        for (int p = 0; p < NLEGS; p++)                                                            \
+            for (int q = 0; q < NLEGS; q++)                                                        \
+                for (int l = 0; l < W; l++) /* idle lanes: harmless numbers, masked off */        \
+                    a[p][q][l] = l < k ? g[l][p][q] : (p == q ? 1.0 : 0.0);                        \
+        for (int sweep = 0; sweep < 50; sweep++) {                                                 \
+            vd##W off = {0}, scale = {0};                                                          \
+            for (int p = 0; p < NLEGS; p++)                                                        \
+                for (int q = p + 1; q < NLEGS; q++) off += a[p][q] * a[p][q];                      \
+            for (int p = 0; p < NLEGS; p++) scale += a[p][p] * a[p][p];                            \
+            int any = 0;                                                                           \
+            vm##W onm;                                                                             \
+            for (int l = 0; l < W; l++) {                                                          \
+                if (on[l] && (off[l] <= 1e-30 * scale[l] || off[l] == 0.0)) on[l] = 0;             \
+                any |= on[l];                                                                      \
+                onm[l] = on[l] ? -1LL : 0LL;                                                       \
+            }                                                                                      \
+            if (!any) break;                                                                       \
+            for (int p = 0; p < NLEGS - 1; p++) {                                                  \
+                for (int q = p + 1; q < NLEGS; q++) {                                              \
+                    vm##W act = (a[p][q] != 0.0) & onm;                                            \
+                    int any_act = 0;                                                               \
+                    for (int l = 0; l < W; l++) any_act |= act[l] != 0;                            \
+                    if (!any_act) continue;                                                        \
+                    vd##W apq = a[p][q];                                                           \
+                    vd##W theta = (a[q][q] - a[p][p]) / (2.0 * apq);                               \
+                    vd##W sign_one = (vd##W)(((vm##W)theta & SIGN) | ONE); /* copysign(1, th) */   \
+                    vd##W abs_theta = (vd##W)((vm##W)theta & ~SIGN);       /* fabs(theta) */       \
+                    vd##W t = sign_one / (abs_theta + vsqrt##W(theta * theta + 1.0));              \
+                    vd##W c = 1.0 / vsqrt##W(t * t + 1.0);                                         \
+                    vd##W s = t * c;                                                               \
+                    for (int kk = 0; kk < NLEGS; kk++) {                                           \
+                        vd##W akp = a[kk][p], akq = a[kk][q];                                      \
+                        a[kk][p] = vselect##W(act, c * akp - s * akq, akp);                        \
+                        a[kk][q] = vselect##W(act, s * akp + c * akq, akq);                        \
+                    }                                                                              \
+                    for (int kk = 0; kk < NLEGS; kk++) {                                           \
+                        vd##W apk = a[p][kk], aqk = a[q][kk];                                      \
+                        a[p][kk] = vselect##W(act, c * apk - s * aqk, apk);                        \
+                        a[q][kk] = vselect##W(act, s * apk + c * aqk, aqk);                        \
+                    }                                                                              \
+                }                                                                                  \
+            }                                                                                      \
+        }                                                                                          \
+        for (int l = 0; l < k; l++) {                                                              \
+            double m = a[0][0][l];                                                                 \
+            for (int i = 1; i < NLEGS; i++) m = py_max(m, a[i][i][l]);                             \
+            out[l] = sqrt(m);                                                                      \
+        }                                                                                          \
     }
-    for (int l = 0; l < k; l++) {
-        double m = A->a[0][0][l];
-        for (int i = 1; i < NLEGS; i++) m = py_max(m, A->a[i][i][l]);
-        out[l] = sqrt(m);
-    }
+
+#if defined(__SSE2__)
+#define VSQRT_BODY(W)                                          \
+    union {                                                    \
+        vd##W v;                                               \
+        __m128d h[W / 2];                                      \
+    } u;                                                       \
+    u.v = x;                                                   \
+    for (int i = 0; i < W / 2; i++) u.h[i] = _mm_sqrt_pd(u.h[i]); \
+    return u.v;
+#else
+#define VSQRT_BODY(W)                              \
+    for (int i = 0; i < W; i++) x[i] = sqrt(x[i]); \
+    return x;
+#endif
+
+DEFINE_JACOBI(2)
+DEFINE_JACOBI(8)
+
+static void largest_sv_many(mat6 *g, int k, double *out) {
+    if (k <= 2) jacobi2(g, k, out);
+    else jacobi8(g, k, out);
 }
 
 /* Test hook for the singular value alone. */
 double fl_largest_sv(const double *rows, int n) {
-    mat6v A;
+    mat6 g;
     double out;
-    gram_lane(&A, 0, rows, n);
-    largest_sv_lanes(&A, 1, &out);
+    gram(g, rows, n);
+    largest_sv_many(&g, 1, &out);
     return out;
 }
 
@@ -744,7 +789,7 @@ int fl_train_batch(const fl_params *P, int n, const double *v_d, const uint32_t 
             }
         }
         if (!active) break;
-        mat6v A;
+        mat6 g[MAX_LANES];
         int idx[MAX_LANES], k = 0;
         for (int l = 0; l < lanes; l++) {
             if (slot_seed[l] < 0) continue;
@@ -755,11 +800,11 @@ int fl_train_batch(const fl_params *P, int n, const double *v_d, const uint32_t 
                 active--;
                 continue;
             }
-            gram_lane(&A, k, L[l].net.w, L[l].net.n);
+            gram(g[k], L[l].net.w, L[l].net.n);
             idx[k++] = l;
         }
         double sv[MAX_LANES];
-        largest_sv_lanes(&A, k, sv);
+        largest_sv_many(g, k, sv);
         for (int j = 0; j < k; j++) {
             int l = idx[j];
             if (lane_update(&L[l], P, sv[j])) {

@@ -1,0 +1,1 @@
+"""Benchmarks kept beside the code: baselines that results are measured against (issue 5 point 6)."""
