@@ -46,6 +46,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import uuid
 import zipfile
 from dataclasses import dataclass
@@ -369,3 +370,104 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
 def build_native(out_dir: str | Path, bank_path: str | Path, cc: str | None = None) -> dict[str, Path]:
     """Both native FMUs into ``out_dir``: ``{"GaitController": path, "HexapodPlant": path}``."""
     return {m.model: build_native_fmu(m, out_dir, bank_path if m.needs_bank else None, cc) for m in MODELS}
+
+
+# -- the C pair host and the benchmark -------------------------------------------------------------
+
+
+def build_pair_host(dest: str | Path, cc: str | None = None) -> Path:
+    """Compile ``native/host/pair_host.c``: a plain C master for the two FMUs (no Python)."""
+    dest = Path(dest)
+    cc = cc or os.environ.get("CC") or "cc"
+    cmd = [cc, "-std=c99", "-O2", f"-I{NATIVE_DIR}", "-o", str(dest), str(NATIVE_DIR / "host" / "pair_host.c"), "-ldl"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise NativeBuildError(f"compiling the pair host failed:\n$ {' '.join(cmd)}\n{proc.stderr}")
+    return dest
+
+
+def _unpack(fmu: Path, dest: Path) -> Path:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(dest)
+    return dest
+
+
+def _pair_host_us(host: Path, controller: Path, plant: Path, gait_steps: int, per_gait: int, v_d: float, env: dict) -> float:
+    proc = subprocess.run(
+        [str(host), str(controller), str(plant), str(gait_steps), str(per_gait), "jacobi", repr(v_d), "quiet"],
+        capture_output=True, text=True, env=env, timeout=600,
+    )
+    if proc.returncode != 0:
+        raise NativeBuildError(f"pair_host failed:\n{proc.stderr[-2000:]}")
+    return float(proc.stdout.split()[-1])
+
+
+def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_gait: int = 2, work_dir: str | Path | None = None,
+                 echo: bool = False) -> list[dict]:
+    """Per-gait-step cost of the coupled pair, native vs pythonfmu, measured in one run.
+
+    Both builds are made from one small bank (speeds 0.1, 0.4, 0.9, cached in ``build/cache``) and
+    run Jacobi with h = T/``per_gait`` at ``v_d`` under two masters:
+
+    - ``pair_host`` (C, no interpreter of its own): the cost of the FMUs themselves.  The pythonfmu
+      FMUs need the host to provide libpython, so that run gets ``LD_PRELOAD`` and ``PYTHONPATH``;
+      the native run gets an empty environment.
+    - the fmpy master of ``scenarios.master`` (Python): what a Python user sees, master included.
+
+    Returns one result per (master, build) with ``us_per_step``, plus the speed-ups; ``seeds`` is
+    accepted for the ``hexgait bench`` interface and unused.  ``echo=True`` also prints a table.
+    """
+    import sysconfig
+
+    from fmu_src.packaging import build_fmus
+
+    from .bankbuild import BankConfig, build_bank
+
+    del seeds
+    results: list[dict] = []
+    with tempfile.TemporaryDirectory(prefix="hexgait_bench_native_") as tmp:
+        tmp_path = Path(tmp)
+        bank = build_bank(BankConfig(speeds=(0.1, 0.4, 0.9)), ROOT / "build" / "cache", progress=False)
+        builds = {"pythonfmu": build_fmus(tmp_path / "py", bank.path), "native": build_native(tmp_path / "native", bank.path)}
+        host = build_pair_host(tmp_path / "pair_host")
+        libpython = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("INSTSONAME") or "")
+        envs = {
+            "native": {},
+            "pythonfmu": {"LD_PRELOAD": str(libpython), "PYTHONPATH": sysconfig.get_paths()["purelib"], "PATH": os.environ.get("PATH", "")},
+        }
+        us: dict[tuple[str, str], float] = {}
+        for name, paths in builds.items():
+            c = _unpack(paths["GaitController"], tmp_path / f"{name}_c")
+            p = _unpack(paths["HexapodPlant"], tmp_path / f"{name}_p")
+            # pythonfmu is ~1000x slower per step: fewer steps keep the run short, the mean is per step.
+            n = gait_steps if name == "native" else max(50, gait_steps // 10)
+            try:
+                us[("c", name)] = _pair_host_us(host, c, p, n * (20 if name == "native" else 1), per_gait, v_d, envs[name])
+            except NativeBuildError as e:
+                results.append({"name": f"pair_c_master_{name}", "error": str(e)})
+        from scenarios.master import CoupledSimulation
+
+        for name, paths in builds.items():
+            sim = CoupledSimulation(paths["GaitController"], paths["HexapodPlant"], algorithm="jacobi", steps_per_gait=per_gait)
+            sim.run(gait_steps=20, v_d=v_d)  # warm-up: loading, first calls
+            n = max(50, gait_steps // 4)
+            t0 = time.perf_counter()
+            sim.run(gait_steps=n, v_d=v_d)
+            us[("fmpy", name)] = 1e6 * (time.perf_counter() - t0) / n
+    labels = {"c": "C master (pair_host)", "fmpy": "fmpy master (scenarios.master)"}
+    for (master, name), value in us.items():
+        results.append({"name": f"pair_{master}_master_{name}", "us_per_step": value, "master": labels[master], "build": name,
+                        "algorithm": f"jacobi h=T/{per_gait}", "v_d": v_d})
+    for master in ("c", "fmpy"):
+        if (master, "native") in us and (master, "pythonfmu") in us:
+            results.append({"name": f"speedup_{master}_master", "native_speedup": us[(master, "pythonfmu")] / us[(master, "native")],
+                            "master": labels[master]})
+    if echo:
+        for r in results:
+            if "us_per_step" in r:
+                print(f"{r['master']:<32} {r['build']:<10} {r['us_per_step']:>10.2f} µs per gait step")
+            elif "native_speedup" in r:
+                print(f"{r['master']:<32} native is {r['native_speedup']:.0f}x faster than pythonfmu")
+            else:
+                print(f"{r['name']}: {r.get('error')}")
+    return results

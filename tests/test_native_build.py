@@ -111,3 +111,20 @@ def test_rebuild_from_the_carried_sources(native, fmus, tmp_path):  # noqa: F811
     finally:
         a.close()
         b.close()
+
+
+def test_hexgait_build_native(fmus, tmp_path):  # noqa: F811
+    """`hexgait build --native` writes OUT/native/{GaitController,HexapodPlant}.fmu next to the
+    pythonfmu FMUs, from the same bank."""
+    import json
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "gait_controller.cli", "build", "--native", "--bank", str(fmus["bank"]), "--out", str(tmp_path), "--json"],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    for model in MODELS:
+        assert Path(summary["native_fmus"][model]) == tmp_path / "native" / f"{model}.fmu"
+        assert (tmp_path / "native" / f"{model}.fmu").is_file() and (tmp_path / f"{model}.fmu").is_file()

@@ -19,6 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--retrain", action="store_true", help="train the bank even if a cached one matches")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--native", action="store_true", help="also build the Python-free C FMUs into OUT/native/ (needs a C compiler; see gait_controller/nativebuild.py)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,6 +65,13 @@ def run(args: argparse.Namespace) -> int:
     except PackagingError as e:
         raise CliError(str(e)) from None
     summary["fmus"] = {k: str(v) for k, v in fmus.items()}
+    if args.native:
+        from ..nativebuild import NativeBuildError, build_native
+
+        try:
+            summary["native_fmus"] = {k: str(v) for k, v in build_native(out / "native", bank_path).items()}
+        except NativeBuildError as e:
+            raise CliError(str(e)) from None
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -75,4 +83,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"  v_d = {r.v_d:<5g} seed {r.seed:<3d} {r.network.rule_count:>3d} rules, converged in {r.steps} steps{note}")
     for name, path in fmus.items():
         print(f"{name}: {path}")
+    for name, path in summary.get("native_fmus", {}).items():
+        print(f"{name} (native, no Python needed): {path}")
     return 0
