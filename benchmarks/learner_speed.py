@@ -7,7 +7,8 @@ the fast path) so that the load of a shared machine falls on both alike:
 
 - ``learner_numpy_baseline``: the numpy loop, one seed after the other;
 - ``learner_sweep_fast``: the sweep's learner, ``gait_controller.sweep.run_batch`` (the C kernel,
-  several seeds in lockstep), in this one process;
+  several seeds in lockstep) on the same jobs in sweep-sized batches, in this one process (it is
+  run once after each speed's numpy block, so it covers the same stretch of machine load);
 - ``learner_python_core``: ``training.train``, the reference the fast path equals bit for bit
   (one seed per speed: it is slow);
 - ``sweep_local_processes``: a whole ``run_sweep`` on all cores, process start-up included;
@@ -47,7 +48,7 @@ def bench_fast(seeds: int = 4, speeds: tuple[float, ...] = SPEEDS, sweep_seeds: 
     """The records listed in the module docstring (``hexgait bench`` format: list of dicts)."""
     from gait_controller import fastpath
     from gait_controller.learner import PAPER
-    from gait_controller.sweep import make_jobs, run_batch, run_sweep
+    from gait_controller.sweep import default_batch_size, make_batches, make_jobs, run_batch, run_sweep
     from gait_controller.training import train
 
     try:
@@ -58,21 +59,27 @@ def bench_fast(seeds: int = 4, speeds: tuple[float, ...] = SPEEDS, sweep_seeds: 
     if not fastpath.verified(PAPER):
         st = fastpath.status()
         return [{"name": "fast_vs_numpy", "error": f"fast path not available: {st['reason'] or 'self-check failed'}"}]
+    # The sweep hands its learner batches of jobs (sweep.default_batch_size); here the whole job
+    # list is one such batch, run once after each speed's numpy block so that both see the same
+    # machine load over the same stretch of time.
+    jobs = make_jobs(list(speeds), seeds, "paper")
+    size = default_batch_size(len(jobs) * 8, 1, True)
+    batches = make_batches(jobs, size)
     n_steps = f_steps = 0
     n_wall = n_cpu = f_wall = f_cpu = 0.0
     for v in speeds:
-        jobs = make_jobs([v], seeds, "paper")
-        res, w, c = _timed(lambda: [numpy_train(v, s) for _, s, _m in jobs])
+        res, w, c = _timed(lambda: [numpy_train(v, s) for s in range(seeds)])
         n_steps += sum(r["steps"] for r in res)
         n_wall += w
         n_cpu += c
-        res, w, c = _timed(run_batch, jobs, True)
-        f_steps += sum(r["steps"] for r in res["runs"])
+        res, w, c = _timed(lambda: [run_batch(b, True) for b in batches])
+        f_steps += sum(r["steps"] for b in res for r in b["runs"])
         f_wall += w
         f_cpu += c
     out = [
         _record("learner_numpy_baseline", n_steps, n_wall, n_cpu, seeds=seeds * len(speeds)),
-        _record("learner_sweep_fast", f_steps, f_wall, f_cpu, seeds=seeds * len(speeds)),
+        _record("learner_sweep_fast", f_steps, f_wall, f_cpu, seeds=seeds * len(speeds) * len(speeds),
+                batch=size),
     ]
     if core:
         steps, w, c = 0, 0.0, 0.0
@@ -80,10 +87,11 @@ def bench_fast(seeds: int = 4, speeds: tuple[float, ...] = SPEEDS, sweep_seeds: 
             r, dw, dc = _timed(train, v, 0)
             steps, w, c = steps + r.steps, w + dw, c + dc
         out.append(_record("learner_python_core", steps, w, c, seeds=len(speeds)))
-    ns = sweep_seeds or 8 * seeds
+    ns = sweep_seeds or 40 * seeds
     res, w, c = _timed(run_sweep, list(speeds), ns, "paper", progress=False)
-    out.append(_record("sweep_local_processes", res.steps, w, c, seeds=ns * len(speeds),
-                       workers=os.cpu_count(), note="cpu_seconds counts this process only"))
+    rec = _record("sweep_local_processes", res.steps, w, c, seeds=ns * len(speeds), workers=os.cpu_count())
+    rec["cpu_seconds"] = rec["steps_per_cpu_second"] = None  # the work ran in other processes
+    out.append(rec)
     fast, base = out[1], out[0]
     ratio = fast["steps_per_second"] / base["steps_per_second"]
     ratio_cpu = fast["steps_per_cpu_second"] / base["steps_per_cpu_second"]
@@ -104,8 +112,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     for r in recs:
         if "steps_per_second" in r:
-            print(f"{r['name']:<24} {r['steps_per_second']:>11,.0f} steps/s wall  {r['steps_per_cpu_second']:>11,.0f} "
-                  f"steps/CPU-s  ({r['steps']} steps, {r['seconds']:.2f} s)")
+            cpu = f"{r['steps_per_cpu_second']:>11,.0f} steps/CPU-s" if r["steps_per_cpu_second"] else " " * 23
+            print(f"{r['name']:<24} {r['steps_per_second']:>11,.0f} steps/s wall  {cpu}  "
+                  f"({r['steps']} steps, {r['seconds']:.2f} s)")
         elif "ratio" in r:
             print(f"{r['name']:<24} {r['ratio']:.1f}x wall clock, {r['ratio_cpu']:.1f}x CPU time "
                   f"(one process each; whole sweep on {os.cpu_count()} cores: {r['sweep_ratio']:.1f}x); "
