@@ -471,3 +471,37 @@ def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_g
             else:
                 print(f"{r['name']}: {r.get('error')}")
     return results
+
+
+# -- keeping build/native up to date (for `hexgait run --native`) -----------------------------------
+
+
+def native_fmus_stale(native_dir: str | Path, bank_path: str | Path | None = None) -> list[str]:
+    """Why the native FMUs in ``native_dir`` need building (empty: up to date).
+
+    Stale when missing, or older than a C source or header, the slave script whose variable table
+    they share, ``fmu_support.py``, this module, or the bank they carry.
+    """
+    native_dir = Path(native_dir)
+    reasons = []
+    for m in MODELS:
+        fmu = native_dir / f"{m.model}.fmu"
+        if not fmu.is_file():
+            reasons.append(f"{fmu} is missing")
+            continue
+        sources = [NATIVE_DIR / rel for rel in m.sources + m.headers + COMMON_FILES]
+        sources += [ROOT / "fmu_src" / m.slave_script, ROOT / "fmu_src" / "fmu_support.py", Path(__file__)]
+        if m.needs_bank and bank_path is not None:
+            sources.append(Path(bank_path))
+        newer = [p.name for p in sources if p.stat().st_mtime > fmu.stat().st_mtime]
+        if newer:
+            reasons.append(f"{fmu.name} is older than {', '.join(newer)}")
+    return reasons
+
+
+def ensure_native(native_dir: str | Path, bank_path: str | Path) -> list[str]:
+    """Build the native FMUs into ``native_dir`` if missing or stale; returns the reasons (empty: none)."""
+    reasons = native_fmus_stale(native_dir, bank_path)
+    if reasons:
+        build_native(native_dir, bank_path)
+    return reasons
