@@ -34,7 +34,6 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import hashlib
-import math
 import os
 import platform
 import random
@@ -217,6 +216,15 @@ def _load() -> ctypes.CDLL:
         lib.fl_largest_sv.argtypes = [_DP, ctypes.c_int]
         _lib, _lib_path = lib, path
         return lib
+
+
+def reset() -> None:
+    """Forget the loaded kernel, its build error and the verified parameter sets (tests; after
+    changing $CC, $HEXGAIT_CACHE_DIR or $HEXGAIT_FASTPATH).  The next use builds/loads again."""
+    global _lib, _lib_error, _lib_path
+    with _lock:
+        _lib = _lib_error = _lib_path = None
+        _verified.clear()
 
 
 def available() -> bool:

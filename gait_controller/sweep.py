@@ -174,10 +174,20 @@ def _dask_client(addr: str, workers: int | None, timeout: float):
     return client, None
 
 
+def _batch_failed(i: int, batches: list[list[Job]], where: str, e: BaseException) -> SweepError:
+    b = batches[i]
+    return SweepError(f"batch {i + 1} of {len(batches)} (v_d = {b[0][0]}, seed {b[0][1]} to v_d = {b[-1][0]}, "
+                      f"seed {b[-1][1]}) failed {where}: {type(e).__name__}: {e}")
+
+
 def _iter_processes(batches: list[list[Job]], fast: bool, workers: int) -> Iterable[tuple[int, dict]]:
     if workers == 1:
         for i, b in enumerate(batches):
-            yield i, run_batch(b, fast)
+            try:
+                res = run_batch(b, fast)
+            except Exception as e:
+                raise _batch_failed(i, batches, "in this process", e) from e
+            yield i, res
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -185,7 +195,11 @@ def _iter_processes(batches: list[list[Job]], fast: bool, workers: int) -> Itera
     try:
         futs = {pool.submit(run_batch, b, fast): i for i, b in enumerate(batches)}
         for f in as_completed(futs):
-            yield futs[f], f.result()
+            try:
+                res = f.result()
+            except Exception as e:
+                raise _batch_failed(futs[f], batches, "in a local worker process", e) from e
+            yield futs[f], res
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -203,9 +217,7 @@ def _iter_dask(batches: list[list[Job]], fast: bool, client, cluster) -> Iterabl
             try:
                 res = f.result()
             except Exception as e:
-                raise SweepError(f"batch {i + 1} of {len(batches)} (v_d = {batches[i][0][0]}, seeds "
-                                 f"{batches[i][0][1]}..{batches[i][-1][1]}) failed on a Dask worker: "
-                                 f"{type(e).__name__}: {e}") from e
+                raise _batch_failed(i, batches, "on a Dask worker", e) from e
             yield i, res
     finally:
         for f in futs:

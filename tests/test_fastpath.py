@@ -1,0 +1,223 @@
+"""The C fast path (gait_controller/_fastlearn.c) against the Python learner core, bit for bit.
+
+Issue 5 point 6: "the fast path gives the same decisions as the learner core for the same random
+draws".  Checked three ways: the kernel's own Mersenne Twister against random.Random; the
+core's recorded draws replayed into the kernel (every decision, rule count, reward and the final
+weights); and whole runs from the seed on many seeds and speeds, including the lockstep batches
+the sweep uses.  Floats are compared by their hex form, so even a -0.0 for a 0.0 fails.
+"""
+
+import dataclasses
+import os
+import random
+import subprocess
+import sys
+
+import pytest
+
+from gait_controller import fastpath
+from gait_controller.learner import PAPER, GaitLearner, LearnerParams
+from gait_controller.modes import MODES
+from gait_controller.network import largest_singular_value
+from gait_controller.rng import RecordingSource, SeededRandom
+from gait_controller.training import TrainingError, train
+
+pytestmark = pytest.mark.skipif(not fastpath.available(), reason=f"no fast path: {fastpath.status()['reason']}")
+
+
+def hexes(rows):
+    return [[v.hex() for v in r] for r in rows]
+
+
+def assert_same_run(core, fast):
+    """Decisions, stability, dx, rewards, rule counts per step; steps, convergence, final network."""
+    assert fast.steps == core.steps
+    assert fast.converged == core.converged
+    assert fast.rules == core.rules
+    assert fast.stances == [h.stance for h in core.history]
+    assert fast.rules_per_step == [h.rules for h in core.history]
+    assert fast.stable == [h.stable for h in core.history]
+    assert [v.hex() for v in fast.dx] == [h.dx.hex() for h in core.history]
+    assert [v.hex() for v in fast.rewards] == [h.reward.hex() for h in core.history]
+    assert hexes(fast.weights) == hexes(core.network.weights)
+    assert hexes(fast.centres) == hexes(core.network.centres)
+    assert fast.legs_down_mean() == core.legs_down_mean()
+
+
+# -- the random stream: Python's MT19937, random(), uniform(), Box-Muller gauss with its cache --
+@pytest.mark.parametrize("seed", [0, 1, 42, 2**32 - 1, 2**32, 2**64 + 12345, -7])
+def test_kernel_stream_equals_python_random(seed):
+    r = random.Random(1000 + abs(seed) % 97)
+    kinds = [r.randrange(3) for _ in range(3000)]
+    a = [r.uniform(-2.0, 2.0) for _ in kinds]
+    b = [r.uniform(0.0, 3.0) for _ in kinds]
+    py = random.Random(seed)
+    expect = [py.random() if k == 0 else py.uniform(x, y) if k == 1 else py.gauss(x, y) for k, x, y in zip(kinds, a, b)]
+    got = fastpath.rng_stream(seed, kinds, a, b)
+    assert [v.hex() for v in got] == [v.hex() for v in expect]
+
+
+def test_seed_key_matches_python_seeding():
+    assert fastpath.seed_key(0) == [0]
+    assert fastpath.seed_key(2**32 + 5) == [5, 1]
+    assert fastpath.seed_key(-3) == [3]  # random.Random seeds with |seed|
+
+
+# -- gamma = 0.01 * norm(W) (Eq. 11): the cyclic Jacobi of network.largest_singular_value ------------
+def test_largest_singular_value_bit_identical():
+    r = random.Random(7)
+    cases = [[], [[0.0] * 6], [[1.0, 0, 0, 0, 0, 0]], [[0.3, -0.2, 0.0, 1.0, -1.0, 0.5]] * 3]
+    for n in (2, 5, 12, 30, 64):
+        rows = [[r.uniform(-1.0, 1.0) for _ in range(6)] for _ in range(n)]
+        rows[0] = [0.0] * 6  # a fresh rule's zero row (learner.new_rule_weights = "zero")
+        rows[1][3] = 0.0
+        cases.append(rows)
+    for rows in cases:
+        assert fastpath.largest_singular_value_fast(rows).hex() == largest_singular_value(rows).hex()
+
+
+# -- the same draws give the same decisions (RecordingSource -> replay) ---------------------------
+@pytest.mark.parametrize("v_d,seed", [(0.9, 0), (0.4, 1), (0.1, 2), (0.65, 5)])
+def test_replayed_core_draws_give_identical_run(v_d, seed):
+    rec = RecordingSource(SeededRandom(seed))
+    core = train(v_d, seed, rng=rec)
+    fast = fastpath.train_fast(v_d, seed, draws=rec.draws, network=True, history=True)
+    assert_same_run(core, fast)
+    assert fast.draws_used == len(rec.draws)
+
+
+def test_replay_decisions_follow_the_draws_not_the_seed():
+    """Draws from seed 3 replayed under the label seed 0: the run is seed 3's."""
+    rec = RecordingSource(SeededRandom(3))
+    core = train(0.5, 3, rng=rec, max_steps=400)
+    fast = fastpath.train_fast(0.5, 0, draws=rec.draws, max_steps=400, network=True, history=True)
+    assert_same_run(core, fast)
+
+
+def test_replay_running_out_is_an_error():
+    rec = RecordingSource(SeededRandom(0))
+    train(0.4, 0, rng=rec, max_steps=100)
+    with pytest.raises(fastpath.FastPathError, match="ran out of recorded draws"):
+        fastpath.train_fast(0.4, 0, draws=rec.draws[:-5], max_steps=100)
+
+
+# -- whole runs from the seed --------------------------------------------------------------------------
+@pytest.mark.parametrize("v_d,seed", [(0.9, 0), (0.9, 2), (0.4, 1), (0.1, 3), (0.3, 4), (0.75, 6)])
+def test_full_runs_equal_core(v_d, seed):
+    assert_same_run(train(v_d, seed), fastpath.train_fast(v_d, seed, network=True, history=True))
+
+
+def test_short_runs_equal_core_across_the_sweep_grid():
+    """19 speeds x 3 seeds, 250 steps each: decisions, rules and weights bit for bit."""
+    for i in range(1, 20):
+        v_d = round(0.05 * i, 10)
+        for seed in (10, 11, 12):
+            assert_same_run(train(v_d, seed, max_steps=250),
+                            fastpath.train_fast(v_d, seed, max_steps=250, network=True, history=True))
+
+
+def test_lockstep_batch_equals_single_runs():
+    """train_many (8 lanes, then the 2-lane tail) gives each job exactly its train_fast result."""
+    jobs = [(v, s) for v in (0.9, 0.55, 0.2, 0.05) for s in range(7)]
+    many = fastpath.train_many(jobs)
+    for (v, s), m in zip(jobs, many):
+        one = fastpath.train_fast(v, s)
+        assert (m.v_d, m.seed, m.steps, m.converged, m.rules, m.window_legs_down, m.draws_used) == (
+            one.v_d, one.seed, one.steps, one.converged, one.rules, one.window_legs_down, one.draws_used)
+    for lanes in (1, 2, 3):
+        again = fastpath.train_many(jobs[:9], lanes=lanes)
+        assert [(r.steps, r.rules, r.window_legs_down) for r in again] == [
+            (r.steps, r.rules, r.window_legs_down) for r in many[:9]]
+
+
+def test_bad_runs_are_refused():
+    with pytest.raises(TrainingError, match="v_d"):
+        fastpath.train_fast(1.5, 0)
+    with pytest.raises(TrainingError, match="standing still"):
+        fastpath.train_many([(0.5, 0), (0.0, 1)])
+    with pytest.raises(TrainingError, match="positive"):
+        fastpath.train_fast(0.5, 0, max_steps=0)
+
+
+# -- parameters the kernel does not know fall back to the core ---------------------------------------
+def test_unknown_nondefault_parameter_is_unsupported():
+    Extended = dataclasses.make_dataclass("Extended", [("speed_input", bool, dataclasses.field(default=False))],
+                                          bases=(LearnerParams,), frozen=True)
+    assert fastpath.supports(Extended()) == (True, None)
+    ok, why = fastpath.supports(Extended(speed_input=True))
+    assert not ok and "speed_input" in why
+    ok, why = fastpath.supports(dataclasses.replace(PAPER, new_rule_weights="copy"))
+    assert not ok and "new_rule_weights" in why
+    with pytest.raises(fastpath.FastPathError, match="speed_input"):
+        fastpath.train_fast(0.5, 0, Extended(speed_input=True))
+
+
+def test_kernel_follows_changed_known_parameters():
+    params = dataclasses.replace(PAPER, centre_noise_sd=0.08, weight_noise_sd=0.02, gamma_factor=0.05,
+                                 noise_on_inactive_rules=False, initial_rules=3, mode="variant")
+    assert_same_run(train(0.4, 9, params, max_steps=600),
+                    fastpath.train_fast(0.4, 9, params, max_steps=600, network=True, history=True))
+
+
+def test_self_check_catches_a_core_the_kernel_does_not_know(monkeypatch, capsys):
+    """If the core's behaviour changed without the kernel, verified() says no and warns once."""
+    original = GaitLearner.decide
+
+    def all_down(self, x):
+        original(self, x)
+        self._pending = (self._pending[0], (True,) * 6)
+        return (True,) * 6
+
+    monkeypatch.setattr(GaitLearner, "decide", all_down)
+    params = dataclasses.replace(PAPER, mode="drifted", centre_noise_sd=0.0500001)
+    assert fastpath.verified(params) is False
+    assert fastpath.verified(params) is False
+    err = capsys.readouterr().err
+    assert err.count("fast path not used for drifted mode") == 1 and "decisions differ" in err
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_every_registered_mode_is_fast_and_equal_or_cleanly_unsupported(mode):
+    """When a mode (e.g. 'improved') is added, either the kernel runs it bit for bit or says why not."""
+    params = MODES[mode]
+    ok, why = fastpath.supports(params)
+    if not ok:
+        assert why and "LearnerParams" in why or "new_rule_weights" in why
+        return
+    for v_d, seed in ((0.9, 0), (0.35, 1), (0.1, 2)):
+        assert_same_run(train(v_d, seed, params, max_steps=800),
+                        fastpath.train_fast(v_d, seed, params, max_steps=800, network=True, history=True))
+
+
+# -- building and the fallback without a compiler ----------------------------------------------------
+def test_build_from_scratch_into_the_cache_and_fallback_without_compiler(tmp_path):
+    """A fresh process: builds into $HEXGAIT_CACHE_DIR; with no compiler, status says why."""
+    code = (
+        "from gait_controller import fastpath, sweep\n"
+        "print(fastpath.status())\n"
+        "print(sweep.run_batch([(0.9, 0, 'paper')])['learner'])\n"
+    )
+    env = dict(os.environ, HEXGAIT_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "'available': True" in out.stdout and "{'paper': 'fast'}" in out.stdout
+    built = list((tmp_path / "cache").glob("fastlearn-*.so"))
+    assert len(built) == 1 and not list((tmp_path / "cache").glob("*.tmp"))
+
+    env = dict(os.environ, HEXGAIT_CACHE_DIR=str(tmp_path / "empty"), CC="no-such-compiler-here")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "'available': False" in out.stdout and "no-such-compiler-here" in out.stdout
+    assert "Python core (fast path unavailable: no C compiler found" in out.stdout
+
+
+def test_switch_off_by_environment(monkeypatch):
+    monkeypatch.setenv("HEXGAIT_FASTPATH", "0")
+    fastpath.reset()
+    try:
+        st = fastpath.status()
+        assert st["available"] is False and "HEXGAIT_FASTPATH" in st["reason"]
+    finally:
+        monkeypatch.delenv("HEXGAIT_FASTPATH")
+        fastpath.reset()
+    assert fastpath.available()
