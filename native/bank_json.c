@@ -8,6 +8,7 @@
  * the shortest round-trip reprs Python writes come back as the very same doubles; the decimal point
  * is swapped for the C locale's own first, so a host that called setlocale() cannot change them.
  */
+#include "learner_defaults.h"
 #include "rbf_network.h"
 
 #include <errno.h>
@@ -388,6 +389,66 @@ static int read_rows(const JValue *rows, const char *name, const char *where, in
     return 0;
 }
 
+/* The learner constants, defaults as LearnerParams.  A key the native learner does not know, or a
+ * choice it does not implement, only rules out native online learning (inference needs none). */
+static int read_params(const JValue *params, const char *where, RbfLearnerParams *lp, char *err, int es) {
+    static const char *reals[] = {"activation_floor", "new_rule_below", "centre_noise_sd", "weight_noise_sd", "gamma_factor", "weight_clip"};
+    double *dst[6];
+    int i, k;
+    lp->activation_floor = 0.78;
+    lp->new_rule_below = 0.8;
+    lp->centre_noise_sd = 0.05;
+    lp->weight_noise_sd = 0.01;
+    lp->gamma_factor = 0.01;
+    lp->weight_clip = 1.0;
+    lp->initial_rules = 2;
+    lp->noise_on_inactive_rules = 1;
+    lp->unsupported[0] = '\0';
+    dst[0] = &lp->activation_floor;
+    dst[1] = &lp->new_rule_below;
+    dst[2] = &lp->centre_noise_sd;
+    dst[3] = &lp->weight_noise_sd;
+    dst[4] = &lp->gamma_factor;
+    dst[5] = &lp->weight_clip;
+    for (i = 0; i < params->n; i++) {
+        const char *key = params->keys[i];
+        const JValue *v = &params->items[i];
+        int known = 0;
+        for (k = 0; k < 6; k++) {
+            if (strcmp(key, reals[k]) == 0) {
+                if (v->type != J_NUMBER || !isfinite(v->num))
+                    return fail(err, es, "%s: params.%s must be a finite number, got a JSON %s", where, key, type_name(v));
+                *dst[k] = v->num;
+                known = 1;
+            }
+        }
+        if (known || strcmp(key, "mode") == 0) continue;
+        if (strcmp(key, "initial_rules") == 0 && v->type == J_NUMBER && v->num >= 0 && v->num == floor(v->num) && v->num <= 1024) {
+            lp->initial_rules = (int)v->num;
+        } else if (strcmp(key, "noise_on_inactive_rules") == 0 && (v->type == J_TRUE || v->type == J_FALSE)) {
+            lp->noise_on_inactive_rules = v->type == J_TRUE;
+        } else if (!lp->unsupported[0]) {
+            /* Any other LearnerParams field must keep the default the native learner was written for. */
+            const LearnerDefault *d = NULL;
+            for (k = 0; k < (int)(sizeof LEARNER_DEFAULTS / sizeof LEARNER_DEFAULTS[0]); k++)
+                if (strcmp(LEARNER_DEFAULTS[k].key, key) == 0) d = &LEARNER_DEFAULTS[k];
+            if (!d) {
+                snprintf(lp->unsupported, sizeof lp->unsupported, "params.%s (unknown to the native learner)", key);
+            } else if (!(d->kind == 's' ? v->type == J_STRING && strcmp(v->str, d->text) == 0
+                         : d->kind == 'b' ? (v->type == J_TRUE || v->type == J_FALSE) && (v->type == J_TRUE) == (d->number != 0.0)
+                                          : v->type == J_NUMBER && v->num == d->number)) {
+                char shown[64];
+                if (v->type == J_STRING) snprintf(shown, sizeof shown, "%s", v->str);
+                else if (v->type == J_NUMBER) snprintf(shown, sizeof shown, "%.17g", v->num);
+                else snprintf(shown, sizeof shown, "a JSON %s", type_name(v));
+                snprintf(lp->unsupported, sizeof lp->unsupported, "params.%s = %s (the native learner implements only %s)", key, shown,
+                         d->kind == 's' ? d->text : d->kind == 'b' ? (d->number != 0.0 ? "true" : "false") : d->text);
+            }
+        }
+    }
+    return 0;
+}
+
 static int read_network(const JValue *d, const char *where, RbfNetwork *net, char *err, int es) {
     static const char *required[] = {"v_d", "seed", "steps", "converged", "params", "centres", "weights"};
     const JValue *fmt, *ver, *v_d, *params, *floor, *centres, *weights;
@@ -419,6 +480,7 @@ static int read_network(const JValue *d, const char *where, RbfNetwork *net, cha
     /* LearnerParams defaults the floor to 0.78 when the key is absent. */
     if (floor && (floor->type != J_NUMBER || !isfinite(floor->num)))
         return fail(err, es, "%s: params.activation_floor must be a finite number", where);
+    if (read_params(params, where, &net->params, err, es)) return -1;
     centres = j_get(d, "centres");
     weights = j_get(d, "weights");
     if (centres->type != J_ARRAY) return fail(err, es, "%s: 'centres' must be a list, got %s", where, type_name(centres));

@@ -7,7 +7,12 @@
  * show from the end of that doStep on and are held in every other doStep.  At each boundary k > 0
  * it first shows the Eq. 13 reward of the previous decision, from the stable and dx inputs.
  *
- * Online learning is not part of the native build: `learning = true` is refused when it is set.
+ * learning = true: online reinforcement learning from scratch with rbf_learner.c, the twin of the
+ * Python learner core: two random rules from random.Random(seed), and at each boundary k > 0 the
+ * previous decision is first credited with the Eq. 13 reward of the stable and dx inputs, then
+ * the next one is made.  The decisions equal `hexgait train --vd V --seed S` step by step.
+ * Limits of the native build: at most LEARNER_MAX_RULES rules (a doStep that would need more is
+ * refused), and only the learner constants rbf_learner.c implements (paper mode).
  */
 #include <math.h>
 #include <stdio.h>
@@ -16,6 +21,7 @@
 
 #include "fmu_common.h"
 #include "GaitController_variables.h"
+#include "rbf_learner.h"
 #include "rbf_network.h"
 
 typedef struct {
@@ -23,6 +29,8 @@ typedef struct {
     int has_last;                     /* a decision is being carried out */
     double last_v_d;                  /* its v_d ... */
     int last_stance[RBF_NUM_LEGS];    /* ... and strokes: the next reward belongs to it (DESIGN 5) */
+    int learning;                     /* the learner below is in use */
+    RbfLearner learner;
 } ControllerState;
 
 const char *const MODEL_ID = MODEL_IDENTIFIER_STR;
@@ -67,20 +75,31 @@ void model_free_resources(Instance *inst) {
 
 const char *model_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size) {
     (void)inst;
-    if (vr == VR_learning && value != 0.0) {
-        snprintf(buf, size,
-                 "learning = True refused: the native GaitController plays the trained bank only (no online learning); "
-                 "use the pythonfmu GaitController.fmu (hexgait build) for learning = true");
-        return buf;
-    }
+    (void)vr;
+    (void)value;
+    (void)buf;
+    (void)size;
     return NULL;
 }
 
 int model_exit_initialization(Instance *inst, char *buf, size_t size) {
     ControllerState *s = (ControllerState *)inst->state;
-    (void)buf;
-    (void)size;
+    const RbfBank *bank = (const RbfBank *)inst->resources;
     s->has_last = 0;
+    s->learning = 0;
+    if (s->c.iv[VR_learning]) {
+        /* py: GaitLearner(self.params, SeededRandom(seed)), params of the bank's first network */
+        const RbfLearnerParams *params = &bank->networks[0].params;
+        if (params->unsupported[0]) {
+            snprintf(buf, size, "learning = True refused: the bank's learner constants include %s, which the native learner "
+                                "does not implement; use the pythonfmu GaitController.fmu (hexgait build) for this bank",
+                     params->unsupported);
+            return 1;
+        }
+        learner_init(&s->learner, params, (long long)s->c.iv[VR_seed]);
+        s->learning = 1;
+        fmu_info(inst, "GaitController: learning from scratch, seed %d", s->c.iv[VR_seed]);
+    }
     return 0;
 }
 
@@ -109,15 +128,25 @@ int model_do_step(Instance *inst, int starts, int ends, long long k, char *buf, 
     double x[RBF_NUM_LEGS], v_d;
     int out[RBF_NUM_LEGS], j, rules;
     (void)ends;
-    (void)buf;
-    (void)size;
     if (!starts) return 0; /* hold */
     v_d = s->c.r[VR_v_d];
     for (j = 0; j < RBF_NUM_LEGS; j++) x[j] = s->c.r[VR_LEGLIM[j]];
-    if (s->has_last) s->c.r[VR_reward] = reward_eq13(s->c.iv[VR_stable], s->c.r[VR_dx], s->last_v_d, s->last_stance);
+    if (s->learning && v_d != 0.0 && learner_would_outgrow(&s->learner, x)) {
+        snprintf(buf, size, "online learning needs more than %d rules, the native limit; use the pythonfmu GaitController.fmu "
+                            "(hexgait build) for longer learning runs", LEARNER_MAX_RULES);
+        return 1; /* refused before anything changed */
+    }
+    if (s->has_last) {
+        double r = reward_eq13(s->c.iv[VR_stable], s->c.r[VR_dx], s->last_v_d, s->last_stance);
+        s->c.r[VR_reward] = r;
+        if (s->learning && s->learner.has_pending) learner_reinforce(&s->learner, r);
+    }
     if (v_d == 0.0) {
         for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = 1; /* stand still: all legs down */
-        rules = 0;
+        rules = s->learning ? s->learner.rule_count : 0;
+    } else if (s->learning) {
+        learner_decide(&s->learner, x, out);
+        rules = s->learner.rule_count;
     } else {
         const RbfNetwork *net = &bank->networks[rbf_bank_select(bank, v_d)];
         rbf_output(net, x, out);

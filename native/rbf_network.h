@@ -11,7 +11,16 @@
 
 #define RBF_NUM_LEGS 6
 
+/* The learner constants of a network file ("params", gait_controller.learner.LearnerParams). */
 typedef struct {
+    double activation_floor, new_rule_below, centre_noise_sd, weight_noise_sd, gamma_factor, weight_clip;
+    int initial_rules;
+    int noise_on_inactive_rules;
+    char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
+} RbfLearnerParams;
+
+typedef struct {
+    RbfLearnerParams params;
     double v_d;              /* the speed the network was trained for */
     double activation_floor; /* params.activation_floor of the network file */
     int rule_count;

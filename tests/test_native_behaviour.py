@@ -165,27 +165,18 @@ def test_corrupt_or_missing_weights_resource(build, tmp_path, case, text):
             assert "networks[1]" in msg and "weight row 3" in msg
 
 
-def test_native_refuses_learning_with_a_clear_message(native):  # noqa: F811
-    """Online learning is left out of the native controller: learning = true is refused."""
-    with FmuInstance(native["GaitController"], "c") as fmu:
-        fmu.fmu.setupExperiment(startTime=0.0)
-        fmu.fmu.enterInitializationMode()
-        msg = refused("native", fmu.set, {"learning": True})
-        assert "learning = True refused: the native GaitController plays the trained bank only" in msg
-        assert fmu.get(["learning"])["learning"] is False
-        fmu.fmu.exitInitializationMode()
-        assert "doStep refused, the instance failed earlier: learning = True refused" in refused("native", fmu.do_step, 0.0, 1.0)
-
-
 def _run(pair: Pair, n: int) -> list:
     return [json.dumps(s, sort_keys=True) for s in pair.step(n)]
 
 
-def test_state_round_trip(build):
-    """Run 100, save, run 100, restore, run 100: identical; serialised into a fresh pair: identical."""
+@pytest.mark.parametrize("learning", [False, True])
+def test_state_round_trip(build, learning):
+    """Run 100, save, run 100, restore, run 100: identical; serialised into a fresh pair: identical
+    (with learning on, the state carries the network, the RNG and the pending decision)."""
     _name, paths = build
-    pair = Pair(paths, v_d=0.4)
-    fresh = Pair(paths, v_d=0.4, names=("c2", "p2"))
+    params = {"learning": learning, "seed": 3}
+    pair = Pair(paths, controller_parameters=params, v_d=0.4)
+    fresh = Pair(paths, controller_parameters={"learning": learning, "seed": 4}, v_d=0.4, names=("c2", "p2"))
     try:
         _run(pair, 100)
         saved = (pair.c.get_state(), pair.p.get_state(), pair.n)

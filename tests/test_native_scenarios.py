@@ -1,5 +1,6 @@
 """Every scenario of the library gives the same gait steps with the native FMUs as with the
-pythonfmu FMUs (issue 6 point 2), under the scenario's own master settings (DESIGN 5)."""
+pythonfmu FMUs (issue 6 point 2), under the scenario's own master settings (DESIGN 5), online
+learning from scratch included."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
 from test_native_equivalence import native  # noqa: F401 - fixture
 
-from scenarios.runner import FmuCoSimulation, RunError, run_scenario
+from scenarios.runner import FmuCoSimulation, run_scenario
 from scenarios.scenario import library_dir, load_scenario
 
 SCENARIOS = sorted(p.stem for p in library_dir().glob("*.toml"))
@@ -21,12 +22,6 @@ def _run(build_dir, scenario):
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_library_scenario_native_equals_pythonfmu(fmus, native, name):  # noqa: F811
     scenario = load_scenario(library_dir() / f"{name}.toml")
-    if scenario.learning:
-        # Online learning is not in the native controller: the run stops at once, saying why.
-        with pytest.raises(RunError) as e:
-            _run(native["GaitController"].parent, scenario)
-        assert "learning = True refused: the native GaitController plays the trained bank only" in str(e.value)
-        return
     py = _run(fmus["GaitController"].parent, scenario)
     nat = _run(native["GaitController"].parent, scenario)
     assert len(nat.steps) == len(py.steps) == scenario.steps
