@@ -26,15 +26,29 @@ The FMU then holds::
 The bank travels as the very JSON file the pythonfmu controller reads; the C side parses it with a
 small purpose-built reader (``native/bank_json.c``), so there is one weights file, not two.
 
+Online learning (``learning = true``) is native too: ``native/rbf_learner.c`` repeats the learner
+core of ``gait_controller/learner.py`` with CPython's own Mersenne Twister, so a native run that
+learns from scratch makes the decisions of ``hexgait train`` for the same seed.  It implements the
+learner constants listed in :data:`NATIVE_LEARNER_FIELDS`; every other ``LearnerParams`` field must
+keep its default (written into ``sources/learner_defaults.h`` at build time), else learning is
+refused at initialisation with the field named.  The network is capped at
+``LEARNER_MAX_RULES`` = 1024 rules (a doStep that would need more is refused).
+
 Rebuilding on another platform, inside ``sources/`` (see :data:`CFLAGS`)::
 
     cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -ffp-contract=off -fno-fast-math -I. \\
        -o GaitController.so fmu_common.c gait_controller_fmu.c rbf_network.c rbf_learner.c bank_json.c -lm
+    cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -ffp-contract=off -fno-fast-math -I. \\
+       -o HexapodPlant.so fmu_common.c hexapod_plant_fmu.c hexapod_plant.c -lm
 
 Floating point: the C code repeats the Python operations in the Python order; ``-ffp-contract=off``
-forbids fused multiply-adds and no ``-ffast-math`` keeps IEEE semantics, so results are equal bit
-for bit on x86-64 and aarch64.  On 32-bit x86 add ``-msse2 -mfpmath=sse`` (x87 registers keep
-excess precision otherwise).
+forbids fused multiply-adds and no ``-ffast-math`` keeps IEEE semantics.  + - * / and sqrt are
+correctly rounded everywhere, so the plant and the network inference equal the Python models bit
+for bit on any IEEE platform.  The reward (exp, pow) and the learner's Gaussian draws (log, cos,
+sin) call the C maths library, as CPython does: they equal the Python of the same machine (same
+libm), which the tests verify on x86-64 Linux with glibc; two platforms with different libms may
+differ in the last bit there.  On 32-bit x86 add ``-msse2 -mfpmath=sse`` (x87 registers keep excess
+precision otherwise).
 """
 
 from __future__ import annotations
