@@ -277,6 +277,15 @@ typedef struct {
     int max_steps;
     int window;
     double twopi; /* random.TWOPI */
+    /* beyond the paper (gait_controller.learner.LearnerParams; defaults = paper behaviour) */
+    int reward_per_leg;            /* reward = "per_leg": GaitLearner.outcome_reward, six values */
+    double stance_bonus;
+    double fall_blame_down;
+    double limiter_penalty;
+    double gamma_fixed;            /* > 0: fixed step in the per-leg update */
+    int new_rule_kind;             /* new_rule_weights: 0 "zero", 1 "stance", 2 "nearest" */
+    double new_rule_weight;
+    double converge_legs_fraction; /* > 0: train()'s stricter stopping rule */
 } fl_params;
 
 typedef struct {
@@ -534,9 +543,8 @@ static int plant_step(plant_t *pl, const int *nw, double v_d, double *dx_out) {
 
 static double (*volatile pow_fn)(double, double) = pow;
 
-static double reward(const fl_params *P, int stable, double dx, double v_d, const int *st) {
-    int count = 0;
-    for (int i = 0; i < NLEGS; i++) count += st[i] ? 1 : 0;
+/* reward.main_term: the left-hand brace of Eq. 13 */
+static double main_term(const fl_params *P, int stable, double dx, double v_d, const int *st) {
     double main;
     if (!stable) {
         int left = st[0] || st[1] || st[2];
@@ -550,7 +558,42 @@ static double reward(const fl_params *P, int stable, double dx, double v_d, cons
         double sq = (d == 1.0 || d == -1.0) ? 1.0 : pow_fn(fabs(d), 2.0);
         main = P->gauss_peak * exp(-sq / P->gauss_denominator) + P->gauss_offset;
     }
-    return main + P->per_leg_down * (double)count;
+    return main;
+}
+
+/* reward.reward: Eq. 13 */
+static double reward(const fl_params *P, int stable, double dx, double v_d, const int *st) {
+    int count = 0;
+    for (int i = 0; i < NLEGS; i++) count += st[i] ? 1 : 0;
+    return main_term(P, stable, dx, v_d, st) + P->per_leg_down * (double)count;
+}
+
+/* GaitLearner.outcome_reward with reward = "per_leg": Eq. 13's terms credited leg by leg. */
+static void per_leg_reward(const fl_params *P, int stable, double dx, double v_d, const int *st, const double *x,
+                           double *out) {
+    double main = main_term(P, stable, dx, v_d, st);
+    const double tol = 1e-9;
+    if (!stable) {
+        int could[NLEGS], any = 0;
+        for (int j = 0; j < NLEGS; j++) {
+            could[j] = !st[j] && x[j] >= v_d - tol;
+            any |= could[j];
+        }
+        if (!any)
+            for (int j = 0; j < NLEGS; j++) could[j] = !st[j];
+        for (int j = 0; j < NLEGS; j++) out[j] = could[j] ? main : (st[j] ? main * P->fall_blame_down : 0.0);
+    } else {
+        int limited = 0;
+        if (dx < v_d - tol)
+            for (int j = 0; j < NLEGS; j++) limited |= st[j] && x[j] <= dx + tol;
+        if (limited) {
+            for (int j = 0; j < NLEGS; j++) out[j] = (st[j] && x[j] <= dx + tol) ? P->limiter_penalty : 0.0;
+        } else {
+            for (int j = 0; j < NLEGS; j++) out[j] = main;
+        }
+    }
+    for (int j = 0; j < NLEGS; j++)
+        if (x[j] >= v_d - tol) out[j] += st[j] ? P->stance_bonus : -P->stance_bonus;
 }
 
 /* ---- training: one lane = one seed's train() ---------------------------------------------- */
@@ -576,6 +619,9 @@ typedef struct {
     int n, run, wsum, converged, err;
     int st[NLEGS], down, bits, stable;
     double dx, r;
+    double x[NLEGS];      /* the input of the pending decision */
+    double rleg[NLEGS];   /* per-leg reward (reward_per_leg) */
+    double legs_needed;   /* converge_legs_fraction * 6k/(k+1) * window, 0 = paper stopping rule */
     fl_result *res;
     fl_outputs out;
 } lane_t;
@@ -609,6 +655,11 @@ static int lane_start(lane_t *L, const fl_params *P, double v_d, const uint32_t 
     }
     L->net.n = 0;
     L->v_d = v_d;
+    L->legs_needed = 0.0;
+    if (P->converge_legs_fraction != 0.0) { /* metrics.legs_down_bound */
+        double k = floor(1.0 / v_d + 1e-9);
+        L->legs_needed = P->converge_legs_fraction * (6.0 * k / (k + 1.0)) * (double)P->window;
+    }
     L->n = L->run = L->wsum = L->converged = L->err = 0;
     L->res = res;
     if (out) L->out = *out;
@@ -640,15 +691,26 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     if (ensure_d(&L->acts, &L->acts_cap, net->n + 1)) return L->err = 1;
     double *acts = L->acts;
     double mx = 0.0;
+    int best = 0; /* max(range(n), key=raw.__getitem__): the first rule of highest activation */
     for (int r = 0; r < net->n; r++) {
         acts[r] = raw_activation(net->c + (size_t)r * NLEGS, x);
-        mx = r ? py_max(mx, acts[r]) : acts[r];
+        if (r == 0 || acts[r] > mx) {
+            mx = acts[r];
+            best = r;
+        }
     }
+    for (int i = 0; i < NLEGS; i++) L->x[i] = x[i];
     if (net->n == 0 || mx < P->new_rule_below) {
+        double row[NLEGS]; /* GaitLearner._new_rule_row, from the network before the rule is added */
+        for (int j = 0; j < NLEGS; j++) {
+            if (P->new_rule_kind == 0) row[j] = 0.0;
+            else if (P->new_rule_kind == 1 || net->n == 0) row[j] = P->new_rule_weight;
+            else row[j] = net->w[(size_t)best * NLEGS + j];
+        }
         if (net_grow(net)) return L->err = 1;
         double *c = net->c + (size_t)net->n * NLEGS, *w = net->w + (size_t)net->n * NLEGS;
         for (int j = 0; j < NLEGS; j++) c[j] = x[j] + rng_gauss(&L->rng, 0.0, P->centre_noise_sd);
-        for (int j = 0; j < NLEGS; j++) w[j] = 0.0;
+        for (int j = 0; j < NLEGS; j++) w[j] = row[j];
         acts[net->n] = raw_activation(c, x);
         net->n++;
     }
@@ -670,8 +732,12 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     }
     L->stable = plant_step(&L->pl, L->st, L->v_d, &L->dx);
     L->r = reward(P, L->stable, L->dx, L->v_d, L->st);
+    if (P->reward_per_leg) per_leg_reward(P, L->stable, L->dx, L->v_d, L->st, L->x, L->rleg);
     return 0;
 }
+
+/* Does this step's update use norm(W)?  (The per-leg update with gamma_fixed > 0 does not.) */
+static inline int needs_sv(const fl_params *P) { return !(P->reward_per_leg && P->gamma_fixed > 0.0); }
 
 /* GaitLearner.reinforce with gamma = gamma_factor * sv, then the bookkeeping of train().
  * Returns 1 when this seed's run is over (converged, out of steps or failed). */
@@ -679,9 +745,13 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
     net_t *net = &L->net;
     double gamma = P->gamma_factor * sv;
     double clip = P->weight_clip, sd = P->weight_noise_sd;
+    int per_leg = P->reward_per_leg;
+    /* the per-leg update draws no noise when sd is 0 (GaitLearner._reinforce_per_leg) */
+    int draws = !(per_leg && !(sd > 0.0));
     int need = 0;
     for (int k = 0; k < net->n; k++)
         if (!(L->acts[k] == 0.0 && !P->noise_on_inactive_rules)) need += NLEGS;
+    if (!draws) need = 0;
     if (ensure_d(&L->noise, &L->noise_cap, need + 1)) {
         L->err = 1;
         return 1;
@@ -704,14 +774,29 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
         rg->pos += need;
     }
     int used = 0;
-    for (int k = 0; k < net->n; k++) {
-        double a = L->acts[k];
-        if (a == 0.0 && !P->noise_on_inactive_rules) continue;
-        double step = gamma * L->r * a;
-        double *w = net->w + (size_t)k * NLEGS;
-        for (int j = 0; j < NLEGS; j++) {
-            double v = w[j] + step * (L->st[j] ? 1.0 : -1.0) + L->noise[used++];
-            w[j] = v > clip ? clip : (v < -clip ? -clip : v);
+    if (!per_leg) {
+        for (int k = 0; k < net->n; k++) {
+            double a = L->acts[k];
+            if (a == 0.0 && !P->noise_on_inactive_rules) continue;
+            double step = gamma * L->r * a;
+            double *w = net->w + (size_t)k * NLEGS;
+            for (int j = 0; j < NLEGS; j++) {
+                double v = w[j] + step * (L->st[j] ? 1.0 : -1.0) + L->noise[used++];
+                w[j] = v > clip ? clip : (v < -clip ? -clip : v);
+            }
+        }
+    } else {
+        if (P->gamma_fixed > 0.0) gamma = P->gamma_fixed;
+        double g[NLEGS];
+        for (int j = 0; j < NLEGS; j++) g[j] = gamma * (L->st[j] ? L->rleg[j] : -L->rleg[j]);
+        for (int k = 0; k < net->n; k++) {
+            double a = L->acts[k];
+            if (a == 0.0 && !P->noise_on_inactive_rules) continue;
+            double *w = net->w + (size_t)k * NLEGS;
+            for (int j = 0; j < NLEGS; j++) {
+                double v = w[j] + g[j] * a + (draws ? L->noise[used++] : 0.0);
+                w[j] = v > clip ? clip : (v < -clip ? -clip : v);
+            }
         }
     }
     if (L->rng.exhausted) {
@@ -730,7 +815,12 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
     L->wsum += L->down;
     L->n = n + 1;
     L->run = (L->stable && fabs(L->dx - L->v_d) <= P->dx_tolerance) ? L->run + 1 : 0;
-    if (L->run >= P->window) {
+    if (L->legs_needed != 0.0) { /* the window must also hold enough legs down */
+        if (L->run >= P->window && (double)L->wsum >= L->legs_needed - 1e-9) {
+            L->converged = 1;
+            return 1;
+        }
+    } else if (L->run >= P->window) {
         L->converged = 1;
         return 1;
     }
@@ -800,11 +890,13 @@ int fl_train_batch(const fl_params *P, int n, const double *v_d, const uint32_t 
                 active--;
                 continue;
             }
-            gram(g[k], L[l].net.w, L[l].net.n);
+            if (needs_sv(P)) gram(g[k], L[l].net.w, L[l].net.n);
             idx[k++] = l;
         }
         double sv[MAX_LANES];
-        largest_sv_many(g, k, sv);
+        if (needs_sv(P)) largest_sv_many(g, k, sv);
+        else
+            for (int j = 0; j < k; j++) sv[j] = 0.0;
         for (int j = 0; j < k; j++) {
             int l = idx[j];
             if (lane_update(&L[l], P, sv[j])) {

@@ -11,9 +11,11 @@ How it is used:
 - :func:`train_fast` mirrors ``train(v_d, seed, params)`` and returns a :class:`FastResult`.
 - :func:`supports` says whether a :class:`~gait_controller.learner.LearnerParams` can run here.
   The kernel knows the paper-mode fields (floor, new-rule threshold, noise levels, gamma factor,
-  clip, initial rules, zero new-rule weights, noise on inactive rules).  Any other field, added by
-  a later mode, must keep its default value, else the caller falls back to the Python core, and
-  :func:`supports` says which field is the reason.
+  clip, initial rules, new-rule weights, noise on inactive rules) and the improved mode's
+  (per-leg reward with stance bonus, fall blame and limiter penalty, fixed gamma, "stance" and
+  "nearest" new-rule rows, the legs-down stopping rule).  Any other field, added later, must keep
+  its default value, else the caller falls back to the Python core, and :func:`supports` says
+  which field is the reason.
 - Before a parameter set is first used in a process, :func:`verified` runs a short training in
   both implementations and compares them bit for bit; a mismatch (a learner change the kernel
   does not know about, a different Python version's ``random``) disables the fast path for those
@@ -67,8 +69,19 @@ KERNEL_FIELDS = frozenset(
         "initial_rules",
         "new_rule_weights",
         "noise_on_inactive_rules",
+        # beyond the paper (improved mode): read with getattr, so the kernel also works with a
+        # LearnerParams that does not have them yet
+        "reward",
+        "stance_bonus",
+        "fall_blame_down",
+        "limiter_penalty",
+        "gamma_fixed",
+        "new_rule_weight",
+        "converge_legs_fraction",
     }
 )
+REWARDS = {"paper": 0, "per_leg": 1}
+NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2}
 
 
 class FastPathError(RuntimeError):
@@ -99,6 +112,14 @@ class _Params(ctypes.Structure):
         ("max_steps", ctypes.c_int),
         ("window", ctypes.c_int),
         ("twopi", ctypes.c_double),
+        ("reward_per_leg", ctypes.c_int),
+        ("stance_bonus", ctypes.c_double),
+        ("fall_blame_down", ctypes.c_double),
+        ("limiter_penalty", ctypes.c_double),
+        ("gamma_fixed", ctypes.c_double),
+        ("new_rule_kind", ctypes.c_int),
+        ("new_rule_weight", ctypes.c_double),
+        ("converge_legs_fraction", ctypes.c_double),
     ]
 
 
@@ -254,8 +275,11 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
         value = getattr(params, f.name)
         if default is dataclasses.MISSING or value != default:
             return False, f"the C kernel does not implement LearnerParams.{f.name} = {value!r}"
-    if params.new_rule_weights != "zero":
-        return False, f"the C kernel only implements new_rule_weights = 'zero', not {params.new_rule_weights!r}"
+    if params.new_rule_weights not in NEW_RULE_KINDS:
+        return False, f"the C kernel does not implement new_rule_weights = {params.new_rule_weights!r}"
+    reward = getattr(params, "reward", "paper")
+    if reward not in REWARDS:
+        return False, f"the C kernel does not implement reward = {reward!r}"
     if params.initial_rules < 0:
         return False, f"initial_rules = {params.initial_rules} is negative"
     return True, None
@@ -285,6 +309,14 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         max_steps=max_steps,
         window=window,
         twopi=random.TWOPI,
+        reward_per_leg=REWARDS[getattr(params, "reward", "paper")],
+        stance_bonus=getattr(params, "stance_bonus", 0.0),
+        fall_blame_down=getattr(params, "fall_blame_down", 1.0),
+        limiter_penalty=getattr(params, "limiter_penalty", -2.5),
+        gamma_fixed=getattr(params, "gamma_fixed", 0.0),
+        new_rule_kind=NEW_RULE_KINDS[params.new_rule_weights],
+        new_rule_weight=getattr(params, "new_rule_weight", 0.0),
+        converge_legs_fraction=getattr(params, "converge_legs_fraction", 0.0),
     )
 
 

@@ -148,6 +148,9 @@ def test_unknown_nondefault_parameter_is_unsupported():
     assert not ok and "speed_input" in why
     ok, why = fastpath.supports(dataclasses.replace(PAPER, new_rule_weights="copy"))
     assert not ok and "new_rule_weights" in why
+    if "reward" in {f.name for f in dataclasses.fields(LearnerParams)}:
+        ok, why = fastpath.supports(dataclasses.replace(PAPER, reward="shaped"))
+        assert not ok and "reward = 'shaped'" in why
     with pytest.raises(fastpath.FastPathError, match="speed_input"):
         fastpath.train_fast(0.5, 0, Extended(speed_input=True))
 
@@ -157,6 +160,36 @@ def test_kernel_follows_changed_known_parameters():
                                  noise_on_inactive_rules=False, initial_rules=3, mode="variant")
     assert_same_run(train(0.4, 9, params, max_steps=600),
                     fastpath.train_fast(0.4, 9, params, max_steps=600, network=True, history=True))
+
+
+IMPROVED_VARIANTS = {
+    "per_leg": dict(reward="per_leg", stance_bonus=0.3, fall_blame_down=0.2, limiter_penalty=-1.5),
+    "per_leg_fixed_gamma": dict(reward="per_leg", gamma_fixed=0.05, stance_bonus=0.5),
+    "per_leg_no_noise": dict(reward="per_leg", weight_noise_sd=0.0),
+    "stance_rows": dict(new_rule_weights="stance", new_rule_weight=0.2),
+    "nearest_rows": dict(new_rule_weights="nearest"),
+    "legs_down_stop": dict(converge_legs_fraction=0.98),
+    "all_at_once": dict(reward="per_leg", stance_bonus=0.3, fall_blame_down=0.0, gamma_fixed=0.03,
+                        new_rule_weights="nearest", converge_legs_fraction=1.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(IMPROVED_VARIANTS))
+def test_improved_mode_parameters_equal_core(name):
+    """The fields the improved mode adds to LearnerParams, alone and together, bit for bit."""
+    kw = IMPROVED_VARIANTS[name]
+    missing = [k for k in kw if k not in {f.name for f in dataclasses.fields(LearnerParams)}]
+    if missing:
+        pytest.skip(f"LearnerParams has no {', '.join(missing)}")
+    params = dataclasses.replace(PAPER, mode=name, **kw)
+    assert fastpath.supports(params) == (True, None)
+    for v_d, seed in ((0.9, 0), (0.4, 1), (0.1, 2)):
+        assert_same_run(train(v_d, seed, params, max_steps=900),
+                        fastpath.train_fast(v_d, seed, params, max_steps=900, network=True, history=True))
+    rec = RecordingSource(SeededRandom(4))
+    core = train(0.3, 4, params, rng=rec, max_steps=600)
+    assert_same_run(core, fastpath.train_fast(0.3, 4, params, draws=rec.draws, max_steps=600, network=True,
+                                              history=True))
 
 
 def test_self_check_catches_a_core_the_kernel_does_not_know(monkeypatch, capsys):
@@ -182,8 +215,9 @@ def test_every_registered_mode_is_fast_and_equal_or_cleanly_unsupported(mode):
     params = MODES[mode]
     ok, why = fastpath.supports(params)
     if not ok:
-        assert why and "LearnerParams" in why or "new_rule_weights" in why
+        assert why and "C kernel does not implement" in why
         return
+    assert fastpath.verified(params, warn=False), f"the C kernel is out of date with the core for {mode} mode"
     for v_d, seed in ((0.9, 0), (0.35, 1), (0.1, 2)):
         assert_same_run(train(v_d, seed, params, max_steps=800),
                         fastpath.train_fast(v_d, seed, params, max_steps=800, network=True, history=True))
