@@ -274,8 +274,12 @@ def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = F
 
 
 def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | Path = "build",
-                  progress: bool = True, announce: bool = False) -> RunResult:
-    """``hexgait run``: build the FMUs if needed, run the scenario through the fmpy master, log it."""
+                  progress: bool = True, announce: bool = False, native: bool = False) -> RunResult:
+    """``hexgait run``: build the FMUs if needed, run the scenario through the fmpy master, log it.
+
+    ``native=True`` (``hexgait run --native``) runs the Python-free C FMUs of ``BUILD_DIR/native``
+    instead, built from the same bank if missing or stale (gait_controller/nativebuild.py).
+    """
     from fmu_src.packaging import PackagingError
     from gait_controller.bankbuild import BankBuildError
 
@@ -283,6 +287,15 @@ def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | P
         ensure_fmus(build_dir, progress=progress, announce=announce)
     except (PackagingError, BankBuildError, OSError) as e:
         raise SetupError(f"cannot build the FMUs in {build_dir}: {e}") from e
+    if native:
+        from gait_controller.bankbuild import BankConfig, build_bank
+        from gait_controller.nativebuild import NativeBuildError, ensure_native
+
+        build_dir = Path(build_dir) / "native"
+        try:
+            ensure_native(build_dir, build_bank(BankConfig(), build_dir.parent / "cache", progress=progress).path)
+        except (NativeBuildError, BankBuildError, OSError) as e:
+            raise SetupError(f"cannot build the native FMUs in {build_dir}: {e}") from e
     try:
         cosim = FmuCoSimulation(build_dir, scenario.algorithm, scenario.gait_period, scenario.step_size,
                                 scenario.learning, scenario.seed)

@@ -14,6 +14,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--build-dir", default="build", help="where the FMUs are (built there if missing or stale; default build)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--native", action="store_true", help="use the Python-free C FMUs in BUILD_DIR/native (built there if missing or stale; needs a C compiler)")
 
 
 def result_dict(result) -> dict:
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(e)) from None
     out = Path(args.out) if args.out else Path(args.build_dir) / "runs" / f"{scenario.name}.mcap"
     try:
-        result = run_with_fmus(scenario, out, Path(args.build_dir), progress=not args.no_progress)
+        result = run_with_fmus(scenario, out, Path(args.build_dir), progress=not args.no_progress, native=args.native)
     except RunError as e:
         result = e.result
     except SetupError as e:
