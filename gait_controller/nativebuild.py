@@ -482,7 +482,8 @@ def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_g
       the native run gets an empty environment.
     - the fmpy master of ``scenarios.master`` (Python): what a Python user sees, master included.
 
-    Returns one result per (master, build) with ``us_per_step``, plus the speed-ups; ``seeds`` is
+    Returns one result per (master, build) with ``us_per_gait_step``, plus the speed-ups (``ratio``,
+    pythonfmu time / native time); ``seeds`` is
     accepted for the ``hexgait bench`` interface and unused.  ``echo=True`` also prints a table.
     """
     import sysconfig
@@ -524,18 +525,18 @@ def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_g
             us[("fmpy", name)] = 1e6 * (time.perf_counter() - t0) / n
     labels = {"c": "C master (pair_host)", "fmpy": "fmpy master (scenarios.master)"}
     for (master, name), value in us.items():
-        results.append({"name": f"pair_{master}_master_{name}", "us_per_step": value, "master": labels[master], "build": name,
+        results.append({"name": f"pair_{master}_master_{name}", "us_per_gait_step": value, "master": labels[master], "build": name,
                         "algorithm": f"jacobi h=T/{per_gait}", "v_d": v_d})
     for master in ("c", "fmpy"):
         if (master, "native") in us and (master, "pythonfmu") in us:
-            results.append({"name": f"speedup_{master}_master", "native_speedup": us[(master, "pythonfmu")] / us[(master, "native")],
+            results.append({"name": f"native_speedup_{master}_master", "ratio": us[(master, "pythonfmu")] / us[(master, "native")],
                             "master": labels[master]})
     if echo:
         for r in results:
-            if "us_per_step" in r:
-                print(f"{r['master']:<32} {r['build']:<10} {r['us_per_step']:>10.2f} µs per gait step")
-            elif "native_speedup" in r:
-                print(f"{r['master']:<32} native is {r['native_speedup']:.0f}x faster than pythonfmu")
+            if "us_per_gait_step" in r:
+                print(f"{r['master']:<32} {r['build']:<10} {r['us_per_gait_step']:>10.2f} µs per gait step")
+            elif "ratio" in r:
+                print(f"{r['master']:<32} native is {r['ratio']:.0f}x faster than pythonfmu")
             else:
                 print(f"{r['name']}: {r.get('error')}")
     return results

@@ -19,6 +19,7 @@ BENCHMARKS = {
     "learner": "gait_controller.commands.bench:bench_learner",
     "cosim": "gait_controller.commands.bench:bench_cosim_pair",
     "scenario": "scenarios.runner:bench_scenario",
+    "native": "gait_controller.nativebuild:bench_native",
 }
 
 
