@@ -470,6 +470,52 @@ def _pair_host_us(host: Path, controller: Path, plant: Path, gait_steps: int, pe
     return float(proc.stdout.split()[-1])
 
 
+def _fmpy_lean_us(paths: dict, gait_steps: int, per_gait: int, v_d: float) -> float:
+    """µs per gait step of the pair through fmpy with the fewest Python calls a master can make:
+    Jacobi, one getter and one setter call per type and direction per communication step."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    fmus, dirs = [], []
+    try:
+        for model in ("GaitController", "HexapodPlant"):
+            md = read_model_description(str(paths[model]))
+            d = extract(str(paths[model]))
+            dirs.append(d)
+            f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=model, instanceName=model)
+            f.instantiate()
+            f.setupExperiment(startTime=0.0)
+            f.enterInitializationMode()
+            vr = {v.name: v.valueReference for v in md.modelVariables}
+            f.setReal([vr["v_d"]], [v_d])
+            f.exitInitializationMode()
+            fmus.append((f, vr))
+        (c, cv), (p, pv) = fmus
+        legs = range(1, 7)
+        c_p, p_p = [cv[f"p_{i}"] for i in legs], [pv[f"p_{i}"] for i in legs]
+        p_out = [pv[f"leglim_{i}"] for i in legs] + [pv["dx"]]
+        c_in = [cv[f"leglim_{i}"] for i in legs] + [cv["dx"]]
+        h = 1.0 / per_gait
+        t0 = time.perf_counter()
+        for n in range(gait_steps * per_gait):
+            t = n * h
+            c.doStep(t, h)
+            p.doStep(t, h)
+            strokes = c.getBoolean(c_p)
+            reals = p.getReal(p_out)
+            stable = p.getBoolean([pv["stable"]])
+            p.setBoolean(p_p, strokes)
+            c.setReal(c_in, reals)
+            c.setBoolean([cv["stable"]], stable)
+        return 1e6 * (time.perf_counter() - t0) / gait_steps
+    finally:
+        for f, _ in fmus:
+            f.terminate()
+            f.freeInstance()
+        for d in dirs:
+            shutil.rmtree(d, ignore_errors=True)
+
+
 def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_gait: int = 2, work_dir: str | Path | None = None,
                  echo: bool = False) -> list[dict]:
     """Per-gait-step cost of the coupled pair, native vs pythonfmu, measured in one run.
@@ -480,7 +526,8 @@ def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_g
     - ``pair_host`` (C, no interpreter of its own): the cost of the FMUs themselves.  The pythonfmu
       FMUs need the host to provide libpython, so that run gets ``LD_PRELOAD`` and ``PYTHONPATH``;
       the native run gets an empty environment.
-    - the fmpy master of ``scenarios.master`` (Python): what a Python user sees, master included.
+    - the fmpy master of ``scenarios.master`` (Python): what a Python user sees, master included;
+    - a minimal fmpy loop (one FMI call per type and direction): the least a Python master costs.
 
     Returns one result per (master, build) with ``us_per_gait_step``, plus the speed-ups (``ratio``,
     pythonfmu time / native time); ``seeds`` is
@@ -523,11 +570,13 @@ def bench_native(seeds: int = 4, gait_steps: int = 2000, v_d: float = 0.9, per_g
             t0 = time.perf_counter()
             sim.run(gait_steps=n, v_d=v_d)
             us[("fmpy", name)] = 1e6 * (time.perf_counter() - t0) / n
-    labels = {"c": "C master (pair_host)", "fmpy": "fmpy master (scenarios.master)"}
+        for name, paths in builds.items():
+            us[("fmpy-lean", name)] = _fmpy_lean_us(paths, max(50, gait_steps // 4), per_gait, v_d)
+    labels = {"c": "C master (pair_host)", "fmpy": "fmpy master (scenarios.master)", "fmpy-lean": "fmpy, minimal Python loop"}
     for (master, name), value in us.items():
         results.append({"name": f"pair_{master}_master_{name}", "us_per_gait_step": value, "master": labels[master], "build": name,
                         "algorithm": f"jacobi h=T/{per_gait}", "v_d": v_d})
-    for master in ("c", "fmpy"):
+    for master in ("c", "fmpy", "fmpy-lean"):
         if (master, "native") in us and (master, "pythonfmu") in us:
             results.append({"name": f"native_speedup_{master}_master", "ratio": us[(master, "pythonfmu")] / us[(master, "native")],
                             "master": labels[master]})
