@@ -12,9 +12,11 @@ Every choice the paper leaves open is a field of :class:`LearnerParams`, named a
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 from .network import NUM_LEGS, RBFNetwork, largest_singular_value
+from .reward import main_term as _paper_main_term
+from .reward import reward as _paper_reward
 from .rng import RandomSource
 
 
@@ -52,6 +54,47 @@ class LearnerParams:
     new_rule_weights: str = "zero"
     # Eq. 11 adds the exploration noise to every weight w_ij, active rule or not (as printed).
     noise_on_inactive_rules: bool = True
+
+    # -- beyond the paper (gait_controller.improved argues each one); defaults = paper behaviour --
+    # Reward fed to Eq. 11: "paper" = Eq. 13, one number for all legs; "per_leg" = Eq. 13's terms
+    # credited leg by leg (see GaitLearner.outcome_reward).
+    reward: str = "paper"
+    # per_leg: extra credit for a leg kept down that still had travel for the step, and the same
+    # amount withheld from such a leg lifted early (the leg-level form of Eq. 13's 0.35 per leg).
+    stance_bonus: float = 0.0
+    # per_leg: share of a fall's penalty given to the legs that were down (1 = global, as Eq. 13).
+    fall_blame_down: float = 1.0
+    # per_leg: reward for a leg down whose travel limited dx below v_d (Eq. 4's lim_l limiter).
+    limiter_penalty: float = -2.5
+    # per_leg, < 0: reward for every leg of a stable step short of v_d that no leg's travel limited
+    # (lim_p, Eq. 5), instead of Eq. 13's Gaussian, which pays a near miss (0.84 at 0.05 short).
+    short_step_penalty: float = 0.0
+    # > 0: a fixed learning step instead of gamma = gamma_factor * norm(W) (which grows with rules).
+    gamma_fixed: float = 0.0
+    # new_rule_weights may also be "stance" (every leg new_rule_weight, i.e. all legs down) or
+    # "nearest" (a copy of the most active rule's row).
+    new_rule_weight: float = 0.0
+    # Convergence also needs mean legs down over the window >= this share of 6k/(k+1) (0 = paper).
+    converge_legs_fraction: float = 0.0
+    # > 0: rule resolution follows the speed (for_speed): a new rule when every activation is
+    # below max(new_rule_below, 1 - resolution_per_speed * v_d), activation floor 1 - 2 (1 - that).
+    resolution_per_speed: float = 0.0
+    # True: only the most active rule decides and learns (no tug of war between overlapping rules).
+    winner_take_all: bool = False
+    # True: the network sees each leg's travel in whole steps at the training speed, min(floor(x /
+    # v_d), k) / k with k = floor(1 / v_d), instead of x; for_speed(v_d) stores v_d in input_speed.
+    quantise_input: bool = False
+    input_speed: float = 0.0
+
+    def for_speed(self, v_d: float) -> "LearnerParams":
+        """The parameters a run at speed v_d uses (paper mode: itself, unchanged)."""
+        if self.quantise_input and self.input_speed != v_d:
+            return replace(self, input_speed=float(v_d)).for_speed(v_d)
+        if self.resolution_per_speed <= 0.0:
+            return self
+        below = max(self.new_rule_below, 1.0 - self.resolution_per_speed * v_d)
+        floor = max(self.activation_floor, 1.0 - 2.0 * (1.0 - below))
+        return replace(self, new_rule_below=below, activation_floor=floor, resolution_per_speed=0.0)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -98,30 +141,115 @@ class GaitLearner:
         self.rng = rng
         self.network = network if network is not None else initial_network(params, rng)
         self._pending: tuple[list[float], tuple[bool, ...]] | None = None
+        self._pending_x: tuple[float, ...] | None = None  # input of the pending decision (per_leg reward)
 
     def decide(self, x) -> tuple[bool, ...]:
         """Next configuration for leg positions x, adding a rule first if no rule covers x."""
         x = check_input(x)
+        self._pending_x = x
+        if self.params.quantise_input:
+            x = self.network_input(x)
         net = self.network
         raw = net.raw_activations(x)
         if not raw or max(raw) < self.params.new_rule_below:
-            centre = [v + self.rng.normal(self.params.centre_noise_sd) for v in x]
-            net.add_rule(centre, [0.0] * NUM_LEGS)
+            sd = self.params.centre_noise_sd
+            centre = [v + self.rng.normal(sd) for v in x] if sd > 0.0 or not self.params.quantise_input else list(x)
+            net.add_rule(centre, self._new_rule_row(raw))
             raw = net.raw_activations(x)
         floor = self.params.activation_floor
-        acts = [a if a > floor else 0.0 for a in raw]
+        if self.params.winner_take_all:
+            best = max(range(len(raw)), key=raw.__getitem__)
+            acts = [0.0] * len(raw)
+            acts[best] = raw[best]
+        else:
+            acts = [a if a > floor else 0.0 for a in raw]
         stance = tuple(s > 0.0 for s in net.leg_sums(acts))
         self._pending = (acts, stance)
         return stance
+
+    def network_input(self, x) -> tuple[float, ...]:
+        """What the rules see for leg travel x: x itself, or whole steps left (quantise_input)."""
+        if not self.params.quantise_input:
+            return tuple(x)
+        v = self.params.input_speed
+        if not v > 0.0:
+            raise LearnerError("quantise_input needs input_speed > 0 (use LearnerParams.for_speed(v_d))")
+        k = math.floor(1.0 / v + 1e-9)
+        return tuple(min(math.floor(xj / v + 1e-9), k) / k for xj in x)
+
+    def _new_rule_row(self, raw: list[float]) -> list[float]:
+        kind = self.params.new_rule_weights
+        if kind == "zero":
+            return [0.0] * NUM_LEGS
+        if kind == "stance":
+            return [self.params.new_rule_weight] * NUM_LEGS
+        if kind == "nearest":
+            if not raw:
+                return [self.params.new_rule_weight] * NUM_LEGS
+            best = max(range(len(raw)), key=raw.__getitem__)
+            return list(self.network.weights[best])
+        raise LearnerError(f"unknown new_rule_weights {kind!r}; known: zero, stance, nearest")
+
+    def outcome_reward(self, stable: bool, dx: float, v_d: float) -> float | list[float]:
+        """The mode's reward for the pending decision, from the plant's answer (stable, dx) at v_d.
+
+        Paper mode: Eq. 13, one float (exactly :func:`gait_controller.reward.reward`).
+        ``reward = "per_leg"``: six floats, Eq. 13's terms credited leg by leg
+        (:mod:`gait_controller.improved` explains why):
+
+        - fall: Eq. 13's penalty for legs that were lifted, ``fall_blame_down`` times it for legs
+          that were down (putting a leg down never breaks stability: the polygon only grows);
+        - stable, ``dx < v_d`` and some stance legs' travel ``x_j <= dx`` (they set lim_l, Eq. 4):
+          ``limiter_penalty`` for those legs, 0 for the others;
+        - otherwise the main term of Eq. 13 for every leg;
+        - plus ``stance_bonus`` for a leg down that had travel ``x_j >= v_d`` for the step, minus it
+          for such a leg lifted (a leg lifted with less travel is not charged).
+        """
+        if self._pending is None:
+            raise LearnerError("outcome_reward() called without a decision to credit")
+        stance = self._pending[1]
+        p = self.params
+        if p.reward == "paper":
+            return _paper_reward(stable, dx, v_d, stance)
+        if p.reward != "per_leg":
+            raise LearnerError(f"unknown reward {p.reward!r}; known: paper, per_leg")
+        x = self._pending_x
+        main = _paper_main_term(stable, dx, v_d, stance)
+        tol = 1e-9
+        if not stable:
+            # Only a lifted leg that still had travel for the step could have helped; a lifted leg
+            # with less travel had to lift.  When no lifted leg could have helped, every lifted leg
+            # is blamed (the way out is then a step with a short leg down, not a good step).
+            could = [not s and x[j] >= v_d - tol for j, s in enumerate(stance)]
+            if not any(could):
+                could = [not s for s in stance]
+            out = [main if c else (main * p.fall_blame_down if s else 0.0) for c, s in zip(could, stance)]
+        elif dx < v_d - tol and any(s and x[j] <= dx + tol for j, s in enumerate(stance)):
+            out = [p.limiter_penalty if (s and x[j] <= dx + tol) else 0.0 for j, s in enumerate(stance)]
+        elif dx < v_d - tol and p.short_step_penalty < 0.0:
+            out = [min(main, p.short_step_penalty)] * NUM_LEGS
+        else:
+            out = [main] * NUM_LEGS
+        for j, s in enumerate(stance):
+            if x[j] >= v_d - tol:
+                out[j] += p.stance_bonus if s else -p.stance_bonus
+        return out
 
     @property
     def has_pending_decision(self) -> bool:
         return self._pending is not None
 
-    def reinforce(self, r: float) -> None:
-        """Eq. 11-12 for the last decision: w_ij += gamma r sign(p_j - 1/2) a_i + N(0, 0.01^2), clip."""
+    def reinforce(self, r: float | list[float]) -> None:
+        """Eq. 11-12 for the last decision: w_ij += gamma r sign(p_j - 1/2) a_i + N(0, 0.01^2), clip.
+
+        ``r`` may also be six floats, one per leg (``reward = "per_leg"``): leg j's column then
+        uses r_j.  A float takes exactly the paper's path.
+        """
         if self._pending is None:
             raise LearnerError("reinforce() called without a decision to credit")
+        if isinstance(r, (list, tuple)):
+            self._reinforce_per_leg(r)
+            return
         r = float(r)
         if not math.isfinite(r):
             raise LearnerError(f"reward must be finite, got {r!r}")
@@ -141,11 +269,38 @@ class GaitLearner:
                 v = w[j] + step * signs[j] + normal(sd)
                 w[j] = clip if v > clip else (-clip if v < -clip else v)
 
+    def _reinforce_per_leg(self, r) -> None:
+        if len(r) != NUM_LEGS:
+            raise LearnerError(f"a per-leg reward needs six values, got {len(r)}")
+        r = [float(v) for v in r]
+        bad = [v for v in r if not math.isfinite(v)]
+        if bad:
+            raise LearnerError(f"reward must be finite, got {bad[0]!r}")
+        acts, stance = self._pending
+        self._pending = None
+        p = self.params
+        if p.gamma_fixed > 0.0:
+            gamma = p.gamma_fixed
+        else:
+            gamma = p.gamma_factor * largest_singular_value(self.network.weights)
+        g = [gamma * (rj if s else -rj) for rj, s in zip(r, stance)]
+        clip = p.weight_clip
+        sd = p.weight_noise_sd
+        normal = self.rng.normal
+        for a, w in zip(acts, self.network.weights):
+            if a == 0.0 and not p.noise_on_inactive_rules:
+                continue
+            for j in range(NUM_LEGS):
+                v = w[j] + g[j] * a + (normal(sd) if sd > 0.0 else 0.0)
+                w[j] = clip if v > clip else (-clip if v < -clip else v)
+
     # -- state (FMU get/set state, saved runs) ----------------------------------------------
     def get_state(self) -> dict:
         pend = None
         if self._pending is not None:
             pend = {"activations": list(self._pending[0]), "stance": list(self._pending[1])}
+        if pend is not None and self.params.reward != "paper" and self._pending_x is not None:
+            pend["x"] = list(self._pending_x)
         return {
             "params": self.params.to_dict(),
             "centres": [list(c) for c in self.network.centres],
@@ -160,3 +315,4 @@ class GaitLearner:
         self.rng.set_state(state["rng"])
         pend = state["pending"]
         self._pending = None if pend is None else (list(pend["activations"]), tuple(pend["stance"]))
+        self._pending_x = tuple(pend["x"]) if pend is not None and "x" in pend else None

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from .improved import IMPROVED
 from .learner import PAPER, LearnerParams
 
-MODES: dict[str, LearnerParams] = {"paper": PAPER}
+MODES: dict[str, LearnerParams] = {"paper": PAPER, "improved": IMPROVED}
 
 
 def params_for(mode: str) -> LearnerParams:

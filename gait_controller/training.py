@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from plant_models import HexapodPlant
 
 from .learner import PAPER, GaitLearner, LearnerParams
+from .metrics import legs_down_bound
 from .network import RBFNetwork
 from .reward import reward
 from .rng import RandomSource, SeededRandom
@@ -84,20 +85,38 @@ def train(
     if v_d == 0.0:
         raise TrainingError("v_d = 0 is standing still: there is no gait to learn (the controller keeps all legs down)")
     rng = rng if rng is not None else SeededRandom(seed)
+    params = params.for_speed(v_d)  # paper mode: the same object
     learner = GaitLearner(params, rng)
     plant = plant if plant is not None else HexapodPlant()
     history: list[StepRecord] = []
     run = 0
     converged = False
+    paper_reward = params.reward == "paper"
+    # Optional stricter stopping rule (improved mode): the window must also hold a good gait, at
+    # least this many legs down on average (a share of the plant-independent bound 6k/(k+1)).
+    legs_needed = params.converge_legs_fraction * legs_down_bound(v_d) * window if params.converge_legs_fraction else 0.0
+    down_in_window = 0
     for _n in range(max_steps):
         x = plant.leglim
         stance = learner.decide(x)
         res = plant.step(stance, v_d)
-        r = reward(res.stable, res.dx, v_d, stance)
-        learner.reinforce(r)
+        if paper_reward:
+            r = reward(res.stable, res.dx, v_d, stance)
+            learner.reinforce(r)
+        else:
+            credit = learner.outcome_reward(res.stable, res.dx, v_d)
+            learner.reinforce(credit)
+            r = reward(res.stable, res.dx, v_d, stance)  # the record keeps Eq. 13 for comparison
         history.append(StepRecord(x, stance, res.stable, res.dx, r, learner.network.rule_count))
         run = run + 1 if good_step(res.stable, res.dx, v_d) else 0
-        if run >= window:
+        if legs_needed:
+            down_in_window += sum(stance)
+            if len(history) > window:
+                down_in_window -= sum(history[-window - 1].stance)
+            if run >= window and down_in_window >= legs_needed - 1e-9:
+                converged = True
+                break
+        elif run >= window:
             converged = True
             break
     return TrainResult(v_d, seed, params, learner.network, converged, len(history), history)
