@@ -12,6 +12,7 @@ import os
 import random
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -255,3 +256,33 @@ def test_switch_off_by_environment(monkeypatch):
         monkeypatch.delenv("HEXGAIT_FASTPATH")
         fastpath.reset()
     assert fastpath.available()
+
+
+# -- the benchmark's numpy baseline is the paper's algorithm (issue 5 point 6's yardstick) ---------------
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))  # benchmarks/ lives beside the package, not inside it
+
+
+def test_numpy_baseline_learns_the_paper_gaits():
+    from benchmarks.numpy_baseline import numpy_train
+    from gait_controller.metrics import legs_down_bound
+
+    for v_d in (0.9, 0.4, 0.1):
+        runs = [numpy_train(v_d, s) for s in range(4)]
+        conv = [r for r in runs if r["converged"]]
+        assert conv, f"the numpy baseline never converged at v_d = {v_d}"
+        assert all(r["legs_down"] <= legs_down_bound(v_d) + 1e-9 and r["rules"] >= 2 for r in conv)
+        if v_d == 0.9:
+            assert all(r["legs_down"] == 3.0 for r in conv)  # the tripod (paper section 5)
+
+
+def test_bench_fast_records():
+    from benchmarks.learner_speed import bench_fast
+
+    recs = {r["name"]: r for r in bench_fast(seeds=1, speeds=(0.9, 0.5), sweep_seeds=2, core=False)}
+    assert set(recs) == {"learner_numpy_baseline", "learner_sweep_fast", "sweep_local_processes", "fast_vs_numpy"}
+    base, fast, ratio = recs["learner_numpy_baseline"], recs["learner_sweep_fast"], recs["fast_vs_numpy"]
+    assert base["steps"] > 0 and fast["steps"] > 0
+    assert ratio["ratio"] == pytest.approx(fast["steps_per_second"] / base["steps_per_second"])
+    assert ratio["met"] == (min(ratio["ratio"], ratio["ratio_cpu"]) >= 10.0)
