@@ -88,7 +88,10 @@ CFLAGS = (
     "-I.",
 )
 LIBS = ("-lm",)
-COMMON_FILES = ("fmu_common.c", "fmu_common.h", "fmi2/fmi2Functions.h", "fmi2/fmi2FunctionTypes.h", "fmi2/fmi2TypesPlatform.h", "fmi2/README.md")
+COMMON_FILES = (
+    "fmu_common.c", "fmu_common.h", "README.md",
+    "fmi2/fmi2Functions.h", "fmi2/fmi2FunctionTypes.h", "fmi2/fmi2TypesPlatform.h", "fmi2/README.md",
+)
 
 
 class NativeBuildError(RuntimeError):

@@ -1,5 +1,5 @@
-/* GaitController.fmu in C: the trained bank's RBF networks behind the FMI interface of DESIGN 4,
- * doing what fmu_src/hexgait_controller_fmu.py does with learning = false.
+/* GaitController.fmu in C: the trained bank's RBF networks, and online learning, behind the FMI
+ * interface of DESIGN 4, doing what fmu_src/hexgait_controller_fmu.py does.
  *
  * Timing (DESIGN 5): in the doStep that starts at gait boundary k*T the controller reads v_d and
  * leglim_1..6 and decides the strokes p_1..p_6 of gait step k+1: the bank network trained nearest
@@ -12,7 +12,8 @@
  * previous decision is first credited with the Eq. 13 reward of the stable and dx inputs, then
  * the next one is made.  The decisions equal `hexgait train --vd V --seed S` step by step.
  * Limits of the native build: at most LEARNER_MAX_RULES rules (a doStep that would need more is
- * refused), and only the learner constants rbf_learner.c implements (paper mode).
+ * refused), and only the learner constants rbf_learner.c implements (paper mode; any other
+ * LearnerParams field must keep its default, see learner_defaults.h), else learning is refused.
  */
 #include <math.h>
 #include <stdio.h>
