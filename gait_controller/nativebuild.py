@@ -396,6 +396,10 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
     cc = cc or os.environ.get("CC") or "cc"
     if shutil.which(cc) is None:
         raise NativeBuildError(f"no C compiler: {cc!r} not found on PATH (set CC to your compiler)")
+    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not (NATIVE_DIR / rel).is_file()]
+    if missing:
+        raise NativeBuildError(f"the C sources are not where hexgait expects them ({NATIVE_DIR}): missing {', '.join(missing)}; "
+                               "build from a source checkout of hexgait")
     bank_bytes = None
     if model.needs_bank:
         if bank_path is None:

@@ -128,3 +128,15 @@ def test_hexgait_build_native(fmus, tmp_path):  # noqa: F811
     for model in MODELS:
         assert Path(summary["native_fmus"][model]) == tmp_path / "native" / f"{model}.fmu"
         assert (tmp_path / "native" / f"{model}.fmu").is_file() and (tmp_path / f"{model}.fmu").is_file()
+
+
+def test_clear_errors_without_compiler_or_bank(fmus, tmp_path, monkeypatch):  # noqa: F811
+    from gait_controller import nativebuild
+
+    with pytest.raises(nativebuild.NativeBuildError, match="no C compiler: 'no-such-cc' not found on PATH"):
+        nativebuild.build_native(tmp_path, fmus["bank"], cc="no-such-cc")
+    with pytest.raises(nativebuild.NativeBuildError, match="needs a bank of trained networks"):
+        nativebuild.build_native_fmu(nativebuild.CONTROLLER, tmp_path, None)
+    monkeypatch.setattr(nativebuild, "NATIVE_DIR", tmp_path / "nowhere")
+    with pytest.raises(nativebuild.NativeBuildError, match="missing fmu_common.c"):
+        nativebuild.build_native(tmp_path, fmus["bank"])
