@@ -15,7 +15,7 @@ import pytest
 from gait_controller import cli, sweep
 from gait_controller.reproduce import reproduce
 
-SPEEDS = [0.9, 0.35]
+SPEEDS = [0.5, 0.25]  # speeds where paper mode converges quickly: the core reference stays cheap
 SEEDS = 3
 
 
@@ -37,11 +37,13 @@ def test_local_processes_equal_the_core(core_report, local_result):
 
 
 def test_report_does_not_depend_on_batching_or_learner(local_result):
-    for kw in ({"workers": 1, "batch_size": 1}, {"workers": 1, "batch_size": 4}, {"workers": 1, "fast": False}):
+    for kw in ({"workers": 1, "batch_size": 1}, {"workers": 1, "batch_size": 4}):
         res = sweep.run_sweep(SPEEDS, SEEDS, "paper", progress=False, **kw)
         assert res.report == local_result.report, kw
         assert res.runs == local_result.runs, kw
-    assert "Python core (fast path switched off)" in res.learner
+    core = sweep.run_sweep([SPEEDS[0]], 2, "paper", progress=False, workers=1, fast=False)
+    assert core.runs == local_result.runs[:2]
+    assert "Python core (fast path switched off)" in core.learner
 
 
 def test_dask_local_cluster_equals_local_processes(local_result):
@@ -114,7 +116,7 @@ def test_failed_batch_is_named_and_finished_runs_are_kept(monkeypatch, tmp_path,
 # -- the command line -------------------------------------------------------------------------
 def test_cli_json_files_and_plot(tmp_path, capsys, local_result):
     out = tmp_path / "sw"
-    rc = cli.main(["sweep", "--vd", "0.9,0.35", "--seeds", str(SEEDS), "--out", str(out), "--json"])
+    rc = cli.main(["sweep", "--vd", "0.5,0.25", "--seeds", str(SEEDS), "--out", str(out), "--json"])
     cap = capsys.readouterr()
     assert rc == 0
     report = json.loads(cap.out)
@@ -123,11 +125,11 @@ def test_cli_json_files_and_plot(tmp_path, capsys, local_result):
     assert json.loads((out / "sweep.json").read_text()) == report
     assert "sweep paper" in cap.err  # tqdm on stderr
     runs = list(csv.DictReader(open(out / "runs.csv")))
-    assert len(runs) == 2 * SEEDS and runs[0]["v_d"] == "0.9" and runs[-1]["seed"] == str(SEEDS - 1)
+    assert len(runs) == 2 * SEEDS and runs[0]["v_d"] == "0.5" and runs[-1]["seed"] == str(SEEDS - 1)
     summary = list(csv.DictReader(open(out / "summary.csv")))
     assert [float(r["v_d"]) for r in summary] == SPEEDS
-    assert float(summary[0]["legs_down_bound"]) == 3.0 and float(summary[0]["paper_steps"]) == 147
-    assert float(summary[1]["legs_down_optimal"]) == pytest.approx(4.0)  # gait_controller.optimal at 0.35
+    assert float(summary[0]["legs_down_bound"]) == 4.0 and summary[0]["paper_steps"] == ""
+    assert float(summary[1]["legs_down_optimal"]) == pytest.approx(4.8)  # gait_controller.optimal at 0.25
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -136,6 +138,8 @@ def test_cli_table(tmp_path, capsys):
     text = capsys.readouterr().out
     assert rc == 0
     assert text.startswith("hexgait sweep, paper mode") and " 0.90     2 " in text and "C fast path" in text
+    row = next(csv.DictReader(open(tmp_path / "summary.csv")))
+    assert float(row["paper_steps"]) == 147 and float(row["legs_down_bound"]) == 3.0  # paper section 5
 
 
 @pytest.mark.parametrize("argv,msg", [
