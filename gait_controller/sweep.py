@@ -29,7 +29,7 @@ import re
 import sys
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from .modes import params_for
@@ -204,7 +204,7 @@ def _iter_processes(batches: list[list[Job]], fast: bool, workers: int) -> Itera
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _iter_dask(batches: list[list[Job]], fast: bool, client, cluster) -> Iterable[tuple[int, dict]]:
+def _iter_dask(batches: list[list[Job]], fast: bool, client) -> Iterable[tuple[int, dict]]:
     from dask.distributed import as_completed
 
     futs: list = []
@@ -222,9 +222,6 @@ def _iter_dask(batches: list[list[Job]], fast: bool, client, cluster) -> Iterabl
     finally:
         for f in futs:
             f.cancel()
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 # -- the sweep ----------------------------------------------------------------------------------
@@ -238,7 +235,6 @@ class SweepResult:
     learner: str
     seconds: float
     batches: int
-    extra: dict = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -274,33 +270,38 @@ def run_sweep(
         raise SweepError(f"workers must be positive, got {workers}")
     addr = check_dask_address(dask) if dask is not None else None
     jobs = make_jobs(speeds, seeds, mode)
-    n_workers = workers or os.cpu_count() or 1
-    size = batch_size or default_batch_size(len(jobs), n_workers, fast)
-    batches = make_batches(jobs, size)
+    client = cluster = None
     if addr is None:
+        n_workers = workers or os.cpu_count() or 1
         engine = "in-process" if n_workers == 1 else f"{n_workers} local processes"
-        it = _iter_processes(batches, fast, n_workers)
     else:
         engine = "Dask LocalCluster" if addr == "local" else f"Dask scheduler {addr}"
         client, cluster = _dask_client(addr, workers, connect_timeout)  # fail before the progress bar
-        it = _iter_dask(batches, fast, client, cluster)
+        n_workers = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values()) or 1
+    size = batch_size or default_batch_size(len(jobs), n_workers, fast)
+    batches = make_batches(jobs, size)
+    it = _iter_processes(batches, fast, n_workers) if client is None else _iter_dask(batches, fast, client)
     got: list[list[dict] | None] = [None] * len(batches)
     t0 = time.perf_counter()
-    bar = tqdm(total=len(jobs), desc=f"sweep {mode}", unit="seed", file=sys.stderr, disable=not progress,
-               dynamic_ncols=True)
     learners: set[str] = set()
     try:
-        for i, res in it:
-            got[i] = res["runs"]
-            learners.update(res["learner"].values())
-            if on_result is not None:
-                on_result(res["runs"])
-            bar.update(len(res["runs"]))
+        bar = tqdm(total=len(jobs), desc=f"sweep {mode}", unit="seed", file=sys.stderr, disable=not progress,
+                   dynamic_ncols=True)
+        try:
+            for i, res in it:
+                got[i] = res["runs"]
+                learners.update(res["learner"].values())
+                if on_result is not None:
+                    on_result(res["runs"])
+                bar.update(len(res["runs"]))
+        finally:
+            bar.close()
+            it.close()  # a pool shut down, Dask futures cancelled, also when stopped early
     finally:
-        bar.close()
-        close = getattr(it, "close", None)
-        if close is not None:
-            close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
     elapsed = time.perf_counter() - t0
     runs = [r for b in got for r in b]  # type: ignore[union-attr]
     by_speed: dict[float, list[dict]] = {v: [] for v in speeds}
