@@ -4,7 +4,10 @@
 update Eq. 11-12, the cyclic-Jacobi singular value, and Python's own Mersenne Twister with its
 ``random()``, ``uniform()`` and Box-Muller ``gauss()``) operation for operation as the Python core
 does.  So for a seed it gives the very same decisions, rule counts, weights and step counts, bit
-for bit; it is only about two orders of magnitude faster.
+for bit; it is only faster: about 50x the Python core and 13x a straightforward numpy loop on one
+core (``python -m benchmarks.learner_speed``).  Speed comes from plain C, several seeds run in
+lockstep (:func:`train_many`), and a few latency tricks that change no operation (see the C
+source's header).
 
 How it is used:
 
