@@ -286,6 +286,10 @@ typedef struct {
     int new_rule_kind;             /* new_rule_weights: 0 "zero", 1 "stance", 2 "nearest" */
     double new_rule_weight;
     double converge_legs_fraction; /* > 0: train()'s stricter stopping rule */
+    double short_step_penalty;     /* per_leg, < 0: reward of a short step no leg's travel limited */
+    int winner_take_all;           /* only the most active rule decides and learns */
+    int quantise_input;            /* the rules see whole steps of travel at input_speed */
+    double input_speed;            /* LearnerParams.for_speed(v_d) sets it to v_d */
 } fl_params;
 
 typedef struct {
@@ -588,6 +592,9 @@ static void per_leg_reward(const fl_params *P, int stable, double dx, double v_d
             for (int j = 0; j < NLEGS; j++) limited |= st[j] && x[j] <= dx + tol;
         if (limited) {
             for (int j = 0; j < NLEGS; j++) out[j] = (st[j] && x[j] <= dx + tol) ? P->limiter_penalty : 0.0;
+        } else if (dx < v_d - tol && P->short_step_penalty < 0.0) {
+            double v = py_min(main, P->short_step_penalty);
+            for (int j = 0; j < NLEGS; j++) out[j] = v;
         } else {
             for (int j = 0; j < NLEGS; j++) out[j] = main;
         }
@@ -688,6 +695,15 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     net_t *net = &L->net;
     double x[NLEGS];
     for (int i = 0; i < NLEGS; i++) x[i] = L->pl.leglim[i] / L->pl.m;
+    for (int i = 0; i < NLEGS; i++) L->x[i] = x[i]; /* the per-leg reward reads the travel itself */
+    if (P->quantise_input) { /* GaitLearner.network_input: min(floor(x / v + 1e-9), k) / k */
+        double v = P->input_speed;
+        double k = floor(1.0 / v + 1e-9);
+        for (int i = 0; i < NLEGS; i++) {
+            double f = floor(x[i] / v + 1e-9);
+            x[i] = (k < f ? k : f) / k;
+        }
+    }
     if (ensure_d(&L->acts, &L->acts_cap, net->n + 1)) return L->err = 1;
     double *acts = L->acts;
     double mx = 0.0;
@@ -699,7 +715,6 @@ static int lane_decide(lane_t *L, const fl_params *P) {
             best = r;
         }
     }
-    for (int i = 0; i < NLEGS; i++) L->x[i] = x[i];
     if (net->n == 0 || mx < P->new_rule_below) {
         double row[NLEGS]; /* GaitLearner._new_rule_row, from the network before the rule is added */
         for (int j = 0; j < NLEGS; j++) {
@@ -709,15 +724,26 @@ static int lane_decide(lane_t *L, const fl_params *P) {
         }
         if (net_grow(net)) return L->err = 1;
         double *c = net->c + (size_t)net->n * NLEGS, *w = net->w + (size_t)net->n * NLEGS;
-        for (int j = 0; j < NLEGS; j++) c[j] = x[j] + rng_gauss(&L->rng, 0.0, P->centre_noise_sd);
+        if (P->centre_noise_sd > 0.0 || !P->quantise_input) {
+            for (int j = 0; j < NLEGS; j++) c[j] = x[j] + rng_gauss(&L->rng, 0.0, P->centre_noise_sd);
+        } else { /* quantised input without centre noise: the rule sits on the input, no draw */
+            for (int j = 0; j < NLEGS; j++) c[j] = x[j];
+        }
         for (int j = 0; j < NLEGS; j++) w[j] = row[j];
         acts[net->n] = raw_activation(c, x);
         net->n++;
     }
+    if (P->winner_take_all) { /* the first rule of highest raw activation, unfloored; others 0 */
+        int b = 0;
+        for (int r = 1; r < net->n; r++)
+            if (acts[r] > acts[b]) b = r;
+        for (int r = 0; r < net->n; r++)
+            if (r != b) acts[r] = 0.0;
+    }
     double floor_ = P->activation_floor;
     double sums[NLEGS] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     for (int r = 0; r < net->n; r++) {
-        double a = acts[r] > floor_ ? acts[r] : 0.0;
+        double a = P->winner_take_all ? acts[r] : (acts[r] > floor_ ? acts[r] : 0.0);
         acts[r] = a;
         if (a != 0.0) {
             const double *w = net->w + (size_t)r * NLEGS;

@@ -81,6 +81,12 @@ KERNEL_FIELDS = frozenset(
         "gamma_fixed",
         "new_rule_weight",
         "converge_legs_fraction",
+        "short_step_penalty",
+        "winner_take_all",
+        "quantise_input",
+        "input_speed",
+        # applied in Python per run by LearnerParams.for_speed(v_d), as train() does
+        "resolution_per_speed",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -123,6 +129,10 @@ class _Params(ctypes.Structure):
         ("new_rule_kind", ctypes.c_int),
         ("new_rule_weight", ctypes.c_double),
         ("converge_legs_fraction", ctypes.c_double),
+        ("short_step_penalty", ctypes.c_double),
+        ("winner_take_all", ctypes.c_int),
+        ("quantise_input", ctypes.c_int),
+        ("input_speed", ctypes.c_double),
     ]
 
 
@@ -320,6 +330,10 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         new_rule_kind=NEW_RULE_KINDS[params.new_rule_weights],
         new_rule_weight=getattr(params, "new_rule_weight", 0.0),
         converge_legs_fraction=getattr(params, "converge_legs_fraction", 0.0),
+        short_step_penalty=getattr(params, "short_step_penalty", 0.0),
+        winner_take_all=1 if getattr(params, "winner_take_all", False) else 0,
+        quantise_input=1 if getattr(params, "quantise_input", False) else 0,
+        input_speed=getattr(params, "input_speed", 0.0),
     )
 
 
@@ -376,7 +390,8 @@ _ERRORS = {
 }
 
 
-def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams) -> float:
+def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams) -> tuple[float, LearnerParams]:
+    """(v_d, the parameters a run at v_d uses): train()'s checks and its params.for_speed(v_d)."""
     v_d = check_speed(v_d)
     if v_d == 0.0:
         raise TrainingError("v_d = 0 is standing still: there is no gait to learn (the controller keeps all legs down)")
@@ -385,7 +400,12 @@ def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams) -
     ok, why = supports(params)
     if not ok:
         raise FastPathError(why)
-    return v_d
+    run = params.for_speed(v_d) if hasattr(params, "for_speed") else params
+    if getattr(run, "resolution_per_speed", 0.0) > 0.0:
+        raise FastPathError("for_speed left resolution_per_speed set; the kernel needs the per-speed thresholds")
+    if getattr(run, "quantise_input", False) and not getattr(run, "input_speed", 0.0) > 0.0:
+        raise FastPathError("quantise_input needs input_speed > 0 (LearnerParams.for_speed sets it)")
+    return v_d, run
 
 
 def _keys(seeds: list[int]):
@@ -424,7 +444,7 @@ def train_fast(
     rule counts, stability, dx and rewards.  Raises FastPathError when the kernel is missing or the
     parameters are not supported (see :func:`supports`).
     """
-    v_d = _check_run(v_d, max_steps, window, params)
+    v_d, params = _check_run(v_d, max_steps, window, params)
     lib = _load()
     P = _c_params(params, max_steps, window)
     karr, koff, klen = _keys([seed])
@@ -478,22 +498,28 @@ def train_many(
     """
     if not runs:
         return []
-    speeds = [_check_run(v, max_steps, window, params) for v, _ in runs]
-    seeds = [s for _, s in runs]
+    checked = [_check_run(v, max_steps, window, params) for v, _ in runs]
     lib = _load()
-    P = _c_params(params, max_steps, window)
-    n = len(runs)
-    karr, koff, klen = _keys(seeds)
-    res = (_Result * n)()
-    lib.fl_train_batch(ctypes.byref(P), n, (ctypes.c_double * n)(*speeds), karr, koff, klen, None, None, res, None,
-                       lanes)
-    out = []
-    for v, s, r in zip(speeds, seeds, res):
-        if r.error:
-            _raise_error(r, v, s)
-        out.append(FastResult(v, s, params, bool(r.converged), r.steps, r.rules, r.window_legs_down, r.window_len,
-                              r.draws_used))
-    return out
+    # One kernel call per distinct per-speed parameter set (paper mode: a single call).
+    groups: dict[LearnerParams, list[int]] = {}
+    for i, (_v, run_params) in enumerate(checked):
+        groups.setdefault(run_params, []).append(i)
+    out: list[FastResult | None] = [None] * len(runs)
+    for run_params, idx in groups.items():
+        P = _c_params(run_params, max_steps, window)
+        n = len(idx)
+        speeds = [checked[i][0] for i in idx]
+        seeds = [runs[i][1] for i in idx]
+        karr, koff, klen = _keys(seeds)
+        res = (_Result * n)()
+        lib.fl_train_batch(ctypes.byref(P), n, (ctypes.c_double * n)(*speeds), karr, koff, klen, None, None, res,
+                           None, lanes)
+        for i, v, s, r in zip(idx, speeds, seeds, res):
+            if r.error:
+                _raise_error(r, v, s)
+            out[i] = FastResult(v, s, run_params, bool(r.converged), r.steps, r.rules, r.window_legs_down,
+                                r.window_len, r.draws_used)
+    return out  # type: ignore[return-value]
 
 
 def rng_stream(seed: int, kinds: list[int], a: list[float], b: list[float]) -> list[float]:

@@ -172,6 +172,11 @@ IMPROVED_VARIANTS = {
     "legs_down_stop": dict(converge_legs_fraction=0.98),
     "all_at_once": dict(reward="per_leg", stance_bonus=0.3, fall_blame_down=0.0, gamma_fixed=0.03,
                         new_rule_weights="nearest", converge_legs_fraction=1.0),
+    "short_step": dict(reward="per_leg", short_step_penalty=-2.0, stance_bonus=0.5),
+    "winner_take_all": dict(winner_take_all=True),
+    "quantised_no_centre_noise": dict(quantise_input=True, centre_noise_sd=0.0, new_rule_below=0.999),
+    "quantised_with_noise": dict(quantise_input=True),
+    "resolution_per_speed": dict(resolution_per_speed=0.4),
 }
 
 
