@@ -11,6 +11,7 @@ IMPROVED = LearnerParams(
     fall_blame_down=0.0,
     limiter_penalty=-2.5,
     short_step_penalty=-2.5,
+    fall_blame_share=0.7,
     gamma_fixed=0.1,
     weight_noise_sd=0.05,
     noise_on_inactive_rules=False,

@@ -69,6 +69,9 @@ class LearnerParams:
     # per_leg, < 0: reward for every leg of a stable step short of v_d that no leg's travel limited
     # (lim_p, Eq. 5), instead of Eq. 13's Gaussian, which pays a near miss (0.84 at 0.05 short).
     short_step_penalty: float = 0.0
+    # per_leg, < 1: in a fall that no lifted leg could have prevented, each lifted leg is blamed
+    # with this probability (at least one), so they do not all come down and go up together.
+    fall_blame_share: float = 1.0
     # > 0: a fixed learning step instead of gamma = gamma_factor * norm(W) (which grows with rules).
     gamma_fixed: float = 0.0
     # new_rule_weights may also be "stance" (every leg new_rule_weight, i.e. all legs down) or
@@ -222,7 +225,7 @@ class GaitLearner:
             # is blamed (the way out is then a step with a short leg down, not a good step).
             could = [not s and x[j] >= v_d - tol for j, s in enumerate(stance)]
             if not any(could):
-                could = [not s for s in stance]
+                could = self._share([not s for s in stance], p.fall_blame_share)
             out = [main if c else (main * p.fall_blame_down if s else 0.0) for c, s in zip(could, stance)]
         elif dx < v_d - tol and any(s and x[j] <= dx + tol for j, s in enumerate(stance)):
             out = [p.limiter_penalty if (s and x[j] <= dx + tol) else 0.0 for j, s in enumerate(stance)]
@@ -268,6 +271,16 @@ class GaitLearner:
             for j in range(NUM_LEGS):
                 v = w[j] + step * signs[j] + normal(sd)
                 w[j] = clip if v > clip else (-clip if v < -clip else v)
+
+    def _share(self, legs: list[bool], q: float) -> list[bool]:
+        """A random part of the given legs: each with probability q, at least one."""
+        idx = [j for j, b in enumerate(legs) if b]
+        if q >= 1.0 or len(idx) <= 1:
+            return legs
+        keep = [j for j in idx if self.rng.uniform(0.0, 1.0) < q]
+        if not keep:
+            keep = [idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]]
+        return [j in keep for j in range(NUM_LEGS)]
 
     def _reinforce_per_leg(self, r) -> None:
         if len(r) != NUM_LEGS:
