@@ -198,6 +198,8 @@ def library_path() -> Path:
 
 def build(force: bool = False) -> Path:
     """Compile the kernel into the cache (atomically: parallel workers may build at once)."""
+    if not SOURCE.is_file():
+        raise FastPathError(f"the kernel's C source {SOURCE} is not installed (package data of gait_controller)")
     cc = _compiler()
     if cc is None:
         raise FastPathError(f"no C compiler found ({os.environ.get('CC') or 'cc'} is not on PATH)")
