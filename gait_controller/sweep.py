@@ -394,7 +394,7 @@ def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, titl
     ax.axhline(99.0, color="grey", linestyle=":", linewidth=0.8, label="99 %")
     ax.set_ylabel("seeds converged (%)")
     ax.set_ylim(-3, 103)
-    ax.legend(loc="lower left", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
 
     ax = axes[1]
     pts = [(s["v_d"], s["steps_q1"], s["steps_median"], s["steps_q3"]) for s in rows if s["steps_median"] is not None]
@@ -412,7 +412,12 @@ def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, titl
     ld = [(s["v_d"], s["legs_down_mean"]) for s in rows if s["legs_down_mean"] is not None]
     if ld:
         ax.plot(*zip(*ld), "o-", color="tab:green", label="learned (mean over converged seeds)")
-    ax.plot(v, [s["legs_down_bound"] for s in rows], "--", color="grey", label="bound 6k/(k+1)")
+    # the bound is a step function of v_d (k = floor(1/v_d)): drawn on a fine grid, not between samples
+    from .metrics import legs_down_bound
+
+    lo, hi = min(v), max(v)
+    grid = [lo + (hi - lo) * i / 400 for i in range(401)] if hi > lo else [lo]
+    ax.plot(grid, [legs_down_bound(x) for x in grid], "--", color="grey", linewidth=1, label="bound 6k/(k+1)")
     opt = [(x, optimum.get(x)) for x in v if optimum.get(x) is not None]
     if opt:
         ax.plot(*zip(*opt), "s", markerfacecolor="none", color="tab:red", label="optimal gait")
