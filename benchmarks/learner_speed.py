@@ -78,8 +78,8 @@ def bench_fast(seeds: int = 4, speeds: tuple[float, ...] = SPEEDS, sweep_seeds: 
         f_cpu += c
     out = [
         _record("learner_numpy_baseline", n_steps, n_wall, n_cpu, seeds=seeds * len(speeds)),
-        _record("learner_sweep_fast", f_steps, f_wall, f_cpu, seeds=seeds * len(speeds) * len(speeds),
-                batch=size),
+        _record("learner_sweep_fast", f_steps, f_wall, f_cpu, seeds=seeds * len(speeds),
+                repeats=len(speeds), batch=size),
     ]
     if core:
         steps, w, c = 0, 0.0, 0.0
