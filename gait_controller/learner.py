@@ -170,6 +170,29 @@ class GaitLearner:
         self._pending = (acts, stance)
         return stance
 
+    def act(self, x) -> tuple[bool, ...]:
+        """The mode's decision for x without learning: no rule is added, nothing is left pending.
+
+        For playing a trained network (e.g. the controller FMU with learning off).  Paper mode
+        gives exactly ``network.output(x)``; improved mode quantises x and lets the nearest rule
+        decide, which ``network.output`` does not know about.
+        """
+        x = check_input(x)
+        if self.params.quantise_input:
+            x = self.network_input(x)
+        net = self.network
+        if not self.params.winner_take_all:
+            raw = net.raw_activations(x)
+            floor = self.params.activation_floor
+            acts = [a if a > floor else 0.0 for a in raw]
+        else:
+            raw = net.raw_activations(x)
+            acts = [0.0] * len(raw)
+            if raw:
+                best = max(range(len(raw)), key=raw.__getitem__)
+                acts[best] = raw[best]
+        return tuple(s > 0.0 for s in net.leg_sums(acts))
+
     def network_input(self, x) -> tuple[float, ...]:
         """What the rules see for leg travel x: x itself, or whole steps left (quantise_input)."""
         if not self.params.quantise_input:
