@@ -19,8 +19,8 @@
  *
  * Speed comes from plain C plus two latency tricks that do not change a single operation:
  *   - the normal draws of one seed are made ahead, GBUF at a time, in a tight loop (the
- *     processor overlaps consecutive Box-Muller pairs); uniform draws, made only while building
- *     the two initial rules, come before the first normal draw, so the stream order is unchanged;
+ *     processor overlaps consecutive Box-Muller pairs); a uniform draw in between rewinds the
+ *     stream to where gauss() would have left it (rng_unbuffer), so the order is unchanged;
  *   - fl_train_batch runs up to MAX_LANES seeds in lockstep and interleaves their Jacobi
  *     rotations, whose long dependency chains (divide, square root) otherwise leave the
  *     processor idle.
@@ -47,8 +47,12 @@
 
 typedef struct {
     uint32_t mt[MT_N];
-    uint32_t tempered[MT_N]; /* the outputs of the current state, tempered */
-    int mti;
+    /* The tempered outputs of the last two states: word number wpos of the stream can be read
+     * again as long as it is at most one block back (a rewind after making normals ahead). */
+    uint32_t tw[2][MT_N];
+    int curb;              /* tw[curb] holds words block_start .. block_start + 623 */
+    long long block_start; /* -MT_N before the first block */
+    long long wpos;        /* the next word to hand out */
     int has_gauss;
     double gauss_next;
     /* replay mode: draws supplied by the caller (gait_controller.rng.ReplaySource semantics) */
@@ -57,10 +61,14 @@ typedef struct {
     long pos;
     int exhausted;
     double twopi;
-    /* standard normal values made ahead (buffered mode, training only); gpos..glen unread */
+    /* standard normal values made ahead (buffered mode, training only); gpos..glen unread.
+     * gend[g]: the stream position after the pair of value g; gsecond[g]: g is its pair's
+     * second value (the one gauss() caches) */
     int buffered;
     int gpos, glen;
     double gbuf[GBUF];
+    long long gend[GBUF];
+    unsigned char gsecond[GBUF];
 } rng_t;
 
 static void mt_init_genrand(rng_t *r, uint32_t s) {
@@ -68,7 +76,9 @@ static void mt_init_genrand(rng_t *r, uint32_t s) {
     for (int i = 1; i < MT_N; i++) {
         r->mt[i] = (uint32_t)(1812433253U * (r->mt[i - 1] ^ (r->mt[i - 1] >> 30)) + (uint32_t)i);
     }
-    r->mti = MT_N;
+    r->curb = 0;
+    r->block_start = -MT_N;
+    r->wpos = 0;
 }
 
 static void mt_init_by_array(rng_t *r, const uint32_t *key, int key_length) {
@@ -114,20 +124,23 @@ static void mt_generate(rng_t *r) {
     }
     uint32_t y = (mt[MT_N - 1] & 0x80000000U) | (mt[0] & 0x7fffffffU);
     mt[MT_N - 1] = mt[MT_M - 1] ^ (y >> 1) ^ ((0U - (y & 0x1U)) & 0x9908b0dfU);
+    uint32_t *out = r->tw[r->curb ^ 1];
     for (kk = 0; kk < MT_N; kk++) {
         uint32_t t = mt[kk];
         t ^= (t >> 11);
         t ^= (t << 7) & 0x9d2c5680U;
         t ^= (t << 15) & 0xefc60000U;
         t ^= (t >> 18);
-        r->tempered[kk] = t;
+        out[kk] = t;
     }
-    r->mti = 0;
+    r->curb ^= 1;
+    r->block_start += MT_N;
 }
 
 static inline uint32_t mt_genrand_uint32(rng_t *r) {
-    if (r->mti >= MT_N) mt_generate(r);
-    return r->tempered[r->mti++];
+    if (r->wpos >= r->block_start + MT_N) mt_generate(r);
+    long long off = r->wpos++ - r->block_start;
+    return off >= 0 ? r->tw[r->curb][off] : r->tw[r->curb ^ 1][off + MT_N];
 }
 
 static inline double rng_random(rng_t *r) {
@@ -143,10 +156,27 @@ static double replay_next(rng_t *r) {
     return r->draws[r->pos++];
 }
 
+/* Give back the normals made ahead but not used: the stream goes back to where gauss() would
+ * have left it (after the pair of the last value used, with its second value cached if only the
+ * first was used). */
+static void rng_unbuffer(rng_t *r) {
+    if (r->gpos < r->glen) {
+        int g = r->gpos;
+        if (r->gsecond[g]) {
+            r->has_gauss = 1;
+            r->gauss_next = r->gbuf[g];
+            r->wpos = r->gend[g];
+        } else {
+            r->has_gauss = 0;
+            r->wpos = r->gend[g] - 4; /* the pair's four words were not used */
+        }
+    }
+    r->gpos = r->glen = 0;
+}
+
 static double rng_uniform(rng_t *r, double lo, double hi) {
     if (r->draws) return replay_next(r);
-    /* a uniform draw after normals were made ahead would take the wrong place in the stream */
-    if (r->buffered && r->glen) r->exhausted = 2;
+    if (r->buffered) rng_unbuffer(r);
     r->pos++;
     return lo + (hi - lo) * rng_random(r);
 }
@@ -157,6 +187,8 @@ static double rng_uniform(rng_t *r, double lo, double hi) {
 static void rng_refill(rng_t *r) {
     int i = 0;
     if (r->has_gauss) { /* a cached second value comes first */
+        r->gend[0] = r->wpos;
+        r->gsecond[0] = 1;
         r->gbuf[i++] = r->gauss_next;
         r->has_gauss = 0;
     }
@@ -165,6 +197,9 @@ static void rng_refill(rng_t *r) {
     for (int k = 0; k < np; k++) {
         u1[k] = rng_random(r);
         g[k] = rng_random(r);
+        r->gend[i + 2 * k] = r->gend[i + 2 * k + 1] = r->wpos;
+        r->gsecond[i + 2 * k] = 0;
+        r->gsecond[i + 2 * k + 1] = 1;
     }
     for (int k = 0; k < np; k++) g[k] = log(1.0 - g[k]);
     for (int k = 0; k < np; k++) g[k] = sqrt(-2.0 * g[k]);
@@ -228,15 +263,20 @@ static void rng_seed(rng_t *r, const uint32_t *key, int nkey, double twopi) {
     r->twopi = twopi;
 }
 
-/* Test hook: a stream of draws, kinds[i] = 0 random(), 1 uniform(a[i], b[i]), 2 gauss(a[i], b[i]). */
+/* Test hook: a stream of draws, kinds[i] = 0 random(), 1 uniform(a[i], b[i]), 2 gauss(a[i], b[i]);
+ * buffered: normals made ahead as in training (uniform draws then rewind the stream). */
 int fl_rng_stream(const uint32_t *key, int nkey, double twopi, long n, const int *kinds, const double *a,
-                  const double *b, double *out) {
+                  const double *b, double *out, int buffered) {
     rng_t *r = malloc(sizeof *r);
     if (!r) return -1;
     rng_seed(r, key, nkey, twopi);
+    r->buffered = buffered;
     for (long i = 0; i < n; i++) {
         switch (kinds[i]) {
-            case 0: out[i] = rng_random(r); break;
+            case 0:
+                if (r->buffered) rng_unbuffer(r);
+                out[i] = rng_random(r);
+                break;
             case 1: out[i] = rng_uniform(r, a[i], b[i]); break;
             default: out[i] = rng_gauss(r, a[i], b[i]); break;
         }
@@ -286,6 +326,7 @@ typedef struct {
     int new_rule_kind;             /* new_rule_weights: 0 "zero", 1 "stance", 2 "nearest" */
     double new_rule_weight;
     double converge_legs_fraction; /* > 0: train()'s stricter stopping rule */
+    double fall_blame_share;       /* per_leg, < 1: random share of the lifted legs blamed */
     double short_step_penalty;     /* per_leg, < 0: reward of a short step no leg's travel limited */
     int winner_take_all;           /* only the most active rule decides and learns */
     int quantise_input;            /* the rules see whole steps of travel at input_speed */
@@ -299,8 +340,7 @@ typedef struct {
     int window_legs_down; /* sum of legs down over the last min(window, steps) decisions */
     int window_len;
     long draws_used;
-    int error; /* 0 ok, 1 out of memory, 2 replay ran out of draws, 3 output buffer too small,
-                  4 a uniform draw after the normals had started (stream order) */
+    int error; /* 0 ok, 1 out of memory, 2 replay ran out of draws, 3 output buffer too small */
 } fl_result;
 
 /* ---- network ------------------------------------------------------------------------------ */
@@ -573,8 +613,30 @@ static double reward(const fl_params *P, int stable, double dx, double v_d, cons
 }
 
 /* GaitLearner.outcome_reward with reward = "per_leg": Eq. 13's terms credited leg by leg. */
-static void per_leg_reward(const fl_params *P, int stable, double dx, double v_d, const int *st, const double *x,
-                           double *out) {
+/* GaitLearner._share: each given leg with probability q (uniform(0, 1) < q, in leg order), at
+ * least one (then idx[min(int(uniform(0, len)), len - 1)]); fewer than two legs or q >= 1: all. */
+static void share(rng_t *rng, int *legs, double q) {
+    int idx[NLEGS], n = 0;
+    for (int j = 0; j < NLEGS; j++)
+        if (legs[j]) idx[n++] = j;
+    if (q >= 1.0 || n <= 1) return;
+    int keep[NLEGS] = {0, 0, 0, 0, 0, 0}, any = 0;
+    for (int t = 0; t < n; t++)
+        if (rng_uniform(rng, 0.0, 1.0) < q) {
+            keep[idx[t]] = 1;
+            any = 1;
+        }
+    if (!any) {
+        double u = rng_uniform(rng, 0.0, (double)n);
+        long long m = (long long)u; /* int() truncates toward zero; u >= 0 */
+        if (m > n - 1) m = n - 1;
+        keep[idx[m]] = 1;
+    }
+    for (int j = 0; j < NLEGS; j++) legs[j] = keep[j];
+}
+
+static void per_leg_reward(const fl_params *P, rng_t *rng, int stable, double dx, double v_d, const int *st,
+                           const double *x, double *out) {
     double main = main_term(P, stable, dx, v_d, st);
     const double tol = 1e-9;
     if (!stable) {
@@ -583,8 +645,10 @@ static void per_leg_reward(const fl_params *P, int stable, double dx, double v_d
             could[j] = !st[j] && x[j] >= v_d - tol;
             any |= could[j];
         }
-        if (!any)
+        if (!any) {
             for (int j = 0; j < NLEGS; j++) could[j] = !st[j];
+            share(rng, could, P->fall_blame_share);
+        }
         for (int j = 0; j < NLEGS; j++) out[j] = could[j] ? main : (st[j] ? main * P->fall_blame_down : 0.0);
     } else {
         int limited = 0;
@@ -685,7 +749,7 @@ static int lane_start(lane_t *L, const fl_params *P, double v_d, const uint32_t 
         for (int j = 0; j < NLEGS; j++) w[j] = rng_uniform(&L->rng, -P->weight_clip, P->weight_clip);
         L->net.n++;
     }
-    if (L->rng.exhausted) return L->err = (L->rng.exhausted == 1 ? 2 : 4);
+    if (L->rng.exhausted) return L->err = 2;
     plant_reset(&L->pl, P->hip_spacing, P->max_leglim);
     return 0;
 }
@@ -758,7 +822,7 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     }
     L->stable = plant_step(&L->pl, L->st, L->v_d, &L->dx);
     L->r = reward(P, L->stable, L->dx, L->v_d, L->st);
-    if (P->reward_per_leg) per_leg_reward(P, L->stable, L->dx, L->v_d, L->st, L->x, L->rleg);
+    if (P->reward_per_leg) per_leg_reward(P, &L->rng, L->stable, L->dx, L->v_d, L->st, L->x, L->rleg);
     return 0;
 }
 
@@ -826,7 +890,7 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
         }
     }
     if (L->rng.exhausted) {
-        L->err = L->rng.exhausted == 1 ? 2 : 4;
+        L->err = 2;
         return 1;
     }
     int n = L->n;

@@ -81,6 +81,7 @@ KERNEL_FIELDS = frozenset(
         "gamma_fixed",
         "new_rule_weight",
         "converge_legs_fraction",
+        "fall_blame_share",
         "short_step_penalty",
         "winner_take_all",
         "quantise_input",
@@ -129,6 +130,7 @@ class _Params(ctypes.Structure):
         ("new_rule_kind", ctypes.c_int),
         ("new_rule_weight", ctypes.c_double),
         ("converge_legs_fraction", ctypes.c_double),
+        ("fall_blame_share", ctypes.c_double),
         ("short_step_penalty", ctypes.c_double),
         ("winner_take_all", ctypes.c_int),
         ("quantise_input", ctypes.c_int),
@@ -247,7 +249,8 @@ def _load() -> ctypes.CDLL:
             ctypes.POINTER(ctypes.c_long), ctypes.POINTER(_Result), ctypes.POINTER(_Outputs), ctypes.c_int,
         ]
         lib.fl_rng_stream.restype = ctypes.c_int
-        lib.fl_rng_stream.argtypes = [_UP, ctypes.c_int, ctypes.c_double, ctypes.c_long, _IP, _DP, _DP, _DP]
+        lib.fl_rng_stream.argtypes = [_UP, ctypes.c_int, ctypes.c_double, ctypes.c_long, _IP, _DP, _DP, _DP,
+                                      ctypes.c_int]
         lib.fl_largest_sv.restype = ctypes.c_double
         lib.fl_largest_sv.argtypes = [_DP, ctypes.c_int]
         _lib, _lib_path = lib, path
@@ -332,6 +335,7 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         new_rule_kind=NEW_RULE_KINDS[params.new_rule_weights],
         new_rule_weight=getattr(params, "new_rule_weight", 0.0),
         converge_legs_fraction=getattr(params, "converge_legs_fraction", 0.0),
+        fall_blame_share=getattr(params, "fall_blame_share", 1.0),
         short_step_penalty=getattr(params, "short_step_penalty", 0.0),
         winner_take_all=1 if getattr(params, "winner_take_all", False) else 0,
         quantise_input=1 if getattr(params, "quantise_input", False) else 0,
@@ -388,7 +392,6 @@ _ERRORS = {
     1: "out of memory",
     2: "replay ran out of recorded draws",
     3: "network larger than the output buffer",
-    4: "a uniform draw came after the normal draws had started (the kernel cannot keep that order)",
 }
 
 
@@ -524,15 +527,17 @@ def train_many(
     return out  # type: ignore[return-value]
 
 
-def rng_stream(seed: int, kinds: list[int], a: list[float], b: list[float]) -> list[float]:
-    """Test hook: the kernel's draws for random.Random(seed); kinds 0 random(), 1 uniform(a, b), 2 gauss(a, b)."""
+def rng_stream(seed: int, kinds: list[int], a: list[float], b: list[float], buffered: bool = False) -> list[float]:
+    """Test hook: the kernel's draws for random.Random(seed); kinds 0 random(), 1 uniform(a, b), 2 gauss(a, b).
+
+    ``buffered``: normals made ahead as in training, other draws rewinding the stream."""
     lib = _load()
     n = len(kinds)
     key = seed_key(seed)
     out = (ctypes.c_double * n)()
     lib.fl_rng_stream(
         (ctypes.c_uint32 * len(key))(*key), len(key), random.TWOPI, n,
-        (ctypes.c_int * n)(*kinds), (ctypes.c_double * n)(*a), (ctypes.c_double * n)(*b), out,
+        (ctypes.c_int * n)(*kinds), (ctypes.c_double * n)(*a), (ctypes.c_double * n)(*b), out, int(buffered),
     )
     return list(out)
 

@@ -46,15 +46,18 @@ def assert_same_run(core, fast):
 
 
 # -- the random stream: Python's MT19937, random(), uniform(), Box-Muller gauss with its cache --
+@pytest.mark.parametrize("buffered", [False, True], ids=["plain", "normals-made-ahead"])
 @pytest.mark.parametrize("seed", [0, 1, 42, 2**32 - 1, 2**32, 2**64 + 12345, -7])
-def test_kernel_stream_equals_python_random(seed):
+def test_kernel_stream_equals_python_random(seed, buffered):
+    """Also with the training mode's normals made ahead: a uniform draw between normals must
+    rewind the stream to where gauss() would have left it (with or without a cached value)."""
     r = random.Random(1000 + abs(seed) % 97)
     kinds = [r.randrange(3) for _ in range(3000)]
     a = [r.uniform(-2.0, 2.0) for _ in kinds]
     b = [r.uniform(0.0, 3.0) for _ in kinds]
     py = random.Random(seed)
     expect = [py.random() if k == 0 else py.uniform(x, y) if k == 1 else py.gauss(x, y) for k, x, y in zip(kinds, a, b)]
-    got = fastpath.rng_stream(seed, kinds, a, b)
+    got = fastpath.rng_stream(seed, kinds, a, b, buffered=buffered)
     assert [v.hex() for v in got] == [v.hex() for v in expect]
 
 
@@ -177,6 +180,7 @@ IMPROVED_VARIANTS = {
     "quantised_no_centre_noise": dict(quantise_input=True, centre_noise_sd=0.0, new_rule_below=0.999),
     "quantised_with_noise": dict(quantise_input=True),
     "resolution_per_speed": dict(resolution_per_speed=0.4),
+    "fall_blame_share": dict(reward="per_leg", fall_blame_share=0.5, fall_blame_down=0.0, stance_bonus=0.5),
 }
 
 
