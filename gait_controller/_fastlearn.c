@@ -1,6 +1,7 @@
 /*
- * hexgait fast path: the whole paper-mode training loop of gait_controller.training.train() for
- * one seed, in C, bit for bit.
+ * hexgait fast path: the whole training loop of gait_controller.training.train() for one seed,
+ * in C, bit for bit: paper mode and the improved mode's LearnerParams fields (gait_controller/
+ * fastpath.py lists the fields it knows; any other must keep its default).
  *
  * Everything here mirrors a Python function operation by operation, in the same order, so that
  * IEEE double arithmetic gives the very same bits:
@@ -9,9 +10,10 @@
  *                    |seed|, random() = (a >> 5, b >> 6) 53-bit construction, gauss() = Box-Muller
  *                    with the cached second value, uniform(a, b) = a + (b - a) * random()
  *   plant_step       plant_models.hexapod.HexapodPlant.step (all legs able to bear load)
- *   reward           gait_controller.reward.reward (Eq. 13)
- *   largest_sv       gait_controller.network.largest_singular_value (cyclic Jacobi on W^T W)
- *   decide/reinforce gait_controller.learner.GaitLearner
+ *   reward           gait_controller.reward.reward (Eq. 13); per_leg_reward, share:
+ *                    GaitLearner.outcome_reward, GaitLearner._share (improved mode)
+ *   jacobi*          gait_controller.network.largest_singular_value (cyclic Jacobi on W^T W)
+ *   lane_*           GaitLearner.decide/reinforce and the loop of train()
  *
  * Python's min()/max() keep the first of equal values (that matters for -0.0 vs 0.0), so they are
  * mirrored by py_min/py_max, never fmin/fmax.  pow(x, 2.0) goes through a volatile pointer
@@ -21,11 +23,14 @@
  *   - the normal draws of one seed are made ahead, GBUF at a time, in a tight loop (the
  *     processor overlaps consecutive Box-Muller pairs); a uniform draw in between rewinds the
  *     stream to where gauss() would have left it (rng_unbuffer), so the order is unchanged;
- *   - fl_train_batch runs up to MAX_LANES seeds in lockstep and interleaves their Jacobi
- *     rotations, whose long dependency chains (divide, square root) otherwise leave the
- *     processor idle.
+ *   - fl_train_batch runs up to MAX_LANES seeds in lockstep and does their Jacobi rotations
+ *     side by side in vectors (one instruction, the same IEEE operation for every lane), whose
+ *     long dependency chains (divide, square root) otherwise leave the processor idle;
+ *   - the MT19937 state is regenerated and tempered 624 words at a time, and the cos/sin of a
+ *     buffer of Box-Muller angles are taken grouped by libm's argument range (predictable
+ *     branches), each stored in its own place.
  *
- * Build flags (gait_controller/fastpath.py): -O2 -ffp-contract=off, never -ffast-math: a fused
+ * Build flags (gait_controller/fastpath.py): -O3 -ffp-contract=off, never -ffast-math: a fused
  * multiply-add or a reassociated sum would change the last bits and, after a few thousand steps,
  * the decisions.
  */
