@@ -1,4 +1,72 @@
-"""Improved learner mode (``--mode improved``): placeholder docstring, see final version."""
+"""Improved learner mode (``--mode improved``): the paper's learner with its weak points fixed.
+
+Same core as paper mode (:class:`gait_controller.learner.GaitLearner`, RBF rules, the sign update of
+Eq. 11-12, standard library only, JSON state), same plant, same 3000-step limit and 50-step
+convergence window.  Every departure from the paper is one field of
+:class:`~gait_controller.learner.LearnerParams` whose default is the paper's behaviour; this module
+only chooses values.  The learner still learns from the plant's answer (stable, dx) to what it
+tried: nothing tells it which stance patterns are stable or what the best gait is.  The stopping
+rule uses the plant-independent bound 6k/(k+1) (DESIGN 3), not the optimum of
+:mod:`gait_controller.optimal`.
+
+The changes, each with the reason (numbers are measurements, see the README's ablation table):
+
+1. **Per-leg credit** (``reward="per_leg"``).  Eq. 11 gives one number to all six legs, so a step
+   spoilt by one leg pushes all six towards the opposite stroke, the five that were right too.
+   Improved mode hands Eq. 13's terms to the legs the plant's own equations name as the cause:
+
+   - *short step by lim_l* (Eq. 4): the stance legs whose travel x_j equals dx set the limit; they
+     get ``limiter_penalty`` (-2.5), the other legs 0;
+   - *fall*: putting a leg down never makes a configuration less stable (the polygon can only grow
+     and its centre-line trace only widen, Eq. 2-3), so only lifted legs are blamed
+     (``fall_blame_down=0``): those that had travel for the step (x_j >= v_d) take Eq. 13's
+     penalty; if none had, a random 70 % of the lifted legs (``fall_blame_share``) take it, so
+     that they do not all come down together and all go up together again (the commonest time
+     sink at high speed);
+   - *good step*: Eq. 13's main term (3.0) for every leg;
+   - plus ``stance_bonus`` (1.0), the leg-level form of Eq. 13's 0.35 per leg down: +1 for a leg
+     kept down that had travel for the step, -1 for such a leg lifted early.  Legs without travel
+     for the step are not charged, so a leg is never pushed to stay down beyond its travel.
+2. **Short steps are penalties** (``short_step_penalty=-2.5``): Eq. 13's Gaussian pays a near miss
+   (dx = 0.50 at v_d = 0.55 earns +0.84), so a gait that walks a little short every step is
+   reinforced for ever; a stable step short of v_d that no leg's travel explains (lim_p, Eq. 5)
+   now costs every leg -2.5.  Measured: the wrong tripod pair {1,2,4}/{3,5,6} trapped 15 of 30
+   seeds at 0.55 before this.
+3. **Whole-step input** (``quantise_input``): the rules see each leg's travel in whole steps at the
+   desired speed, z_j = min(floor(x_j / v_d), k) / k, and a new rule is made for every new z
+   (``new_rule_below=0.999999``, no centre jitter).  A leg's right stroke hinges on whether it has
+   travel for one more step; with the paper's raw x and 1 - L1/6 activation, travel 0.45 and 0.55
+   at v_d = 0.55 differ by 0.017 in activation and share a rule although they need opposite
+   strokes.  The quantised states are exactly the lattice states of the exact search, so the
+   network tells apart what the plant tells apart, no more (median 15-57 rules).
+4. **Winner takes all** (``winner_take_all``): only the most active rule decides and learns, so
+   neighbouring rules do not pull each other's decisions.
+5. **Fixed learning step** (``gamma_fixed=0.1``): the paper's gamma = 0.01 norm(W) grows with the
+   number of rules (norm(W) ~ sqrt(N) for weights near +-1), so learning gets faster and rougher as
+   the network grows; a fixed step moves a weight by 0.25 for a -2.5 reward, enough to flip a
+   fresh rule in one step and small against the clip at +-1.
+6. **Exploration on the deciding rule** (``weight_noise_sd=0.05``, ``noise_on_inactive_rules=False``):
+   noise on inactive rules only erodes what they learnt; on the active rule it breaks the tie
+   between legs that the same reward pushes by the same amount (sd 0.01 is too small for that
+   against steps of 0.25).
+7. **New rules start with all legs down** (``new_rule_weights="stance"``, 0.05 per leg): the
+   paper's zero row leaves every leg's sum at 0 when no other rule is active, i.e. all legs lift, a
+   certain fall.  Six legs down is always stable (its polygon contains every other); the per-leg
+   credit then lifts the legs that lacked travel.
+8. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
+   also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the learner
+   stops at the first gait that keeps dx = v_d, however few legs it keeps down.
+
+Tried and not adopted (worse or no better in 40-100-seed measurements): copying the nearest rule's
+weights into a new rule, exploration noise decaying with a rule's updates, restarting the plant
+from the start configuration after a run of bad steps, undoing short steps like falls, a one-step
+look-ahead value credit, rule resolution scaled with v_d on the raw input (superseded by 3).
+
+Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d)`` and pass the result to
+``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
+``params.for_speed(v_d)`` (it stores the speed the input is quantised with), and play a trained
+improved network with ``learner.act(x)``, not ``network.output(x)``.
+"""
 
 from __future__ import annotations
 

@@ -79,9 +79,6 @@ class LearnerParams:
     new_rule_weight: float = 0.0
     # Convergence also needs mean legs down over the window >= this share of 6k/(k+1) (0 = paper).
     converge_legs_fraction: float = 0.0
-    # > 0: rule resolution follows the speed (for_speed): a new rule when every activation is
-    # below max(new_rule_below, 1 - resolution_per_speed * v_d), activation floor 1 - 2 (1 - that).
-    resolution_per_speed: float = 0.0
     # True: only the most active rule decides and learns (no tug of war between overlapping rules).
     winner_take_all: bool = False
     # True: the network sees each leg's travel in whole steps at the training speed, min(floor(x /
@@ -92,12 +89,8 @@ class LearnerParams:
     def for_speed(self, v_d: float) -> "LearnerParams":
         """The parameters a run at speed v_d uses (paper mode: itself, unchanged)."""
         if self.quantise_input and self.input_speed != v_d:
-            return replace(self, input_speed=float(v_d)).for_speed(v_d)
-        if self.resolution_per_speed <= 0.0:
-            return self
-        below = max(self.new_rule_below, 1.0 - self.resolution_per_speed * v_d)
-        floor = max(self.activation_floor, 1.0 - 2.0 * (1.0 - below))
-        return replace(self, new_rule_below=below, activation_floor=floor, resolution_per_speed=0.0)
+            return replace(self, input_speed=float(v_d))
+        return self
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -170,16 +163,18 @@ class GaitLearner:
         self._pending = (acts, stance)
         return stance
 
-    def act(self, x) -> tuple[bool, ...]:
+    def act(self, x, v_d: float | None = None) -> tuple[bool, ...]:
         """The mode's decision for x without learning: no rule is added, nothing is left pending.
 
         For playing a trained network (e.g. the controller FMU with learning off).  Paper mode
         gives exactly ``network.output(x)``; improved mode quantises x and lets the nearest rule
-        decide, which ``network.output`` does not know about.
+        decide, which ``network.output`` does not know about.  ``v_d``: the speed to quantise
+        with when the parameters do not carry it (``input_speed`` 0, e.g. a record saved with the
+        mode's parameters rather than ``TrainResult.params``).
         """
         x = check_input(x)
         if self.params.quantise_input:
-            x = self.network_input(x)
+            x = self.network_input(x, v_d)
         net = self.network
         if not self.params.winner_take_all:
             raw = net.raw_activations(x)
@@ -193,13 +188,15 @@ class GaitLearner:
                 acts[best] = raw[best]
         return tuple(s > 0.0 for s in net.leg_sums(acts))
 
-    def network_input(self, x) -> tuple[float, ...]:
+    def network_input(self, x, v_d: float | None = None) -> tuple[float, ...]:
         """What the rules see for leg travel x: x itself, or whole steps left (quantise_input)."""
         if not self.params.quantise_input:
             return tuple(x)
-        v = self.params.input_speed
-        if not v > 0.0:
-            raise LearnerError("quantise_input needs input_speed > 0 (use LearnerParams.for_speed(v_d))")
+        v = self.params.input_speed or (v_d if v_d is not None else 0.0)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 < v <= 1.0):
+            raise LearnerError(
+                f"quantise_input needs the speed in (0, 1] (LearnerParams.for_speed(v_d) or act(x, v_d)), got {v!r}"
+            )
         k = math.floor(1.0 / v + 1e-9)
         return tuple(min(math.floor(xj / v + 1e-9), k) / k for xj in x)
 

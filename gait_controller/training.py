@@ -3,6 +3,11 @@
 Per gait step n: the network reads the leg positions, commands a configuration, the plant applies
 it, the reward of Eq. 13 is credited to that decision.  Learning stops when the last 50 steps were
 all stable and furthered the body by v_d (to 1e-9); it gives up after 3000 steps.
+
+Hooks for other modes (paper mode takes none of them, bit for bit the paper loop): parameters are
+resolved for the speed (``LearnerParams.for_speed``); a ``reward="per_leg"`` learner gets its
+per-leg credit from ``GaitLearner.outcome_reward`` (the history still records Eq. 13); and
+``converge_legs_fraction`` also demands that many legs down (a share of 6k/(k+1)) over the window.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ PAPER_DIGESTS = {
 }
 NEW_FIELDS = {
     "reward", "stance_bonus", "fall_blame_down", "limiter_penalty", "short_step_penalty", "fall_blame_share",
-    "gamma_fixed", "new_rule_weight", "converge_legs_fraction", "resolution_per_speed", "winner_take_all",
+    "gamma_fixed", "new_rule_weight", "converge_legs_fraction", "winner_take_all",
     "quantise_input", "input_speed",
 }
 
@@ -157,3 +157,11 @@ def test_reproduce_cli_improved_json(capsys):
     assert main(["reproduce", "--mode", "improved", "--vd", "0.5,0.2", "--seeds", "3", "--workers", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["mode"] == "improved" and [s["converged"] for s in out["speeds"]] == [3, 3]
+
+
+def test_act_needs_a_speed_for_quantised_input():
+    r = train(0.4, 1, IMPROVED)
+    bare = GaitLearner(IMPROVED, SeededRandom(0), r.network)  # mode params: no input_speed stored
+    with pytest.raises(LearnerError, match="speed"):
+        bare.act([0.5] * 6)
+    assert [bare.act(h.x, 0.4) for h in r.last(10)] == [h.stance for h in r.last(10)]
