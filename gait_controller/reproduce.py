@@ -90,7 +90,17 @@ def run_many(
     return out
 
 
-def reproduce(speeds: list[float], seeds: int, mode: str = "paper", workers: int | None = None, progress: bool = True) -> dict:
+def reproduce(speeds: list[float], seeds: int, mode: str = "paper", workers: int | None = None, progress: bool = True,
+              fast: bool = True) -> dict:
+    """The report of ``hexgait reproduce --json``.
+
+    ``fast``: train with the C fast path through the sweep engine (bit-identical results, falls back
+    to the Python core by itself where it cannot run); False: the Python core, one seed per task.
+    """
+    if fast:
+        from .sweep import run_sweep
+
+        return run_sweep(speeds, seeds, mode, workers=workers, progress=progress).report
     jobs = [(v, s, mode) for v in speeds for s in range(seeds)]
     runs = run_many(jobs, workers, progress)
     by_speed = {v: [r for r in runs if r["v_d"] == v] for v in speeds}

@@ -56,7 +56,7 @@ def test_reproduce_json_has_the_documented_shape():
     for s in d["speeds"]:
         assert keys <= set(s) and s["seeds"] == 3
     assert d["speeds"][0]["paper"]["steps"] == 147 and d["speeds"][1]["paper"]["rules"] == 28
-    assert "training" in proc.stderr  # the progress bar goes to stderr
+    assert "sweep paper" in proc.stderr  # the progress bar goes to stderr
 
 
 def test_reproduce_table_and_seed_results_match_train():

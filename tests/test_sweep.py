@@ -22,7 +22,7 @@ SEEDS = 3
 @pytest.fixture(scope="module")
 def core_report():
     """The reference: hexgait reproduce's report from the Python core, in this process."""
-    return reproduce(SPEEDS, SEEDS, "paper", workers=1, progress=False)
+    return reproduce(SPEEDS, SEEDS, "paper", workers=1, progress=False, fast=False)
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ HELP = "throughput benchmarks, measured side by side in one run"
 # name -> "module:function"; run in this order.
 BENCHMARKS = {
     "learner": "gait_controller.commands.bench:bench_learner",
+    "fast": "benchmarks.learner_speed:bench_fast",
     "cosim": "gait_controller.commands.bench:bench_cosim_pair",
     "scenario": "scenarios.runner:bench_scenario",
     "native": "gait_controller.nativebuild:bench_native",

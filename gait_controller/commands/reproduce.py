@@ -15,6 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", default="paper", help="learner mode (default: paper)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--no-fast", action="store_true", help="train on the Python learner core, not the C fast path (same results, slower)")
 
 
 def format_table(report: dict) -> str:
@@ -51,6 +52,6 @@ def run(args: argparse.Namespace) -> int:
         params_for(args.mode)
     except ValueError as e:
         raise CliError(str(e)) from None
-    report = reproduce(speeds, args.seeds, args.mode, args.workers)
+    report = reproduce(speeds, args.seeds, args.mode, args.workers, fast=not args.no_fast)
     print(json.dumps(report) if args.json else format_table(report))
     return 0
