@@ -150,6 +150,7 @@ class GaitLearner:
         if not raw or max(raw) < self.params.new_rule_below:
             sd = self.params.centre_noise_sd
             centre = [v + self.rng.normal(sd) for v in x] if sd > 0.0 or not self.params.quantise_input else list(x)
+            self._new_input = x
             net.add_rule(centre, self._new_rule_row(raw))
             raw = net.raw_activations(x)
         floor = self.params.activation_floor
@@ -206,12 +207,27 @@ class GaitLearner:
             return [0.0] * NUM_LEGS
         if kind == "stance":
             return [self.params.new_rule_weight] * NUM_LEGS
+        if kind == "leg_level":
+            return self._leg_level_row()
         if kind == "nearest":
             if not raw:
                 return [self.params.new_rule_weight] * NUM_LEGS
             best = max(range(len(raw)), key=raw.__getitem__)
             return list(self.network.weights[best])
         raise LearnerError(f"unknown new_rule_weights {kind!r}; known: zero, stance, nearest")
+
+    def _leg_level_row(self) -> list[float]:
+        """Per leg, the mean weight that rules with this leg at the same input level learnt.
+
+        What the network has learnt about a leg with this much travel, whatever the other legs
+        do; a level no rule has seen yet starts at new_rule_weight (stance).
+        """
+        z = self._new_input
+        row = []
+        for j in range(NUM_LEGS):
+            vals = [w[j] for c, w in zip(self.network.centres, self.network.weights) if abs(c[j] - z[j]) < 1e-9]
+            row.append(sum(vals) / len(vals) if vals else self.params.new_rule_weight)
+        return row
 
     def outcome_reward(self, stable: bool, dx: float, v_d: float) -> float | list[float]:
         """The mode's reward for the pending decision, from the plant's answer (stable, dx) at v_d.
