@@ -49,18 +49,27 @@ The changes, each with the reason (numbers are measurements, see the README's ab
    noise on inactive rules only erodes what they learnt; on the active rule it breaks the tie
    between legs that the same reward pushes by the same amount (sd 0.01 is too small for that
    against steps of 0.25).
-7. **New rules start with all legs down** (``new_rule_weights="stance"``, 0.05 per leg): the
+7. **New rules start from what was learnt per leg** (``new_rule_weights="leg_level"``): the
    paper's zero row leaves every leg's sum at 0 when no other rule is active, i.e. all legs lift, a
-   certain fall.  Six legs down is always stable (its polygon contains every other); the per-leg
-   credit then lifts the legs that lacked travel.
+   certain fall.  A new rule's weight for leg j is instead the mean weight of leg j over the rules
+   whose input has leg j at the same travel level (what the network has learnt about a leg with
+   that many steps of travel left, whatever the other legs do); a level no rule has seen yet
+   starts at 0.05, i.e. down (six legs down is always stable: its polygon contains every other).
+   This is the network's only generalisation between states, and it halves the steps at high
+   speed (median 154.5 -> 123 at 0.9, 96 -> 76 at 0.4; "all legs down" as the start of every new
+   rule is the ablation's row 6b).
 8. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
-   also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the learner
-   stops at the first gait that keeps dx = v_d, however few legs it keeps down.
+   also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the paper's
+   rule stops at the first gait that keeps dx = v_d, however few legs it keeps down.  With the
+   per-leg credit the first such gait already has the legs down (the ablation's row 11 changes
+   nothing), so this is a guarantee, not a source of the numbers.
 
 Tried and not adopted (worse or no better in 40-100-seed measurements): copying the nearest rule's
-weights into a new rule, exploration noise decaying with a rule's updates, restarting the plant
+weights into a new rule (``"nearest"``), exploration noise decaying with a rule's updates, restarting the plant
 from the start configuration after a run of bad steps, undoing short steps like falls, a one-step
-look-ahead value credit, rule resolution scaled with v_d on the raw input (superseded by 3).
+look-ahead value credit, rule resolution scaled with v_d on the raw input (superseded by 3), a
+random share of the blame among several lim_l limiters, a penalty for many legs running out of
+travel in the same step.
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with

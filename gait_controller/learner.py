@@ -74,8 +74,9 @@ class LearnerParams:
     fall_blame_share: float = 1.0
     # > 0: a fixed learning step instead of gamma = gamma_factor * norm(W) (which grows with rules).
     gamma_fixed: float = 0.0
-    # new_rule_weights may also be "stance" (every leg new_rule_weight, i.e. all legs down) or
-    # "nearest" (a copy of the most active rule's row).
+    # new_rule_weights may also be "stance" (every leg new_rule_weight, i.e. all legs down),
+    # "nearest" (a copy of the most active rule's row) or "leg_level" (per leg, the mean weight of
+    # the rules that see this leg at the same input value; new_rule_weight where none does).
     new_rule_weight: float = 0.0
     # Convergence also needs mean legs down over the window >= this share of 6k/(k+1) (0 = paper).
     converge_legs_fraction: float = 0.0
@@ -150,8 +151,7 @@ class GaitLearner:
         if not raw or max(raw) < self.params.new_rule_below:
             sd = self.params.centre_noise_sd
             centre = [v + self.rng.normal(sd) for v in x] if sd > 0.0 or not self.params.quantise_input else list(x)
-            self._new_input = x
-            net.add_rule(centre, self._new_rule_row(raw))
+            net.add_rule(centre, self._new_rule_row(raw, x))
             raw = net.raw_activations(x)
         floor = self.params.activation_floor
         if self.params.winner_take_all:
@@ -201,28 +201,27 @@ class GaitLearner:
         k = math.floor(1.0 / v + 1e-9)
         return tuple(min(math.floor(xj / v + 1e-9), k) / k for xj in x)
 
-    def _new_rule_row(self, raw: list[float]) -> list[float]:
+    def _new_rule_row(self, raw: list[float], x: tuple[float, ...]) -> list[float]:
         kind = self.params.new_rule_weights
         if kind == "zero":
             return [0.0] * NUM_LEGS
         if kind == "stance":
             return [self.params.new_rule_weight] * NUM_LEGS
         if kind == "leg_level":
-            return self._leg_level_row()
+            return self._leg_level_row(x)
         if kind == "nearest":
             if not raw:
                 return [self.params.new_rule_weight] * NUM_LEGS
             best = max(range(len(raw)), key=raw.__getitem__)
             return list(self.network.weights[best])
-        raise LearnerError(f"unknown new_rule_weights {kind!r}; known: zero, stance, nearest")
+        raise LearnerError(f"unknown new_rule_weights {kind!r}; known: zero, stance, nearest, leg_level")
 
-    def _leg_level_row(self) -> list[float]:
+    def _leg_level_row(self, z: tuple[float, ...]) -> list[float]:
         """Per leg, the mean weight that rules with this leg at the same input level learnt.
 
         What the network has learnt about a leg with this much travel, whatever the other legs
         do; a level no rule has seen yet starts at new_rule_weight (stance).
         """
-        z = self._new_input
         row = []
         for j in range(NUM_LEGS):
             vals = [w[j] for c, w in zip(self.network.centres, self.network.weights) if abs(c[j] - z[j]) < 1e-9]

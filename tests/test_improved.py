@@ -165,3 +165,16 @@ def test_act_needs_a_speed_for_quantised_input():
     with pytest.raises(LearnerError, match="speed"):
         bare.act([0.5] * 6)
     assert [bare.act(h.x, 0.4) for h in r.last(10)] == [h.stance for h in r.last(10)]
+
+
+def test_leg_level_new_rule_learns_from_rules_with_the_same_leg_travel():
+    """A new rule's weight for leg j = mean weight of leg j over rules that see leg j at the same level."""
+    from gait_controller.network import RBFNetwork
+
+    params = IMPROVED.for_speed(0.5)  # k = 2: levels 0, 0.5, 1
+    net = RBFNetwork([[0.0, 1.0, 0.5, 0.5, 1.0, 0.0], [0.0, 0.5, 0.5, 1.0, 1.0, 1.0]],
+                     [[-0.4, 0.2, 0.6, 0.1, 0.3, -0.2], [-0.2, 0.9, 0.4, 0.7, 0.5, 0.8]])
+    learner = GaitLearner(params, SeededRandom(0), net)
+    learner.decide([0.2, 1.0, 0.6, 0.1, 1.0, 0.9])  # levels 0, 1, 0.5, 0, 1, 0.5: a new state
+    assert net.rule_count == 3 and net.centres[2] == [0.0, 1.0, 0.5, 0.0, 1.0, 0.5]
+    assert net.weights[2] == pytest.approx([-0.3, 0.2, 0.5, IMPROVED.new_rule_weight, 0.4, IMPROVED.new_rule_weight])
