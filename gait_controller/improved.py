@@ -45,24 +45,24 @@ The changes, each with the reason (numbers are measurements, see the README's ab
    number of rules (norm(W) ~ sqrt(N) for weights near +-1), so learning gets faster and rougher as
    the network grows; a fixed step moves a weight by 0.25 for a -2.5 reward, enough to flip a
    fresh rule in one step and small against the clip at +-1.
-6. **Exploration on the deciding rule** (``weight_noise_sd=0.05``, ``noise_on_inactive_rules=False``):
-   noise on inactive rules only erodes what they learnt; on the active rule it breaks the tie
-   between legs that the same reward pushes by the same amount (sd 0.01 is too small for that
-   against steps of 0.25).
-7. **New rules start from what was learnt per leg** (``new_rule_weights="leg_level"``): the
+6. **New rules start from what was learnt per leg** (``new_rule_weights="leg_level"``): the
    paper's zero row leaves every leg's sum at 0 when no other rule is active, i.e. all legs lift, a
    certain fall.  A new rule's weight for leg j is instead the mean weight of leg j over the rules
    whose input has leg j at the same travel level (what the network has learnt about a leg with
    that many steps of travel left, whatever the other legs do); a level no rule has seen yet
    starts at 0.05, i.e. down (six legs down is always stable: its polygon contains every other).
    This is the network's only generalisation between states, and it halves the steps at high
-   speed (median 154.5 -> 123 at 0.9, 96 -> 76 at 0.4; "all legs down" as the start of every new
-   rule is the ablation's row 6b).
-8. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
+   speed (median 154.5 -> 123 at 0.9, 96 -> 76 at 0.4, measured with sd-0.05 exploration; "all legs
+   down" as the start of every new rule is the ablation's row 6b).
+7. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
    also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the paper's
    rule stops at the first gait that keeps dx = v_d, however few legs it keeps down.  With the
    per-leg credit the first such gait already has the legs down (the ablation's row 11 changes
    nothing), so this is a guarantee, not a source of the numbers.
+
+Exploration is the paper's (N(0, 0.01) on every weight, Eq. 11): stronger noise on the deciding
+rule only (sd 0.05) was a large gain before change 6 and is none after it (same medians within a
+few steps over seeds 0-199, 100 % convergence either way), so it was dropped.
 
 Tried and not adopted (worse or no better in 40-100-seed measurements): copying the nearest rule's
 weights into a new rule (``"nearest"``), exploration noise decaying with a rule's updates, restarting the plant
@@ -90,8 +90,6 @@ IMPROVED = LearnerParams(
     short_step_penalty=-2.5,
     fall_blame_share=0.7,
     gamma_fixed=0.1,
-    weight_noise_sd=0.05,
-    noise_on_inactive_rules=False,
     new_rule_weights="leg_level",
     new_rule_weight=0.05,
     winner_take_all=True,
