@@ -57,12 +57,54 @@ def test_general_search_agrees_with_bound_search(v_d):
     assert mean == Fraction(sum(int(p.sum()) for p in cycle), len(cycle))
 
 
-def test_general_search_finds_a_below_bound_optimum():
-    """Where the bound gait does not exist, Howard must still return a cycle that the plant walks."""
+def test_general_search_agrees_with_bound_search_for_a_failed_leg():
     lat = opt._Lattice(Fraction("0.3"), 2, 12.0, 10.0)
     assert opt._bound_gait(lat) is not None  # 5-leg bound reached: check the general search agrees
     mean, _m0, _cycle, _n = opt._general(lat)
     assert mean == opt.optimal_gait(0.3, 2).legs_down == Fraction(15, 4)
+
+
+def karp_max_cycle_mean(succ, alive, masks) -> Fraction:
+    """Karp's theorem (max form), an independent check of Howard: exact, O(V E), no policies."""
+    import numpy as np
+
+    nodes = np.flatnonzero(alive)
+    index = {int(v): i for i, v in enumerate(nodes)}
+    src, dst, w = [], [], []
+    for v in nodes:
+        for s, mask in zip(succ[v], masks):
+            if s >= 0 and alive[s]:
+                src.append(index[int(v)]), dst.append(index[int(s)]), w.append(bin(mask).count("1"))
+    src, dst, w = np.array(src), np.array(dst), np.array(w, dtype=np.int64)
+    n = len(nodes)
+    neg = np.iinfo(np.int64).min // 4
+    D = np.full((n + 1, n), neg, dtype=np.int64)
+    D[0] = 0  # a super source reaches every node with weight 0
+    for k in range(1, n + 1):
+        cand = np.where(D[k - 1][src] > neg, D[k - 1][src] + w, neg)
+        np.maximum.at(D[k], dst, cand)
+    best = None
+    for v in range(n):
+        if D[n, v] <= neg:
+            continue
+        worst = min(Fraction(int(D[n, v] - D[k, v]), n - k) for k in range(n) if D[k, v] > neg)
+        best = worst if best is None else max(best, worst)
+    return best
+
+
+def test_howard_finds_a_below_bound_optimum_that_karp_confirms():
+    """hip_spacing 4, leg 1 failed, v_d 0.25: no 5-leg bound gait exists; the best cycle has 27/7 legs down."""
+    g = opt.optimal_gait(0.25, 1, hip_spacing=4.0)
+    assert g.method.startswith("max mean cycle") and g.legs_down == Fraction(27, 7) < Fraction(4)
+    lat = opt._Lattice(Fraction("0.25"), 1, 4.0, 10.0)
+    _m, succ = opt._state_graph(lat)
+    assert karp_max_cycle_mean(succ, opt._prune(succ), lat.masks) == g.legs_down
+    plant = HexapodPlant(hip_spacing=4.0)
+    plant.set_state(list(g.start_leglim), list(g.start_stance))
+    plant.leg_ok[0] = False
+    for p in list(g.cycle) * 3:
+        res = plant.step(p, 0.25)
+        assert res.stable and abs(res.dx - 0.25) <= 1e-9
 
 
 @pytest.mark.parametrize("leg, best", [(2, 0.5), (5, 0.5), (1, 0.33), (3, 0.25)])
