@@ -41,8 +41,11 @@ periodic gait is the cycle of maximum mean weight in the good-transition graph. 
    (what remains is exactly the states from which the robot can walk for ever), and Howard's policy
    iteration for the maximum cycle mean runs on the rest.  Its answer is optimal: no policy
    improvement (neither in the cycle mean nor in the bias) is possible at termination.  The graph
-   is refused with a clear error above ``MAX_GENERAL_STATES`` states; it is only needed where the
-   bound is missed, which happens at high speeds (small ``k``, small graphs).
+   is refused with a clear error above ``MAX_GENERAL_STATES`` states.  With the default geometry
+   step 1 succeeds at every walkable speed of the 0.05 grid, intact or with any leg failed (the
+   bound for the working legs is reached); step 2 decides that a speed is *not* walkable, and finds
+   optima below the bound for other geometries (hip_spacing 4, leg 1 failed, v_d 0.25: 27/7 legs
+   down against a bound of 4; ``tests/test_optimal.py`` checks it against Karp's theorem).
 
 *Highest walkable speed* with a failed leg: speeds ``0.99, 0.98, ... 0.01`` are tried from the
 top; a speed is walkable when the pruned graph of step 2 is non-empty (or step 1 already finds a
@@ -236,8 +239,8 @@ def _state_graph(lat: _Lattice):
     n = base ** len(legs)
     if n > MAX_GENERAL_STATES:
         raise OptimalError(
-            f"v_d = {lat.d / lat.L:g}: the full state graph has {n} states (limit {MAX_GENERAL_STATES}); "
-            "the general search is meant for speeds where the 6k/(k+1) bound is missed, which are fast ones"
+            f"v_d = {lat.d / lat.L:g}: no gait reaches the bound, and the full state graph for the general "
+            f"search has {n} states (limit {MAX_GENERAL_STATES}); try a higher speed"
         )
     idx = np.arange(n)
     m = np.zeros((n, NUM_LEGS), dtype=np.int64)
