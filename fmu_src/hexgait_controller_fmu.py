@@ -1,16 +1,19 @@
 """GaitController.fmu: the learned RBF gait generator (paper sections 3-4, DESIGN section 4) as an
 FMI 2.0 co-simulation slave.
 
-An adapter only: network, reward, learner and bank are ``gait_controller/{network,reward,learner,
-bank,rng}.py``, packed into the FMU as ``hexgait_gc_runtime``; the trained networks are the JSON
-resource ``gait_bank.json``.
+An adapter only: network, reward, learner, bank and policy are ``gait_controller/{network,reward,
+learner,bank,rng,policy}.py``, packed into the FMU as ``hexgait_gc_runtime``; the trained networks
+are the JSON resource ``gait_bank.json``.
 
 Timing (DESIGN section 5): in the doStep that *starts* at gait boundary k*T the controller reads
 v_d and leglim_1..6 and decides the strokes p_1..p_6 of gait step k+1; they show from the end of
 that doStep on and are held in every other doStep.
 
-- ``learning = false`` (default): the bank network trained nearest to v_d decides (ties go to the
-  slower network); v_d = 0 means stand still, all legs down.
+- ``learning = false`` (default): the bank's policy (``gait_controller/policy.py``) picks the
+  network that decides from v_d, leglim and the stable/dx of the last step: ``nearest`` (banks
+  without a policy: the network trained nearest to v_d, ties to the slower) or ``adaptive`` (the
+  bank ``hexgait build`` makes: speed changes and failed legs, rules R1-R4 there); v_d = 0 means
+  stand still, all legs down.
 - ``learning = true``: online reinforcement learning from scratch, the same core as ``hexgait
   train``: the learner starts from two random rules drawn from ``SeededRandom(seed)``; at each
   boundary k > 0 it first credits the previous decision with the Eq. 13 reward of the ``stable`` and
@@ -28,7 +31,7 @@ from pythonfmu import Integer as _Integer
 from pythonfmu import Real as _Real
 from pythonfmu.default_experiment import DefaultExperiment
 
-from hexgait_gc_runtime.bank import BankError, bank_from_dict
+from hexgait_gc_runtime.bank import BankError, bank_from_dict, bank_policy
 from hexgait_gc_runtime.fmu_support import (
     STEPPING,
     TERMINATED,
@@ -43,6 +46,7 @@ from hexgait_gc_runtime.fmu_support import (
 )
 from hexgait_gc_runtime.learner import GaitLearner, LearnerParams
 from hexgait_gc_runtime.network import RBFNetwork
+from hexgait_gc_runtime.policy import GaitPolicy, PolicyError
 from hexgait_gc_runtime.reward import reward
 from hexgait_gc_runtime.rng import SeededRandom
 
@@ -71,7 +75,7 @@ CONTROLLER_TABLE: list[VarSpec] = (
 
 
 def load_bank_resource(resources: str | None):
-    """(records, None) or (None, message): the bank is read once per instance and never trusted blindly."""
+    """(policy, None) or (None, message): the bank is read once per instance and never trusted blindly."""
     import json
 
     path = os.path.join(resources or ".", BANK_RESOURCE)
@@ -88,12 +92,14 @@ def load_bank_resource(resources: str | None):
         return None, f"weights resource {path} is corrupt: not valid JSON ({e})"
     try:
         records = sorted(bank_from_dict(data, path), key=lambda r: r.v_d)
-    except BankError as e:
+        policy = GaitPolicy(records, bank_policy(data, path))
+    except (BankError, PolicyError) as e:
         return None, f"weights resource is corrupt: {e}"
     modes = {r.params.mode for r in records}
     if len(modes) != 1:
         return None, f"weights resource {path} mixes learner modes {sorted(modes)}"
-    return records, None
+    policy.params = records[0].params
+    return policy, None
 
 
 class GaitController(Fmi2Slave):
@@ -108,7 +114,7 @@ class GaitController(Fmi2Slave):
         super().__init__(**kwargs)
         self.core = SlaveCore(self, CONTROLLER_TABLE, "GaitController")
         self.clock = GaitClock(1.0)
-        self.bank, self.bank_error = load_bank_resource(self.resources)
+        self.policy, self.bank_error = load_bank_resource(self.resources)
         self.learner: GaitLearner | None = None
         # (v_d, strokes) of the decision being carried out now: the reward read at the next
         # boundary belongs to it (DESIGN 5).
@@ -152,7 +158,7 @@ class GaitController(Fmi2Slave):
     @property
     def params(self) -> LearnerParams:
         """The learner constants the bank was trained with (one mode per bank)."""
-        return self.bank[0].params
+        return self.policy.params
 
     def terminate(self):
         self.core.phase = TERMINATED
@@ -180,24 +186,19 @@ class GaitController(Fmi2Slave):
             core.set_output("reward", r)
             if self.learner is not None and self.learner.has_pending_decision:
                 self.learner.reinforce(r)
-        if v_d == 0.0:
+        if v_d == 0.0 and self.learner is not None:
             stance, rules = STAND_STILL, (self.learner.network.rule_count if self.learner is not None else 0)
         elif self.learner is not None:
             stance = self.learner.decide(x)
             rules = self.learner.network.rule_count
         else:
-            net = self.nearest_network(v_d)
-            stance, rules = net.output(x), net.rule_count
+            d = self.policy.decide(v_d, x, bool(core.get("stable")), float(core.get("dx")))
+            stance, rules = d.stance, d.rule_count
         self.last_decision = (v_d, tuple(stance))
         for i, s in zip(LEGS, stance):
             core.set_output(f"p_{i}", bool(s))
         core.set_output("rule_count", rules)
         core.set_output("decisions", k + 1)
-
-    def nearest_network(self, v_d: float) -> RBFNetwork:
-        """The bank network trained at the speed nearest to v_d (the first, i.e. slower, on a tie)."""
-        best = min(self.bank, key=lambda r: abs(r.v_d - v_d))
-        return best.network
 
     # -- variable access without exceptions (pythonfmu turns any exception into fmi2Fatal) ------------
     def get_real(self, vrs):
@@ -232,6 +233,7 @@ class GaitController(Fmi2Slave):
                 "clock": self.clock.get_state(),
                 "learner": None if self.learner is None else self.learner.get_state(),
                 "last_decision": last,
+                "policy": self.policy.get_state() if self.policy is not None else None,
             }
         )
 
@@ -255,6 +257,8 @@ class GaitController(Fmi2Slave):
         self.learner = learner
         last = s["last_decision"]
         self.last_decision = None if last is None else (float(last["v_d"]), tuple(bool(v) for v in last["stance"]))
+        if s.get("policy") is not None and self.policy is not None:
+            self.policy.set_state(s["policy"])
 
     @staticmethod
     def _fmu_state_to_bytes(state):

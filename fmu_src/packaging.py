@@ -8,7 +8,7 @@ trained networks as the JSON resource ``gait_bank.json``:
 FMU                    script (module name)         runtime package
 =====================  ==========================  ==============================================
 GaitController.fmu     hexgait_controller_fmu       hexgait_gc_runtime: rng, network, reward,
-                                                    learner, bank (from gait_controller/)
+                                                    learner, bank, policy (from gait_controller/)
 HexapodPlant.fmu       hexgait_plant_fmu            hexgait_plant_runtime: hexapod (plant_models/)
 =====================  ==========================  ==============================================
 
@@ -51,7 +51,7 @@ CONTROLLER = FmuRecipe(
     "GaitController",
     "hexgait_controller_fmu.py",
     "hexgait_gc_runtime",
-    tuple(f"gait_controller/{m}.py" for m in ("rng", "network", "reward", "learner", "bank")),
+    tuple(f"gait_controller/{m}.py" for m in ("rng", "network", "reward", "learner", "bank", "policy")),
     True,
 )
 PLANT = FmuRecipe("HexapodPlant", "hexgait_plant_fmu.py", "hexgait_plant_runtime", ("plant_models/hexapod.py",), False)

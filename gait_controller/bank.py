@@ -14,6 +14,13 @@ Network file (``format: "hexgait.network"``, ``format_version: 1``)::
 
 Bank file (``format: "hexgait.bank"``): ``{"format", "format_version", "networks": [network...],
 "build": {...}}``, networks sorted by ``v_d``.
+
+Optional fields (format_version 1 still; readers that do not know them ignore them, and files
+without them read as before):
+
+- network ``"failed_leg": L`` (1..6): trained with leg L unable to bear load (absent: six legs);
+- bank ``"policy"``: how the controller picks a network per step, ``"nearest"`` (the default
+  when absent) or ``"adaptive"`` (see :mod:`gait_controller.policy`).
 """
 
 from __future__ import annotations
@@ -44,6 +51,7 @@ class NetworkRecord:
     converged: bool
     params: LearnerParams
     extra: dict | None = None  # e.g. which seeds were tried before this one
+    failed_leg: int | None = None  # trained with this leg (1..6) unable to bear load; None: six legs
 
     def to_dict(self) -> dict:
         d = {
@@ -59,6 +67,8 @@ class NetworkRecord:
             "centres": [list(c) for c in self.network.centres],
             "weights": [list(w) for w in self.network.weights],
         }
+        if self.failed_leg is not None:
+            d["failed_leg"] = self.failed_leg
         if self.extra:
             d["extra"] = self.extra
         return d
@@ -84,7 +94,10 @@ class NetworkRecord:
             raise BankError(f"{where}: {e}") from None
         if net.rule_count == 0:
             raise BankError(f"{where}: the network has no rules")
-        return cls(net, float(v_d), int(d["seed"]), int(d["steps"]), bool(d["converged"]), params, d.get("extra"))
+        leg = d.get("failed_leg")
+        if leg is not None and (isinstance(leg, bool) or leg not in range(1, 7)):
+            raise BankError(f"{where}: failed_leg must be a leg number 1..6, got {leg!r}")
+        return cls(net, float(v_d), int(d["seed"]), int(d["steps"]), bool(d["converged"]), params, d.get("extra"), leg)
 
 
 def dumps(obj: dict) -> str:
@@ -116,16 +129,40 @@ def load_network(path: str | Path) -> NetworkRecord:
     return NetworkRecord.from_dict(_read_json(path), str(path))
 
 
-def bank_to_dict(records: list[NetworkRecord], build: dict | None = None) -> dict:
-    return {
+BANK_POLICIES = ("nearest", "adaptive")
+
+
+def bank_to_dict(records: list[NetworkRecord], build: dict | None = None, policy: str | None = None) -> dict:
+    d = {
         "format": BANK_FORMAT,
         "format_version": FORMAT_VERSION,
         "build": build or {},
-        "networks": [r.to_dict() for r in sorted(records, key=lambda r: r.v_d)],
+        "networks": [r.to_dict() for r in sorted(records, key=lambda r: (r.failed_leg or 0, r.v_d))],
     }
+    if policy is not None:
+        if policy not in BANK_POLICIES:
+            raise BankError(f"unknown bank policy {policy!r} (known: {', '.join(BANK_POLICIES)})")
+        d["policy"] = policy
+    return d
 
 
-def bank_from_dict(d, where: str = "bank") -> list[NetworkRecord]:
+def bank_policy(d, where: str = "bank") -> str:
+    """The bank's ``policy`` ("nearest" when absent); a BankError for an unknown one."""
+    policy = d.get("policy", "nearest") if isinstance(d, dict) else "nearest"
+    if policy not in BANK_POLICIES:
+        raise BankError(f"{where}: unknown policy {policy!r} (known: {', '.join(BANK_POLICIES)})")
+    return policy
+
+
+class Bank(list):
+    """The networks of a bank file (a list of :class:`NetworkRecord`) and its ``policy`` name."""
+
+    def __init__(self, records=(), policy: str = "nearest"):
+        super().__init__(records)
+        self.policy = policy
+
+
+def bank_from_dict(d, where: str = "bank") -> Bank:
     if not isinstance(d, dict) or d.get("format") != BANK_FORMAT:
         raise BankError(f"{where}: not a hexgait bank ('format' must be {BANK_FORMAT!r})")
     if d.get("format_version") != FORMAT_VERSION:
@@ -133,16 +170,17 @@ def bank_from_dict(d, where: str = "bank") -> list[NetworkRecord]:
     nets = d.get("networks")
     if not isinstance(nets, list) or not nets:
         raise BankError(f"{where}: 'networks' must be a non-empty list")
-    return [NetworkRecord.from_dict(n, f"{where}: networks[{i}]") for i, n in enumerate(nets)]
+    return Bank([NetworkRecord.from_dict(n, f"{where}: networks[{i}]") for i, n in enumerate(nets)], bank_policy(d, where))
 
 
-def save_bank(records: list[NetworkRecord], path: str | Path, build: dict | None = None) -> Path:
+def save_bank(records: list[NetworkRecord], path: str | Path, build: dict | None = None, policy: str | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(dumps(bank_to_dict(records, build)), encoding="utf-8")
+    path.write_text(dumps(bank_to_dict(records, build, policy)), encoding="utf-8")
     return path
 
 
-def load_bank(path: str | Path) -> list[NetworkRecord]:
+def load_bank(path: str | Path) -> Bank:
     path = Path(path)
     return bank_from_dict(_read_json(path), str(path))
+

@@ -71,18 +71,25 @@ class CoSimulation(Protocol):
 class InProcessCoSimulation:
     """Plant and controller as Python objects: the FMUs' behaviour, without FMI.
 
-    The controller picks the bank network nearest to v_d (ties: the lower speed); v_d = 0 keeps
-    all legs down.  With ``learning`` it learns from scratch (two random rules) like
-    ``hexgait train``, crediting each step's Eq. 13 reward to the decision that produced it.
+    The controller's bank policy (:mod:`gait_controller.policy`, the very code the controller FMU
+    runs) picks the network per step: ``policy`` names it, by default the one the bank file names
+    (``networks.policy`` of a loaded :class:`gait_controller.bank.Bank`, else "nearest").  Like
+    the FMU, the policy sees only v_d, leglim and the last step's stable/dx (never leg_ok).
+    With ``learning`` it learns from scratch (two random rules) like ``hexgait train``, crediting
+    each step's Eq. 13 reward to the decision that produced it.
     """
 
-    def __init__(self, networks: list | None = None, learning: bool = False, seed: int = 0):
+    def __init__(self, networks: list | None = None, learning: bool = False, seed: int = 0, policy: str | None = None):
         from gait_controller.learner import PAPER, GaitLearner
         from gait_controller.rng import SeededRandom
+
+        from gait_controller.policy import GaitPolicy
 
         self.networks = sorted(networks or [], key=lambda r: r.v_d)
         if not learning and not self.networks:
             raise ValueError("InProcessCoSimulation needs networks unless learning is on")
+        name = policy or getattr(networks, "policy", "nearest")
+        self.policy = GaitPolicy(self.networks, name) if self.networks else None
         self.learner = GaitLearner(PAPER, SeededRandom(seed)) if learning else None
         self.metadata = {"cosimulation": "in-process (no FMUs)"}
         self.plant = None
@@ -91,13 +98,13 @@ class InProcessCoSimulation:
         from plant_models import HexapodPlant
 
         self.plant = HexapodPlant()
+        self._last = (True, 0.0)  # the controller FMU's stable/dx start values
+        if self.policy is not None:
+            self.policy.reset()
         on_start(self.plant.leglim, self.plant.x)
         for k in range(1, steps + 1):
             v_d, leg_ok = inputs(k)
             on_step(self.gait_step(v_d, leg_ok))
-
-    def _network(self, v_d: float):
-        return min(self.networks, key=lambda r: (abs(r.v_d - v_d), r.v_d)).network
 
     def gait_step(self, v_d: float, leg_ok: tuple[bool, ...]) -> StepOutputs:
         from gait_controller.reward import reward
@@ -108,13 +115,14 @@ class InProcessCoSimulation:
         if self.learner is not None and v_d > 0.0:
             p = self.learner.decide(x)
             rules = self.learner.network.rule_count
-        elif v_d == 0.0:
+        elif self.learner is not None:  # v_d = 0 while learning: stand still, no decision to credit
             p = (True,) * NUM_LEGS
-            rules = self.learner.network.rule_count if self.learner is not None else 0
-        else:
-            net = self._network(v_d)
-            p, rules = net.output(x), net.rule_count
+            rules = self.learner.network.rule_count
+        else:  # the bank's policy also stands still at v_d = 0
+            d = self.policy.decide(v_d, x, *self._last)
+            p, rules = d.stance, d.rule_count
         res = plant.step(p, v_d)
+        self._last = (res.stable, res.dx)
         if self.learner is not None and self.learner.has_pending_decision:
             self.learner.reinforce(reward(res.stable, res.dx, v_d, p))
         # legs_down as the plant FMU reports it: legs in power stroke after the step (after a fall,
@@ -248,18 +256,19 @@ def fmus_stale(build_dir: str | Path, bank_path: Path | None = None) -> list[str
 def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = False) -> list[str]:
     """Build both FMUs (training the bank first, or reusing its cache) if missing or stale.
 
-    Uses the same functions as ``hexgait build --out BUILD_DIR`` with its defaults.  Returns the
+    Uses the same functions as ``hexgait build --out BUILD_DIR`` with its defaults (the adaptive
+    bank of :mod:`gait_controller.bankbuild_adapt`).  Returns the
     reasons it built (empty: nothing to do).
     """
     from fmu_src.packaging import build_fmus
-    from gait_controller.bankbuild import BankConfig, build_bank
+    from gait_controller.bankbuild_adapt import build_adaptive_bank as build_bank
 
     build_dir = Path(build_dir)
     reasons = fmus_stale(build_dir)
     if not reasons:
         # Also stale if the bank's cache key changed (learner or plant code edited): the bank
         # build below then trains anew; a cache hit costs a file read.
-        bank = build_bank(BankConfig(), build_dir / "cache", progress=progress)
+        bank = build_bank(None, build_dir / "cache", progress=progress)
         reasons = fmus_stale(build_dir, bank.path)
         if not reasons:
             return []
@@ -268,7 +277,7 @@ def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = F
     if announce:
         print(f"building the FMUs in {build_dir}: {'; '.join(reasons)}", file=sys.stderr, flush=True)
     if bank is None:
-        bank = build_bank(BankConfig(), build_dir / "cache", progress=progress)
+        bank = build_bank(None, build_dir / "cache", progress=progress)
     build_fmus(build_dir, bank.path)
     return reasons
 
@@ -491,6 +500,45 @@ def segment_stats(steps: list[GaitStep], seg: Segment, transient: int) -> dict |
     }
 
 
+def settle_times(scenario: Scenario, steps: list[GaitStep]) -> list[tuple[int, int | None]]:
+    """Per change of v_d (step c with v_d(c) != v_d(c-1)): (c, steps to settle).
+
+    Steps to settle: the position (1 = the change step itself) of the first step from which every
+    step up to the next change is good (stable, |dx - v_d| <= 1e-9); None when the stretch ends
+    bad.  Steps not run count as bad.
+    """
+    from gait_controller.training import good_step
+
+    v = [scenario.v_d_at(n) for n in range(1, scenario.steps + 1)]
+    changes = [n for n in range(2, scenario.steps + 1) if v[n - 1] != v[n - 2]]
+    by_step = {s.step: s for s in steps}
+    out = []
+    for c, nxt in zip(changes, changes[1:] + [scenario.steps + 1]):
+        settle = None
+        for n in range(nxt - 1, c - 1, -1):
+            s = by_step.get(n)
+            if s is None or not good_step(s.stable, s.dx, s.v_d):
+                break
+            settle = n - c + 1
+        out.append((c, settle))
+    return out
+
+
+def settle_check(scenario: Scenario, steps: list[GaitStep], within: int) -> Check:
+    """``expect.settle_within``: after every change of v_d, dx = v_d again within ``within`` steps."""
+    times = settle_times(scenario, steps)
+    # A stretch shorter than `within` has nothing to check (a continuous ramp changes every step).
+    judged = [(c, t) for c, t, nxt in zip([c for c, _ in times], [t for _, t in times],
+                                          [c for c, _ in times[1:]] + [scenario.steps + 1]) if nxt - c >= within]
+    late = [(c, t) for c, t in judged if t is None or t > within]
+    worst = max((t for _c, t in judged if t is not None), default=0)
+    detail = f"{len(judged)} speed changes checked, slowest settled in {worst} step(s) (allowed: {within})"
+    if late:
+        shown = ", ".join(f"step {c}: {'never' if t is None else f'{t} steps'}" for c, t in late[:5])
+        detail += f"; late: {shown}" + (f" and {len(late) - 5} more" if len(late) > 5 else "")
+    return Check("settle_within", not late, detail)
+
+
 def evaluate(scenario: Scenario, steps: list[GaitStep]) -> list[Check]:
     """Every expectation of the scenario against the steps run (missing steps fail their checks)."""
     ex = scenario.expect
@@ -512,6 +560,8 @@ def evaluate(scenario: Scenario, steps: list[GaitStep]) -> list[Check]:
             need = ex.min_dx_ratio * seg.v_d_first
             checks.append(Check(f"min_dx_ratio {seg.label()}", st["mean_dx"] >= need - 1e-12,
                                 f"mean dx {st['mean_dx']:.4f} over steps {st['first']}-{st['last']} (need >= {need:.4f})"))
+    if ex.settle_within is not None:
+        checks.append(settle_check(scenario, steps, ex.settle_within))
     for i, se in enumerate(ex.segments):
         seg = next(s for s in segments if s.first <= se.at <= s.last)
         name = f"expect.segment[{i}] {seg.label()}"
@@ -568,14 +618,14 @@ def bench_scenario(seeds: int = 4, build_dir: str | Path = "build", scenario: st
     import tempfile
 
     from gait_controller.bank import load_bank
-    from gait_controller.bankbuild import BankConfig, build_bank
+    from gait_controller.bankbuild_adapt import build_adaptive_bank
 
     from .scenario import load_scenario, resolve_scenario_path
 
     sc = load_scenario(resolve_scenario_path(scenario))
     build_dir = Path(build_dir)
     ensure_fmus(build_dir, progress=False)
-    bank = load_bank(build_bank(BankConfig(), build_dir / "cache", progress=False).path)
+    bank = load_bank(build_adaptive_bank(None, build_dir / "cache", progress=False).path)
 
     def best(make, out_dir: Path | None) -> float:
         times = []

@@ -36,6 +36,9 @@ step ``n`` runs from ``t = (n-1) T`` to ``t = n T``)::
     max_falls = 0                  # falls over the whole run at most this
     transient = 5                  # gait steps skipped after every change of v_d or leg_ok (default 5)
     min_dx_ratio = 0.99            # in every constant stretch: mean dx >= ratio * v_d
+    settle_within = 3              # after every change of v_d (at step c, not the start), every
+                                   # step from c + settle_within - 1 until the next change is good:
+                                   # stable with |dx - v_d| <= 1e-9 ("dx = v_d again within 3 steps")
 
     [[expect.segment]]             # expectations for one constant stretch ("segment")
     at = 100                       # required: the segment that contains gait step 100
@@ -97,6 +100,7 @@ class Expectations:
     transient: int = DEFAULT_TRANSIENT
     min_dx_ratio: float | None = None
     segments: tuple[SegmentExpectation, ...] = ()
+    settle_within: int | None = None
 
 
 @dataclass(frozen=True)
@@ -237,7 +241,7 @@ MASTER_KEYS = ("algorithm", "step_size")
 SPEED_KEYS = ("constant", "steps", "ramp")
 CONTROLLER_KEYS = ("learning", "seed")
 LOG_KEYS = ("scene",)
-EXPECT_KEYS = ("max_falls", "transient", "min_dx_ratio", "segment")
+EXPECT_KEYS = ("max_falls", "transient", "min_dx_ratio", "settle_within", "segment")
 SEGMENT_KEYS = ("at", "gait", "min_mean_dx", "legs_down", "legs_down_tolerance", "max_falls")
 
 
@@ -390,6 +394,7 @@ def _expect(c: _Checker, raw: Any, steps: int | None) -> tuple[Expectations, lis
         t = c.integer("expect.transient", e["transient"], 0)
         transient = t if t is not None else DEFAULT_TRANSIENT
     ratio = c.number("expect.min_dx_ratio", e["min_dx_ratio"], 0.0, 1.0) if "min_dx_ratio" in e else None
+    settle = c.integer("expect.settle_within", e["settle_within"], 1) if "settle_within" in e else None
     segs: list[SegmentExpectation] = []
     ats: list[tuple[str, int]] = []
     raw_segs = e.get("segment", [])
@@ -422,7 +427,7 @@ def _expect(c: _Checker, raw: Any, steps: int | None) -> tuple[Expectations, lis
         if at is not None:
             segs.append(SegmentExpectation(at, gait, mdx, ld, tol, mf))
             ats.append((f"{key}.at", at))
-    return Expectations(max_falls, transient, ratio, tuple(segs)), ats
+    return Expectations(max_falls, transient, ratio, tuple(segs), settle), ats
 
 
 def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Scenario:

@@ -17,6 +17,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-tries", type=int, default=None, help="seeds tried per speed before giving up (default 20)")
     p.add_argument("--bank", default=None, help="use this bank JSON instead of training one")
     p.add_argument("--retrain", action="store_true", help="train the bank even if a cached one matches")
+    p.add_argument("--plain-bank", action="store_true",
+                   help="one network per speed played by the 'nearest' policy (the foundation's bank), "
+                        "without the failed-leg networks and the adaptive policy (gait_controller/policy.py)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--native", action="store_true", help="also build the Python-free C FMUs into OUT/native/ (needs a C compiler; see gait_controller/nativebuild.py)")
@@ -48,7 +51,15 @@ def run(args: argparse.Namespace) -> int:
                 base_seed=args.seed,
                 max_tries=args.max_tries if args.max_tries is not None else DEFAULT_MAX_TRIES,
             )
-            built = build_bank(config, out / "cache", force=args.retrain, progress=not args.quiet)
+            if args.plain_bank:
+                built = build_bank(config, out / "cache", force=args.retrain, progress=not args.quiet)
+            else:
+                from ..bankbuild_adapt import AdaptBuildError, AdaptConfig, build_adaptive_bank
+
+                try:
+                    built = build_adaptive_bank(AdaptConfig(base=config), out / "cache", force=args.retrain, progress=not args.quiet)
+                except AdaptBuildError as e:
+                    raise CliError(str(e)) from None
         except (BankBuildError, ValueError) as e:
             raise CliError(str(e)) from None
         records, bank_path = built.records, built.path

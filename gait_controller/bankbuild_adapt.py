@@ -1,0 +1,357 @@
+"""The adaptive bank: networks that also walk through speed changes and on five legs (issue 5, 3-4).
+
+The foundation's bank (:mod:`gait_controller.bankbuild`) holds one network per speed, each learnt
+from the plant's start state only.  Played by :mod:`gait_controller.policy`'s ``adaptive`` policy,
+a network meets the leg positions another speed's gait left behind (a speed change) or a
+five-legged plant (a leg failure), which it never trained on.  This module continues the paper's
+reinforcement learning (the same core, Eq. 10-13, the same learner constants) on exactly those
+situations:
+
+1. *Base networks*: the foundation's bank for the default grid (its cache is reused), plus
+   :data:`EXTRA_SPEEDS` (the best walkable speeds of the leg failures, so that the robot also has
+   a six-legged gait there), trained alike.
+2. *Transition training* (per healthy network at speed s): start states are the plant states of
+   the steady gaits the adaptive policy walks at the grid speeds within :data:`NEIGHBOURHOOD` of s
+   (and midway between them).  From each start state, at plant speed s and midway to the next
+   slower grid speed, the frozen network must walk :data:`CHECK_STEPS` steps with no fall and
+   ``dx = v_d`` from its :data:`SETTLE`-th step on.  Where it does not, learning continues from that
+   state (episodes restart there when the robot has not furthered for :data:`STUCK_STEPS` steps)
+   until :data:`CONVERGENCE_WINDOW` good steps in a row; rounds repeat until every check passes or
+   :data:`ROUNDS` rounds are spent.
+3. *Failure networks* for legs 1, 2, 3 at the best walkable speed of that failure
+   (:func:`gait_controller.optimal.best_walkable_speed`): learnt with ``leg_ok = false`` from the
+   states in which the adaptive policy, walking at that speed, infers the failure (policy R2), and
+   from the start state of the optimal gait; checked like step 2.  Legs 6, 5, 4 are their mirror
+   images (left and right swapped: leg i <-> 7 - i), an exact symmetry of the plant.
+
+Everything is seeded: rebuilding gives the same weights bit for bit.  The result is cached as
+``<cache_dir>/bank-<key>.json`` (the base bank under ``<cache_dir>/base/``), the key hashing this
+config, the learner constants and the source of learner, plant, policy and both bank builders.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from plant_models import HexapodPlant
+
+from .bank import NetworkRecord, load_bank, save_bank
+from .bankbuild import BankConfig, build_bank
+from .learner import GaitLearner, LearnerParams
+from .modes import params_for
+from .network import NUM_LEGS, RBFNetwork
+from .policy import GaitPolicy
+from .reward import reward
+from .rng import SeededRandom
+from .training import CONVERGENCE_WINDOW, good_step
+
+FAILURE_LEGS = (1, 2, 3)  # 6, 5, 4 by mirror symmetry
+MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
+NEIGHBOURHOOD = 0.21  # start states from gaits at speeds this close to the network's own
+SETTLE = 3  # dx = v_d from the SETTLE-th step after a switch on
+CHECK_STEPS = 40
+STUCK_STEPS = 40
+EPISODE_BUDGET = 1500
+ROUNDS = 3
+FAILURE_SEEDS = 8
+FAILURE_BUDGET = 6000
+STEADY_STEPS = 150  # steps walked to reach a steady gait whose states become start states
+STEADY_KEEP = 30
+DETECT_PHASES = 12  # failure instants tried per speed when collecting failure start states
+DETECT_LIMIT = 25  # steps after the failure within which the policy must infer it
+
+_FINGERPRINT_FILES = (
+    "gait_controller/bankbuild_adapt.py",
+    "gait_controller/policy.py",
+    "gait_controller/optimal.py",
+)
+
+
+class AdaptBuildError(RuntimeError):
+    """The adaptive bank could not be built (a failure speed with no walkable gait...)."""
+
+
+@dataclass(frozen=True)
+class AdaptConfig:
+    """Everything that fixes an adaptive bank."""
+
+    base: BankConfig = field(default_factory=BankConfig)
+    failure_legs: tuple[int, ...] = FAILURE_LEGS
+    seed: int = 0
+    rounds: int = ROUNDS
+    failure_seeds: int = FAILURE_SEEDS
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["base"] = self.base.to_dict()
+        d["failure_legs"] = list(self.failure_legs)
+        return d
+
+    def key(self) -> str:
+        root = Path(__file__).resolve().parent.parent
+        h = hashlib.sha256()
+        h.update(self.base.key().encode())
+        h.update(json.dumps(self.to_dict(), sort_keys=True).encode())
+        for rel in _FINGERPRINT_FILES:
+            h.update(rel.encode())
+            h.update((root / rel).read_bytes())
+        return h.hexdigest()[:16]
+
+
+# -- small tools ------------------------------------------------------------------------------------
+
+
+def mirror_network(net: RBFNetwork) -> RBFNetwork:
+    """The network for the mirrored robot: leg i's input and output become leg 7 - i's."""
+    return RBFNetwork([[c[MIRROR[j]] for j in range(NUM_LEGS)] for c in net.centres],
+                      [[w[MIRROR[j]] for j in range(NUM_LEGS)] for w in net.weights], net.activation_floor)
+
+
+def mirror_state(state: dict) -> dict:
+    s = dict(state)
+    for k in ("leglim", "stance", "leg_ok"):
+        s[k] = [state[k][MIRROR[j]] for j in range(NUM_LEGS)]
+    return s
+
+
+def _plant(state: dict | None, leg_ok: tuple[bool, ...]) -> HexapodPlant:
+    p = HexapodPlant()
+    if state is not None:
+        p.restore_state(state)
+    p.leg_ok = list(leg_ok)
+    return p
+
+
+def _key(state: dict) -> tuple:
+    return tuple(state["leglim"]) + tuple(state["stance"])
+
+
+def check_switch(net: RBFNetwork, state: dict, v_d: float, leg_ok: tuple[bool, ...], steps: int = CHECK_STEPS) -> tuple[bool, int]:
+    """Play the frozen network from ``state`` at v_d: (passes, falls).
+
+    Passes: no fall in ``steps`` steps and every step from the SETTLE-th on is good.
+    """
+    p = _plant(state, leg_ok)
+    falls, ok = 0, True
+    for n in range(1, steps + 1):
+        res = p.step(net.output(p.leglim), v_d)
+        falls += res.fell
+        if res.fell or (n >= SETTLE and not good_step(res.stable, res.dx, v_d)):
+            ok = False
+    return ok and falls == 0, falls
+
+
+def continue_training(net: RBFNetwork, params: LearnerParams, rng: SeededRandom, state: dict, v_d: float,
+                      leg_ok: tuple[bool, ...], budget: int = EPISODE_BUDGET) -> tuple[RBFNetwork, bool, int]:
+    """Paper RL (Eq. 10-13) on a copy of ``net`` in episodes from ``state``: (network, passed, steps).
+
+    An episode is the switch check of :func:`check_switch` played by the learning network: it ends
+    at the first fall, or the first step from the SETTLE-th on that is not good, having credited
+    that step's reward; the next episode starts again at ``state``.  Training stops when an episode
+    walks all CHECK_STEPS steps, or after ``budget`` steps in all.
+    """
+    learner = GaitLearner(params, rng, network=net.copy())
+    used = 0
+    while used < budget:
+        p = _plant(state, leg_ok)
+        for n in range(1, CHECK_STEPS + 1):
+            stance = learner.decide(p.leglim)
+            res = p.step(stance, v_d)
+            learner.reinforce(reward(res.stable, res.dx, v_d, stance))
+            used += 1
+            if res.fell or (n >= SETTLE and not good_step(res.stable, res.dx, v_d)):
+                break
+        else:
+            return learner.network, True, used
+    return learner.network, False, used
+
+
+def steady_states(policy: GaitPolicy, v_d: float, leg_ok=(True,) * NUM_LEGS, start: dict | None = None) -> list[dict]:
+    """Distinct plant states of the last STEADY_KEEP of STEADY_STEPS steps the policy walks at v_d."""
+    policy.reset()
+    p = _plant(start, leg_ok)
+    stable, dx = True, 0.0
+    seen: dict[tuple, dict] = {}
+    for n in range(STEADY_STEPS):
+        d = policy.decide(v_d, p.leglim, stable, dx)
+        res = p.step(d.stance, v_d)
+        stable, dx = res.stable, res.dx
+        if n >= STEADY_STEPS - STEADY_KEEP and res.stable:
+            st = p.get_state()
+            seen.setdefault(_key(st), st)
+    return list(seen.values())
+
+
+def detection_states(policy: GaitPolicy, v_d: float, leg: int) -> list[dict]:
+    """States in which the policy, walking at v_d on six legs, has just inferred that ``leg`` failed.
+
+    The leg fails at DETECT_PHASES successive steps of the steady gait; the plant state at the
+    first step the policy believes the failure is kept (with ``leg_ok`` of the failure).
+    """
+    out: dict[tuple, dict] = {}
+    for phase in range(DETECT_PHASES):
+        policy.reset()
+        p = _plant(None, (True,) * NUM_LEGS)
+        stable, dx = True, 0.0
+        fail_at = STEADY_STEPS - DETECT_PHASES + phase
+        for n in range(fail_at + DETECT_LIMIT):
+            if n == fail_at:
+                p.leg_ok[leg - 1] = False
+            d = policy.decide(v_d, p.leglim, stable, dx)
+            if n > fail_at and policy.failed_leg == leg:
+                st = p.get_state()
+                out.setdefault(_key(st), st)
+                break
+            res = p.step(d.stance, v_d)
+            stable, dx = res.stable, res.dx
+    return list(out.values())
+
+
+def adapt_network(net: RBFNetwork, params: LearnerParams, rng: SeededRandom, cases: list[tuple[dict, float]],
+                  leg_ok: tuple[bool, ...], rounds: int) -> tuple[RBFNetwork, dict]:
+    """Transition training: continue learning until every (start state, v_d) case passes check_switch."""
+    report = {"cases": len(cases), "rounds": 0, "training_steps": 0, "failing": None}
+    for r in range(rounds):
+        failing = [(s, v) for s, v in cases if not check_switch(net, s, v, leg_ok)[0]]
+        report["failing"] = len(failing)
+        if not failing:
+            break
+        report["rounds"] = r + 1
+        for s, v in failing:
+            net, _conv, steps = continue_training(net, params, rng, s, v, leg_ok)
+            report["training_steps"] += steps
+    else:
+        report["failing"] = sum(1 for s, v in cases if not check_switch(net, s, v, leg_ok)[0])
+    return net, report
+
+
+# -- the build ---------------------------------------------------------------------------------------
+
+
+def _bar(total: int, desc: str, progress: bool):
+    if not progress:
+        return None
+    try:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit="net", file=sys.stderr)
+    except ImportError:
+        return None
+
+
+def learn_failure_gait(v_d: float, leg: int, start: dict, params: LearnerParams, seed: int,
+                       budget: int = FAILURE_BUDGET) -> tuple[RBFNetwork, bool, int]:
+    """Paper RL from two random rules with leg ``leg`` failed, in episodes from ``start``.
+
+    An episode restarts at ``start`` after STUCK_STEPS steps without a good step: with a leg out
+    the plant has trap states (a lone rear leg at zero travel can never be lifted), and a learner
+    caught in one learns nothing.  Converged: CONVERGENCE_WINDOW good steps in a row.
+    """
+    leg_ok = tuple(j != leg - 1 for j in range(NUM_LEGS))
+    learner = GaitLearner(params, SeededRandom(seed))
+    p = _plant(start, leg_ok)
+    run = idle = 0
+    for n in range(1, budget + 1):
+        stance = learner.decide(p.leglim)
+        res = p.step(stance, v_d)
+        learner.reinforce(reward(res.stable, res.dx, v_d, stance))
+        good = good_step(res.stable, res.dx, v_d)
+        run, idle = (run + 1, 0) if good else (0, idle + 1)
+        if run >= CONVERGENCE_WINDOW:
+            return learner.network, True, n
+        if idle >= STUCK_STEPS:
+            p, idle = _plant(start, leg_ok), 0
+    return learner.network, False, budget
+
+
+def train_failure_network(leg: int, healthy: list[NetworkRecord], params: LearnerParams, config: "AdaptConfig") -> NetworkRecord:
+    """Step 3 for one leg: the first seed whose network, after adaptation, passes the most cases."""
+    from .optimal import best_walkable_speed
+
+    best = best_walkable_speed(leg)
+    if best is None:
+        raise AdaptBuildError(f"no speed is walkable with leg {leg} failed")
+    v = best.v_d
+    leg_ok = tuple(j != leg - 1 for j in range(NUM_LEGS))
+    opt = HexapodPlant()
+    opt.set_state(list(best.start_leglim), list(best.start_stance))
+    opt.leg_ok = list(leg_ok)
+    start = opt.get_state()
+    starts = {_key(start): start}
+    for st in detection_states(GaitPolicy(healthy, "adaptive"), v, leg):
+        starts.setdefault(_key(st), st)
+    cases = [(st, v) for st in starts.values()]
+    chosen = None
+    tried = []
+    for seed in range(config.seed, config.seed + config.failure_seeds):
+        net, conv, steps = learn_failure_gait(v, leg, start, params, seed)
+        if not conv:
+            tried.append({"seed": seed, "converged": False, "steps": steps})
+            continue
+        net, report = adapt_network(net, params, SeededRandom(seed), cases, leg_ok, config.rounds)
+        tried.append({"seed": seed, "converged": True, "steps": steps, **report})
+        if chosen is None or report["failing"] < chosen[3]["failing"]:
+            chosen = (net, seed, steps, report)
+        if report["failing"] == 0:
+            break
+    if chosen is None:
+        raise AdaptBuildError(f"leg {leg} failed at v_d = {v:g}: no seed of {config.seed}..{config.seed + config.failure_seeds - 1} learnt a gait")
+    net, seed, steps, report = chosen
+    extra = {"failure": {"best_walkable_speed": v, "optimal_legs_down": best.legs_down_mean,
+                         "detection_states": len(cases) - 1, **report}, "seeds_tried": tried}
+    return NetworkRecord(net, v, seed, steps, True, params, extra, leg)
+
+
+def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool = True) -> list[NetworkRecord]:
+    """The base bank plus failure networks (module docstring); deterministic for a config."""
+    params = params_for(config.base.mode)
+    healthy = sorted(build_bank(config.base, cache_dir / "base", progress=progress).records, key=lambda r: r.v_d)
+    bar = _bar(len(config.failure_legs), "failure networks", progress)
+    failures: list[NetworkRecord] = []
+    try:
+        for leg in config.failure_legs:
+            rec = train_failure_network(leg, healthy, params, config)
+            failures.append(rec)
+            m = 7 - leg
+            failures.append(NetworkRecord(mirror_network(rec.network), rec.v_d, rec.seed, rec.steps, True, params,
+                                          dict(rec.extra, mirror_of=leg), m))
+            if bar is not None:
+                bar.set_postfix_str(f"legs {leg}/{m} at {rec.v_d:g}, seed {rec.seed}")
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return healthy + failures
+
+
+@dataclass
+class AdaptBuild:
+    path: Path
+    records: list[NetworkRecord]
+    reused: bool
+
+    @property
+    def replaced_seeds(self) -> dict[float, list[int]]:
+        """Six-legged speeds whose first seeds failed (as :class:`gait_controller.bankbuild.BankBuild`)."""
+        return {r.v_d: list((r.extra or {}).get("failed_seeds", [])) for r in self.records
+                if r.failed_leg is None and (r.extra or {}).get("failed_seeds")}
+
+
+def build_adaptive_bank(config: AdaptConfig | None = None, cache_dir: str | Path = "build/cache", force: bool = False,
+                        progress: bool = True) -> AdaptBuild:
+    """The adaptive bank for config: from the cache if present (and not forced), else trained and cached."""
+    config = config or AdaptConfig()
+    cache_dir = Path(cache_dir)
+    path = cache_dir / f"bank-{config.key()}.json"
+    if path.is_file() and not force:
+        return AdaptBuild(path, load_bank(path), True)
+    records = train_adaptive_bank(config, cache_dir, progress)
+    tmp = path.with_suffix(".json.partial")
+    save_bank(records, tmp, build={"config": config.to_dict(), "key": config.key(), "mode": config.base.mode,
+                                   "builder": "bankbuild_adapt"}, policy="adaptive")
+    tmp.replace(path)
+    return AdaptBuild(path, records, False)

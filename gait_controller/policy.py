@@ -1,0 +1,226 @@
+"""Which bank network decides, step by step: the controller's policy over its trained networks.
+
+The controller FMU (``learning = false``) and the runner's in-process stand-in both call
+:class:`GaitPolicy` once per gait boundary with the FMU's inputs (``v_d``, ``leglim_1..6``, and
+``stable``/``dx`` of the step just walked) and command what it returns.  Standard library only:
+this module travels inside ``GaitController.fmu``.
+
+Two policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_controller.bank`):
+
+``nearest`` (banks without the key; the paper-mode bank of the foundation)
+    The network trained nearest to ``v_d`` decides (ties: the slower one); ``v_d = 0`` stands still
+    with all legs down.  Stateless.  This is what every controller did before issue 5, and what the
+    native C controller implements.
+
+``adaptive`` (banks built by :mod:`gait_controller.bankbuild_adapt`)
+    The networks decide; four named rules (R1-R4) say which network, and when no network may:
+
+    R1 *speed pick*: the slowest network trained at a speed >= v_d decides (the fastest one above
+       the grid).  A gait learnt at speed s keeps every stance leg at least s of travel and the
+       trace at least s ahead (dx = s each step), so it still gives dx = v_d at any v_d <= s; the
+       nearest network may be a slower one, whose legs run out of travel at v_d.
+    R2 *failure inference* (from the inputs only, DESIGN 4 needs no new input): after a stable step
+       with dx > 0 every leg that bore load has less than full travel.  A leg that was commanded
+       down and still shows ``leglim = 1`` did not bear load: it has failed.  A leg believed
+       failed that shows less than full travel again has been repaired.  While a leg is believed
+       failed, the networks trained with that leg failed decide (R1 within them), with ``v_d``
+       capped at the speed they were trained for, the best walkable speed of that failure; the
+       failed leg is commanded down, which the plant ignores while it is out and which reveals a
+       repair at the first stable step.
+    R3 *brace after a fall*: a fall leaves the plant state unchanged (DESIGN 2), so a deterministic
+       network that just fell would fall again with the same input for ever.  After a fall the
+       policy commands every leg down: with all legs that can bear load down both the new and the
+       old polygon contain the centre of gravity, so this step is always stable.
+    R4 *no known fall twice*: a (leg positions, command) pair that fell is remembered (the last
+       :data:`FALL_MEMORY`); when the network R1 picks would command it again, the other networks
+       of the group are asked in order of speed distance (with a failed leg: then the six-legged
+       networks, the failed leg commanded down), and if every one would, R3's brace is commanded.
+
+    :attr:`GaitPolicy.counts` tallies the decisions by source (``network``, ``brace``, ``stand``)
+    so that the share of rule-made decisions can be reported.
+
+Rule_count is that of the network that decided (0 for a brace or standing still).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .network import NUM_LEGS, RBFNetwork
+
+POLICIES = ("nearest", "adaptive")
+ALL_DOWN = (True,) * NUM_LEGS
+# Falls remembered by R4.  A run that falls more often than this within one stretch has other
+# problems; the bound keeps the FMU state small.
+FALL_MEMORY = 64
+# Inputs are compared exactly: after a fall the plant returns the very same leg positions.
+SPEED_EPS = 1e-12
+
+
+FORGET_AFTER = 40  # decisions after which R4 forgets a bad command (the plant may have changed)
+
+
+class PolicyError(ValueError):
+    """A bank the policy cannot play (no healthy network, unknown policy name...)."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One gait decision: the strokes, the rule_count to show, and who decided."""
+
+    stance: tuple[bool, ...]
+    rule_count: int
+    source: str  # "network", "brace" (R3/R4), "stand" (v_d = 0)
+    v_d_network: float | None = None  # training speed of the deciding network
+    failed_leg: int | None = None  # leg believed failed when deciding (1-based)
+
+
+@dataclass(frozen=True)
+class _Entry:
+    network: RBFNetwork
+    v_d: float
+    failed_leg: int | None
+
+
+def _entries(records) -> list[_Entry]:
+    out = []
+    for r in records:
+        leg = getattr(r, "failed_leg", None)
+        out.append(_Entry(r.network, float(r.v_d), None if leg is None else int(leg)))
+    return out
+
+
+class GaitPolicy:
+    """The bank's networks plus the policy that picks one per gait step (see the module docstring).
+
+    ``decide(v_d, x, stable, dx)``: ``x`` are the six normalised leg positions now, ``stable`` and
+    ``dx`` the outcome of the step the previous decision produced (ignored at the first call).
+    """
+
+    def __init__(self, records, name: str = "nearest"):
+        if name not in POLICIES:
+            raise PolicyError(f"unknown bank policy {name!r} (known: {', '.join(POLICIES)})")
+        self.name = name
+        entries = _entries(records)
+        self.healthy = sorted((e for e in entries if e.failed_leg is None), key=lambda e: e.v_d)
+        if not self.healthy:
+            raise PolicyError("the bank holds no network for six working legs")
+        self.for_failure: dict[int, list[_Entry]] = {}
+        for e in entries:
+            if e.failed_leg is not None:
+                if name == "nearest":
+                    raise PolicyError(f"the bank holds a network for failed leg {e.failed_leg} but policy 'nearest' cannot use it")
+                self.for_failure.setdefault(e.failed_leg, []).append(e)
+        for group in self.for_failure.values():
+            group.sort(key=lambda e: e.v_d)
+        self.reset()
+
+    def reset(self) -> None:
+        self.failed_leg: int | None = None
+        self._last: tuple[tuple[float, ...], tuple[bool, ...]] | None = None  # (x, command)
+        self._fell: dict[tuple[tuple[float, ...], tuple[bool, ...]], int] = {}  # -> decision number
+        self._n = 0
+
+        self.counts = {"network": 0, "brace": 0, "stand": 0}
+
+    # -- the decision -------------------------------------------------------------------------
+    def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0) -> Decision:
+        x = tuple(float(v) for v in x)
+        if self.name == "nearest":
+            d = self._nearest(v_d, x)
+        else:
+            d = self._adaptive(v_d, x, bool(stable), float(dx))
+        self._last = (x, d.stance)
+        self.counts[d.source] += 1
+        self._n += 1
+        return d
+
+    def _remember(self, item) -> None:
+        self._fell[item] = self._n
+        if len(self._fell) > FALL_MEMORY:
+            del self._fell[min(self._fell, key=self._fell.get)]
+
+    def _known_bad(self, item) -> bool:
+        n = self._fell.get(item)
+        return n is not None and self._n - n <= FORGET_AFTER
+
+    def _nearest(self, v_d: float, x) -> Decision:
+        if v_d == 0.0:
+            return Decision(ALL_DOWN, 0, "stand")
+        e = min(self.healthy, key=lambda e: (abs(e.v_d - v_d), e.v_d))
+        return Decision(e.network.output(x), e.network.rule_count, "network", e.v_d)
+
+    def _adaptive(self, v_d: float, x, stable: bool, dx: float) -> Decision:
+        fell = False
+        if self._last is not None:
+            last_x, last_cmd = self._last
+            if stable and dx > 0.0:
+                self._update_failure(last_cmd, x)
+            if not stable:
+                fell = True
+                self._remember((last_x, last_cmd))
+            elif dx == 0.0 and x == last_x and v_d > 0.0:
+                # R4 also for standing stuck: a stable step without furthering that left the legs
+                # where they were would be repeated for ever, like a fall.
+                self._remember((last_x, last_cmd))
+        if v_d == 0.0:
+            return Decision(ALL_DOWN, 0, "stand", None, self.failed_leg)
+        if fell:  # R3
+            return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)
+        group = self.for_failure.get(self.failed_leg, self.healthy) if self.failed_leg is not None else self.healthy
+        v = min(v_d, group[-1].v_d) if self.failed_leg is not None and group is not self.healthy else v_d
+        candidates = self._ranked(group, v)
+        if group is not self.healthy:
+            candidates += self._ranked(self.healthy, v)
+        for e in candidates:  # R1, then R4's alternatives
+            stance = e.network.output(x)
+            if self.failed_leg is not None:
+                stance = tuple(True if j == self.failed_leg - 1 else s for j, s in enumerate(stance))
+            if not self._known_bad((x, stance)):
+                return Decision(stance, e.network.rule_count, "network", e.v_d, self.failed_leg)
+        # R4: every network would repeat a fall or a standstill here.  Lift the legs with no
+        # travel left (they block any furthering), else brace.
+        unload = tuple(v > 0.0 for v in x)
+        if unload != ALL_DOWN and not self._known_bad((x, unload)):
+            return Decision(unload, 0, "brace", None, self.failed_leg)
+        return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)  # R4: every network would repeat a fall
+
+    def _update_failure(self, last_cmd, x) -> None:
+        """R2: a stable step with dx > 0 has just happened after command ``last_cmd``."""
+        for j in range(NUM_LEGS):
+            if not last_cmd[j]:
+                continue
+            if x[j] >= 1.0:
+                if self.failed_leg is None:
+                    self.failed_leg = j + 1
+            elif self.failed_leg == j + 1:
+                self.failed_leg = None  # it bore load: repaired
+
+    @staticmethod
+    def _ranked(group: list[_Entry], v: float) -> list[_Entry]:
+        """R1's pick first (slowest speed >= v, else the fastest), then the rest by speed distance."""
+        first = next((e for e in group if e.v_d >= v - SPEED_EPS), group[-1])
+        rest = sorted((e for e in group if e is not first), key=lambda e: (abs(e.v_d - v), e.v_d))
+        return [first] + rest
+
+    # -- state (FMU get/set state) ------------------------------------------------------------
+    def get_state(self) -> dict:
+        last = None if self._last is None else {"x": list(self._last[0]), "command": list(self._last[1])}
+        return {
+            "failed_leg": self.failed_leg,
+            "last": last,
+            "fell": [{"x": list(fx), "command": list(fc), "at": n} for (fx, fc), n in self._fell.items()],
+            "decisions": self._n,
+
+            "counts": dict(self.counts),
+        }
+
+    def set_state(self, state: dict) -> None:
+        leg = state["failed_leg"]
+        self.failed_leg = None if leg is None else int(leg)
+        last = state["last"]
+        self._last = None if last is None else (tuple(float(v) for v in last["x"]), tuple(bool(v) for v in last["command"]))
+        self._fell = {(tuple(float(v) for v in f["x"]), tuple(bool(v) for v in f["command"])): int(f["at"]) for f in state["fell"]}
+        self._n = int(state["decisions"])
+
+        self.counts = {k: int(v) for k, v in state["counts"].items()}
