@@ -1,32 +1,36 @@
-"""The adaptive bank: networks that also walk through speed changes and on five legs (issue 5, 3-4).
+"""The adaptive bank ``hexgait build`` makes: the default bank plus networks for a failed leg.
 
 The foundation's bank (:mod:`gait_controller.bankbuild`) holds one network per speed, each learnt
-from the plant's start state only.  Played by :mod:`gait_controller.policy`'s ``adaptive`` policy,
-a network meets the leg positions another speed's gait left behind (a speed change) or a
-five-legged plant (a leg failure), which it never trained on.  This module continues the paper's
-reinforcement learning (the same core, Eq. 10-13, the same learner constants) on exactly those
-situations:
+from the plant's start state on six legs.  Played by :mod:`gait_controller.policy`'s ``adaptive``
+policy (rules R1-R4), it walks through speed changes; for a failed leg it needs networks that
+learnt to walk on five legs.  This module adds them, with the paper's learner (the same core,
+Eq. 10-13, the same constants):
 
-1. *Base networks*: the foundation's bank for the default grid (its cache is reused), plus
-   :data:`EXTRA_SPEEDS` (the best walkable speeds of the leg failures, so that the robot also has
-   a six-legged gait there), trained alike.
-2. *Transition training* (per healthy network at speed s): start states are the plant states of
-   the steady gaits the adaptive policy walks at the grid speeds within :data:`NEIGHBOURHOOD` of s
-   (and midway between them).  From each start state, at plant speed s and midway to the next
-   slower grid speed, the frozen network must walk :data:`CHECK_STEPS` steps with no fall and
-   ``dx = v_d`` from its :data:`SETTLE`-th step on.  Where it does not, learning continues from that
-   state (episodes restart there when the robot has not furthered for :data:`STUCK_STEPS` steps)
-   until :data:`CONVERGENCE_WINDOW` good steps in a row; rounds repeat until every check passes or
-   :data:`ROUNDS` rounds are spent.
-3. *Failure networks* for legs 1, 2, 3 at the best walkable speed of that failure
-   (:func:`gait_controller.optimal.best_walkable_speed`): learnt with ``leg_ok = false`` from the
-   states in which the adaptive policy, walking at that speed, infers the failure (policy R2), and
-   from the start state of the optimal gait; checked like step 2.  Legs 6, 5, 4 are their mirror
-   images (left and right swapped: leg i <-> 7 - i), an exact symmetry of the plant.
+1. *Base networks*: the default bank (its cache, under ``<cache_dir>/base/``, is reused).
+2. *Failure networks* for legs 1, 2, 3, each at the best walkable speed of that failure
+   (:func:`gait_controller.optimal.best_walkable_speed`: 0.33, 0.5, 0.25): learnt from two random
+   rules with ``leg_ok = false``, from the start state of the optimal gait, in episodes that
+   restart there after :data:`STUCK_STEPS` steps without a good step (the five-legged plant has
+   trap states in which a learner learns nothing; from the plant's own start state the paper
+   learner did not converge for legs 2 and 3 in 6 seeds of 3000 steps).  Then *adaptation*: from
+   the states in which the policy, walking at that speed on six legs, infers the failure (R2),
+   the frozen network must walk :data:`CHECK_STEPS` steps with no fall and ``dx = v_d`` from the
+   :data:`SETTLE`-th step on; where it does not, learning continues in episodes from that state
+   (:func:`continue_training`), for :data:`ROUNDS` rounds.  Seeds are tried from ``seed`` on; the
+   one whose network fails the fewest checks is kept.
+3. Legs 6, 5, 4 get the mirror images (left and right swapped, leg i <-> 7 - i), an exact
+   symmetry of the plant.
+
+Tried and left out: the same adaptation for the six-legged networks, from the steady states of
+the neighbouring speeds' gaits ("transition training").  The paper's update adds N(0, 0.01) noise
+to every weight at every step, and the hundreds of thousands of continued steps it took (210 s
+for the speeds 0.1..0.9, 3 rounds) damaged the gaits more than they taught the switches: the
+speed-steps run fell 9 times instead of 2 with the policy of then, and not one switch check at
+0.1 or 0.2 passed afterwards.
 
 Everything is seeded: rebuilding gives the same weights bit for bit.  The result is cached as
-``<cache_dir>/bank-<key>.json`` (the base bank under ``<cache_dir>/base/``), the key hashing this
-config, the learner constants and the source of learner, plant, policy and both bank builders.
+``<cache_dir>/bank-<key>.json``, the key hashing this config, the base bank's key and the source
+of this module, the policy and the optimum search.
 """
 
 from __future__ import annotations
@@ -51,7 +55,6 @@ from .training import CONVERGENCE_WINDOW, good_step
 
 FAILURE_LEGS = (1, 2, 3)  # 6, 5, 4 by mirror symmetry
 MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
-NEIGHBOURHOOD = 0.21  # start states from gaits at speeds this close to the network's own
 SETTLE = 3  # dx = v_d from the SETTLE-th step after a switch on
 CHECK_STEPS = 40
 STUCK_STEPS = 40
@@ -59,8 +62,7 @@ EPISODE_BUDGET = 1500
 ROUNDS = 3
 FAILURE_SEEDS = 8
 FAILURE_BUDGET = 6000
-STEADY_STEPS = 150  # steps walked to reach a steady gait whose states become start states
-STEADY_KEEP = 30
+STEADY_STEPS = 150  # steps walked on six legs before the failure, to reach the steady gait
 DETECT_PHASES = 12  # failure instants tried per speed when collecting failure start states
 DETECT_LIMIT = 25  # steps after the failure within which the policy must infer it
 
@@ -168,22 +170,6 @@ def continue_training(net: RBFNetwork, params: LearnerParams, rng: SeededRandom,
         else:
             return learner.network, True, used
     return learner.network, False, used
-
-
-def steady_states(policy: GaitPolicy, v_d: float, leg_ok=(True,) * NUM_LEGS, start: dict | None = None) -> list[dict]:
-    """Distinct plant states of the last STEADY_KEEP of STEADY_STEPS steps the policy walks at v_d."""
-    policy.reset()
-    p = _plant(start, leg_ok)
-    stable, dx = True, 0.0
-    seen: dict[tuple, dict] = {}
-    for n in range(STEADY_STEPS):
-        d = policy.decide(v_d, p.leglim, stable, dx)
-        res = p.step(d.stance, v_d)
-        stable, dx = res.stable, res.dx
-        if n >= STEADY_STEPS - STEADY_KEEP and res.stable:
-            st = p.get_state()
-            seen.setdefault(_key(st), st)
-    return list(seen.values())
 
 
 def detection_states(policy: GaitPolicy, v_d: float, leg: int) -> list[dict]:

@@ -1,0 +1,119 @@
+"""Issue 5 points 3-4 through the real FMUs: the speed-change and leg-failure scenarios of the library
+run on GaitController.fmu + HexapodPlant.fmu built as `hexgait build` builds them (the adaptive
+bank), pass their expectations, and equal the in-process stand-in step for step; the leg-failure
+scenarios run at the best walkable speed of their failure (gait_controller.optimal); the new
+``expect.settle_within`` expectation is validated and evaluated.
+
+One build (default bank + failed-leg networks, about a minute on two cores) serves the module.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from gait_controller.bank import load_bank
+from gait_controller.bankbuild_adapt import MIRROR
+from gait_controller.optimal import best_walkable_speed
+from scenarios.runner import FmuCoSimulation, InProcessCoSimulation, ensure_fmus, evaluate, run_scenario, settle_times
+from scenarios.scenario import ScenarioError, library_dir, load_scenario, loads_scenario
+from scenarios.steps import make_step
+
+ISSUE5 = ["speed-steps", "speed-continuous-ramp", "speed-ramp"] + [f"leg-failure-{i}" for i in range(1, 7)]
+
+
+@pytest.fixture(scope="module")
+def build(tmp_path_factory):
+    d = tmp_path_factory.mktemp("adaptive_build")
+    ensure_fmus(d, progress=False)
+    (bank,) = (d / "cache").glob("bank-*.json")
+    return d, load_bank(bank)
+
+
+def test_the_default_build_carries_the_adaptive_bank_with_a_network_per_failed_leg(build):
+    _d, bank = build
+    assert bank.policy == "adaptive"
+    failed = {r.failed_leg: r for r in bank if r.failed_leg is not None}
+    assert sorted(failed) == [1, 2, 3, 4, 5, 6]
+    for leg, r in failed.items():
+        assert r.v_d == best_walkable_speed(leg).v_d, f"leg {leg}: trained at {r.v_d}, not at its best walkable speed"
+        twin = failed[7 - leg].network
+        # Mirror images (left <-> right): centre and weight columns swapped.
+        assert twin.centres == [[c[MIRROR[j]] for j in range(6)] for c in r.network.centres]
+
+
+@pytest.mark.parametrize("name", ISSUE5)
+def test_issue5_scenario_passes_through_the_fmus_and_equals_the_stand_in(build, name):
+    d, bank = build
+    sc = load_scenario(library_dir() / f"{name}.toml")
+    fmu = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    stand_in = InProcessCoSimulation(bank)
+    ref = run_scenario(sc, stand_in)
+    assert fmu.ok, [(c.name, c.detail) for c in fmu.failed_checks]
+    assert [s.to_message() for s in fmu.steps] == [s.to_message() for s in ref.steps]
+    counts = stand_in.policy.counts
+    # The learned networks decide; the rule-based brace (R3/R4) is a small share where the robot
+    # walks (the leg-failure runs of legs 2-5 end in trap states and brace most of the time).
+    if not name.startswith("leg-failure-") or name in ("leg-failure-1", "leg-failure-6"):
+        assert counts["brace"] <= 0.03 * sc.steps, counts
+
+
+@pytest.mark.parametrize("leg", [1, 6])
+def test_after_a_failure_the_robot_walks_at_90_percent_of_the_best_walkable_speed(build, leg):
+    """Issue 5 point 4 for the legs where it holds: no fall after the recovery, dx >= 0.9 v_best."""
+    d, _bank = build
+    sc = load_scenario(library_dir() / f"leg-failure-{leg}.toml")
+    best = best_walkable_speed(leg).v_d
+    assert sc.v_d_at(1) == best
+    run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    fail_at = sc.faults[0][0]
+    after = [s for s in run.steps if s.step >= fail_at]
+    bad = [s.step for s in after if not (s.stable and abs(s.dx - best) <= 1e-9)]
+    recovered = (bad[-1] - fail_at + 1) if bad else 0
+    assert recovered <= 25, f"leg {leg}: still not walking {recovered} steps after the failure"
+    tail = [s for s in after if s.step > fail_at + recovered]
+    assert all(s.stable for s in tail)
+    assert sum(s.dx for s in tail) / len(tail) >= 0.9 * best
+
+
+def test_speed_steps_walk_every_speed_at_v_d_after_settling(build):
+    """Issue 5 point 3: after every change of v_d the gait of the new speed is reached (dx = v_d)."""
+    d, _bank = build
+    sc = load_scenario(library_dir() / "speed-steps.toml")
+    run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    times = settle_times(sc, run.steps)
+    assert len(times) == 16
+    assert all(t is not None and t <= 40 for _c, t in times), times
+
+
+# -- expect.settle_within ---------------------------------------------------------------------------
+
+SETTLE = 'name = "s"\nsteps = 12\n[speed]\nsteps = [[1, 0.5], [5, 0.9], [9, 0.5]]\n[expect]\nsettle_within = {}\n'
+
+
+def _steps(sc, bad: set[int]):
+    out = []
+    for n in range(1, sc.steps + 1):
+        v = sc.v_d_at(n)
+        dx = 0.0 if n in bad else v
+        out.append(make_step(n, 1.0, v, (True,) * 6, (0.5,) * 6, 0.0, dx, True, 0, 0, (True,) * 6, 6))
+    return out
+
+
+def test_settle_within_is_validated_naming_the_key():
+    with pytest.raises(ScenarioError) as e:
+        loads_scenario(SETTLE.format(0), "s.toml")
+    assert "expect.settle_within: must be at least 1, got 0" in str(e.value)
+    with pytest.raises(ScenarioError) as e:
+        loads_scenario(SETTLE.format('"3"'), "s.toml")
+    assert "expect.settle_within: must be an integer, got text ('3')" in str(e.value)
+
+
+def test_settle_within_counts_the_steps_after_each_change():
+    sc = loads_scenario(SETTLE.format(3), "s.toml")
+    # Changes at steps 5 and 9.  Bad at 5, 6 (settles at the 3rd step) and 9, 10, 11 (the 4th).
+    steps = _steps(sc, {1, 5, 6, 9, 10, 11})
+    assert settle_times(sc, steps) == [(5, 3), (9, 4)]
+    (check,) = [c for c in evaluate(sc, steps) if c.name == "settle_within"]
+    assert not check.ok and "step 9: 4 steps" in check.detail
+    ok = [c for c in evaluate(sc, _steps(sc, {5, 6, 9, 10})) if c.name == "settle_within"]
+    assert ok[0].ok, ok[0].detail
