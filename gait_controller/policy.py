@@ -31,11 +31,23 @@ Two policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_co
        network that just fell would fall again with the same input for ever.  After a fall the
        policy commands every leg down: with all legs that can bear load down both the new and the
        old polygon contain the centre of gravity, so this step is always stable.
-    R4 *no known fall twice*: a (leg positions, command) pair that fell is remembered (the last
-       :data:`FALL_MEMORY`); when the network R1 picks would command it again, the other networks
-       of the group are asked in order of speed distance (with a failed leg: then the six-legged
-       networks, the failed leg commanded down), and if every one would, R3's brace is commanded.
+    R4 *no known failure twice*: a (leg positions, command) pair that fell, or that stood still
+       (stable, dx = 0, legs unchanged: it would be repeated for ever too), is remembered for
+       :data:`FORGET_AFTER` decisions (the plant may change: a leg may be repaired).  The next
+       network in R1's order (by speed distance; with a failed leg then the six-legged ones, the
+       failed leg commanded down) decides instead.  Right after a standstill, and when every
+       network is ruled out, the legs with no travel left are lifted and all others put down
+       ("unload": a leg with no travel blocks any furthering, Eq. 5), and if that is ruled out
+       too, R3's brace.
+    R5 *no output where nothing was learnt*: a network none of whose rules is active for x
+       (every activation below the 0.78 floor, Eq. 10) outputs all legs up, not a learnt
+       decision; the next network decides.
+    R6 *never a side without support*: a command with no working leg down on one side cannot be
+       stable whatever the geometry (the polygon has no trace on the centre line, DESIGN 2); the
+       next network decides.
 
+    R1 picks among the networks, R2 picks the group, R5 and R6 skip a network's output and R4
+    skips a remembered one; only R3 and R4's unload/brace command something no network chose.
     :attr:`GaitPolicy.counts` tallies the decisions by source (``network``, ``brace``, ``stand``)
     so that the share of rule-made decisions can be reported.
 
@@ -151,7 +163,7 @@ class GaitPolicy:
         return Decision(e.network.output(x), e.network.rule_count, "network", e.v_d)
 
     def _adaptive(self, v_d: float, x, stable: bool, dx: float) -> Decision:
-        fell = False
+        fell = stuck = False
         if self._last is not None:
             last_x, last_cmd = self._last
             if stable and dx > 0.0:
@@ -163,27 +175,39 @@ class GaitPolicy:
                 # R4 also for standing stuck: a stable step without furthering that left the legs
                 # where they were would be repeated for ever, like a fall.
                 self._remember((last_x, last_cmd))
+                stuck = True
         if v_d == 0.0:
             return Decision(ALL_DOWN, 0, "stand", None, self.failed_leg)
         if fell:  # R3
             return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)
+        unload = tuple(v > 0.0 for v in x)
+        if stuck and unload != ALL_DOWN and not self._known_bad((x, unload)):
+            return Decision(unload, 0, "brace", None, self.failed_leg)
         group = self.for_failure.get(self.failed_leg, self.healthy) if self.failed_leg is not None else self.healthy
         v = min(v_d, group[-1].v_d) if self.failed_leg is not None and group is not self.healthy else v_d
         candidates = self._ranked(group, v)
         if group is not self.healthy:
             candidates += self._ranked(self.healthy, v)
         for e in candidates:  # R1, then R4's alternatives
-            stance = e.network.output(x)
+            acts = e.network.activations(x)
+            if not any(acts):
+                continue  # R5: no rule covers x; the all-legs-up output is no learnt decision
+            stance = tuple(s > 0.0 for s in e.network.leg_sums(acts))
             if self.failed_leg is not None:
                 stance = tuple(True if j == self.failed_leg - 1 else s for j, s in enumerate(stance))
-            if not self._known_bad((x, stance)):
+            if not self._known_bad((x, stance)) and not self._futile(x, stance):
                 return Decision(stance, e.network.rule_count, "network", e.v_d, self.failed_leg)
         # R4: every network would repeat a fall or a standstill here.  Lift the legs with no
         # travel left (they block any furthering), else brace.
-        unload = tuple(v > 0.0 for v in x)
         if unload != ALL_DOWN and not self._known_bad((x, unload)):
             return Decision(unload, 0, "brace", None, self.failed_leg)
         return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)  # R4: every network would repeat a fall
+
+    def _futile(self, x, stance) -> bool:
+        """R6: a command that falls whatever the geometry (DESIGN 2): no working leg down on one
+        side, so the support polygon has no trace on the centre line."""
+        ok = [stance[j] and j + 1 != self.failed_leg for j in range(NUM_LEGS)]
+        return not any(ok[:3]) or not any(ok[3:])
 
     def _update_failure(self, last_cmd, x) -> None:
         """R2: a stable step with dx > 0 has just happened after command ``last_cmd``."""

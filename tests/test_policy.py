@@ -171,3 +171,40 @@ def test_policy_module_is_stdlib_only_and_packed_into_the_controller_fmu():
                 assert node.module + ".py" in {Path(m).name for m in CONTROLLER.modules}
         elif isinstance(node, ast.Import):
             pytest.fail(f"policy.py imports {[a.name for a in node.names]}")
+
+
+def test_r5_a_network_with_no_active_rule_does_not_decide():
+    """Eq. 10: with every activation at or below the floor the output is all legs up, no decision."""
+    far = NetworkRecord(RBFNetwork([[0.0] * 6], [[1.0] * 6]), 0.4, 0, 1, True, PAPER)  # centre far from X
+    assert far.network.activations(X) == [0.0]
+    pol = GaitPolicy([far, rec(TRI_B, 0.6)], "adaptive")
+    d = pol.decide(0.4, X)
+    assert d.v_d_network == 0.6 and d.stance == TRI_B
+
+
+def test_r6_a_command_without_a_leg_down_on_one_side_is_never_sent():
+    """DESIGN 2: no stance leg on a side, no trace on the centre line, a fall in any geometry."""
+    left_only = (True, True, True, False, False, False)
+    pol = GaitPolicy([rec(left_only, 0.4), rec(TRI_A, 0.6)], "adaptive")
+    assert pol.decide(0.4, X).stance == TRI_A
+    # With leg 2 believed failed, TRI_B (2, 4, 6) leaves the left side without a working leg.
+    pol = GaitPolicy([rec(TRI_B, 0.4), rec(TRI_A, 0.6), rec(TRI_B, 0.3, failed_leg=2)], "adaptive")
+    pol.failed_leg = 2
+    d = pol.decide(0.3, X)
+    assert d.stance == (True, True, True, False, True, False) and d.v_d_network == 0.6
+
+
+def test_r4_a_standstill_is_not_repeated_the_exhausted_legs_are_lifted_and_memory_expires():
+    from gait_controller.policy import FORGET_AFTER
+
+    x = (0.5, 0.0, 0.5, 0.5, 0.5, 0.5)  # leg 2 has no travel: any stance with it stands still
+    pol = GaitPolicy([rec(ALL_DOWN, 0.4)], "adaptive")
+    assert pol.decide(0.4, x).stance == ALL_DOWN
+    d = pol.decide(0.4, x, stable=True, dx=0.0)  # nothing moved: unload, lift leg 2
+    assert d.source == "brace" and d.stance == (True, False, True, True, True, True)
+    # Back at x later: ALL_DOWN stood still here, so unload again ...
+    assert pol.decide(0.4, x, stable=True, dx=0.05).stance == (True, False, True, True, True, True)
+    for _ in range(FORGET_AFTER):
+        pol.decide(0.4, (0.6,) * 6, stable=True, dx=0.1)
+    # ... until R4 forgets (the plant may have changed since): the network decides again.
+    assert pol.decide(0.4, x, stable=True, dx=0.1).source == "network"
