@@ -101,8 +101,14 @@ def _jacobi_eigenvalues(a: list[list[float]]) -> list[float]:
     """Eigenvalues of a small symmetric matrix by cyclic Jacobi (a is overwritten)."""
     n = len(a)
     for _sweep in range(50):
-        off = sum(a[p][q] * a[p][q] for p in range(n) for q in range(p + 1, n))
-        scale = sum(a[p][p] * a[p][p] for p in range(n))
+        # Plain left-to-right sums (not sum(): Python 3.12 made float sum() compensated), so the
+        # C twins of this routine (fast path, native FMU) round exactly as here on any Python.
+        off = 0.0
+        scale = 0.0
+        for p in range(n):
+            scale += a[p][p] * a[p][p]
+            for q in range(p + 1, n):
+                off += a[p][q] * a[p][q]
         if off <= 1e-30 * scale or off == 0.0:
             break
         for p in range(n - 1):
