@@ -20,6 +20,11 @@ Eq. 10-13, the same constants):
    one whose network fails the fewest checks is kept.
 3. Legs 6, 5, 4 get the mirror images (left and right swapped, leg i <-> 7 - i), an exact
    symmetry of the plant.
+4. *Which network serves a failed leg* is decided by trial (:func:`choose_failure_network`): the
+   network of steps 2-3 and the six-legged networks of the failure speed up to 0.21 above it
+   each serve the leg while the robot, walking at the failure speed, loses it at 12 successive
+   instants of its gait; fewest falls, then most good steps, wins.  The scenarios
+   ``leg-failure-<L>`` use the same speed and fail the leg at one such instant (step 101).
 
 Tried and left out: the same adaptation for the six-legged networks, from the steady states of
 the neighbouring speeds' gaits ("transition training").  The paper's update adds N(0, 0.01) noise
@@ -65,6 +70,7 @@ FAILURE_BUDGET = 6000
 STEADY_STEPS = 150  # steps walked on six legs before the failure, to reach the steady gait
 DETECT_PHASES = 12  # failure instants tried per speed when collecting failure start states
 DETECT_LIMIT = 25  # steps after the failure within which the policy must infer it
+SCORE_STEPS = 100  # steps counted per failure instant when choosing the network that serves a leg
 
 _FINGERPRINT_FILES = (
     "gait_controller/bankbuild_adapt.py",
@@ -292,6 +298,49 @@ def train_failure_network(leg: int, healthy: list[NetworkRecord], params: Learne
     return NetworkRecord(net, v, seed, steps, True, params, extra, leg)
 
 
+def failure_score(healthy: list[NetworkRecord], net: RBFNetwork, v_d: float, leg: int) -> tuple[int, int]:
+    """(falls, good steps) of the adaptive policy with ``net`` serving failed ``leg``.
+
+    The robot walks at v_d on six legs, the leg fails at each of DETECT_PHASES successive steps
+    of the steady gait, and the last SCORE_STEPS of SCORE_STEPS + 50 steps after the failure count.
+    """
+    pol = GaitPolicy(healthy + [NetworkRecord(net, v_d, 0, 0, True, healthy[0].params, None, leg)], "adaptive")
+    falls = good = 0
+    for phase in range(DETECT_PHASES):
+        pol.reset()
+        p = _plant(None, (True,) * NUM_LEGS)
+        stable, dx = True, 0.0
+        fail_at = STEADY_STEPS - DETECT_PHASES + phase
+        for n in range(fail_at + 50 + SCORE_STEPS):
+            if n == fail_at:
+                p.leg_ok[leg - 1] = False
+            d = pol.decide(v_d, p.leglim, stable, dx)
+            res = p.step(d.stance, v_d)
+            stable, dx = res.stable, res.dx
+            if n >= fail_at + 50:
+                falls += res.fell
+                good += good_step(res.stable, res.dx, v_d)
+    return falls, good
+
+
+def choose_failure_network(leg: int, trained: NetworkRecord, healthy: list[NetworkRecord]) -> NetworkRecord:
+    """Step 4: the network that serves ``leg``: fewest falls, then most good steps (failure_score).
+
+    Candidates: the network learnt on five legs (or its mirror image) and the six-legged networks
+    trained at the failure speed up to 0.21 above it (with a middle leg out, the six-legged 0.5
+    gait may keep walking on five legs).
+    """
+    v = trained.v_d
+    cands = [("learnt with the leg failed", trained.network)]
+    cands += [(f"six-legged network of v_d {r.v_d:g}", r.network) for r in healthy if v - 1e-9 <= r.v_d <= v + 0.21 + 1e-9]
+    scores = {name: failure_score(healthy, net, v, leg) for name, net in cands}
+    name, net = min(cands, key=lambda c: (scores[c[0]][0], -scores[c[0]][1]))
+    extra = dict(trained.extra or {}, serving=name,
+                 scores={k: {"falls": f, "good_steps": g} for k, (f, g) in scores.items()},
+                 score_protocol={"phases": DETECT_PHASES, "steps_counted": SCORE_STEPS})
+    return NetworkRecord(net, v, trained.seed, trained.steps, True, trained.params, extra, leg)
+
+
 def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool = True) -> list[NetworkRecord]:
     """The base bank plus failure networks (module docstring); deterministic for a config."""
     params = params_for(config.base.mode)
@@ -301,10 +350,10 @@ def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool =
     try:
         for leg in config.failure_legs:
             rec = train_failure_network(leg, healthy, params, config)
-            failures.append(rec)
             m = 7 - leg
-            failures.append(NetworkRecord(mirror_network(rec.network), rec.v_d, rec.seed, rec.steps, True, params,
-                                          dict(rec.extra, mirror_of=leg), m))
+            twin = NetworkRecord(mirror_network(rec.network), rec.v_d, rec.seed, rec.steps, True, params,
+                                 dict(rec.extra, mirror_of=leg), m)
+            failures += [choose_failure_network(leg, rec, healthy), choose_failure_network(m, twin, healthy)]
             if bar is not None:
                 bar.set_postfix_str(f"legs {leg}/{m} at {rec.v_d:g}, seed {rec.seed}")
                 bar.update(1)

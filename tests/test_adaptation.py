@@ -34,11 +34,19 @@ def test_the_default_build_carries_the_adaptive_bank_with_a_network_per_failed_l
     assert bank.policy == "adaptive"
     failed = {r.failed_leg: r for r in bank if r.failed_leg is not None}
     assert sorted(failed) == [1, 2, 3, 4, 5, 6]
+    mirrored = 0
     for leg, r in failed.items():
         assert r.v_d == best_walkable_speed(leg).v_d, f"leg {leg}: trained at {r.v_d}, not at its best walkable speed"
-        twin = failed[7 - leg].network
-        # Mirror images (left <-> right): centre and weight columns swapped.
-        assert twin.centres == [[c[MIRROR[j]] for j in range(6)] for c in r.network.centres]
+        scores = r.extra["scores"]
+        # The serving network is the trial's winner: fewest falls, then most good steps.
+        best = min(scores, key=lambda k: (scores[k]["falls"], -scores[k]["good_steps"]))
+        assert r.extra["serving"] == best
+        twin = failed[7 - leg]
+        if r.extra["serving"] == twin.extra["serving"] == "learnt with the leg failed":
+            # Mirror images (left <-> right): centre and weight columns swapped.
+            assert twin.network.centres == [[c[MIRROR[j]] for j in range(6)] for c in r.network.centres]
+            mirrored += 1
+    assert mirrored >= 2, "legs 1 and 6 are served by mirror-image networks in the default build"
 
 
 @pytest.mark.parametrize("name", ISSUE5)
@@ -73,6 +81,16 @@ def test_after_a_failure_the_robot_walks_at_90_percent_of_the_best_walkable_spee
     tail = [s for s in after if s.step > fail_at + recovered]
     assert all(s.stable for s in tail)
     assert sum(s.dx for s in tail) / len(tail) >= 0.9 * best
+
+
+def test_without_leg_5_the_robot_walks_on_without_a_fall_below_90_percent(build):
+    """Issue 5 point 4 partly: no fall at all, but 84 % of the best walkable speed, not 90 %."""
+    d, _bank = build
+    sc = load_scenario(library_dir() / "leg-failure-5.toml")
+    run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    assert all(s.stable for s in run.steps)
+    tail = [s.dx for s in run.steps[200:]]
+    assert 0.8 * 0.5 <= sum(tail) / len(tail) < 0.9 * 0.5
 
 
 def test_speed_steps_walk_every_speed_at_v_d_after_settling(build):
