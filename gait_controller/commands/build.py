@@ -91,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
     for r in records:
         failed = (r.extra or {}).get("failed_seeds") or []
         note = f", seeds {', '.join(map(str, failed))} failed first" if failed else ""
+        if r.failed_leg is not None:
+            note += f"; serves failed leg {r.failed_leg}: {(r.extra or {}).get('serving', 'learnt with the leg failed')}"
         print(f"  v_d = {r.v_d:<5g} seed {r.seed:<3d} {r.network.rule_count:>3d} rules, converged in {r.steps} steps{note}")
     for name, path in fmus.items():
         print(f"{name}: {path}")
