@@ -9,11 +9,14 @@ tried: nothing tells it which stance patterns are stable or what the best gait i
 rule uses the plant-independent bound 6k/(k+1) (DESIGN 3), not the optimum of
 :mod:`gait_controller.optimal`.
 
-The changes, each with the reason (numbers are measurements, see the README's ablation table):
+The changes, each with the reason.  Numbers are measurements over seeds 0-99 (the README's
+ablation table reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all changes:
+100 % converged, median 126 / 74 / 80 / 96.5 steps):
 
 1. **Per-leg credit** (``reward="per_leg"``).  Eq. 11 gives one number to all six legs, so a step
    spoilt by one leg pushes all six towards the opposite stroke, the five that were right too.
-   Improved mode hands Eq. 13's terms to the legs the plant's own equations name as the cause:
+   Improved mode hands Eq. 13's terms to the legs the plant's own equations name as the cause
+   (with the paper's scalar reward instead: 45 % converge at 0.1, 37 % at 0.05):
 
    - *short step by lim_l* (Eq. 4): the stance legs whose travel x_j equals dx set the limit; they
      get ``limiter_penalty`` (-2.5), the other legs 0;
@@ -21,39 +24,42 @@ The changes, each with the reason (numbers are measurements, see the README's ab
      and its centre-line trace only widen, Eq. 2-3), so only lifted legs are blamed
      (``fall_blame_down=0``): those that had travel for the step (x_j >= v_d) take Eq. 13's
      penalty; if none had, a random 70 % of the lifted legs (``fall_blame_share``) take it, so
-     that they do not all come down together and all go up together again (the commonest time
-     sink at high speed);
+     that they do not all come down together and all go up together again (blaming all of them:
+     median 256 instead of 126 steps at 0.9);
    - *good step*: Eq. 13's main term (3.0) for every leg;
    - plus ``stance_bonus`` (1.0), the leg-level form of Eq. 13's 0.35 per leg down: +1 for a leg
      kept down that had travel for the step, -1 for such a leg lifted early.  Legs without travel
      for the step are not charged, so a leg is never pushed to stay down beyond its travel.
+     (The medians hardly depend on it; without it 1 of seeds 0-199 at 0.1 does not converge.)
 2. **Short steps are penalties** (``short_step_penalty=-2.5``): Eq. 13's Gaussian pays a near miss
    (dx = 0.50 at v_d = 0.55 earns +0.84), so a gait that walks a little short every step is
    reinforced for ever; a stable step short of v_d that no leg's travel explains (lim_p, Eq. 5)
-   now costs every leg -2.5.  Measured: the wrong tripod pair {1,2,4}/{3,5,6} trapped 15 of 30
-   seeds at 0.55 before this.
+   now costs every leg -2.5.  Without it 89 % converge at 0.1, 84 % at 0.05 (e.g. trapped in
+   the wrong tripod pair {1,2,4}/{3,5,6}, which walks 0.50 per step at v_d = 0.55).
 3. **Whole-step input** (``quantise_input``): the rules see each leg's travel in whole steps at the
    desired speed, z_j = min(floor(x_j / v_d), k) / k, and a new rule is made for every new z
    (``new_rule_below=0.999999``, no centre jitter).  A leg's right stroke hinges on whether it has
    travel for one more step; with the paper's raw x and 1 - L1/6 activation, travel 0.45 and 0.55
    at v_d = 0.55 differ by 0.017 in activation and share a rule although they need opposite
    strokes.  The quantised states are exactly the lattice states of the exact search, so the
-   network tells apart what the plant tells apart, no more (median 15-57 rules).
+   network tells apart what the plant tells apart, no more (median 14-58 rules).  Raw input with
+   the paper's thresholds: 69 % converge at 0.4, 82 % at 0.1.
 4. **Winner takes all** (``winner_take_all``): only the most active rule decides and learns, so
-   neighbouring rules do not pull each other's decisions.
+   neighbouring rules do not pull each other's decisions (summing all rules above 0.78: none of
+   100 seeds converges at 0.1 or 0.05, where a cycle has 11-21 neighbouring states).
 5. **Fixed learning step** (``gamma_fixed=0.1``): the paper's gamma = 0.01 norm(W) grows with the
    number of rules (norm(W) ~ sqrt(N) for weights near +-1), so learning gets faster and rougher as
    the network grows; a fixed step moves a weight by 0.25 for a -2.5 reward, enough to flip a
-   fresh rule in one step and small against the clip at +-1.
+   fresh rule in one step and small against the clip at +-1 (paper gamma: median 162.5 instead
+   of 126 at 0.9, 93 % converge at 0.05).
 6. **New rules start from what was learnt per leg** (``new_rule_weights="leg_level"``): the
    paper's zero row leaves every leg's sum at 0 when no other rule is active, i.e. all legs lift, a
    certain fall.  A new rule's weight for leg j is instead the mean weight of leg j over the rules
    whose input has leg j at the same travel level (what the network has learnt about a leg with
    that many steps of travel left, whatever the other legs do); a level no rule has seen yet
    starts at 0.05, i.e. down (six legs down is always stable: its polygon contains every other).
-   This is the network's only generalisation between states, and it halves the steps at high
-   speed (median 154.5 -> 123 at 0.9, 96 -> 76 at 0.4, measured with sd-0.05 exploration; "all legs
-   down" as the start of every new rule is the ablation's row 6b).
+   This is the network's only generalisation between states (zero rows: median 288.5 steps at 0.9,
+   309.5 at 0.4; all legs down for every new rule: 200.5 and 114.5).
 7. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
    also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the paper's
    rule stops at the first gait that keeps dx = v_d, however few legs it keeps down.  With the
