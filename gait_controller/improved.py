@@ -22,7 +22,7 @@ ablation table reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all
      get ``limiter_penalty`` (-2.5), the other legs 0;
    - *fall*: putting a leg down never makes a configuration less stable (the polygon can only grow
      and its centre-line trace only widen, Eq. 2-3), so only lifted legs are blamed
-     (``fall_blame_down=0``): those that had travel for the step (x_j >= v_d) take Eq. 13's
+     (``fall_blame_down=0``; blaming the legs down too: 99 % converge at 0.1): those that had travel for the step (x_j >= v_d) take Eq. 13's
      penalty; if none had, a random 70 % of the lifted legs (``fall_blame_share``) take it, so
      that they do not all come down together and all go up together again (blaming all of them:
      median 256 instead of 126 steps at 0.9);
@@ -63,7 +63,7 @@ ablation table reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all
 7. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
    also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the paper's
    rule stops at the first gait that keeps dx = v_d, however few legs it keeps down.  With the
-   per-leg credit the first such gait already has the legs down (the ablation's row 11 changes
+   per-leg credit the first such gait already has the legs down (the ablation's row 7 changes
    nothing), so this is a guarantee, not a source of the numbers.
 
 Exploration is the paper's (N(0, 0.01) on every weight, Eq. 11): stronger noise on the deciding
@@ -71,8 +71,8 @@ rule only (sd 0.05) was a large gain before change 6 and is none after it (same 
 few steps over seeds 0-199, 100 % convergence either way), so it was dropped.
 
 Tried and not adopted (worse or no better in 40-100-seed measurements): copying the nearest rule's
-weights into a new rule (``"nearest"``), exploration noise decaying with a rule's updates, restarting the plant
-from the start configuration after a run of bad steps, undoing short steps like falls, a one-step
+weights into a new rule (``"nearest"``), exploration noise decaying with a rule's updates,
+restarting the plant from the start configuration after a run of bad steps, undoing short steps like falls, a one-step
 look-ahead value credit, rule resolution scaled with v_d on the raw input (superseded by 3), a
 random share of the blame among several lim_l limiters, a penalty for many legs running out of
 travel in the same step.
