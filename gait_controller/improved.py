@@ -23,9 +23,9 @@ ablation table reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all
    - *fall*: putting a leg down never makes a configuration less stable (the polygon can only grow
      and its centre-line trace only widen, Eq. 2-3), so only lifted legs are blamed
      (``fall_blame_down=0``; blaming the legs down too: 99 % converge at 0.1); those that had
-     travel for the step (x_j >= v_d) take Eq. 13's penalty; if none had, a random 70 % of the lifted legs (``fall_blame_share``) take it, so
-     that they do not all come down together and all go up together again (blaming all of them:
-     median 256 instead of 126 steps at 0.9);
+     travel for the step (x_j >= v_d) take Eq. 13's penalty; if none had, a random 70 % of the
+     lifted legs (``fall_blame_share``) take it, so that they do not all come down together and
+     all go up together again (blaming all of them: median 256 instead of 126 steps at 0.9);
    - *good step*: Eq. 13's main term (3.0) for every leg;
    - plus ``stance_bonus`` (1.0), the leg-level form of Eq. 13's 0.35 per leg down: +1 for a leg
      kept down that had travel for the step, -1 for such a leg lifted early.  Legs without travel
