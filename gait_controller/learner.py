@@ -225,7 +225,15 @@ class GaitLearner:
         row = []
         for j in range(NUM_LEGS):
             vals = [w[j] for c, w in zip(self.network.centres, self.network.weights) if abs(c[j] - z[j]) < 1e-9]
-            row.append(sum(vals) / len(vals) if vals else self.params.new_rule_weight)
+            if not vals:
+                row.append(self.params.new_rule_weight)
+                continue
+            # Plain left-to-right accumulation from 0.0 (not sum(): Python 3.12 made float sum()
+            # compensated), so every Python version and the C fast path give the same bits.
+            total = 0.0
+            for v in vals:
+                total += v
+            row.append(total / len(vals))
         return row
 
     def outcome_reward(self, stable: bool, dx: float, v_d: float) -> float | list[float]:
