@@ -328,7 +328,7 @@ typedef struct {
     double fall_blame_down;
     double limiter_penalty;
     double gamma_fixed;            /* > 0: fixed step in the per-leg update */
-    int new_rule_kind;             /* new_rule_weights: 0 "zero", 1 "stance", 2 "nearest" */
+    int new_rule_kind;             /* new_rule_weights: 0 "zero", 1 "stance", 2 "nearest", 3 "leg_level" */
     double new_rule_weight;
     double converge_legs_fraction; /* > 0: train()'s stricter stopping rule */
     double fall_blame_share;       /* per_leg, < 1: random share of the lifted legs blamed */
@@ -786,10 +786,27 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     }
     if (net->n == 0 || mx < P->new_rule_below) {
         double row[NLEGS]; /* GaitLearner._new_rule_row, from the network before the rule is added */
-        for (int j = 0; j < NLEGS; j++) {
-            if (P->new_rule_kind == 0) row[j] = 0.0;
-            else if (P->new_rule_kind == 1 || net->n == 0) row[j] = P->new_rule_weight;
-            else row[j] = net->w[(size_t)best * NLEGS + j];
+        if (P->new_rule_kind == 3) {
+            /* GaitLearner._leg_level_row(z), z = x the (quantised) network input: per leg, the
+             * mean of w[j] over the rules with |c[j] - z[j]| < 1e-9, summed left to right from
+             * 0.0 in rule order, divided by the count; new_rule_weight where no rule matches. */
+            for (int j = 0; j < NLEGS; j++) {
+                double total = 0.0;
+                int cnt = 0;
+                for (int r = 0; r < net->n; r++) {
+                    if (fabs(net->c[(size_t)r * NLEGS + j] - x[j]) < 1e-9) {
+                        total += net->w[(size_t)r * NLEGS + j];
+                        cnt++;
+                    }
+                }
+                row[j] = cnt ? total / (double)cnt : P->new_rule_weight;
+            }
+        } else {
+            for (int j = 0; j < NLEGS; j++) {
+                if (P->new_rule_kind == 0) row[j] = 0.0;
+                else if (P->new_rule_kind == 1 || net->n == 0) row[j] = P->new_rule_weight;
+                else row[j] = net->w[(size_t)best * NLEGS + j];
+            }
         }
         if (net_grow(net)) return L->err = 1;
         double *c = net->c + (size_t)net->n * NLEGS, *w = net->w + (size_t)net->n * NLEGS;

@@ -15,10 +15,11 @@ How it is used:
 - :func:`supports` says whether a :class:`~gait_controller.learner.LearnerParams` can run here.
   The kernel knows the paper-mode fields (floor, new-rule threshold, noise levels, gamma factor,
   clip, initial rules, new-rule weights, noise on inactive rules) and the improved mode's
-  (per-leg reward with stance bonus, fall blame and limiter penalty, fixed gamma, "stance" and
-  "nearest" new-rule rows, the legs-down stopping rule).  Any other field, added later, must keep
-  its default value, else the caller falls back to the Python core, and :func:`supports` says
-  which field is the reason.
+  (per-leg reward with stance bonus, fall blame share and limiter and short-step penalties, fixed
+  gamma, "stance", "nearest" and "leg_level" new-rule rows, winner takes all, whole-step input,
+  the legs-down stopping rule), so ``--mode improved`` runs here too.  Any other field, added
+  later, must keep its default value, else the caller falls back to the Python core, and
+  :func:`supports` says which field is the reason.
 - Before a parameter set is first used in a process, :func:`verified` runs a short training in
   both implementations and compares them bit for bit; a mismatch (a learner change the kernel
   does not know about, a different Python version's ``random``) disables the fast path for those
@@ -86,12 +87,10 @@ KERNEL_FIELDS = frozenset(
         "winner_take_all",
         "quantise_input",
         "input_speed",
-        # applied in Python per run by LearnerParams.for_speed(v_d), as train() does
-        "resolution_per_speed",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
-NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2}
+NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
 
 
 class FastPathError(RuntimeError):
@@ -406,8 +405,6 @@ def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams) -
     if not ok:
         raise FastPathError(why)
     run = params.for_speed(v_d) if hasattr(params, "for_speed") else params
-    if getattr(run, "resolution_per_speed", 0.0) > 0.0:
-        raise FastPathError("for_speed left resolution_per_speed set; the kernel needs the per-speed thresholds")
     if getattr(run, "quantise_input", False) and not getattr(run, "input_speed", 0.0) > 0.0:
         raise FastPathError("quantise_input needs input_speed > 0 (LearnerParams.for_speed sets it)")
     return v_d, run

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from gait_controller import fastpath
+from gait_controller.improved import IMPROVED
 from gait_controller.learner import PAPER, GaitLearner, LearnerParams
 from gait_controller.modes import MODES
 from gait_controller.network import largest_singular_value
@@ -179,7 +180,12 @@ IMPROVED_VARIANTS = {
     "winner_take_all": dict(winner_take_all=True),
     "quantised_no_centre_noise": dict(quantise_input=True, centre_noise_sd=0.0, new_rule_below=0.999),
     "quantised_with_noise": dict(quantise_input=True),
-    "resolution_per_speed": dict(resolution_per_speed=0.4),
+    "leg_level_raw_input": dict(new_rule_weights="leg_level", new_rule_weight=0.05),
+    "leg_level_quantised": dict(new_rule_weights="leg_level", new_rule_weight=0.05, quantise_input=True,
+                                centre_noise_sd=0.0, new_rule_below=0.999999),
+    "leg_level_quantised_per_leg": dict(new_rule_weights="leg_level", new_rule_weight=-0.1, quantise_input=True,
+                                        centre_noise_sd=0.0, new_rule_below=0.999999, reward="per_leg",
+                                        gamma_fixed=0.1, stance_bonus=1.0, fall_blame_down=0.0),
     "fall_blame_share": dict(reward="per_leg", fall_blame_share=0.5, fall_blame_down=0.0, stance_bonus=0.5),
 }
 
@@ -189,8 +195,7 @@ def test_improved_mode_parameters_equal_core(name):
     """The fields the improved mode adds to LearnerParams, alone and together, bit for bit."""
     kw = IMPROVED_VARIANTS[name]
     missing = [k for k in kw if k not in {f.name for f in dataclasses.fields(LearnerParams)}]
-    if missing:
-        pytest.skip(f"LearnerParams has no {', '.join(missing)}")
+    assert not missing, f"stale variant: LearnerParams has no {', '.join(missing)}"
     params = dataclasses.replace(PAPER, mode=name, **kw)
     assert fastpath.supports(params) == (True, None)
     for v_d, seed in ((0.9, 0), (0.4, 1), (0.1, 2)):
@@ -200,6 +205,64 @@ def test_improved_mode_parameters_equal_core(name):
     core = train(0.3, 4, params, rng=rec, max_steps=600)
     assert_same_run(core, fastpath.train_fast(0.3, 4, params, draws=rec.draws, max_steps=600, network=True,
                                               history=True))
+
+
+# -- the improved mode itself (gait_controller.improved.IMPROVED), change 6 "leg_level" included ------
+IMPROVED_SPEEDS = (0.05, 0.1, 0.25, 0.4, 0.65, 0.9)
+
+
+def test_improved_mode_is_supported_at_every_speed():
+    for v_d in IMPROVED_SPEEDS + (1.0,):
+        assert fastpath.supports(IMPROVED.for_speed(v_d)) == (True, None)
+    assert fastpath.supports(IMPROVED) == (True, None)
+    assert fastpath.verified(IMPROVED, warn=False)
+
+
+@pytest.mark.parametrize("v_d,seed", [(0.05, 0), (0.05, 3), (0.4, 1), (0.4, 7), (0.9, 2), (0.9, 1), (0.15, 5)])
+def test_improved_full_runs_equal_core(v_d, seed):
+    """Every step's decision, stability, dx and reward, and the final network, bit for bit."""
+    assert_same_run(train(v_d, seed, IMPROVED), fastpath.train_fast(v_d, seed, IMPROVED, network=True, history=True))
+
+
+def test_improved_many_seeds_lockstep_equal_core():
+    """6 speeds x 24 seeds through train_many's 8-lane lockstep (as the sweep runs them, several
+    per-speed parameter sets in one call): steps, convergence, rules, legs down and the final
+    weights of each seed (by float.hex, from train_fast) equal the Python core's."""
+    jobs = [(v, s) for v in IMPROVED_SPEEDS for s in range(24)]
+    many = fastpath.train_many(jobs, IMPROVED)
+    grown = 0
+    for (v, s), m in zip(jobs, many):
+        core = train(v, s, IMPROVED)
+        assert (m.steps, m.converged, m.rules, m.legs_down_mean()) == (
+            core.steps, core.converged, core.rules, core.legs_down_mean()), (v, s)
+        assert m.params == IMPROVED.for_speed(v)
+        if s % 4 == 0:  # the weights too, for a quarter of the seeds (a network per run costs time)
+            one = fastpath.train_fast(v, s, IMPROVED, network=True)
+            assert (one.steps, one.rules) == (m.steps, m.rules)
+            assert hexes(one.weights) == hexes(core.network.weights), (v, s)
+            assert hexes(one.centres) == hexes(core.network.centres), (v, s)
+        grown += core.rules - IMPROVED.initial_rules
+    assert grown > 1000  # many new rules, i.e. many leg-level rows, were compared
+
+
+def test_improved_runs_exercise_leg_level_means(monkeypatch):
+    """The comparisons above test the case that matters: in these runs many new rules take, per
+    leg, the mean over several earlier rules (not only the no-match default new_rule_weight)."""
+    original = GaitLearner._leg_level_row
+    rows = []
+
+    def spy(self, z):
+        row = original(self, z)
+        counts = [sum(1 for c in self.network.centres if abs(c[j] - z[j]) < 1e-9) for j in range(6)]
+        rows.append((row, counts))
+        return row
+
+    monkeypatch.setattr(GaitLearner, "_leg_level_row", spy)
+    for v_d, seed in ((0.4, 1), (0.05, 0), (0.9, 1)):
+        train(v_d, seed, IMPROVED)
+    means = sum(1 for row, counts in rows for r, n in zip(row, counts) if n >= 2 and r != IMPROVED.new_rule_weight)
+    defaults = sum(1 for row, counts in rows for r, n in zip(row, counts) if n == 0)
+    assert means > 50 and defaults > 0
 
 
 def test_self_check_catches_a_core_the_kernel_does_not_know(monkeypatch, capsys):
