@@ -48,8 +48,9 @@ Two policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_co
 
     R1 picks among the networks, R2 picks the group, R5 and R6 skip a network's output and R4
     skips a remembered one; only R3 and R4's unload/brace command something no network chose.
-    :attr:`GaitPolicy.counts` tallies the decisions by source (``network``, ``brace``, ``stand``)
-    so that the share of rule-made decisions can be reported.
+    :attr:`GaitPolicy.counts` tallies the decisions by source (``network``, ``brace``, ``stand``;
+    ``alternative`` counts the network decisions where R4-R6 passed over R1's pick) so that the
+    share of rule-made decisions can be reported.
 
 Rule_count is that of the network that decided (0 for a brace or standing still).
 """
@@ -85,6 +86,7 @@ class Decision:
     source: str  # "network", "brace" (R3/R4), "stand" (v_d = 0)
     v_d_network: float | None = None  # training speed of the deciding network
     failed_leg: int | None = None  # leg believed failed when deciding (1-based)
+    alternative: bool = False  # a network other than R1's pick decided (R4, R5 or R6 skipped it)
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,7 @@ class GaitPolicy:
         self._fell: dict[tuple[tuple[float, ...], tuple[bool, ...]], int] = {}  # -> decision number
         self._n = 0
 
-        self.counts = {"network": 0, "brace": 0, "stand": 0}
+        self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0}
 
     # -- the decision -------------------------------------------------------------------------
     def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0) -> Decision:
@@ -144,6 +146,7 @@ class GaitPolicy:
             d = self._adaptive(v_d, x, bool(stable), float(dx))
         self._last = (x, d.stance)
         self.counts[d.source] += 1
+        self.counts["alternative"] += d.alternative
         self._n += 1
         return d
 
@@ -188,7 +191,7 @@ class GaitPolicy:
         candidates = self._ranked(group, v)
         if group is not self.healthy:
             candidates += self._ranked(self.healthy, v)
-        for e in candidates:  # R1, then R4's alternatives
+        for i, e in enumerate(candidates):  # R1, then R4's alternatives
             acts = e.network.activations(x)
             if not any(acts):
                 continue  # R5: no rule covers x; the all-legs-up output is no learnt decision
@@ -196,7 +199,7 @@ class GaitPolicy:
             if self.failed_leg is not None:
                 stance = tuple(True if j == self.failed_leg - 1 else s for j, s in enumerate(stance))
             if not self._known_bad((x, stance)) and not self._futile(x, stance):
-                return Decision(stance, e.network.rule_count, "network", e.v_d, self.failed_leg)
+                return Decision(stance, e.network.rule_count, "network", e.v_d, self.failed_leg, i > 0)
         # R4: every network would repeat a fall or a standstill here.  Lift the legs with no
         # travel left (they block any furthering), else brace.
         if unload != ALL_DOWN and not self._known_bad((x, unload)):
