@@ -72,7 +72,15 @@ class BankConfig:
             raise BankBuildError(f"bank speeds repeat: {list(self.speeds)}")
         if self.max_tries < 1 or self.max_steps < 1:
             raise BankBuildError("max_tries and max_steps must be positive")
-        params_for(self.mode)  # unknown mode -> ValueError naming the known ones
+        params = params_for(self.mode)  # unknown mode -> ValueError naming the known ones
+        if params.quantise_input or params.winner_take_all:
+            # The FMU's bank player (policy.py, network.output; the native C controller too) plays a
+            # network as paper mode does; an improved network needs its whole-step input and
+            # winner-take-all decision, which the player does not have yet.  Refuse, do not mis-play.
+            raise BankBuildError(
+                f"mode {self.mode!r} cannot be packed into the FMU bank yet: its networks decide on whole-step "
+                "input with winner-take-all, which the FMU's bank player does not implement; use mode 'paper'"
+            )
 
     def to_dict(self) -> dict:
         d = asdict(self)
