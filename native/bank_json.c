@@ -8,6 +8,7 @@
  * the shortest round-trip reprs Python writes come back as the very same doubles; the decimal point
  * is swapped for the C locale's own first, so a host that called setlocale() cannot change them.
  */
+#include "gait_policy.h"
 #include "learner_defaults.h"
 #include "rbf_network.h"
 
@@ -449,6 +450,38 @@ static int read_params(const JValue *params, const char *where, RbfLearnerParams
     return 0;
 }
 
+/* Optional "failed_leg": 1..6 (bank.py accepts any JSON number equal to one of them, not a bool);
+ * absent or null: a six-legged network. */
+static int read_failed_leg(const JValue *leg, const char *where, RbfNetwork *net, char *err, int es) {
+    net->failed_leg = 0;
+    if (!leg || leg->type == J_NULL) return 0;
+    if (leg->type == J_NUMBER && leg->num == floor(leg->num) && leg->num >= 1.0 && leg->num <= 6.0) {
+        net->failed_leg = (int)leg->num;
+        return 0;
+    }
+    if (leg->type == J_NUMBER) return fail(err, es, "%s: failed_leg must be a leg number 1..6, got %.17g", where, leg->num);
+    if (leg->type == J_STRING) return fail(err, es, "%s: failed_leg must be a leg number 1..6, got '%s'", where, leg->str);
+    if (leg->type == J_TRUE || leg->type == J_FALSE)
+        return fail(err, es, "%s: failed_leg must be a leg number 1..6, got %s", where, leg->type == J_TRUE ? "True" : "False");
+    return fail(err, es, "%s: failed_leg must be a leg number 1..6, got a JSON %s", where, type_name(leg));
+}
+
+/* The bank's "policy" (bank.bank_policy): absent = nearest; any name this C code does not
+ * implement is refused, naming it, rather than played as some other policy. */
+static int read_policy(const JValue *root, const char *path, RbfBank *bank, char *err, int es) {
+    const JValue *policy = j_get(root, "policy");
+    bank->policy = BANK_POLICY_NEAREST;
+    if (!policy) return 0;
+    if (is_string(policy, "nearest")) return 0;
+    if (is_string(policy, "adaptive")) {
+        bank->policy = BANK_POLICY_ADAPTIVE;
+        return 0;
+    }
+    if (policy->type == J_STRING)
+        return fail(err, es, "%s: unknown policy '%s' (known: nearest, adaptive)", path, policy->str);
+    return fail(err, es, "%s: unknown policy (a JSON %s; known: nearest, adaptive)", path, type_name(policy));
+}
+
 static int read_network(const JValue *d, const char *where, RbfNetwork *net, char *err, int es) {
     static const char *required[] = {"v_d", "seed", "steps", "converged", "params", "centres", "weights"};
     const JValue *fmt, *ver, *v_d, *params, *floor, *centres, *weights;
@@ -495,7 +528,7 @@ static int read_network(const JValue *d, const char *where, RbfNetwork *net, cha
     if (!net->centres || !net->weights) return fail(err, es, "%s: out of memory", where);
     if (read_rows(centres, "centre", where, centres->n, net->centres, err, es)) return -1;
     if (read_rows(weights, "weight", where, weights->n, net->weights, err, es)) return -1;
-    return 0;
+    return read_failed_leg(j_get(d, "failed_leg"), where, net, err, es);
 }
 
 static int read_bank(const JValue *root, const char *path, RbfBank *bank, char *err, int es) {
@@ -516,7 +549,7 @@ static int read_bank(const JValue *root, const char *path, RbfBank *bank, char *
         snprintf(where, sizeof where, "%s: networks[%d]", path, i);
         if (read_network(&nets->items[i], where, &bank->networks[i], err, es)) return -1;
     }
-    return 0;
+    return read_policy(root, path, bank, err, es); /* py: after the networks, as bank_from_dict */
 }
 
 /* Learner modes must agree across the bank (one set of learner constants per bank). */
@@ -560,6 +593,8 @@ int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, ch
 
     bank->count = 0;
     bank->networks = NULL;
+    bank->groups = NULL;
+    bank->policy = BANK_POLICY_NEAREST;
     f = fopen(path, "rb");
     if (!f) {
         if (errno == ENOENT) return fail(err, err_size, "weights resource %s is missing (looked for %s)", resource_name, path);
@@ -594,13 +629,17 @@ int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, ch
         free(text);
         return fail(err, err_size, "weights resource %s is corrupt: not valid JSON (%s)", path, p.err);
     }
+    /* The order of the pythonfmu controller's checks: bank, then policy (GaitPolicy), then modes. */
     rc = read_bank(&root, path, bank, bank_err, (int)sizeof bank_err);
+    if (!rc) {
+        sort_by_speed(bank);
+        rc = policy_prepare(bank, bank_err, (int)sizeof bank_err);
+    }
     if (rc) fail(err, err_size, "weights resource is corrupt: %s", bank_err);
     else rc = check_modes(&root, path, err, err_size);
     j_free(&root);
     free(text);
     if (rc) rbf_bank_free(bank);
-    else sort_by_speed(bank);
     return rc;
 }
 
@@ -611,6 +650,8 @@ void rbf_bank_free(RbfBank *bank) {
         free(bank->networks[i].weights);
     }
     free(bank->networks);
+    free(bank->groups);
+    bank->groups = NULL;
     bank->networks = NULL;
     bank->count = 0;
 }

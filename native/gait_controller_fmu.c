@@ -1,10 +1,14 @@
 /* GaitController.fmu in C: the trained bank's RBF networks, and online learning, behind the FMI
  * interface of DESIGN 4, doing what fmu_src/hexgait_controller_fmu.py does.
  *
- * Timing (DESIGN 5): in the doStep that starts at gait boundary k*T the controller reads v_d and
- * leglim_1..6 and decides the strokes p_1..p_6 of gait step k+1: the bank network trained nearest
- * to v_d decides (the slower one on a tie); v_d = 0 means stand still, all legs down.  The strokes
- * show from the end of that doStep on and are held in every other doStep.  At each boundary k > 0
+ * Timing (DESIGN 5): in the doStep that starts at gait boundary k*T the controller reads v_d,
+ * leglim_1..6 and the stable/dx of the step just walked, and decides the strokes p_1..p_6 of gait
+ * step k+1 with the bank's policy (gait_policy.c, the twin of gait_controller/policy.py):
+ * "nearest" (banks without a policy: the network trained nearest to v_d, the slower one on a
+ * tie) or "adaptive" (the bank `hexgait build` makes: rules R1-R6, failed-leg inference, fall
+ * memory); v_d = 0 means stand still, all legs down.  A bank naming any other policy is refused at
+ * fmi2ExitInitializationMode, naming it.  The policy's memory is part of the FMU state.  The
+ * strokes show from the end of that doStep on and are held in every other doStep.  At each boundary k > 0
  * it first shows the Eq. 13 reward of the previous decision, from the stable and dx inputs.
  *
  * learning = true: online reinforcement learning from scratch with rbf_learner.c, the twin of the
@@ -22,6 +26,7 @@
 
 #include "fmu_common.h"
 #include "GaitController_variables.h"
+#include "gait_policy.h"
 #include "rbf_learner.h"
 #include "rbf_network.h"
 
@@ -32,6 +37,7 @@ typedef struct {
     int last_stance[RBF_NUM_LEGS];    /* ... and strokes: the next reward belongs to it (DESIGN 5) */
     int learning;                     /* the learner below is in use */
     RbfLearner learner;
+    PolicyState policy;               /* the bank policy's memory (learning = false) */
 } ControllerState;
 
 const char *const MODEL_ID = MODEL_IDENTIFIER_STR;
@@ -88,6 +94,7 @@ int model_exit_initialization(Instance *inst, char *buf, size_t size) {
     const RbfBank *bank = (const RbfBank *)inst->resources;
     s->has_last = 0;
     s->learning = 0;
+    policy_reset(&s->policy);
     if (s->c.iv[VR_learning]) {
         /* py: GaitLearner(self.params, SeededRandom(seed)), params of the bank's first network */
         const RbfLearnerParams *params = &bank->networks[0].params;
@@ -142,16 +149,19 @@ int model_do_step(Instance *inst, int starts, int ends, long long k, char *buf, 
         s->c.r[VR_reward] = r;
         if (s->learning && s->learner.has_pending) learner_reinforce(&s->learner, r);
     }
-    if (v_d == 0.0) {
+    if (v_d == 0.0 && s->learning) {
         for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = 1; /* stand still: all legs down */
-        rules = s->learning ? s->learner.rule_count : 0;
+        rules = s->learner.rule_count;
     } else if (s->learning) {
         learner_decide(&s->learner, x, out);
         rules = s->learner.rule_count;
     } else {
-        const RbfNetwork *net = &bank->networks[rbf_bank_select(bank, v_d)];
-        rbf_output(net, x, out);
-        rules = net->rule_count;
+        /* py: self.policy.decide(v_d, x, stable, dx); v_d = 0 stands still inside the policy,
+         * which still updates its memory (R2, R4) from the step just walked */
+        PolicyDecision d;
+        policy_decide(bank, &s->policy, v_d, x, s->c.iv[VR_stable], s->c.r[VR_dx], &d);
+        for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = d.stance[j];
+        rules = d.rule_count;
     }
     s->has_last = 1;
     s->last_v_d = v_d;

@@ -3,9 +3,9 @@
 
 #include <math.h>
 
-void rbf_output(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF_NUM_LEGS]) {
+int rbf_output_active(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF_NUM_LEGS]) {
     double sums[RBF_NUM_LEGS] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-    int i, j;
+    int i, j, active = 0;
     for (i = 0; i < net->rule_count; i++) {
         const double *c = net->centres + (long)i * RBF_NUM_LEGS;
         const double *w = net->weights + (long)i * RBF_NUM_LEGS;
@@ -21,20 +21,13 @@ void rbf_output(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF
         /* py: a if a > floor else 0.0, then only rules with a != 0.0 contribute */
         if (!(a > net->activation_floor)) continue;
         if (a == 0.0) continue; /* only possible with a negative floor; Python skips it too */
+        active++;
         for (j = 0; j < RBF_NUM_LEGS; j++) sums[j] += w[j] * a;
     }
     for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = sums[j] > 0.0;
+    return active;
 }
 
-int rbf_bank_select(const RbfBank *bank, double v_d) {
-    int best = 0, i;
-    double best_d = fabs(bank->networks[0].v_d - v_d);
-    for (i = 1; i < bank->count; i++) {
-        double d = fabs(bank->networks[i].v_d - v_d);
-        if (d < best_d) {
-            best = i;
-            best_d = d;
-        }
-    }
-    return best;
+void rbf_output(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF_NUM_LEGS]) {
+    (void)rbf_output_active(net, x, out);
 }

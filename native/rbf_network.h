@@ -26,22 +26,33 @@ typedef struct {
     int rule_count;
     double *centres;         /* rule_count x 6, row-major */
     double *weights;         /* rule_count x 6, row-major: weights[i*6+j] = w_ij */
+    int failed_leg;          /* "failed_leg" of the network file: trained with leg 1..6 failed; 0 = six legs */
 } RbfNetwork;
+
+typedef enum { BANK_POLICY_NEAREST = 0, BANK_POLICY_ADAPTIVE = 1 } BankPolicy;
 
 typedef struct {
     int count;
-    RbfNetwork *networks; /* sorted as in the file (by v_d) */
+    RbfNetwork *networks; /* sorted by v_d (stably, as Python's sorted) */
+    BankPolicy policy;    /* the bank's "policy" (absent: nearest); gait_policy.h */
+    /* Network indices grouped by gait_policy.c's policy_prepare, each group in v_d order: the
+     * six-legged networks first (group 0), then those for failed leg L (group L). */
+    int *groups;
+    int group_start[RBF_NUM_LEGS + 1], group_size[RBF_NUM_LEGS + 1];
 } RbfBank;
 
 /* The commanded configuration for input x (six normalised leglim values): out[j] = 1 for power stroke. */
 void rbf_output(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF_NUM_LEGS]);
 
-/* Index of the network serving speed v_d: the nearest v_d, the first one on a tie. */
-int rbf_bank_select(const RbfBank *bank, double v_d);
+/* As rbf_output, and returns how many rules are active for x (activation above the floor and not
+ * 0.0: py any(net.activations(x)) is this > 0); out as tuple(s > 0.0 for s in leg_sums(acts)). */
+int rbf_output_active(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int out[RBF_NUM_LEGS]);
 
-/* Read a bank JSON file (format "hexgait.bank", as gait_controller/bank.py writes it), sorted by v_d.
- * Returns 0 on success; otherwise fills err with the message the pythonfmu controller gives for the
- * same fault (missing, unreadable, not JSON, not a valid bank), naming the file and the bad value. */
+
+/* Read a bank JSON file (format "hexgait.bank", as gait_controller/bank.py writes it), sorted by v_d, with
+ * its policy and failed_leg fields, grouped for the policy (policy_prepare).  Returns 0 on success; otherwise fills err with the message the pythonfmu controller gives for the
+ * same fault (missing, unreadable, not JSON, not a valid bank, a policy it cannot
+ * play, e.g. one the native code does not know), naming the file and the bad value. */
 int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, char *err, int err_size);
 void rbf_bank_free(RbfBank *bank);
 

@@ -1,0 +1,269 @@
+/* See gait_policy.h.  Each function names the policy.py code it repeats ("py:"). */
+#include "gait_policy.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- the bank's groups (GaitPolicy.__init__) ------------------------------------------------ */
+
+int policy_prepare(RbfBank *bank, char *err, int err_size) {
+    int i, leg, k = 0;
+    bank->groups = (int *)malloc(sizeof(int) * (size_t)(bank->count > 0 ? bank->count : 1));
+    if (!bank->groups) {
+        snprintf(err, (size_t)err_size, "out of memory while grouping the bank");
+        return -1;
+    }
+    /* py: healthy = sorted(e for e in entries if e.failed_leg is None, key=v_d); the bank is
+     * sorted stably by v_d already, so filtering keeps Python's order.  Same for each failed leg. */
+    for (leg = 0; leg <= RBF_NUM_LEGS; leg++) {
+        bank->group_start[leg] = k;
+        for (i = 0; i < bank->count; i++)
+            if (bank->networks[i].failed_leg == leg) bank->groups[k++] = i;
+        bank->group_size[leg] = k - bank->group_start[leg];
+    }
+    if (bank->group_size[0] == 0) {
+        snprintf(err, (size_t)err_size, "the bank holds no network for six working legs");
+        return -1;
+    }
+    if (bank->policy == BANK_POLICY_NEAREST) {
+        /* py: the first failed-leg network in file order (records sorted by v_d) is named */
+        for (i = 0; i < bank->count; i++) {
+            if (bank->networks[i].failed_leg) {
+                snprintf(err, (size_t)err_size, "the bank holds a network for failed leg %d but policy 'nearest' cannot use it",
+                         bank->networks[i].failed_leg);
+                return -1;
+            }
+        }
+    }
+    return 0;
+}
+
+void policy_reset(PolicyState *s) { memset(s, 0, sizeof *s); }
+
+/* ---- R4's memory (GaitPolicy._fell, a dict in insertion order) ------------------------------ */
+
+static int same_item(const PolicyItem *it, const double x[RBF_NUM_LEGS], const int cmd[RBF_NUM_LEGS]) {
+    int j;
+    for (j = 0; j < RBF_NUM_LEGS; j++)
+        if (!(it->x[j] == x[j]) || (it->command[j] != 0) != (cmd[j] != 0)) return 0;
+    return 1;
+}
+
+static PolicyItem *find_item(PolicyState *s, const double x[RBF_NUM_LEGS], const int cmd[RBF_NUM_LEGS]) {
+    int i;
+    for (i = 0; i < s->fell_count; i++)
+        if (same_item(&s->fell[i], x, cmd)) return &s->fell[i];
+    return NULL;
+}
+
+/* py: _remember: _fell[item] = _n (an existing key keeps its place); over FALL_MEMORY, drop the
+ * first key with the smallest decision number (min() returns the first minimum). */
+static void remember(PolicyState *s, const double x[RBF_NUM_LEGS], const int cmd[RBF_NUM_LEGS]) {
+    PolicyItem *it = find_item(s, x, cmd);
+    int j;
+    if (!it) {
+        it = &s->fell[s->fell_count++];
+        for (j = 0; j < RBF_NUM_LEGS; j++) {
+            it->x[j] = x[j];
+            it->command[j] = cmd[j] != 0;
+        }
+    }
+    it->at = s->decisions;
+    if (s->fell_count > POLICY_FALL_MEMORY) {
+        int oldest = 0, i;
+        for (i = 1; i < s->fell_count; i++)
+            if (s->fell[i].at < s->fell[oldest].at) oldest = i;
+        memmove(&s->fell[oldest], &s->fell[oldest + 1], sizeof(PolicyItem) * (size_t)(s->fell_count - oldest - 1));
+        s->fell_count--;
+    }
+}
+
+/* py: _known_bad */
+static int known_bad(PolicyState *s, const double x[RBF_NUM_LEGS], const int cmd[RBF_NUM_LEGS]) {
+    const PolicyItem *it = find_item(s, x, cmd);
+    return it != NULL && s->decisions - it->at <= POLICY_FORGET_AFTER;
+}
+
+/* ---- the rules ------------------------------------------------------------------------------ */
+
+/* py: _futile (R6): no working leg down on one side. */
+static int futile(const PolicyState *s, const int stance[RBF_NUM_LEGS]) {
+    int ok[RBF_NUM_LEGS], j;
+    for (j = 0; j < RBF_NUM_LEGS; j++) ok[j] = stance[j] && j + 1 != s->failed_leg;
+    return !(ok[0] || ok[1] || ok[2]) || !(ok[3] || ok[4] || ok[5]);
+}
+
+/* py: _update_failure (R2), after a stable step with dx > 0 that followed command last_command. */
+static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
+    int j;
+    for (j = 0; j < RBF_NUM_LEGS; j++) {
+        if (!s->last_command[j]) continue;
+        if (x[j] >= 1.0) {
+            if (s->failed_leg == 0) s->failed_leg = j + 1;
+        } else if (s->failed_leg == j + 1) {
+            s->failed_leg = 0; /* it bore load: repaired */
+        }
+    }
+}
+
+/* Python's tuple order of the keys (abs(v_d - v), v_d): a before b? */
+static int key_less(double da, double va, double db, double vb) {
+    if (da != db) return da < db;
+    return va < vb;
+}
+
+/* py: _ranked: R1's pick first (slowest speed >= v - SPEED_EPS, else the fastest), then the rest
+ * of the group sorted stably by (abs(v_d - v), v_d).  Appends to out, returns the new length. */
+static int ranked(const RbfBank *bank, int group, double v, int *out, int n) {
+    const int *g = bank->groups + bank->group_start[group];
+    int size = bank->group_size[group], first = g[size - 1], i, start = n;
+    for (i = 0; i < size; i++) {
+        if (bank->networks[g[i]].v_d >= v - POLICY_SPEED_EPS) {
+            first = g[i];
+            break;
+        }
+    }
+    out[n++] = first;
+    for (i = 0; i < size; i++) {
+        int e = g[i], p;
+        double de, ve = bank->networks[e].v_d;
+        if (e == first) continue;
+        de = fabs(ve - v);
+        /* stable insertion: move past every element whose key is not greater than e's */
+        p = n;
+        while (p > start + 1) {
+            const RbfNetwork *q = &bank->networks[out[p - 1]];
+            if (!key_less(de, ve, fabs(q->v_d - v), q->v_d)) break;
+            out[p] = out[p - 1];
+            p--;
+        }
+        out[p] = e;
+        n++;
+    }
+    return n;
+}
+
+static void set_decision(PolicyDecision *d, const int stance[RBF_NUM_LEGS], int rule_count, int source, int network, int failed_leg,
+                         int alternative) {
+    int j;
+    for (j = 0; j < RBF_NUM_LEGS; j++) d->stance[j] = stance[j] != 0;
+    d->rule_count = rule_count;
+    d->source = source;
+    d->network = network;
+    d->failed_leg = failed_leg;
+    d->alternative = alternative;
+}
+
+static const int ALL_DOWN[RBF_NUM_LEGS] = {1, 1, 1, 1, 1, 1};
+
+static int all_down(const int stance[RBF_NUM_LEGS]) {
+    int j;
+    for (j = 0; j < RBF_NUM_LEGS; j++)
+        if (!stance[j]) return 0;
+    return 1;
+}
+
+/* py: _nearest */
+static void decide_nearest(const RbfBank *bank, double v_d, const double x[RBF_NUM_LEGS], PolicyDecision *d) {
+    const int *g = bank->groups + bank->group_start[0];
+    int best = g[0], i, out[RBF_NUM_LEGS];
+    if (v_d == 0.0) {
+        set_decision(d, ALL_DOWN, 0, SOURCE_STAND, -1, 0, 0);
+        return;
+    }
+    /* py: min(healthy, key=(abs(e.v_d - v_d), e.v_d)): the first minimum */
+    for (i = 1; i < bank->group_size[0]; i++) {
+        const RbfNetwork *e = &bank->networks[g[i]], *b = &bank->networks[best];
+        if (key_less(fabs(e->v_d - v_d), e->v_d, fabs(b->v_d - v_d), b->v_d)) best = g[i];
+    }
+    rbf_output(&bank->networks[best], x, out);
+    set_decision(d, out, bank->networks[best].rule_count, SOURCE_NETWORK, best, 0, 0);
+}
+
+/* py: _adaptive */
+static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
+                            PolicyDecision *d) {
+    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, group, n = 0, i;
+    int *candidates;
+    int stack_candidates[64];
+    double v;
+    if (s->has_last) {
+        if (stable && dx > 0.0) update_failure(s, x);
+        if (!stable) {
+            fell = 1;
+            remember(s, s->last_x, s->last_command);
+        } else if (dx == 0.0 && v_d > 0.0) {
+            int same = 1;
+            for (j = 0; j < RBF_NUM_LEGS; j++)
+                if (!(x[j] == s->last_x[j])) same = 0;
+            if (same) {
+                /* R4 also for standing stuck: it would be repeated for ever, like a fall */
+                remember(s, s->last_x, s->last_command);
+                stuck = 1;
+            }
+        }
+    }
+    if (v_d == 0.0) {
+        set_decision(d, ALL_DOWN, 0, SOURCE_STAND, -1, s->failed_leg, 0);
+        return;
+    }
+    if (fell) { /* R3 */
+        set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
+        return;
+    }
+    for (j = 0; j < RBF_NUM_LEGS; j++) unload[j] = x[j] > 0.0;
+    if (stuck && !all_down(unload) && !known_bad(s, x, unload)) {
+        set_decision(d, unload, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
+        return;
+    }
+    /* py: group = for_failure.get(failed_leg, healthy); v capped at the group's fastest speed */
+    group = s->failed_leg != 0 && bank->group_size[s->failed_leg] > 0 ? s->failed_leg : 0;
+    v = v_d;
+    if (group != 0) {
+        double top = bank->networks[bank->groups[bank->group_start[group] + bank->group_size[group] - 1]].v_d;
+        v = top < v_d ? top : v_d; /* py: min(v_d, top) returns v_d unless top < v_d */
+    }
+    candidates = bank->count <= 64 ? stack_candidates : (int *)malloc(sizeof(int) * (size_t)bank->count);
+    if (!candidates) { /* cannot happen with any real bank; brace rather than guess */
+        set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
+        return;
+    }
+    n = ranked(bank, group, v, candidates, 0);
+    if (group != 0) n = ranked(bank, 0, v, candidates, n);
+    for (i = 0; i < n; i++) { /* R1, then R4's alternatives */
+        const RbfNetwork *e = &bank->networks[candidates[i]];
+        int stance[RBF_NUM_LEGS];
+        if (rbf_output_active(e, x, stance) == 0) continue; /* R5: no rule covers x */
+        if (s->failed_leg != 0) stance[s->failed_leg - 1] = 1;
+        if (!known_bad(s, x, stance) && !futile(s, stance)) {
+            set_decision(d, stance, e->rule_count, SOURCE_NETWORK, candidates[i], s->failed_leg, i > 0);
+            if (candidates != stack_candidates) free(candidates);
+            return;
+        }
+    }
+    if (candidates != stack_candidates) free(candidates);
+    /* R4: every network would repeat a fall or a standstill here: unload, else brace */
+    if (!all_down(unload) && !known_bad(s, x, unload)) {
+        set_decision(d, unload, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
+        return;
+    }
+    set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
+}
+
+void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
+                   PolicyDecision *d) {
+    int j;
+    if (bank->policy == BANK_POLICY_NEAREST) decide_nearest(bank, v_d, x, d);
+    else decide_adaptive(bank, s, v_d, x, stable != 0, dx, d);
+    /* py: self._last = (x, d.stance); counts; _n += 1 */
+    s->has_last = 1;
+    for (j = 0; j < RBF_NUM_LEGS; j++) {
+        s->last_x[j] = x[j];
+        s->last_command[j] = d->stance[j];
+    }
+    s->counts[d->source]++;
+    s->counts[SOURCE_ALTERNATIVE] += d->alternative;
+    s->decisions++;
+}

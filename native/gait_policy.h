@@ -1,0 +1,65 @@
+/* Which bank network decides, step by step: the twin of gait_controller/policy.py (GaitPolicy).
+ *
+ * Two policies, named by the bank's "policy" key (bank_json.c reads it; absent = "nearest"):
+ *   nearest   the network trained nearest to v_d decides (ties: the slower); v_d = 0 stands still.
+ *   adaptive  rules R1-R6 of policy.py: speed pick (R1), failed-leg inference from the inputs (R2),
+ *             brace after a fall (R3), no known fall or standstill twice (R4), no output where
+ *             nothing was learnt (R5), never a side without support (R6).
+ * Same float comparisons, same tie rules and the same iteration order as the Python module, so
+ * both controllers make the same decision at every step (tests/test_native_policy.py).
+ *
+ * The policy's memory (believed failed leg, last input and command, remembered falls, decision
+ * count) is a plain struct without pointers, held inside the FMU state: fmi2GetFMUstate and the
+ * serialised state carry it by copying bytes.
+ */
+#ifndef HEXGAIT_GAIT_POLICY_H
+#define HEXGAIT_GAIT_POLICY_H
+
+#include "rbf_network.h"
+
+#define POLICY_FALL_MEMORY 64   /* policy.FALL_MEMORY */
+#define POLICY_FORGET_AFTER 40  /* policy.FORGET_AFTER */
+#define POLICY_SPEED_EPS 1e-12  /* policy.SPEED_EPS */
+
+/* Decision sources, in the order of GaitPolicy.counts. */
+enum { SOURCE_NETWORK = 0, SOURCE_BRACE = 1, SOURCE_STAND = 2, SOURCE_ALTERNATIVE = 3, SOURCE_COUNTS = 4 };
+
+/* One remembered (leg positions, command) pair and the decision number it was remembered at. */
+typedef struct {
+    double x[RBF_NUM_LEGS];
+    int command[RBF_NUM_LEGS];
+    long long at;
+} PolicyItem;
+
+typedef struct {
+    int failed_leg;                      /* believed failed leg 1..6, 0 = none */
+    int has_last;                        /* last decision's (x, command) below are set */
+    double last_x[RBF_NUM_LEGS];
+    int last_command[RBF_NUM_LEGS];
+    int fell_count;                      /* entries of fell[] in use, in insertion order (dict order) */
+    PolicyItem fell[POLICY_FALL_MEMORY + 1];
+    long long decisions;                 /* GaitPolicy._n */
+    long long counts[SOURCE_COUNTS];     /* network, brace, stand, alternative */
+} PolicyState;
+
+typedef struct {
+    int stance[RBF_NUM_LEGS];
+    int rule_count;
+    int source;       /* SOURCE_NETWORK, SOURCE_BRACE or SOURCE_STAND */
+    int network;      /* index into bank->networks of the deciding network, -1 for none */
+    int failed_leg;   /* believed failed leg when deciding, 0 = none */
+    int alternative;  /* a network other than R1's pick decided */
+} PolicyDecision;
+
+/* Check the bank can be played with its policy and group its networks (healthy, per failed leg),
+ * as GaitPolicy.__init__ does.  bank must already be sorted by v_d (stably).  0, or -1 with the
+ * PolicyError text in err. */
+int policy_prepare(RbfBank *bank, char *err, int err_size);
+
+void policy_reset(PolicyState *s);
+
+/* GaitPolicy.decide(v_d, x, stable, dx). */
+void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
+                   PolicyDecision *d);
+
+#endif
