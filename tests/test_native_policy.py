@@ -49,20 +49,21 @@ def _run(paths, sc):
 
 @pytest.mark.parametrize("name", ISSUE5)
 def test_issue5_scenario_native_equals_pythonfmu_stroke_for_stroke(build, name):
-    """Every per-step record (strokes, rule_count, plant outputs, x to the bit) is the same."""
+    """Every per-step record (strokes, rule_count, reward, plant outputs, x to the bit) is the same.
+    (Measured when this was written: the previous native controller, nearest network among all,
+    differed from pythonfmu in 7 of these 8 scenarios, from step 1 in leg-failure-1, -3, -4, -6.)"""
     assert build["bank"].policy == "adaptive"
     sc = load_scenario(library_dir() / f"{name}.toml")
     py = _run(build["py"], sc)
     nat = _run(build["native"], sc)
     assert len(nat.steps) == len(py.steps) == sc.steps
     for a, b in zip(nat.steps, py.steps):
-        assert a.to_message() == b.to_message(), f"{name}: gait step {a.step} differs"
+        assert a == b and a.to_message() == b.to_message(), f"{name}: gait step {a.step} differs"
         assert a.x.hex() == b.x.hex() and [v.hex() for v in a.leglim] == [v.hex() for v in b.leglim]
     assert [(c.name, c.ok) for c in nat.checks] == [(c.name, c.ok) for c in py.checks]
     if name.startswith("leg-failure-"):
         # Teeth: the policy's own decisions show: a brace (rule_count 0 while v_d > 0) or a
-        # network trained for the failed leg.  The old native controller (nearest network among
-        # all) never braced while walking.
+        # network trained for the failed leg.
         leg = int(name.rsplit("-", 1)[1])
         failed = {r.network.rule_count for r in build["bank"] if r.failed_leg == leg}
         assert any(s.rule_count == 0 and s.v_d > 0 for s in nat.steps) or failed & {s.rule_count for s in nat.steps}
