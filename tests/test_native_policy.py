@@ -73,14 +73,14 @@ def _random_inputs(rng: random.Random, n: int) -> list[tuple]:
     """Inputs that exercise every rule: repeated leg positions (R4 hits), falls, standstills with
     unchanged legs, full-travel legs after stable steps (R2 failure and repair), v_d = 0."""
     grid = [0.0, 0.1, 0.25, 0.4, 0.5, 0.6, 0.75, 0.9, 1.0]
-    pool = [[rng.choice(grid) for _ in LEGS] for _ in range(150)]
+    pool = [[rng.choice(grid) for _ in LEGS] for _ in range(40)]
     speeds = [0.0, 0.05, 0.2, 0.33, 0.45, 0.5, 0.6, 0.8, 0.9, 1.0]
     out, x = [], pool[0]
     for _ in range(n):
         r = rng.random()
         if r < 0.15:
             pass  # the same legs again (a fall or a standstill leaves them unchanged)
-        elif r < 0.6:
+        elif r < 0.75:
             x = rng.choice(pool)
         else:
             x = [rng.random() if rng.random() < 0.7 else 1.0 for _ in LEGS]
@@ -94,7 +94,8 @@ def _random_inputs(rng: random.Random, n: int) -> list[tuple]:
 def test_native_policy_equals_policy_py_decision_for_decision(build, tmp_path):
     """3000 synthetic boundaries, far more falls, repeats and failures than a scenario: the native
     controller's strokes and rule_count equal GaitPolicy.decide's at each one (R1-R6, FALL_MEMORY
-    eviction and FORGET_AFTER included)."""
+    eviction and FORGET_AFTER included).  The 40 repeated leg positions make R4 meet remembered
+    pairs at every age: FORGET_AFTER = 39 or 41 in the C code fails this test (checked)."""
     path = build_native_fmu(CONTROLLER, tmp_path, build["bank_path"])
     records = sorted(build["bank"], key=lambda r: r.v_d)
     policy = GaitPolicy(records, "adaptive")
