@@ -253,31 +253,36 @@ def fmus_stale(build_dir: str | Path, bank_path: Path | None = None) -> list[str
     return reasons
 
 
+def default_bank(build_dir: str | Path, progress: bool = True):
+    """The bank ``hexgait build --out BUILD_DIR`` packs by default (the adaptive bank of
+    :mod:`gait_controller.bankbuild_adapt`), trained or read from ``BUILD_DIR/cache``."""
+    from gait_controller.bankbuild_adapt import build_adaptive_bank
+
+    return build_adaptive_bank(None, Path(build_dir) / "cache", progress=progress)
+
+
 def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = False) -> list[str]:
     """Build both FMUs (training the bank first, or reusing its cache) if missing or stale.
 
-    Uses the same functions as ``hexgait build --out BUILD_DIR`` with its defaults (the adaptive
-    bank of :mod:`gait_controller.bankbuild_adapt`).  Returns the
-    reasons it built (empty: nothing to do).
+    Uses the same functions as ``hexgait build --out BUILD_DIR`` with its defaults
+    (:func:`default_bank`).  Returns the reasons it built (empty: nothing to do).
     """
     from fmu_src.packaging import build_fmus
-    from gait_controller.bankbuild_adapt import build_adaptive_bank as build_bank
 
     build_dir = Path(build_dir)
     reasons = fmus_stale(build_dir)
+    bank = None
     if not reasons:
         # Also stale if the bank's cache key changed (learner or plant code edited): the bank
         # build below then trains anew; a cache hit costs a file read.
-        bank = build_bank(None, build_dir / "cache", progress=progress)
+        bank = default_bank(build_dir, progress)
         reasons = fmus_stale(build_dir, bank.path)
         if not reasons:
             return []
-    else:
-        bank = None
     if announce:
         print(f"building the FMUs in {build_dir}: {'; '.join(reasons)}", file=sys.stderr, flush=True)
     if bank is None:
-        bank = build_bank(None, build_dir / "cache", progress=progress)
+        bank = default_bank(build_dir, progress)
     build_fmus(build_dir, bank.path)
     return reasons
 
@@ -297,12 +302,12 @@ def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | P
     except (PackagingError, BankBuildError, OSError) as e:
         raise SetupError(f"cannot build the FMUs in {build_dir}: {e}") from e
     if native:
-        from gait_controller.bankbuild import BankConfig, build_bank
         from gait_controller.nativebuild import NativeBuildError, ensure_native
 
         build_dir = Path(build_dir) / "native"
         try:
-            ensure_native(build_dir, build_bank(BankConfig(), build_dir.parent / "cache", progress=progress).path)
+            # The same bank as the pythonfmu FMUs just built, so both builds play the same networks.
+            ensure_native(build_dir, default_bank(build_dir.parent, progress).path)
         except (NativeBuildError, BankBuildError, OSError) as e:
             raise SetupError(f"cannot build the native FMUs in {build_dir}: {e}") from e
     try:
@@ -618,14 +623,13 @@ def bench_scenario(seeds: int = 4, build_dir: str | Path = "build", scenario: st
     import tempfile
 
     from gait_controller.bank import load_bank
-    from gait_controller.bankbuild_adapt import build_adaptive_bank
 
     from .scenario import load_scenario, resolve_scenario_path
 
     sc = load_scenario(resolve_scenario_path(scenario))
     build_dir = Path(build_dir)
     ensure_fmus(build_dir, progress=False)
-    bank = load_bank(build_adaptive_bank(None, build_dir / "cache", progress=False).path)
+    bank = load_bank(default_bank(build_dir, progress=False).path)
 
     def best(make, out_dir: Path | None) -> float:
         times = []

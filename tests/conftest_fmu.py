@@ -32,6 +32,31 @@ def build_test_fmus(base: Path) -> dict[str, Path]:
     return dict(_BUILT)
 
 
+_ADAPTIVE: dict[str, Path] = {}
+
+
+def adaptive_bank_cache(tmp_path_factory) -> Path:
+    """The default (adaptive) bank of `hexgait build`, trained once per test process (about a
+    minute); returns its cache folder.  Copied to BUILD_DIR/cache it makes ensure_fmus(BUILD_DIR)
+    a cache hit, so the modules that build the default FMUs share one training."""
+    if "cache" not in _ADAPTIVE:
+        from scenarios.runner import default_bank
+
+        base = tmp_path_factory.mktemp("adaptive_bank")
+        default_bank(base, progress=False)
+        _ADAPTIVE["cache"] = base / "cache"
+    return _ADAPTIVE["cache"]
+
+
+def default_build_dir(tmp_path_factory, name: str) -> Path:
+    """A fresh build folder whose cache already holds the default bank."""
+    import shutil
+
+    d = tmp_path_factory.mktemp(name)
+    shutil.copytree(adaptive_bank_cache(tmp_path_factory), d / "cache")
+    return d
+
+
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> dict[str, Path]:
     return build_test_fmus(tmp_path_factory.mktemp("fmus"))

@@ -23,7 +23,9 @@ ISSUE5 = ["speed-steps", "speed-continuous-ramp", "speed-ramp"] + [f"leg-failure
 
 @pytest.fixture(scope="module")
 def build(tmp_path_factory):
-    d = tmp_path_factory.mktemp("adaptive_build")
+    from conftest_fmu import default_build_dir
+
+    d = default_build_dir(tmp_path_factory, "adaptive_build")
     ensure_fmus(d, progress=False)
     (bank,) = (d / "cache").glob("bank-*.json")
     return d, load_bank(bank)

@@ -35,8 +35,9 @@ ISSUE5 = ["speed-steps", "speed-continuous-ramp"] + [f"leg-failure-{i}" for i in
 @pytest.fixture(scope="module")
 def build(tmp_path_factory):
     d = tmp_path_factory.mktemp("native_policy")
-    shared = ROOT / "build" / "cache"
-    bank = build_adaptive_bank(None, shared if shared.is_dir() else d / "cache", progress=False)
+    from conftest_fmu import adaptive_bank_cache
+
+    bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
     py = build_fmus(d / "py", bank.path)
     nat = build_native(d / "native", bank.path)
     return {"py": py, "native": nat, "bank": load_bank(bank.path), "bank_path": bank.path}
@@ -196,3 +197,21 @@ def test_a_bank_the_native_policy_cannot_play_is_refused_naming_why(build, tmp_p
     assert e.value.status == 3 and "fmi2ExitInitializationMode" in msg
     assert "weights resource is corrupt: " in msg and text in msg, msg
     assert _python_refusal(data) in msg, msg
+
+
+def test_hexgait_run_native_plays_the_same_bank_as_the_default_run(tmp_path_factory):
+    """`hexgait run --native` builds the native FMUs from the default (adaptive) bank, the one the
+    pythonfmu FMUs carry: the same scenario gives the same steps either way."""
+    from conftest_fmu import default_build_dir
+
+    from scenarios.runner import run_with_fmus
+
+    d = default_build_dir(tmp_path_factory, "run_native")
+    sc = load_scenario(library_dir() / "leg-failure-1.toml")
+    py = run_with_fmus(sc, None, d, progress=False)
+    nat = run_with_fmus(sc, None, d, progress=False, native=True)
+    assert py.ok and nat.ok
+    assert (d / "native" / "GaitController.fmu").is_file()
+    assert [json.dumps(s.__dict__, sort_keys=True, default=list) for s in nat.steps] == [
+        json.dumps(s.__dict__, sort_keys=True, default=list) for s in py.steps
+    ]

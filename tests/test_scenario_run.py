@@ -26,7 +26,9 @@ from scenarios.scenario import library_dir, load_scenario, loads_scenario
 
 @pytest.fixture(scope="module")
 def build(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("build")
+    from conftest_fmu import default_build_dir
+
+    d = default_build_dir(tmp_path_factory, "build")
     reasons = ensure_fmus(d, progress=False)
     assert any("missing" in r for r in reasons)
     return d
