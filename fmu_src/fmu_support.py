@@ -389,3 +389,31 @@ def state_from_bytes(data: bytes) -> Any:
         return json.loads(bytes(data).decode("utf-8"))
     except Exception as e:  # noqa: BLE001
         return {"corrupt_state": f"{type(e).__name__}: {e}"}
+
+
+class GuardedVariableAccess:
+    """FMI get/set of variables through ``self.core`` (a :class:`SlaveCore`), for both slaves.
+
+    pythonfmu turns any exception into fmi2Fatal; SlaveCore logs a bad access and answers with a
+    default instead.  Mixed in before Fmi2Slave: ``class X(GuardedVariableAccess, Fmi2Slave)``.
+    """
+
+    core: "SlaveCore"
+
+    def get_real(self, vrs):
+        return self.core.get_values(vrs, Real, float, 0.0)
+
+    def get_integer(self, vrs):
+        return self.core.get_values(vrs, Integer, int, 0)
+
+    def get_boolean(self, vrs):
+        return self.core.get_values(vrs, Boolean, bool, False)
+
+    def set_real(self, vrs, values):
+        self.core.set_values(vrs, values, Real)
+
+    def set_integer(self, vrs, values):
+        self.core.set_values(vrs, values, Integer)
+
+    def set_boolean(self, vrs, values):
+        self.core.set_values(vrs, values, Boolean)

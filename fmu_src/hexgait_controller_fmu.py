@@ -25,14 +25,12 @@ from __future__ import annotations
 
 import os
 
-from pythonfmu import Boolean as _Boolean
 from pythonfmu import Fmi2Slave
-from pythonfmu import Integer as _Integer
-from pythonfmu import Real as _Real
 from pythonfmu.default_experiment import DefaultExperiment
 
 from hexgait_gc_runtime.bank import BankError, bank_from_dict, bank_policy
 from hexgait_gc_runtime.fmu_support import (
+    GuardedVariableAccess,
     STEPPING,
     TERMINATED,
     GaitClock,
@@ -102,7 +100,7 @@ def load_bank_resource(resources: str | None):
     return policy, None
 
 
-class GaitController(Fmi2Slave):
+class GaitController(GuardedVariableAccess, Fmi2Slave):
     """RBF-network gait generator with optional online learning.  Variables: ``CONTROLLER_TABLE``."""
 
     author = "hexgait"
@@ -199,25 +197,6 @@ class GaitController(Fmi2Slave):
             core.set_output(f"p_{i}", bool(s))
         core.set_output("rule_count", rules)
         core.set_output("decisions", k + 1)
-
-    # -- variable access without exceptions (pythonfmu turns any exception into fmi2Fatal) ------------
-    def get_real(self, vrs):
-        return self.core.get_values(vrs, _Real, float, 0.0)
-
-    def get_integer(self, vrs):
-        return self.core.get_values(vrs, _Integer, int, 0)
-
-    def get_boolean(self, vrs):
-        return self.core.get_values(vrs, _Boolean, bool, False)
-
-    def set_real(self, vrs, values):
-        self.core.set_values(vrs, values, _Real)
-
-    def set_integer(self, vrs, values):
-        self.core.set_values(vrs, values, _Integer)
-
-    def set_boolean(self, vrs, values):
-        self.core.set_values(vrs, values, _Boolean)
 
     # -- FMU state: network, RNG, phase, counters, pending decision, as plain JSON ---------------------
     def _get_fmu_state(self):

@@ -11,13 +11,11 @@ that doStep.  Every other doStep holds the outputs.  The step size h must divide
 
 from __future__ import annotations
 
-from pythonfmu import Boolean as _Boolean
 from pythonfmu import Fmi2Slave
-from pythonfmu import Integer as _Integer
-from pythonfmu import Real as _Real
 from pythonfmu.default_experiment import DefaultExperiment
 
 from hexgait_plant_runtime.fmu_support import (
+    GuardedVariableAccess,
     STEPPING,
     TERMINATED,
     GaitClock,
@@ -57,7 +55,7 @@ PLANT_TABLE: list[VarSpec] = (
 )
 
 
-class HexapodPlant(Fmi2Slave):
+class HexapodPlant(GuardedVariableAccess, Fmi2Slave):
     """Six-legged robot, one gait step per gait period.  Variables: ``PLANT_TABLE``."""
 
     author = "hexgait"
@@ -135,25 +133,6 @@ class HexapodPlant(Fmi2Slave):
         core.set_output("lim_l", res.lim_l)
         core.set_output("legs_down", sum(plant.stance))
         core.set_output("sply", res.sply)
-
-    # -- variable access without exceptions (pythonfmu turns any exception into fmi2Fatal) ------------
-    def get_real(self, vrs):
-        return self.core.get_values(vrs, _Real, float, 0.0)
-
-    def get_integer(self, vrs):
-        return self.core.get_values(vrs, _Integer, int, 0)
-
-    def get_boolean(self, vrs):
-        return self.core.get_values(vrs, _Boolean, bool, False)
-
-    def set_real(self, vrs, values):
-        self.core.set_values(vrs, values, _Real)
-
-    def set_integer(self, vrs, values):
-        self.core.set_values(vrs, values, _Integer)
-
-    def set_boolean(self, vrs, values):
-        self.core.set_values(vrs, values, _Boolean)
 
     # -- FMU state: everything, as plain JSON ----------------------------------------------------------
     def _get_fmu_state(self):
