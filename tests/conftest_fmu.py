@@ -149,3 +149,34 @@ def run_libcosim(fmus: dict[str, Path], v_d: float, gait_steps: int, per_gait: i
     proc = subprocess.run([sys.executable, "-c", LIBCOSIM_SCRIPT, json.dumps(args)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, f"libcosim run failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def state_roundtrip_after_leg_failure(paths: dict[str, Path], v_d: float = 0.33, leg: int = 1) -> list[dict]:
+    """Walk 100 gait steps, fail `leg`, walk 4 (a fall must follow), save the pair's FMU states, walk 60;
+    then restore and walk 60 again, and deserialise into a fresh pair and walk 60: both must equal
+    the first 60.  Returns those 60 steps (the policy's memory is what such a state must carry)."""
+    pair = Pair(paths, {}, v_d=v_d)
+    fresh = None
+    try:
+        pair.step(100)
+        pair.p.set({f"leg_ok_{leg}": False})
+        recovery = pair.step(4)
+        assert any(not s["plant"]["stable"] for s in recovery), "the failure should have caused a fall by now"
+        cs, ps = pair.c.get_state(), pair.p.get_state()
+        blobs = pair.c.serialize_state(cs), pair.p.serialize_state(ps)
+        n = pair.n
+        after = pair.step(60)
+        pair.c.set_state(cs)
+        pair.p.set_state(ps)
+        pair.n = n
+        assert pair.step(60) == after
+        fresh = Pair(paths, {}, v_d=v_d, names=("c2", "p2"))
+        fresh.c.set_state(fresh.c.deserialize_state(blobs[0]))
+        fresh.p.set_state(fresh.p.deserialize_state(blobs[1]))
+        fresh.n = n
+        assert fresh.step(60) == after
+        return after
+    finally:
+        pair.close()
+        if fresh is not None:
+            fresh.close()

@@ -144,37 +144,14 @@ def test_settle_within_counts_the_steps_after_each_change():
 def test_fmu_state_holds_the_policy_memory_mid_recovery(build):
     """FMU get/set/serialize state carries the policy's hidden state (believed failed leg, known
     falls): saved right after leg 1 failed, the runs after restore equal the run after the save."""
-    from conftest_fmu import Pair
+    from conftest_fmu import state_roundtrip_after_leg_failure
 
     d, bank = build
     paths = {"GaitController": d / "GaitController.fmu", "HexapodPlant": d / "HexapodPlant.fmu"}
-    pair = Pair(paths, {}, v_d=0.33)
-    fresh = None
-    try:
-        pair.step(100)
-        pair.p.set({"leg_ok_1": False})
-        recovery = pair.step(4)
-        assert any(not s["plant"]["stable"] for s in recovery), "the failure should have caused a fall by now"
-        cs, ps = pair.c.get_state(), pair.p.get_state()
-        blobs = pair.c.serialize_state(cs), pair.p.serialize_state(ps)
-        n = pair.n
-        a = pair.step(60)
-        pair.c.set_state(cs)
-        pair.p.set_state(ps)
-        pair.n = n
-        assert pair.step(60) == a
-        fresh = Pair(paths, {}, v_d=0.33, names=("c2", "p2"))
-        fresh.c.set_state(fresh.c.deserialize_state(blobs[0]))
-        fresh.p.set_state(fresh.p.deserialize_state(blobs[1]))
-        fresh.n = n
-        assert fresh.step(60) == a
-        # Teeth: after the restore the network serving leg 1 decides (the policy's belief was
-        # restored); a policy that had lost it would play the six-legged network R1 picks.
-        leg1 = next(r for r in bank if r.failed_leg == 1).network.rule_count
-        six = next(r for r in bank if r.failed_leg is None and r.v_d >= 0.33).network.rule_count
-        counts = {s["controller"]["rule_count"] for s in a}
-        assert leg1 in counts and (leg1 == six or six not in counts), (leg1, six, counts)
-    finally:
-        pair.close()
-        if fresh is not None:
-            fresh.close()
+    a = state_roundtrip_after_leg_failure(paths, v_d=0.33, leg=1)
+    # Teeth: after the restore the network serving leg 1 decides (the policy's belief was
+    # restored); a policy that had lost it would play the six-legged network R1 picks.
+    leg1 = next(r for r in bank if r.failed_leg == 1).network.rule_count
+    six = next(r for r in bank if r.failed_leg is None and r.v_d >= 0.33).network.rule_count
+    counts = {s["controller"]["rule_count"] for s in a}
+    assert leg1 in counts and (leg1 == six or six not in counts), (leg1, six, counts)

@@ -16,7 +16,7 @@ import random
 from pathlib import Path
 
 import pytest
-from conftest_fmu import Pair
+from conftest_fmu import state_roundtrip_after_leg_failure
 
 from fmu_src.packaging import build_fmus
 from gait_controller.bank import BankError, bank_from_dict, bank_policy, load_bank
@@ -127,33 +127,7 @@ def test_native_fmu_state_holds_the_policy_memory_mid_recovery(build):
     """fmi2Get/SetFMUstate and the serialised state carry the native policy's memory (believed
     failed leg, known falls): saved right after leg 1 failed, the run after a restore (and in a
     fresh instance from the bytes) equals the run after the save, and equals pythonfmu's."""
-    runs = {}
-    for name in ("native", "py"):
-        pair = Pair(build[name], {}, v_d=0.33)
-        fresh = None
-        try:
-            pair.step(100)
-            pair.p.set({"leg_ok_1": False})
-            recovery = pair.step(4)
-            assert any(not s["plant"]["stable"] for s in recovery), "the failure should have caused a fall by now"
-            cs, ps = pair.c.get_state(), pair.p.get_state()
-            blobs = pair.c.serialize_state(cs), pair.p.serialize_state(ps)
-            n = pair.n
-            a = pair.step(60)
-            pair.c.set_state(cs)
-            pair.p.set_state(ps)
-            pair.n = n
-            assert pair.step(60) == a
-            fresh = Pair(build[name], {}, v_d=0.33, names=("c2", "p2"))
-            fresh.c.set_state(fresh.c.deserialize_state(blobs[0]))
-            fresh.p.set_state(fresh.p.deserialize_state(blobs[1]))
-            fresh.n = n
-            assert fresh.step(60) == a
-            runs[name] = a
-        finally:
-            pair.close()
-            if fresh is not None:
-                fresh.close()
+    runs = {name: state_roundtrip_after_leg_failure(build[name], v_d=0.33, leg=1) for name in ("native", "py")}
     assert runs["native"] == runs["py"]
     # Teeth: after the restore the network serving leg 1 decides; a state without the policy's
     # belief would play the six-legged network R1 picks.
