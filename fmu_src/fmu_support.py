@@ -391,13 +391,17 @@ def state_from_bytes(data: bytes) -> Any:
         return {"corrupt_state": f"{type(e).__name__}: {e}"}
 
 
-class GuardedVariableAccess:
-    """FMI get/set of variables through ``self.core`` (a :class:`SlaveCore`), for both slaves.
+class GuardedSlave:
+    """The FMI plumbing both slaves share, every entry point guarded by ``self.core`` (a
+    :class:`SlaveCore`): pythonfmu turns any exception into fmi2Fatal; SlaveCore logs a refusal and
+    answers with an error status or a default instead.
 
-    pythonfmu turns any exception into fmi2Fatal; SlaveCore logs a bad access and answers with a
-    default instead.  Mixed in before Fmi2Slave: ``class X(GuardedVariableAccess, Fmi2Slave)``.
+    Mixed in before Fmi2Slave: ``class X(GuardedSlave, Fmi2Slave)``.  A slave sets ``MODEL`` (its
+    model identifier, also the tag of its FMU state) and ``self.core``, and implements
+    ``_exit_initialization()``, ``_step(t, h)``, ``_snapshot() -> dict`` and ``_restore(state)``.
     """
 
+    MODEL: str
     core: "SlaveCore"
 
     def get_real(self, vrs):
@@ -417,3 +421,54 @@ class GuardedVariableAccess:
 
     def set_boolean(self, vrs, values):
         self.core.set_values(vrs, values, Boolean)
+
+    def to_xml(self, model_options=dict()):  # noqa: B006 - pythonfmu's signature
+        root = super().to_xml(model_options)
+        no_direct_feedthrough(root)
+        return root
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.core.start_time = float(start_time)
+
+    def enter_initialization_mode(self):
+        self.core.guarded("fmi2EnterInitializationMode", self.core.enter_initialization)
+
+    def exit_initialization_mode(self):
+        self.core.guarded("fmi2ExitInitializationMode", self._exit_initialization)
+
+    def terminate(self):
+        self.core.phase = TERMINATED
+
+    def gait_clock(self, period) -> GaitClock:
+        """The gait clock for the gait_period parameter, started at the experiment's start time."""
+        if not period > 0.0:
+            raise Refusal(f"gait_period = {period!r} refused: it must be a positive number of seconds")
+        clock = GaitClock(float(period))
+        clock.start = self.core.start_time
+        return clock
+
+    def do_step(self, current_time, step_size):
+        return bool(self.core.guarded("fmi2DoStep", lambda: self._step(current_time, step_size), False))
+
+    # -- FMU state: plain JSON, tagged with the model --------------------------------------------
+    def _get_fmu_state(self):
+        return self.core.guarded("fmi2GetFMUstate", self._snapshot, {})
+
+    def _set_fmu_state(self, state):
+        self.core.guarded("fmi2SetFMUstate", lambda: self._restore(state))
+
+    def checked_state(self, state) -> dict:
+        """A private copy of a state saved by this model (else a Refusal naming what it is)."""
+        if not isinstance(state, dict) or state.get("model") != self.MODEL or state.get("state_version") != 1:
+            detail = state.get("corrupt_state") if isinstance(state, dict) else None
+            raise Refusal(f"fmi2SetFMUstate refused: not a {self.MODEL} state{f' ({detail})' if detail else ''}")
+        return deep_copy_json(state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return state_to_bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state):
+        return state_from_bytes(state)

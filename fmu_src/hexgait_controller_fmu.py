@@ -30,17 +30,13 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from hexgait_gc_runtime.bank import BankError, bank_from_dict, bank_policy
 from hexgait_gc_runtime.fmu_support import (
-    GuardedVariableAccess,
+    GuardedSlave,
     STEPPING,
-    TERMINATED,
     GaitClock,
     Refusal,
     SlaveCore,
     VarSpec,
     deep_copy_json,
-    no_direct_feedthrough,
-    state_from_bytes,
-    state_to_bytes,
 )
 from hexgait_gc_runtime.learner import GaitLearner, LearnerParams
 from hexgait_gc_runtime.network import RBFNetwork
@@ -100,8 +96,10 @@ def load_bank_resource(resources: str | None):
     return policy, None
 
 
-class GaitController(GuardedVariableAccess, Fmi2Slave):
+class GaitController(GuardedSlave, Fmi2Slave):
     """RBF-network gait generator with optional online learning.  Variables: ``CONTROLLER_TABLE``."""
+
+    MODEL = "GaitController"
 
     author = "hexgait"
     description = "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): RBF network, bank of trained networks, optional online RL"
@@ -110,28 +108,13 @@ class GaitController(GuardedVariableAccess, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.core = SlaveCore(self, CONTROLLER_TABLE, "GaitController")
+        self.core = SlaveCore(self, CONTROLLER_TABLE, self.MODEL)
         self.clock = GaitClock(1.0)
         self.policy, self.bank_error = load_bank_resource(self.resources)
         self.learner: GaitLearner | None = None
         # (v_d, strokes) of the decision being carried out now: the reward read at the next
         # boundary belongs to it (DESIGN 5).
         self.last_decision: tuple[float, tuple[bool, ...]] | None = None
-
-    def to_xml(self, model_options=dict()):  # noqa: B006 - pythonfmu's signature
-        root = super().to_xml(model_options)
-        no_direct_feedthrough(root)
-        return root
-
-    # -- lifecycle ------------------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.core.start_time = float(start_time)
-
-    def enter_initialization_mode(self):
-        self.core.guarded("fmi2EnterInitializationMode", self.core.enter_initialization)
-
-    def exit_initialization_mode(self):
-        self.core.guarded("fmi2ExitInitializationMode", self._exit_initialization)
 
     def _exit_initialization(self) -> None:
         core = self.core
@@ -141,14 +124,11 @@ class GaitController(GuardedVariableAccess, Fmi2Slave):
             return
         try:
             core.check_parameters()
-            period = core.get("gait_period")
-            if not period > 0.0:
-                raise Refusal(f"gait_period = {period!r} refused: it must be a positive number of seconds")
+            clock = self.gait_clock(core.get("gait_period"))
         except Refusal as e:
             core.latch(str(e))
             return
-        self.clock = GaitClock(float(period))
-        self.clock.start = core.start_time
+        self.clock = clock
         if core.get("learning"):
             self.learner = GaitLearner(self.params, SeededRandom(int(core.get("seed"))))
             core.log(f"GaitController: learning from scratch, {self.params.mode} mode, seed {int(core.get('seed'))}")
@@ -158,13 +138,7 @@ class GaitController(GuardedVariableAccess, Fmi2Slave):
         """The learner constants the bank was trained with (one mode per bank)."""
         return self.policy.params
 
-    def terminate(self):
-        self.core.phase = TERMINATED
-
     # -- stepping -------------------------------------------------------------------------------
-    def do_step(self, current_time, step_size):
-        return bool(self.core.guarded("fmi2DoStep", lambda: self._step(current_time, step_size), False))
-
     def _step(self, t: float, h: float) -> bool:
         core = self.core
         core.begin_step(t, h)
@@ -199,9 +173,6 @@ class GaitController(GuardedVariableAccess, Fmi2Slave):
         core.set_output("decisions", k + 1)
 
     # -- FMU state: network, RNG, phase, counters, pending decision, as plain JSON ---------------------
-    def _get_fmu_state(self):
-        return self.core.guarded("fmi2GetFMUstate", self._snapshot, {})
-
     def _snapshot(self) -> dict:
         last = None if self.last_decision is None else {"v_d": self.last_decision[0], "stance": list(self.last_decision[1])}
         return deep_copy_json(
@@ -216,14 +187,8 @@ class GaitController(GuardedVariableAccess, Fmi2Slave):
             }
         )
 
-    def _set_fmu_state(self, state):
-        self.core.guarded("fmi2SetFMUstate", lambda: self._restore(state))
-
     def _restore(self, state) -> None:
-        if not isinstance(state, dict) or state.get("model") != "GaitController" or state.get("state_version") != 1:
-            detail = state.get("corrupt_state") if isinstance(state, dict) else None
-            raise Refusal(f"fmi2SetFMUstate refused: not a GaitController state{f' ({detail})' if detail else ''}")
-        s = deep_copy_json(state)
+        s = self.checked_state(state)
         learner = None
         if s["learner"] is not None:
             ls = s["learner"]
@@ -239,10 +204,3 @@ class GaitController(GuardedVariableAccess, Fmi2Slave):
         if s.get("policy") is not None and self.policy is not None:
             self.policy.set_state(s["policy"])
 
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return state_to_bytes(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(state):
-        return state_from_bytes(state)

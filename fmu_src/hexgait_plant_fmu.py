@@ -15,17 +15,13 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
 
 from hexgait_plant_runtime.fmu_support import (
-    GuardedVariableAccess,
+    GuardedSlave,
     STEPPING,
-    TERMINATED,
     GaitClock,
     Refusal,
     SlaveCore,
     VarSpec,
     deep_copy_json,
-    no_direct_feedthrough,
-    state_from_bytes,
-    state_to_bytes,
 )
 from hexgait_plant_runtime.hexapod import HexapodPlant as PlantModel
 
@@ -55,8 +51,10 @@ PLANT_TABLE: list[VarSpec] = (
 )
 
 
-class HexapodPlant(GuardedVariableAccess, Fmi2Slave):
+class HexapodPlant(GuardedSlave, Fmi2Slave):
     """Six-legged robot, one gait step per gait period.  Variables: ``PLANT_TABLE``."""
+
+    MODEL = "HexapodPlant"
 
     author = "hexgait"
     description = "Static-stability hexapod of Dynamic gait pattern generation with reinforcement learning (IFAC 2005), one gait step per gait_period"
@@ -65,24 +63,9 @@ class HexapodPlant(GuardedVariableAccess, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.core = SlaveCore(self, PLANT_TABLE, "HexapodPlant")
+        self.core = SlaveCore(self, PLANT_TABLE, self.MODEL)
         self.clock = GaitClock(1.0)
         self.plant = PlantModel()
-
-    def to_xml(self, model_options=dict()):  # noqa: B006 - pythonfmu's signature
-        root = super().to_xml(model_options)
-        no_direct_feedthrough(root)
-        return root
-
-    # -- lifecycle ------------------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.core.start_time = float(start_time)
-
-    def enter_initialization_mode(self):
-        self.core.guarded("fmi2EnterInitializationMode", self.core.enter_initialization)
-
-    def exit_initialization_mode(self):
-        self.core.guarded("fmi2ExitInitializationMode", self._exit_initialization)
 
     def _exit_initialization(self):
         core = self.core
@@ -90,24 +73,11 @@ class HexapodPlant(GuardedVariableAccess, Fmi2Slave):
         try:
             core.check_parameters()
             self.plant = PlantModel(core.get("hip_spacing"), core.get("max_leglim"))
-            self.clock = self._clock(core.get("gait_period"))
+            self.clock = self.gait_clock(core.get("gait_period"))
         except (Refusal, ValueError) as e:
             core.latch(str(e))
 
-    def _clock(self, period) -> GaitClock:
-        if not period > 0.0:
-            raise Refusal(f"gait_period = {period!r} refused: it must be a positive number of seconds")
-        clock = GaitClock(float(period))
-        clock.start = self.core.start_time
-        return clock
-
-    def terminate(self):
-        self.core.phase = TERMINATED
-
     # -- stepping -------------------------------------------------------------------------------
-    def do_step(self, current_time, step_size):
-        return bool(self.core.guarded("fmi2DoStep", lambda: self._step(current_time, step_size), False))
-
     def _step(self, t: float, h: float) -> bool:
         core = self.core
         core.begin_step(t, h)
@@ -135,32 +105,16 @@ class HexapodPlant(GuardedVariableAccess, Fmi2Slave):
         core.set_output("sply", res.sply)
 
     # -- FMU state: everything, as plain JSON ----------------------------------------------------------
-    def _get_fmu_state(self):
-        return self.core.guarded("fmi2GetFMUstate", self._snapshot, {})
-
     def _snapshot(self) -> dict:
         return deep_copy_json(
             {"model": "HexapodPlant", "state_version": 1, "core": self.core.get_state(), "clock": self.clock.get_state(), "plant": self.plant.get_state()}
         )
 
-    def _set_fmu_state(self, state):
-        self.core.guarded("fmi2SetFMUstate", lambda: self._restore(state))
-
     def _restore(self, state) -> None:
-        if not isinstance(state, dict) or state.get("model") != "HexapodPlant" or state.get("state_version") != 1:
-            detail = state.get("corrupt_state") if isinstance(state, dict) else None
-            raise Refusal(f"fmi2SetFMUstate refused: not a HexapodPlant state{f' ({detail})' if detail else ''}")
-        s = deep_copy_json(state)
+        s = self.checked_state(state)
         self.core.set_state(s["core"])
         self.plant = PlantModel(self.core.get("hip_spacing"), self.core.get("max_leglim"))
         self.plant.restore_state(s["plant"])
         self.clock.set_state(s["clock"])
 
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return state_to_bytes(state)
-
-    @staticmethod
-    def _fmu_state_from_bytes(state):
-        return state_from_bytes(state)
 
