@@ -38,7 +38,9 @@ from hexgait_gc_runtime.fmu_support import (
     VarSpec,
     deep_copy_json,
 )
+from hexgait_gc_runtime.hexapod import transition
 from hexgait_gc_runtime.learner import GaitLearner, LearnerParams
+from hexgait_gc_runtime.lookahead import KinematicModel
 from hexgait_gc_runtime.network import RBFNetwork
 from hexgait_gc_runtime.policy import GaitPolicy, PolicyError
 from hexgait_gc_runtime.reward import reward
@@ -86,7 +88,9 @@ def load_bank_resource(resources: str | None):
         return None, f"weights resource {path} is corrupt: not valid JSON ({e})"
     try:
         records = sorted(bank_from_dict(data, path), key=lambda r: r.v_d)
-        policy = GaitPolicy(records, bank_policy(data, path))
+        name = bank_policy(data, path)
+        # The look-ahead's model of the plant is the plant module itself, packed with this FMU.
+        policy = GaitPolicy(records, name, KinematicModel(transition) if name == "lookahead" else None)
     except (BankError, PolicyError) as e:
         return None, f"weights resource is corrupt: {e}"
     modes = {r.params.mode for r in records}

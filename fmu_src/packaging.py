@@ -8,7 +8,9 @@ trained networks as the JSON resource ``gait_bank.json``:
 FMU                    script (module name)         runtime package
 =====================  ==========================  ==============================================
 GaitController.fmu     hexgait_controller_fmu       hexgait_gc_runtime: rng, network, reward,
-                                                    learner, bank, policy (from gait_controller/)
+                                                    learner, bank, lookahead, policy (from
+                                                    gait_controller/), hexapod (plant_models/: the
+                                                    look-ahead's model of the plant)
 HexapodPlant.fmu       hexgait_plant_fmu            hexgait_plant_runtime: hexapod (plant_models/)
 =====================  ==========================  ==============================================
 
@@ -51,7 +53,8 @@ CONTROLLER = FmuRecipe(
     "GaitController",
     "hexgait_controller_fmu.py",
     "hexgait_gc_runtime",
-    tuple(f"gait_controller/{m}.py" for m in ("rng", "network", "reward", "learner", "bank", "policy")),
+    tuple(f"gait_controller/{m}.py" for m in ("rng", "network", "reward", "learner", "bank", "lookahead", "policy"))
+    + ("plant_models/hexapod.py",),
     True,
 )
 PLANT = FmuRecipe("HexapodPlant", "hexgait_plant_fmu.py", "hexgait_plant_runtime", ("plant_models/hexapod.py",), False)

@@ -20,7 +20,7 @@ without them read as before):
 
 - network ``"failed_leg": L`` (1..6): trained with leg L unable to bear load (absent: six legs);
 - bank ``"policy"``: how the controller picks a network per step, ``"nearest"`` (the default
-  when absent) or ``"adaptive"`` (see :mod:`gait_controller.policy`).
+  when absent), ``"adaptive"`` or ``"lookahead"`` (see :mod:`gait_controller.policy`).
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ def load_network(path: str | Path) -> NetworkRecord:
     return NetworkRecord.from_dict(_read_json(path), str(path))
 
 
-BANK_POLICIES = ("nearest", "adaptive")
+BANK_POLICIES = ("nearest", "adaptive", "lookahead")
 
 
 def bank_to_dict(records: list[NetworkRecord], build: dict | None = None, policy: str | None = None) -> dict:

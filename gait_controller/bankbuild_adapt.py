@@ -92,6 +92,7 @@ class AdaptConfig:
     seed: int = 0
     rounds: int = ROUNDS
     failure_seeds: int = FAILURE_SEEDS
+    policy: str = "lookahead"  # what the controller plays the bank with (gait_controller.policy)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -387,6 +388,6 @@ def build_adaptive_bank(config: AdaptConfig | None = None, cache_dir: str | Path
     records = train_adaptive_bank(config, cache_dir, progress)
     tmp = path.with_suffix(".json.partial")
     save_bank(records, tmp, build={"config": config.to_dict(), "key": config.key(), "mode": config.base.mode,
-                                   "builder": "bankbuild_adapt"}, policy="adaptive")
+                                   "builder": "bankbuild_adapt"}, policy=config.policy)
     tmp.replace(path)
     return AdaptBuild(path, records, False)

@@ -5,14 +5,14 @@ The controller FMU (``learning = false``) and the runner's in-process stand-in b
 ``stable``/``dx`` of the step just walked) and command what it returns.  Standard library only:
 this module travels inside ``GaitController.fmu``.
 
-Two policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_controller.bank`):
+Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_controller.bank`):
 
 ``nearest`` (banks without the key; the paper-mode bank of the foundation)
     The network trained nearest to ``v_d`` decides (ties: the slower one); ``v_d = 0`` stands still
     with all legs down.  Stateless.  This is what every controller did before issue 5, and what the
     native C controller implements.
 
-``adaptive`` (banks built by :mod:`gait_controller.bankbuild_adapt`)
+``adaptive`` (banks built by :mod:`gait_controller.bankbuild_adapt` before the look-ahead)
     The networks decide; four named rules (R1-R4) say which network, and when no network may:
 
     R1 *speed pick*: the slowest network trained at a speed >= v_d decides (the fastest one above
@@ -52,16 +52,39 @@ Two policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_co
     ``alternative`` counts the network decisions where R4-R6 passed over R1's pick) so that the
     share of rule-made decisions can be reported.
 
-Rule_count is that of the network that decided (0 for a brace or standing still).
+``lookahead`` (the default bank of ``hexgait build``, :mod:`gait_controller.bankbuild_adapt`)
+    ``adaptive`` plus a model of the plant (:mod:`gait_controller.lookahead`: the plant's own
+    transition function, packed into the controller FMU), which it steps before it commands:
+
+    R7 *vet*: the networks' commands (R1's order, without those R4-R6 rule out) are tried on the
+       model; the first that makes a good step (stable, dx = v) to a state from which a good walk
+       of the look-ahead's horizon exists decides.  In a steady gait that is R1's pick itself.
+    R8 *plan*: where no network command passes R7 (after a change of speed, with a leg lost) the
+       look-ahead's search decides: another command with a good step and a good walk after it,
+       else the shortest recovery (at most two stable, possibly short, steps to such a state),
+       else the stable command with most legs down ("brace", vetted on the model).
+    R2 then also uses the model (:meth:`GaitPolicy._explain`): when the plant does not do what
+       the model predicted, the first of "no leg failed", "leg 1 failed", ..., "leg 6 failed"
+       (legs of the command's stance) that reproduces the observation exactly becomes the belief,
+       so a failure is known at the first surprise, a fall included, and a wrong guess is
+       corrected at the next one.  R3's brace after a fall is used only for a fall nothing
+       explains, and standing stuck is left to R8 (the model knows whether the state changed).
+
+    The model's state is the plant's, exactly: the policy keeps the state it predicted (leglim in
+    units, stance) while the inputs match it, and rebuilds it from the inputs when they do not.
+    ``counts`` also tallies ``plan`` and ``recover`` (R8's search) decisions.
+
+Rule_count is that of the network that decided (0 for a brace, a planned step or standing still).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .lookahead import COMMANDS, KinematicModel, Search
 from .network import NUM_LEGS, RBFNetwork
 
-POLICIES = ("nearest", "adaptive")
+POLICIES = ("nearest", "adaptive", "lookahead")
 ALL_DOWN = (True,) * NUM_LEGS
 # Falls remembered by R4.  A run that falls more often than this within one stretch has other
 # problems; the bound keeps the FMU state small.
@@ -111,10 +134,13 @@ class GaitPolicy:
     ``dx`` the outcome of the step the previous decision produced (ignored at the first call).
     """
 
-    def __init__(self, records, name: str = "nearest"):
+    def __init__(self, records, name: str = "nearest", model: KinematicModel | None = None):
         if name not in POLICIES:
             raise PolicyError(f"unknown bank policy {name!r} (known: {', '.join(POLICIES)})")
+        if name == "lookahead" and model is None:
+            raise PolicyError("policy 'lookahead' needs a model of the plant (KinematicModel)")
         self.name = name
+        self.model = model
         entries = _entries(records)
         self.healthy = sorted((e for e in entries if e.failed_leg is None), key=lambda e: e.v_d)
         if not self.healthy:
@@ -134,8 +160,13 @@ class GaitPolicy:
         self._last: tuple[tuple[float, ...], tuple[bool, ...]] | None = None  # (x, command)
         self._fell: dict[tuple[tuple[float, ...], tuple[bool, ...]], int] = {}  # -> decision number
         self._n = 0
-
-        self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0}
+        # lookahead: the model state the last decision was made from and the one it predicted
+        # (units, stance), exact while the plant does what the model says.
+        self._state = None
+        self._pred = None
+        self._pred_stable = True
+        self._last_v = 0.0
+        self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0}
 
     # -- the decision -------------------------------------------------------------------------
     def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0) -> Decision:
@@ -144,6 +175,9 @@ class GaitPolicy:
             d = self._nearest(v_d, x)
         else:
             d = self._adaptive(v_d, x, bool(stable), float(dx))
+        if self.name == "lookahead":  # predict the state this command leads to (R7)
+            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_d, self._leg_ok())
+            self._last_v = v_d
         self._last = (x, d.stance)
         self.counts[d.source] += 1
         self.counts["alternative"] += d.alternative
@@ -167,8 +201,11 @@ class GaitPolicy:
 
     def _adaptive(self, v_d: float, x, stable: bool, dx: float) -> Decision:
         fell = stuck = False
+        explained = None
         if self._last is not None:
             last_x, last_cmd = self._last
+            if self.name == "lookahead":
+                explained = self._explain(x, stable)
             if stable and dx > 0.0:
                 self._update_failure(last_cmd, x)
             if not stable:
@@ -179,32 +216,138 @@ class GaitPolicy:
                 # where they were would be repeated for ever, like a fall.
                 self._remember((last_x, last_cmd))
                 stuck = True
+        if self.name == "lookahead":
+            self._state = explained if explained is not None else self._model_state(x, stable)
         if v_d == 0.0:
             return Decision(ALL_DOWN, 0, "stand", None, self.failed_leg)
-        if fell:  # R3
+        if fell and (self.name != "lookahead" or explained is None):  # R3
             return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)
         unload = tuple(v > 0.0 for v in x)
-        if stuck and unload != ALL_DOWN and not self._known_bad((x, unload)):
+        if stuck and self.name != "lookahead" and unload != ALL_DOWN and not self._known_bad((x, unload)):
             return Decision(unload, 0, "brace", None, self.failed_leg)
-        group = self.for_failure.get(self.failed_leg, self.healthy) if self.failed_leg is not None else self.healthy
-        v = min(v_d, group[-1].v_d) if self.failed_leg is not None and group is not self.healthy else v_d
-        candidates = self._ranked(group, v)
-        if group is not self.healthy:
-            candidates += self._ranked(self.healthy, v)
-        for i, e in enumerate(candidates):  # R1, then R4's alternatives
-            acts = e.network.activations(x)
-            if not any(acts):
-                continue  # R5: no rule covers x; the all-legs-up output is no learnt decision
-            stance = tuple(s > 0.0 for s in e.network.leg_sums(acts))
-            if self.failed_leg is not None:
-                stance = tuple(True if j == self.failed_leg - 1 else s for j, s in enumerate(stance))
-            if not self._known_bad((x, stance)) and not self._futile(x, stance):
+        group, v, candidates = self._candidates(v_d, x)
+        if self.name == "lookahead":
+            d = self._look_ahead(v_d, v, group, candidates)
+            if d is not None:
+                return d
+        else:
+            for i, e, stance in candidates:  # R1, then R4's alternatives
                 return Decision(stance, e.network.rule_count, "network", e.v_d, self.failed_leg, i > 0)
         # R4: every network would repeat a fall or a standstill here.  Lift the legs with no
         # travel left (they block any furthering), else brace.
         if unload != ALL_DOWN and not self._known_bad((x, unload)):
             return Decision(unload, 0, "brace", None, self.failed_leg)
         return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)  # R4: every network would repeat a fall
+
+    def _group(self, v_d: float):
+        """R2's group of networks and the speed to walk at (capped at a failure's best speed)."""
+        group = self.for_failure.get(self.failed_leg, self.healthy) if self.failed_leg is not None else self.healthy
+        v = min(v_d, group[-1].v_d) if self.failed_leg is not None and group is not self.healthy else v_d
+        return group, v
+
+    def _network_stance(self, e: _Entry, x):
+        """The network's command for x, or None where no rule covers x (R5)."""
+        acts = e.network.activations(x)
+        if not any(acts):
+            return None
+        stance = tuple(s > 0.0 for s in e.network.leg_sums(acts))
+        return self._reveal(stance)
+
+    def _reveal(self, stance):
+        """The failed leg is commanded down: the plant ignores it, and the next furthering step
+        shows whether it bore load (R2: repaired or not)."""
+        if self.failed_leg is None:
+            return stance
+        return tuple(s or j + 1 == self.failed_leg for j, s in enumerate(stance))
+
+    def _candidates(self, v_d: float, x):
+        """(group, v, [(rank, entry, command)]): the networks' commands in R1's order, without
+        those R4-R6 rule out."""
+        group, v = self._group(v_d)
+        ranked = self._ranked(group, v)
+        if group is not self.healthy:
+            ranked += self._ranked(self.healthy, v)
+        out = []
+        for i, e in enumerate(ranked):
+            stance = self._network_stance(e, x)
+            if stance is None:
+                continue  # R5: no rule covers x; the all-legs-up output is no learnt decision
+            if not self._known_bad((x, stance)) and not self._futile(x, stance):
+                out.append((i, e, stance))
+        return group, v, out
+
+    # -- lookahead (R7, R8; gait_controller.lookahead) ------------------------------------------
+    def _leg_ok(self, failed: int | None = -1):
+        """The legs the model lets bear load: all but the failed one (by default the believed one)."""
+        failed = self.failed_leg if failed == -1 else failed
+        return tuple(j + 1 != failed for j in range(NUM_LEGS))
+
+    def _explain(self, x, stable: bool):
+        """R2 with the model: when the plant did not do what the model predicted, find what
+        explains what it did: no leg failed, or one leg of the command's stance failed (the same
+        step replayed on the model that way gives the same stability and, if stable, the very
+        leg positions).  The first explanation in the order (none, leg 1, ..., leg 6) becomes
+        the belief, and the state it predicts is returned.  A fall can have several
+        explanations; a wrong belief shows as the next surprise and is explained again."""
+        if self._state is None or self._pred is None:
+            return None
+        m = self.model.max_leglim
+        if stable == self._pred_stable and (not stable or tuple(u / m for u in self._pred[0]) == x):
+            return None  # as predicted
+        cmd = self._last[1]
+        for leg in (None,) + tuple(j + 1 for j in range(NUM_LEGS) if cmd[j]):
+            if leg == self.failed_leg:
+                continue  # the belief the observation just contradicted
+            st, _, nxt = self.model.step(self._state, cmd, self._last_v, self._leg_ok(leg))
+            if st == stable and (not stable or tuple(u / m for u in nxt[0]) == x):
+                self.failed_leg = leg
+                return nxt
+        return None
+
+    def _model_state(self, x, stable: bool):
+        """The plant state as the model has it: the predicted one while it matches the inputs."""
+        m = self.model.max_leglim
+        if self._pred is not None:
+            guess = self._pred if stable else self._state
+            if tuple(u / m for u in guess[0]) == x:
+                return guess
+            # The plant did something the model did not predict (an unknown failure, a step
+            # the master ran differently): rebuild from the inputs.  A leg with travel used is
+            # down; a leg at full travel is down if it was (or was commanded) down.
+            base = guess[1]
+        else:
+            base = ALL_DOWN  # the plant's start: all legs down
+        ok = self._leg_ok()
+        stance = tuple(ok[j] and (x[j] < 1.0 or bool(base[j])) for j in range(NUM_LEGS))
+        return self.model.from_inputs(x, stance)
+
+    def _look_ahead(self, v_d: float, v: float, group, candidates):
+        """R7 vet the networks' commands on the model, R8 plan where none is good."""
+        state = self._state
+        ok = self._leg_ok()
+        pick = self._ranked(group, v)[0]
+        failed = self.failed_leg
+
+        def propose(st):
+            m = self.model.max_leglim
+            stance = self._network_stance(pick, tuple(u / m for u in st[0]))
+            if stance is None:
+                return None
+            return tuple(s and ok[j] for j, s in enumerate(stance))
+
+        search = Search(self.model, v_d, v, ok, propose)
+        cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
+        found = search.choose(state, cands)
+        if found is None:
+            # Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted).
+            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok)[0]), ALL_DOWN)
+            return Decision(self._reveal(cmd), 0, "brace", None, failed)
+        cmd, how = found
+        cmd = self._reveal(cmd)
+        if how == "network":
+            i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
+            return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
+        return Decision(cmd, 0, how, None, failed)
 
     def _futile(self, x, stance) -> bool:
         """R6: a command that falls whatever the geometry (DESIGN 2): no working leg down on one
@@ -238,7 +381,12 @@ class GaitPolicy:
             "last": last,
             "fell": [{"x": list(fx), "command": list(fc), "at": n} for (fx, fc), n in self._fell.items()],
             "decisions": self._n,
-
+            "model": None if self._state is None else {
+                "state": _state_json(self._state),
+                "predicted": None if self._pred is None else _state_json(self._pred),
+                "predicted_stable": self._pred_stable,
+                "v_d": self._last_v,
+            },
             "counts": dict(self.counts),
         }
 
@@ -249,5 +397,17 @@ class GaitPolicy:
         self._last = None if last is None else (tuple(float(v) for v in last["x"]), tuple(bool(v) for v in last["command"]))
         self._fell = {(tuple(float(v) for v in f["x"]), tuple(bool(v) for v in f["command"])): int(f["at"]) for f in state["fell"]}
         self._n = int(state["decisions"])
-
+        model = state.get("model")
+        self._state = None if model is None else _state_from_json(model["state"])
+        self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])
+        self._pred_stable = True if model is None else bool(model["predicted_stable"])
+        self._last_v = 0.0 if model is None else float(model["v_d"])
         self.counts = {k: int(v) for k, v in state["counts"].items()}
+
+
+def _state_json(state) -> dict:
+    return {"leglim": list(state[0]), "stance": list(state[1])}
+
+
+def _state_from_json(d) -> tuple:
+    return (tuple(float(v) for v in d["leglim"]), tuple(bool(v) for v in d["stance"]))

@@ -184,32 +184,48 @@ class HexapodPlant:
         if len(stance) != NUM_LEGS:
             raise PlantError(f"stance needs six values, got {len(stance)}")
         v_d = _check_real("v_d", v_d, 0.0, 1.0)
-        new = [bool(s) and ok for s, ok in zip(stance, self.leg_ok)]
-        m = self.max_leglim
-        feet = self.foot_x()  # swing legs already sit at their foremost position
-        old_trace = centre_line_trace(feet, self._stance)
-        new_trace = centre_line_trace(feet, new)
         self.steps += 1
-
-        sply = new_trace is not None and new_trace[0] <= 0.0 <= new_trace[1]
-        overlap = (
-            old_trace is not None
-            and new_trace is not None
-            and max(old_trace[0], new_trace[0]) <= min(old_trace[1], new_trace[1])
-        )
-        lim_p = max(new_trace[1], 0.0) / m if new_trace is not None else 0.0
-        down = [self._leglim[i] for i in range(NUM_LEGS) if new[i]]
-        lim_l = min(down) / m if down else 0.0
-
-        if not (sply and overlap):
+        res, leglim = transition(self.hip_x, self.max_leglim, self._leglim, self._stance, self.leg_ok, stance, v_d)
+        if not res.stable:
             self.falls += 1
-            return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, tuple(new))
+            return res
+        self._leglim = leglim
+        self._stance = list(res.stance)
+        self.x += res.dx * self.max_leglim
+        return res
 
-        dx = min(v_d, lim_p, lim_l)
-        travel = dx * m
-        for i in range(NUM_LEGS):
-            # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
-            self._leglim[i] = max(self._leglim[i] - travel, 0.0) if new[i] else m
-        self._stance = new
-        self.x += travel
-        return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new))
+
+def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_d: float):
+    """One gait step (Eq. 2-6) as a pure function: ``(StepResult, new leglim in units)``.
+
+    ``leglim`` (units) and ``stance_now`` are the configuration before the step, ``command`` the
+    commanded strokes; ``v_d`` is not checked here (:meth:`HexapodPlant.step` does).  After a fall
+    the returned leglim is the given one, unchanged.  :meth:`HexapodPlant.step` is this function
+    plus its counters; the controller's look-ahead (:mod:`gait_controller.policy`) calls it too, so
+    the plant and the controller's model of it are one code.
+    """
+    new = [bool(s) and ok for s, ok in zip(command, leg_ok)]
+    m = max_leglim
+    half = m / 2.0
+    feet = [hx + lim - half for hx, lim in zip(hip_x, leglim)]  # swing legs sit at their foremost position
+    old_trace = centre_line_trace(feet, stance_now)
+    new_trace = centre_line_trace(feet, new)
+
+    sply = new_trace is not None and new_trace[0] <= 0.0 <= new_trace[1]
+    overlap = (
+        old_trace is not None
+        and new_trace is not None
+        and max(old_trace[0], new_trace[0]) <= min(old_trace[1], new_trace[1])
+    )
+    lim_p = max(new_trace[1], 0.0) / m if new_trace is not None else 0.0
+    down = [leglim[i] for i in range(NUM_LEGS) if new[i]]
+    lim_l = min(down) / m if down else 0.0
+
+    if not (sply and overlap):
+        return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, tuple(new)), leglim
+
+    dx = min(v_d, lim_p, lim_l)
+    travel = dx * m
+    # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
+    after = [max(leglim[i] - travel, 0.0) if new[i] else m for i in range(NUM_LEGS)]
+    return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new)), after

@@ -68,6 +68,16 @@ class CoSimulation(Protocol):
 
 # -- in-process stand-in ---------------------------------------------------------------------------
 
+def plant_model(policy: str):
+    """The controller's model of the plant for the ``lookahead`` policy (None for the others)."""
+    if policy != "lookahead":
+        return None
+    from gait_controller.lookahead import KinematicModel
+    from plant_models.hexapod import transition
+
+    return KinematicModel(transition)
+
+
 class InProcessCoSimulation:
     """Plant and controller as Python objects: the FMUs' behaviour, without FMI.
 
@@ -89,7 +99,7 @@ class InProcessCoSimulation:
         if not learning and not self.networks:
             raise ValueError("InProcessCoSimulation needs networks unless learning is on")
         name = policy or getattr(networks, "policy", "nearest")
-        self.policy = GaitPolicy(self.networks, name) if self.networks else None
+        self.policy = GaitPolicy(self.networks, name, plant_model(name)) if self.networks else None
         self.learner = GaitLearner(PAPER, SeededRandom(seed)) if learning else None
         self.metadata = {"cosimulation": "in-process (no FMUs)"}
         self.plant = None

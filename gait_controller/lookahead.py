@@ -1,0 +1,194 @@
+"""Look-ahead for the ``lookahead`` bank policy: the controller vets each decision on a model of the plant.
+
+The networks learnt each gait at one steady speed on the plant's own states; after a change of
+speed, or with a leg lost, they meet leg positions they never saw and may command a step that
+falls or stalls.  The ``lookahead`` policy (:mod:`gait_controller.policy`, rules R7-R8) therefore
+steps a *model* of the plant before it commands: the plant's own transition function
+(:func:`plant_models.hexapod.transition`, injected, so this module imports nothing from
+``plant_models`` and the controller FMU carries a copy of the plant module as its model), with
+the plant geometry the bank was trained against.
+
+Definitions (``v`` = the speed the step should reach; the plant itself moves at ``v_d``):
+
+- a *good* step is stable with ``dx >= v - DX_TOLERANCE`` (the scenarios' and the learner's
+  good step);
+- a state *can walk* ``n`` steps when some command makes a good step to a state that can walk
+  ``n - 1`` (every state can walk 0).  The search is depth first; its children are the network's
+  own command first, then every other command that can be good (legs with less than ``v`` of
+  travel stay up, each side keeps a working leg down), most legs down first, among those the ones
+  lifting the legs with least travel first.  A failed search is remembered per state and depth;
+  the search stops after :data:`NODE_BUDGET` model steps per decision (then: cannot walk), so a
+  decision's cost is bounded;
+- the *horizon* at speed ``v`` is ``min(floor(1/v) + 2, MAX_HORIZON)`` steps: a leg put down
+  lasts at most ``floor(1/v)`` good steps, so within the horizon every leg has had to be lifted
+  and put down again at least once; a state that can walk that far has come through a whole
+  cycle of its legs.
+
+``choose`` returns the first command, in the order (1) the network's candidates, (2) the other
+commands, that makes a good step to a state that can walk the horizon; else (3) *recovery*: the
+stable command (furthest first, then most legs down) that starts the shortest sequence of at most
+:data:`RECOVERY_DEPTH` stable steps after which (1)-(2) would succeed; else None (the policy then
+braces).
+
+Everything is deterministic and in a fixed order, so the C controller (native/gait_policy.c)
+makes the same choices.
+"""
+
+from __future__ import annotations
+
+import math
+
+NUM_LEGS = 6
+DX_TOLERANCE = 1e-9  # gait_controller.training.DX_TOLERANCE
+MAX_HORIZON = 12
+NODE_BUDGET = 20000  # model steps per decision
+RECOVERY_DEPTH = 2
+
+# The 64 commands, most legs down first, then by the bit pattern (leg 1 = lowest bit).
+COMMANDS = tuple(
+    sorted(
+        (tuple(bool(c >> j & 1) for j in range(NUM_LEGS)) for c in range(64)),
+        key=lambda s: (-sum(s), sum(1 << j for j in range(NUM_LEGS) if s[j])),
+    )
+)
+
+
+class KinematicModel:
+    """The plant's transition function with its geometry: what the controller predicts with.
+
+    ``transition`` is :func:`plant_models.hexapod.transition` (or the FMU's copy of it).  States
+    are ``(leglim in units, stance)`` tuples exactly as the plant keeps them.
+    """
+
+    def __init__(self, transition, hip_spacing: float = 12.0, max_leglim: float = 10.0):
+        self.transition = transition
+        self.hip_spacing = float(hip_spacing)
+        self.max_leglim = float(max_leglim)
+        h = self.hip_spacing
+        self.hip_x = (h, 0.0, -h, -h, 0.0, h)
+
+    def step(self, state, command, v_d: float, leg_ok):
+        """(stable, dx, next state); after a fall the state is unchanged."""
+        leglim, stance = state
+        res, after = self.transition(self.hip_x, self.max_leglim, leglim, stance, leg_ok, command, v_d)
+        if not res.stable:
+            return False, 0.0, state
+        return True, res.dx, (tuple(after), res.stance)
+
+    def from_inputs(self, x, stance) -> tuple:
+        """A state from the controller's inputs (normalised leglim) and the stance it believes."""
+        m = self.max_leglim
+        return (tuple(v * m for v in x), tuple(bool(s) for s in stance))
+
+
+def horizon(v: float) -> int:
+    return min(int(math.floor(1.0 / v)) + 2, MAX_HORIZON)
+
+
+class Search:
+    """One decision's look-ahead (fresh per decision: its memory and budget are per decision)."""
+
+    def __init__(self, model: KinematicModel, v_d: float, v: float, leg_ok, propose=None):
+        self.model = model
+        self.v_d = v_d
+        self.v = v
+        self.leg_ok = tuple(leg_ok)
+        self.propose = propose  # state -> the network's command there (or None)
+        self.budget = NODE_BUDGET
+        self.failed: dict = {}  # state -> largest depth it was shown unable to walk
+        self.m = model.max_leglim
+
+    def _step(self, state, command):
+        self.budget -= 1
+        return self.model.step(state, command, self.v_d, self.leg_ok)
+
+    def good_commands(self, state) -> list:
+        """Commands that can make a good step from ``state`` (a necessary condition), in order."""
+        leglim, _ = state
+        need = self.v * self.m - DX_TOLERANCE * self.m
+        able = [self.leg_ok[j] and leglim[j] >= need for j in range(NUM_LEGS)]
+        out = []
+        for c in COMMANDS:
+            if any(c[j] and not able[j] for j in range(NUM_LEGS)):
+                continue
+            if not any(c[:3]) or not any(c[3:]):
+                continue
+            out.append(c)
+        # Same number of legs down: lift the legs with least travel first (stable sort).
+        out.sort(key=lambda c: (-sum(c), sum(leglim[j] for j in range(NUM_LEGS) if not c[j] and self.leg_ok[j])))
+        return out
+
+    def good(self, state, command):
+        """The next state if ``command`` makes a good step, else None."""
+        stable, dx, nxt = self._step(state, command)
+        if stable and dx >= self.v - DX_TOLERANCE:
+            return nxt
+        return None
+
+    def can_walk(self, state, n: int) -> bool:
+        if n <= 0:
+            return True
+        if self.failed.get(state, 0) >= n:
+            return False
+        first = self.propose(state) if self.propose is not None else None
+        order = self.good_commands(state)
+        if first is not None and first in order:
+            order.remove(first)
+            order.insert(0, first)
+        for c in order:
+            if self.budget <= 0:
+                return False
+            nxt = self.good(state, c)
+            if nxt is not None and self.can_walk(nxt, n - 1):
+                return True
+        if self.budget > 0:  # a search cut by the budget proves nothing
+            self.failed[state] = max(self.failed.get(state, 0), n)
+        return False
+
+    def walk_from(self, state, candidates=()):
+        """(command, "network" | "plan") of the first good step to a state that can walk the horizon."""
+        h = horizon(self.v) - 1
+        tried = set()
+        for c in candidates:
+            tried.add(c)
+            nxt = self.good(state, c)
+            if nxt is not None and self.can_walk(nxt, h):
+                return c, "network"
+        for c in self.good_commands(state):
+            if c in tried or self.budget <= 0:
+                continue
+            nxt = self.good(state, c)
+            if nxt is not None and self.can_walk(nxt, h):
+                return c, "plan"
+        return None
+
+    def choose(self, state, candidates=()):
+        """The command to give now and who chose it ("network", "plan", "recover"), or None."""
+        found = self.walk_from(state, candidates)
+        if found is not None:
+            return found
+        for depth in range(1, RECOVERY_DEPTH + 1):  # shortest recovery first
+            for c, nxt in self._stable_moves(state):
+                if self._reaches(nxt, depth - 1):
+                    return c, "recover"
+        return None
+
+    def _stable_moves(self, state) -> list:
+        """(command, next state) of the stable steps that change the state, furthest first."""
+        out = []
+        for c in COMMANDS:
+            if not any(c[:3]) or not any(c[3:]) or self.budget <= 0:
+                continue
+            stable, dx, nxt = self._step(state, c)
+            if stable and nxt != state:
+                out.append((-dx, len(out), c, nxt))
+        out.sort()
+        return [(c, nxt) for _, _, c, nxt in out]
+
+    def _reaches(self, state, depth: int) -> bool:
+        """A good walk of the horizon starts from ``state`` after at most ``depth`` stable steps."""
+        if self.walk_from(state) is not None:
+            return True
+        if depth <= 0 or self.budget <= 0:
+            return False
+        return any(self._reaches(nxt, depth - 1) for _, nxt in self._stable_moves(state))
