@@ -37,7 +37,8 @@ refused at initialisation with the field named.  The network is capped at
 Rebuilding on another platform, inside ``sources/`` (see :data:`CFLAGS`)::
 
     cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -ffp-contract=off -fno-fast-math -I. \\
-       -o GaitController.so fmu_common.c gait_controller_fmu.c rbf_network.c gait_policy.c rbf_learner.c bank_json.c -lm
+       -o GaitController.so fmu_common.c gait_controller_fmu.c rbf_network.c gait_policy.c lookahead.c \\
+       hexapod_plant.c rbf_learner.c bank_json.c -lm
     cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -ffp-contract=off -fno-fast-math -I. \\
        -o HexapodPlant.so fmu_common.c hexapod_plant_fmu.c hexapod_plant.c -lm
 
@@ -119,8 +120,10 @@ CONTROLLER = NativeModel(
     "hexgait_controller_fmu",
     "CONTROLLER_TABLE",
     "hexgait_gc_runtime",
-    ("fmu_common.c", "gait_controller_fmu.c", "rbf_network.c", "gait_policy.c", "rbf_learner.c", "bank_json.c"),
-    ("rbf_network.h", "gait_policy.h", "rbf_learner.h"),
+    # lookahead.c steps the plant's own transition (hexapod_plant.c): one plant code for both FMUs
+    ("fmu_common.c", "gait_controller_fmu.c", "rbf_network.c", "gait_policy.c", "lookahead.c", "hexapod_plant.c",
+     "rbf_learner.c", "bank_json.c"),
+    ("rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h", "rbf_learner.h"),
     True,
     "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): "
     "RBF network bank and online RL, native C build (no Python needed)",

@@ -477,9 +477,13 @@ static int read_policy(const JValue *root, const char *path, RbfBank *bank, char
         bank->policy = BANK_POLICY_ADAPTIVE;
         return 0;
     }
+    if (is_string(policy, "lookahead")) {
+        bank->policy = BANK_POLICY_LOOKAHEAD;
+        return 0;
+    }
     if (policy->type == J_STRING)
-        return fail(err, es, "%s: unknown policy '%s' (known: nearest, adaptive)", path, policy->str);
-    return fail(err, es, "%s: unknown policy (a JSON %s; known: nearest, adaptive)", path, type_name(policy));
+        return fail(err, es, "%s: unknown policy '%s' (known: nearest, adaptive, lookahead)", path, policy->str);
+    return fail(err, es, "%s: unknown policy (a JSON %s; known: nearest, adaptive, lookahead)", path, type_name(policy));
 }
 
 static int read_network(const JValue *d, const char *where, RbfNetwork *net, char *err, int es) {
@@ -594,6 +598,7 @@ int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, ch
     bank->count = 0;
     bank->networks = NULL;
     bank->groups = NULL;
+    bank->lookahead_work = NULL;
     bank->policy = BANK_POLICY_NEAREST;
     f = fopen(path, "rb");
     if (!f) {
@@ -651,6 +656,8 @@ void rbf_bank_free(RbfBank *bank) {
     }
     free(bank->networks);
     free(bank->groups);
+    la_work_free(bank->lookahead_work);
+    bank->lookahead_work = NULL;
     bank->groups = NULL;
     bank->networks = NULL;
     bank->count = 0;

@@ -5,8 +5,9 @@
  * leglim_1..6 and the stable/dx of the step just walked, and decides the strokes p_1..p_6 of gait
  * step k+1 with the bank's policy (gait_policy.c, the twin of gait_controller/policy.py):
  * "nearest" (banks without a policy: the network trained nearest to v_d, the slower one on a
- * tie) or "adaptive" (the bank `hexgait build` makes: rules R1-R6, failed-leg inference, fall
- * memory); v_d = 0 means stand still, all legs down.  A bank naming any other policy is refused at
+ * tie), "adaptive" (rules R1-R6, failed-leg inference, fall memory) or "lookahead" (the bank
+ * `hexgait build` makes: adaptive plus R7-R8, the commands vetted on the plant's own transition,
+ * lookahead.c); v_d = 0 means stand still, all legs down.  A bank naming any other policy is refused at
  * fmi2ExitInitializationMode, naming it.  The policy's memory is part of the FMU state.  The
  * strokes show from the end of that doStep on and are held in every other doStep.  At each boundary k > 0
  * it first shows the Eq. 13 reward of the previous decision, from the stable and dx inputs.
@@ -37,7 +38,8 @@ typedef struct {
     int last_stance[RBF_NUM_LEGS];    /* ... and strokes: the next reward belongs to it (DESIGN 5) */
     int learning;                     /* the learner below is in use */
     RbfLearner learner;
-    PolicyState policy;               /* the bank policy's memory (learning = false) */
+    PolicyState policy;               /* the bank policy's memory (learning = false), the lookahead's
+                                         model state and prediction included (pointer-free) */
 } ControllerState;
 
 const char *const MODEL_ID = MODEL_IDENTIFIER_STR;

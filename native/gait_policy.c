@@ -27,6 +27,13 @@ int policy_prepare(RbfBank *bank, char *err, int err_size) {
         snprintf(err, (size_t)err_size, "the bank holds no network for six working legs");
         return -1;
     }
+    if (bank->policy == BANK_POLICY_LOOKAHEAD && !bank->lookahead_work) {
+        bank->lookahead_work = la_work_new();
+        if (!bank->lookahead_work) {
+            snprintf(err, (size_t)err_size, "out of memory for the look-ahead's search table");
+            return -1;
+        }
+    }
     if (bank->policy == BANK_POLICY_NEAREST) {
         /* py: the first failed-leg network in file order (records sorted by v_d) is named */
         for (i = 0; i < bank->count; i++) {
@@ -40,7 +47,10 @@ int policy_prepare(RbfBank *bank, char *err, int err_size) {
     return 0;
 }
 
-void policy_reset(PolicyState *s) { memset(s, 0, sizeof *s); }
+void policy_reset(PolicyState *s) {
+    memset(s, 0, sizeof *s);
+    s->pred_stable = 1; /* py: self._pred_stable = True */
+}
 
 /* ---- R4's memory (GaitPolicy._fell, a dict in insertion order) ------------------------------ */
 
@@ -182,14 +192,139 @@ static void decide_nearest(const RbfBank *bank, double v_d, const double x[RBF_N
     set_decision(d, out, bank->networks[best].rule_count, SOURCE_NETWORK, best, 0, 0);
 }
 
-/* py: _adaptive */
+/* ---- lookahead (R7, R8; lookahead.c) ------------------------------------------------------ */
+
+/* py: _leg_ok(failed): all legs but the failed one (0 = none) */
+static void leg_ok_for(int failed, int ok[RBF_NUM_LEGS]) {
+    int j;
+    for (j = 0; j < RBF_NUM_LEGS; j++) ok[j] = j + 1 != failed;
+}
+
+static int to_mask(const int stance[RBF_NUM_LEGS]) {
+    int j, c = 0;
+    for (j = 0; j < RBF_NUM_LEGS; j++)
+        if (stance[j]) c |= 1 << j;
+    return c;
+}
+
+static void from_mask(int c, int stance[RBF_NUM_LEGS]) {
+    int j;
+    for (j = 0; j < RBF_NUM_LEGS; j++) stance[j] = c >> j & 1;
+}
+
+/* py: _reveal: the failed leg is commanded down */
+static int reveal(int failed_leg, int c) { return failed_leg ? c | 1 << (failed_leg - 1) : c; }
+
+/* py: _explain(x, stable): 1 and *out when a belief (none, or one leg of the command's stance
+ * failed) reproduces what the plant did (failed_leg updated); 0 when as predicted or unexplained. */
+static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaState *out) {
+    int cmd, k, ok[RBF_NUM_LEGS];
+    if (!s->has_model_state || !s->has_pred) return 0;
+    if (stable == s->pred_stable && (!stable || la_state_shows(&s->pred, x))) return 0; /* as predicted */
+    cmd = to_mask(s->last_command);
+    for (k = 0; k <= RBF_NUM_LEGS; k++) { /* py: (None,) + legs of the command's stance */
+        int leg = k, st;
+        double dx;
+        LaState nxt;
+        if (leg > 0 && !(cmd >> (leg - 1) & 1)) continue;
+        if (leg == s->failed_leg) continue; /* the belief the observation just contradicted */
+        leg_ok_for(leg, ok);
+        st = la_model_step(&s->model_state, cmd, s->last_v, ok, &dx, &nxt);
+        if (st == stable && (!stable || la_state_shows(&nxt, x))) {
+            s->failed_leg = leg;
+            *out = nxt;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* py: _model_state(x, stable) */
+static void model_state(const PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaState *out) {
+    int base[RBF_NUM_LEGS], ok[RBF_NUM_LEGS], stance[RBF_NUM_LEGS], j;
+    if (s->has_pred) {
+        const LaState *guess = stable ? &s->pred : &s->model_state;
+        if (la_state_shows(guess, x)) {
+            *out = *guess;
+            return;
+        }
+        for (j = 0; j < RBF_NUM_LEGS; j++) base[j] = guess->stance[j];
+    } else {
+        for (j = 0; j < RBF_NUM_LEGS; j++) base[j] = 1; /* the plant's start: all legs down */
+    }
+    leg_ok_for(s->failed_leg, ok);
+    for (j = 0; j < RBF_NUM_LEGS; j++) stance[j] = ok[j] && (x[j] < 1.0 || base[j]);
+    la_from_inputs(x, stance, out);
+}
+
+typedef struct {
+    const RbfNetwork *pick;
+    int failed_leg;
+    int ok[RBF_NUM_LEGS];
+} ProposeCtx;
+
+/* py: propose(st) in _look_ahead: R1's pick's command at st (revealed, masked to working legs) */
+static int propose(void *ctx, const LaState *st) {
+    const ProposeCtx *p = (const ProposeCtx *)ctx;
+    double x[RBF_NUM_LEGS];
+    int stance[RBF_NUM_LEGS], j;
+    for (j = 0; j < RBF_NUM_LEGS; j++) x[j] = st->leglim[j] / LA_MAX_LEGLIM;
+    if (rbf_output_active(p->pick, x, stance) == 0) return -1;
+    return reveal(p->failed_leg, to_mask(stance)) & to_mask(p->ok);
+}
+
+/* py: _look_ahead(v_d, v, group, candidates) */
+static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, int pick, const int *cand_rank,
+                       const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
+    LaSearch search;
+    ProposeCtx ctx;
+    int ok[RBF_NUM_LEGS], stance[RBF_NUM_LEGS], stack_cands[64], *cands, k, found, how = LA_PLAN, failed = s->failed_leg;
+    leg_ok_for(failed, ok);
+    ctx.pick = &bank->networks[pick];
+    ctx.failed_leg = failed;
+    for (k = 0; k < RBF_NUM_LEGS; k++) ctx.ok[k] = ok[k];
+    la_search_init(&search, bank->lookahead_work, v_d, v, ok, propose, &ctx);
+    cands = ncand <= 64 ? stack_cands : (int *)malloc(sizeof(int) * (size_t)ncand);
+    if (!cands) ncand = 0; /* cannot happen with any real bank */
+    for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
+    found = la_choose(&search, &s->model_state, cands, ncand, &how);
+    if (found < 0) {
+        /* Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted). */
+        int cmd = LA_ALL_DOWN;
+        for (k = 0; k < 64; k++) {
+            double dx;
+            LaState nxt;
+            if (la_model_step(&s->model_state, LA_COMMANDS[k], v_d, ok, &dx, &nxt)) {
+                cmd = LA_COMMANDS[k];
+                break;
+            }
+        }
+        from_mask(reveal(failed, cmd), stance);
+        set_decision(d, stance, 0, SOURCE_BRACE, -1, failed, 0);
+    } else {
+        from_mask(reveal(failed, found), stance);
+        if (how == LA_NETWORK) {
+            for (k = 0; k < ncand && cands[k] != found; k++) {
+            }
+            set_decision(d, stance, bank->networks[cand_net[k]].rule_count, SOURCE_NETWORK, cand_net[k], failed, cand_rank[k] > 0);
+        } else {
+            set_decision(d, stance, 0, how == LA_RECOVER ? SOURCE_RECOVER : SOURCE_PLAN, -1, failed, 0);
+        }
+    }
+    if (cands != stack_cands) free(cands);
+}
+
+/* py: _adaptive (and its lookahead branches) */
 static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
                             PolicyDecision *d) {
-    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, group, n = 0, i;
-    int *candidates;
-    int stack_candidates[64];
+    int lookahead = bank->policy == BANK_POLICY_LOOKAHEAD;
+    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, group, n = 0, i, nc = 0, explained = 0;
+    int *ranked_nets, *cand_rank, *cand_net, *cand_cmd, *heap = NULL;
+    int stack[4 * 64];
+    LaState explained_state;
     double v;
     if (s->has_last) {
+        if (lookahead) explained = explain(s, x, stable, &explained_state);
         if (stable && dx > 0.0) update_failure(s, x);
         if (!stable) {
             fell = 1;
@@ -205,16 +340,22 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, con
             }
         }
     }
+    if (lookahead) {
+        /* py: self._state = explained if explained is not None else self._model_state(x, stable) */
+        if (explained) s->model_state = explained_state;
+        else model_state(s, x, stable, &s->model_state);
+        s->has_model_state = 1;
+    }
     if (v_d == 0.0) {
         set_decision(d, ALL_DOWN, 0, SOURCE_STAND, -1, s->failed_leg, 0);
         return;
     }
-    if (fell) { /* R3 */
+    if (fell && (!lookahead || !explained)) { /* R3 */
         set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
         return;
     }
     for (j = 0; j < RBF_NUM_LEGS; j++) unload[j] = x[j] > 0.0;
-    if (stuck && !all_down(unload) && !known_bad(s, x, unload)) {
+    if (stuck && !lookahead && !all_down(unload) && !known_bad(s, x, unload)) {
         set_decision(d, unload, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
         return;
     }
@@ -225,25 +366,45 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, con
         double top = bank->networks[bank->groups[bank->group_start[group] + bank->group_size[group] - 1]].v_d;
         v = top < v_d ? top : v_d; /* py: min(v_d, top) returns v_d unless top < v_d */
     }
-    candidates = bank->count <= 64 ? stack_candidates : (int *)malloc(sizeof(int) * (size_t)bank->count);
-    if (!candidates) { /* cannot happen with any real bank; brace rather than guess */
-        set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
-        return;
-    }
-    n = ranked(bank, group, v, candidates, 0);
-    if (group != 0) n = ranked(bank, 0, v, candidates, n);
-    for (i = 0; i < n; i++) { /* R1, then R4's alternatives */
-        const RbfNetwork *e = &bank->networks[candidates[i]];
-        int stance[RBF_NUM_LEGS];
-        if (rbf_output_active(e, x, stance) == 0) continue; /* R5: no rule covers x */
-        if (s->failed_leg != 0) stance[s->failed_leg - 1] = 1;
-        if (!known_bad(s, x, stance) && !futile(s, stance)) {
-            set_decision(d, stance, e->rule_count, SOURCE_NETWORK, candidates[i], s->failed_leg, i > 0);
-            if (candidates != stack_candidates) free(candidates);
+    if (bank->count <= 64) {
+        ranked_nets = stack;
+    } else {
+        heap = (int *)malloc(sizeof(int) * 4 * (size_t)bank->count);
+        if (!heap) { /* cannot happen with any real bank; brace rather than guess */
+            set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
             return;
         }
+        ranked_nets = heap;
     }
-    if (candidates != stack_candidates) free(candidates);
+    cand_rank = ranked_nets + (bank->count <= 64 ? 64 : bank->count);
+    cand_net = cand_rank + (bank->count <= 64 ? 64 : bank->count);
+    cand_cmd = cand_net + (bank->count <= 64 ? 64 : bank->count);
+    /* py: _candidates: R1's order (the group, then the six-legged ones), without R4-R6's */
+    n = ranked(bank, group, v, ranked_nets, 0);
+    if (group != 0) n = ranked(bank, 0, v, ranked_nets, n);
+    for (i = 0; i < n; i++) {
+        const RbfNetwork *e = &bank->networks[ranked_nets[i]];
+        int stance[RBF_NUM_LEGS];
+        if (rbf_output_active(e, x, stance) == 0) continue; /* R5: no rule covers x */
+        if (s->failed_leg != 0) stance[s->failed_leg - 1] = 1; /* _reveal */
+        if (!known_bad(s, x, stance) && !futile(s, stance)) {
+            if (!lookahead) { /* R1, then R4's alternatives: the first candidate decides */
+                set_decision(d, stance, e->rule_count, SOURCE_NETWORK, ranked_nets[i], s->failed_leg, i > 0);
+                free(heap);
+                return;
+            }
+            cand_rank[nc] = i;
+            cand_net[nc] = ranked_nets[i];
+            cand_cmd[nc] = to_mask(stance);
+            nc++;
+        }
+    }
+    if (lookahead) { /* py: _look_ahead(v_d, v, group, candidates); pick = _ranked(group, v)[0] */
+        look_ahead(bank, s, v_d, v, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, d);
+        free(heap);
+        return;
+    }
+    free(heap);
     /* R4: every network would repeat a fall or a standstill here: unload, else brace */
     if (!all_down(unload) && !known_bad(s, x, unload)) {
         set_decision(d, unload, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
@@ -257,6 +418,15 @@ void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double
     int j;
     if (bank->policy == BANK_POLICY_NEAREST) decide_nearest(bank, v_d, x, d);
     else decide_adaptive(bank, s, v_d, x, stable != 0, dx, d);
+    if (bank->policy == BANK_POLICY_LOOKAHEAD) {
+        /* py: predict the state this command leads to (R7) */
+        int ok[RBF_NUM_LEGS];
+        double pdx;
+        leg_ok_for(s->failed_leg, ok);
+        s->pred_stable = la_model_step(&s->model_state, to_mask(d->stance), v_d, ok, &pdx, &s->pred);
+        s->has_pred = 1;
+        s->last_v = v_d;
+    }
     /* py: self._last = (x, d.stance); counts; _n += 1 */
     s->has_last = 1;
     for (j = 0; j < RBF_NUM_LEGS; j++) {

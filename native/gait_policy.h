@@ -1,10 +1,13 @@
 /* Which bank network decides, step by step: the twin of gait_controller/policy.py (GaitPolicy).
  *
- * Two policies, named by the bank's "policy" key (bank_json.c reads it; absent = "nearest"):
+ * Three policies, named by the bank's "policy" key (bank_json.c reads it; absent = "nearest"):
  *   nearest   the network trained nearest to v_d decides (ties: the slower); v_d = 0 stands still.
  *   adaptive  rules R1-R6 of policy.py: speed pick (R1), failed-leg inference from the inputs (R2),
  *             brace after a fall (R3), no known fall or standstill twice (R4), no output where
  *             nothing was learnt (R5), never a side without support (R6).
+ *   lookahead adaptive plus the model of the plant (lookahead.c): R7 vet the networks' commands,
+ *             R8 plan or recover where none is good (else a brace vetted on the model), R2 explains
+ *             surprises with the model (_explain), and the model state is kept (_model_state).
  * Same float comparisons, same tie rules and the same iteration order as the Python module, so
  * both controllers make the same decision at every step (tests/test_native_policy.py).
  *
@@ -15,6 +18,7 @@
 #ifndef HEXGAIT_GAIT_POLICY_H
 #define HEXGAIT_GAIT_POLICY_H
 
+#include "lookahead.h"
 #include "rbf_network.h"
 
 #define POLICY_FALL_MEMORY 64   /* policy.FALL_MEMORY */
@@ -22,7 +26,7 @@
 #define POLICY_SPEED_EPS 1e-12  /* policy.SPEED_EPS */
 
 /* Decision sources, in the order of GaitPolicy.counts. */
-enum { SOURCE_NETWORK = 0, SOURCE_BRACE = 1, SOURCE_STAND = 2, SOURCE_ALTERNATIVE = 3, SOURCE_COUNTS = 4 };
+enum { SOURCE_NETWORK = 0, SOURCE_BRACE = 1, SOURCE_STAND = 2, SOURCE_ALTERNATIVE = 3, SOURCE_PLAN = 4, SOURCE_RECOVER = 5, SOURCE_COUNTS = 6 };
 
 /* One remembered (leg positions, command) pair and the decision number it was remembered at. */
 typedef struct {
@@ -39,20 +43,29 @@ typedef struct {
     int fell_count;                      /* entries of fell[] in use, in insertion order (dict order) */
     PolicyItem fell[POLICY_FALL_MEMORY + 1];
     long long decisions;                 /* GaitPolicy._n */
-    long long counts[SOURCE_COUNTS];     /* network, brace, stand, alternative */
+    long long counts[SOURCE_COUNTS];     /* network, brace, stand, alternative, plan, recover */
+    /* lookahead: the model state the last decision was made from (GaitPolicy._state), the one it
+     * predicted (_pred, _pred_stable) and that decision's v_d (_last_v) */
+    int has_model_state;
+    LaState model_state;
+    int has_pred;
+    LaState pred;
+    int pred_stable;
+    double last_v;
 } PolicyState;
 
 typedef struct {
     int stance[RBF_NUM_LEGS];
     int rule_count;
-    int source;       /* SOURCE_NETWORK, SOURCE_BRACE or SOURCE_STAND */
+    int source;       /* SOURCE_NETWORK, SOURCE_BRACE, SOURCE_STAND, SOURCE_PLAN or SOURCE_RECOVER */
     int network;      /* index into bank->networks of the deciding network, -1 for none */
     int failed_leg;   /* believed failed leg when deciding, 0 = none */
     int alternative;  /* a network other than R1's pick decided */
 } PolicyDecision;
 
 /* Check the bank can be played with its policy and group its networks (healthy, per failed leg),
- * as GaitPolicy.__init__ does.  bank must already be sorted by v_d (stably).  0, or -1 with the
+ * as GaitPolicy.__init__ does; a lookahead bank also gets its search table (bank->lookahead_work,
+ * freed by rbf_bank_free).  bank must already be sorted by v_d (stably).  0, or -1 with the
  * PolicyError text in err. */
 int policy_prepare(RbfBank *bank, char *err, int err_size);
 

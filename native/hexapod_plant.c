@@ -68,24 +68,26 @@ static int centre_line_trace(const double feet[HEX_NUM_LEGS], const int stance[H
     return 1;
 }
 
-void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, HexStepResult *out) {
+void hex_transition(const double hip_x[HEX_NUM_LEGS], double max_leglim, const double leglim[HEX_NUM_LEGS],
+                    const int stance_now[HEX_NUM_LEGS], const int leg_ok[HEX_NUM_LEGS], const int command[HEX_NUM_LEGS], double v_d,
+                    HexStepResult *out, double after[HEX_NUM_LEGS]) {
     int new_stance[HEX_NUM_LEGS];
     double feet[HEX_NUM_LEGS];
-    double m = p->max_leglim;
-    double half = p->max_leglim / 2.0;
+    double m = max_leglim;
+    double half = m / 2.0;
     double old_lo = 0.0, old_hi = 0.0, new_lo = 0.0, new_hi = 0.0;
     double lim_p, lim_l, dx, travel;
     int has_old, has_new, sply, overlap, i, ndown = 0;
 
     for (i = 0; i < HEX_NUM_LEGS; i++) {
-        new_stance[i] = (command[i] != 0) && p->leg_ok[i];
+        /* py: new = [bool(s) and ok for s, ok in zip(command, leg_ok)] */
+        new_stance[i] = (command[i] != 0) && (leg_ok[i] != 0);
         out->stance[i] = new_stance[i];
         /* py: hx + lim - half  (left to right) */
-        feet[i] = (p->hip_x[i] + p->leglim[i]) - half;
+        feet[i] = (hip_x[i] + leglim[i]) - half;
     }
-    has_old = centre_line_trace(feet, p->stance, &old_lo, &old_hi);
+    has_old = centre_line_trace(feet, stance_now, &old_lo, &old_hi);
     has_new = centre_line_trace(feet, new_stance, &new_lo, &new_hi);
-    p->steps += 1;
 
     sply = has_new && new_lo <= 0.0 && 0.0 <= new_hi;
     overlap = has_old && has_new && py_max2(old_lo, new_lo) <= py_min2(old_hi, new_hi);
@@ -95,7 +97,7 @@ void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, He
         double down_min = 0.0;
         for (i = 0; i < HEX_NUM_LEGS; i++) {
             if (!new_stance[i]) continue;
-            down_min = ndown == 0 ? p->leglim[i] : py_min2(down_min, p->leglim[i]);
+            down_min = ndown == 0 ? leglim[i] : py_min2(down_min, leglim[i]);
             ndown++;
         }
         if (ndown > 0) lim_l = down_min / m;
@@ -106,9 +108,9 @@ void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, He
     out->traces_overlap = overlap;
 
     if (!(sply && overlap)) {
-        p->falls += 1;
         out->stable = 0;
         out->dx = 0.0;
+        for (i = 0; i < HEX_NUM_LEGS; i++) after[i] = leglim[i];
         return;
     }
     /* py: dx = min(v_d, lim_p, lim_l) */
@@ -116,10 +118,25 @@ void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, He
     travel = dx * m;
     for (i = 0; i < HEX_NUM_LEGS; i++) {
         /* Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l. */
-        p->leglim[i] = new_stance[i] ? py_max2(p->leglim[i] - travel, 0.0) : m;
-        p->stance[i] = new_stance[i];
+        after[i] = new_stance[i] ? py_max2(leglim[i] - travel, 0.0) : m;
     }
-    p->x += travel;
     out->stable = 1;
     out->dx = dx;
+}
+
+void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, HexStepResult *out) {
+    double after[HEX_NUM_LEGS];
+    int i;
+    p->steps += 1;
+    hex_transition(p->hip_x, p->max_leglim, p->leglim, p->stance, p->leg_ok, command, v_d, out, after);
+    if (!out->stable) {
+        p->falls += 1;
+        return;
+    }
+    for (i = 0; i < HEX_NUM_LEGS; i++) {
+        p->leglim[i] = after[i];
+        p->stance[i] = out->stance[i];
+    }
+    /* py: self.x += res.dx * self.max_leglim */
+    p->x += out->dx * p->max_leglim;
 }

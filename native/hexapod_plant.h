@@ -37,7 +37,16 @@ void hex_plant_init(HexPlant *p, double hip_spacing, double max_leglim);
 void hex_plant_reset(HexPlant *p);
 /* Normalised leglim of leg i (the network input). */
 double hex_plant_leglim_normalised(const HexPlant *p, int i);
-/* One gait step: commanded strokes (1 = power stroke) at speed v_d in [0, 1] (checked by caller). */
+/* One gait step: commanded strokes (1 = power stroke) at speed v_d in [0, 1] (checked by caller).
+ * hex_transition plus the counters and the body position, as HexapodPlant.step. */
 void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, HexStepResult *out);
+
+/* py: transition(hip_x, max_leglim, leglim, stance_now, leg_ok, command, v_d): one gait step as a
+ * pure function.  Fills out and after (the new leglim in units; after a fall the given leglim,
+ * unchanged).  after may not alias leglim.  The plant (hex_plant_step) and the controller's
+ * look-ahead (lookahead.c) both step with this one function, as the Python plant and policy do. */
+void hex_transition(const double hip_x[HEX_NUM_LEGS], double max_leglim, const double leglim[HEX_NUM_LEGS],
+                    const int stance_now[HEX_NUM_LEGS], const int leg_ok[HEX_NUM_LEGS], const int command[HEX_NUM_LEGS], double v_d,
+                    HexStepResult *out, double after[HEX_NUM_LEGS]);
 
 #endif

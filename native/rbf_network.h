@@ -29,7 +29,7 @@ typedef struct {
     int failed_leg;          /* "failed_leg" of the network file: trained with leg 1..6 failed; 0 = six legs */
 } RbfNetwork;
 
-typedef enum { BANK_POLICY_NEAREST = 0, BANK_POLICY_ADAPTIVE = 1 } BankPolicy;
+typedef enum { BANK_POLICY_NEAREST = 0, BANK_POLICY_ADAPTIVE = 1, BANK_POLICY_LOOKAHEAD = 2 } BankPolicy;
 
 typedef struct {
     int count;
@@ -39,6 +39,9 @@ typedef struct {
      * six-legged networks first (group 0), then those for failed leg L (group L). */
     int *groups;
     int group_start[RBF_NUM_LEGS + 1], group_size[RBF_NUM_LEGS + 1];
+    /* lookahead policy: the search's failure-memo table (lookahead.h LaWork), one per instance
+     * (the bank is loaded per instance), reused by every decision; NULL for the other policies. */
+    struct LaWork *lookahead_work;
 } RbfBank;
 
 /* The commanded configuration for input x (six normalised leglim values): out[j] = 1 for power stroke. */

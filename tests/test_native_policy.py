@@ -1,17 +1,21 @@
 """The native GaitController plays the bank's policy as the pythonfmu controller does (issue 5 bank
 through the issue 6 build): native/gait_policy.c is the twin of gait_controller/policy.py (modes
-``nearest`` and ``adaptive``, rules R1-R6, failed-leg inference, fall memory; DESIGN 4-5), reads
-the bank's ``policy`` and per-network ``failed_leg`` fields, keeps the policy's memory in the FMU
-state, and refuses a policy it does not know.
+``nearest``, ``adaptive`` and ``lookahead``: rules R1-R8, failed-leg inference, fall memory, the
+look-ahead's model state; DESIGN 4-5), native/lookahead.c the twin of gait_controller/lookahead.py
+(its model: hexapod_plant.c's hex_transition, the plant's own step), reads the bank's ``policy``
+and per-network ``failed_leg`` fields, keeps the policy's memory in the FMU state, and refuses a
+policy it does not know.
 
-One build of the default (adaptive) bank serves the module: the cached one of
-gait_controller.bankbuild_adapt in build/cache when present (as ``hexgait build`` leaves it), so
-the module costs two FMU builds and the runs, not a training.
+One training of the default (lookahead) bank serves the module: the cached one of
+gait_controller.bankbuild_adapt (conftest_fmu.adaptive_bank_cache); the same networks with
+``"policy": "adaptive"`` give the adaptive bank, so the module costs four FMU builds and the runs,
+not a training.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import random
 from pathlib import Path
 
@@ -19,28 +23,48 @@ import pytest
 from conftest_fmu import state_roundtrip_after_leg_failure
 
 from fmu_src.packaging import build_fmus
+from gait_controller import lookahead
 from gait_controller.bank import BankError, bank_from_dict, bank_policy, load_bank
 from gait_controller.bankbuild_adapt import build_adaptive_bank
+from gait_controller.lookahead import KinematicModel
 from gait_controller.nativebuild import CONTROLLER, build_native, build_native_fmu
 from gait_controller.policy import GaitPolicy, PolicyError
+from plant_models.hexapod import HexapodPlant, transition
 from scenarios.master import FmuCallError, FmuInstance
 from scenarios.runner import FmuCoSimulation, run_scenario
 from scenarios.scenario import library_dir, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = range(1, 7)
-ISSUE5 = ["speed-steps", "speed-continuous-ramp"] + [f"leg-failure-{i}" for i in range(1, 7)]
+FAILURES = [f"leg-failure-{i}" for i in range(1, 7)]
+ISSUE5 = ["speed-steps", "speed-continuous-ramp"] + FAILURES
+LOOKAHEAD_SCENARIOS = ["speed-steps", "speed-continuous-ramp", "speed-ramp"] + FAILURES
+POLICIES = ("lookahead", "adaptive")
 
 
 @pytest.fixture(scope="module")
 def build(tmp_path_factory):
+    """Per policy: the pythonfmu and native FMUs, the bank and its file."""
     d = tmp_path_factory.mktemp("native_policy")
     from conftest_fmu import adaptive_bank_cache
 
     bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
-    py = build_fmus(d / "py", bank.path)
-    nat = build_native(d / "native", bank.path)
-    return {"py": py, "native": nat, "bank": load_bank(bank.path), "bank_path": bank.path}
+    data = json.loads(Path(bank.path).read_text(encoding="utf-8"))
+    assert data["policy"] == "lookahead", "the default bank of `hexgait build` plays lookahead"
+    out = {}
+    for policy in POLICIES:
+        path = Path(bank.path)
+        if policy != data["policy"]:
+            path = d / f"bank-{policy}.json"
+            path.write_text(json.dumps({**data, "policy": policy}), encoding="utf-8")
+        out[policy] = {
+            "py": build_fmus(d / policy / "py", path),
+            "native": build_native(d / policy / "native", path),
+            "bank": load_bank(path),
+            "bank_path": path,
+        }
+        assert out[policy]["bank"].policy == policy
+    return out
 
 
 def _run(paths, sc):
@@ -48,25 +72,51 @@ def _run(paths, sc):
     return run_scenario(sc, cosim)
 
 
-@pytest.mark.parametrize("name", ISSUE5)
-def test_issue5_scenario_native_equals_pythonfmu_stroke_for_stroke(build, name):
-    """Every per-step record (strokes, rule_count, reward, plant outputs, x to the bit) is the same.
-    (Measured when this was written: the previous native controller, nearest network among all,
-    differed from pythonfmu in 7 of these 8 scenarios, from step 1 in leg-failure-1, -3, -4, -6.)"""
-    assert build["bank"].policy == "adaptive"
-    sc = load_scenario(library_dir() / f"{name}.toml")
-    py = _run(build["py"], sc)
-    nat = _run(build["native"], sc)
-    assert len(nat.steps) == len(py.steps) == sc.steps
+def _assert_same_records(name, nat, py, steps):
+    assert len(nat.steps) == len(py.steps) == steps
     for a, b in zip(nat.steps, py.steps):
         assert a == b and a.to_message() == b.to_message(), f"{name}: gait step {a.step} differs"
         assert a.x.hex() == b.x.hex() and [v.hex() for v in a.leglim] == [v.hex() for v in b.leglim]
     assert [(c.name, c.ok) for c in nat.checks] == [(c.name, c.ok) for c in py.checks]
+
+
+_RUNS: dict = {}
+
+
+def _scenario_runs(build, policy, name):
+    if (policy, name) not in _RUNS:
+        sc = load_scenario(library_dir() / f"{name}.toml")
+        _RUNS[policy, name] = sc, _run(build[policy]["native"], sc), _run(build[policy]["py"], sc)
+    return _RUNS[policy, name]
+
+
+@pytest.mark.parametrize("name", LOOKAHEAD_SCENARIOS)
+def test_lookahead_scenario_native_equals_pythonfmu_stroke_for_stroke(build, name):
+    """The default (lookahead) bank: every per-step record (strokes, rule_count, reward, plant
+    outputs, x to the bit) of the native run equals the pythonfmu run's.  The expectations of the
+    scenario files are not asserted here (tests/test_native_scenarios.py does), only the two
+    controllers against each other."""
+    sc, nat, py = _scenario_runs(build, "lookahead", name)
+    _assert_same_records(name, nat, py, sc.steps)
+    # Teeth: the native controller plays lookahead, not adaptive: the same scenario with the
+    # adaptive bank walks differently (strokes or rule_count at some step).
+    _, adaptive, _ = _scenario_runs(build, "adaptive", name) if name in ISSUE5 else (None, _run(build["adaptive"]["native"], sc), None)
+    assert [(s.stance, s.rule_count) for s in nat.steps] != [(s.stance, s.rule_count) for s in adaptive.steps], name
+
+
+@pytest.mark.parametrize("name", ISSUE5)
+def test_issue5_scenario_native_equals_pythonfmu_stroke_for_stroke(build, name):
+    """The adaptive bank: every per-step record (strokes, rule_count, reward, plant outputs, x to
+    the bit) is the same.  (Measured when this was written: the previous native controller,
+    nearest network among all, differed from pythonfmu in 7 of these 8 scenarios, from step 1 in
+    leg-failure-1, -3, -4, -6.)"""
+    sc, nat, py = _scenario_runs(build, "adaptive", name)
+    _assert_same_records(name, nat, py, sc.steps)
     if name.startswith("leg-failure-"):
         # Teeth: the policy's own decisions show: a brace (rule_count 0 while v_d > 0) or a
         # network trained for the failed leg.
         leg = int(name.rsplit("-", 1)[1])
-        failed = {r.network.rule_count for r in build["bank"] if r.failed_leg == leg}
+        failed = {r.network.rule_count for r in build["adaptive"]["bank"] if r.failed_leg == leg}
         assert any(s.rule_count == 0 and s.v_d > 0 for s in nat.steps) or failed & {s.rule_count for s in nat.steps}
 
 
@@ -92,13 +142,13 @@ def _random_inputs(rng: random.Random, n: int) -> list[tuple]:
     return out
 
 
-def test_native_policy_equals_policy_py_decision_for_decision(build, tmp_path):
-    """3000 synthetic boundaries, far more falls, repeats and failures than a scenario: the native
+def test_native_adaptive_policy_equals_policy_py_decision_for_decision(build, tmp_path):
+    """Adaptive bank, 3000 synthetic boundaries, far more falls, repeats and failures than a scenario: the native
     controller's strokes and rule_count equal GaitPolicy.decide's at each one (R1-R6, FALL_MEMORY
     eviction and FORGET_AFTER included).  The 40 repeated leg positions make R4 meet remembered
     pairs at every age: FORGET_AFTER = 39 or 41 in the C code fails this test (checked)."""
-    path = build_native_fmu(CONTROLLER, tmp_path, build["bank_path"])
-    records = sorted(build["bank"], key=lambda r: r.v_d)
+    path = build_native_fmu(CONTROLLER, tmp_path, build["adaptive"]["bank_path"])
+    records = sorted(build["adaptive"]["bank"], key=lambda r: r.v_d)
     policy = GaitPolicy(records, "adaptive")
     inputs = _random_inputs(random.Random(11), 3000)
     fmu = FmuInstance(path, "controller")
@@ -123,15 +173,164 @@ def test_native_policy_equals_policy_py_decision_for_decision(build, tmp_path):
     assert 100 < with_failure < 2900, with_failure  # R2 both believed a failure and saw repairs
 
 
-def test_native_fmu_state_holds_the_policy_memory_mid_recovery(build):
+def _compare_decisions(fmu_path, policy: GaitPolicy, inputs) -> int:
+    """Feed each (v_d, x, stable, dx) to the native controller and to policy.decide; the strokes
+    and rule_count must be equal at every boundary.  Returns the decisions with a believed failure."""
+    fmu = FmuInstance(fmu_path, "controller")
+    with_failure = 0
+    try:
+        fmu.initialize({})
+        names = fmu.names("output")
+        for k, (v_d, x, stable, dx) in enumerate(inputs):
+            fmu.set({"v_d": v_d, **{f"leglim_{i}": v for i, v in zip(LEGS, x)}, "stable": stable, "dx": dx})
+            fmu.do_step(float(k), 1.0)
+            got = fmu.get(names)
+            d = policy.decide(v_d, x, stable, dx)
+            with_failure += d.failed_leg is not None
+            assert [got[f"p_{i}"] for i in LEGS] == list(d.stance), f"boundary {k}: strokes differ ({d})"
+            assert got["rule_count"] == d.rule_count, f"boundary {k}: rule_count differs ({d})"
+    finally:
+        fmu.close()
+    return with_failure
+
+
+@pytest.fixture
+def budget_spent(monkeypatch):
+    """Records per look-ahead decision whether the Python search ran out of NODE_BUDGET."""
+    spent = []
+    choose = lookahead.Search.choose
+
+    def recording(self, *args, **kwargs):
+        found = choose(self, *args, **kwargs)
+        spent.append(self.budget <= 0)
+        return found
+
+    monkeypatch.setattr(lookahead.Search, "choose", recording)
+    return spent
+
+
+def _knife_edge_inputs(rng: random.Random, n: int) -> list[tuple]:
+    """Open-loop boundaries on the look-ahead's edges: speeds at the horizon's steps (1/k and one
+    ulp either side), leg positions at the speed's travel (v, one ulp and DX_TOLERANCE either side),
+    at 0 and 1; repeats (falls leave the legs unchanged), falls, standstills, full travel after a
+    stable step (failure and repair for R2), v_d = 0."""
+    speeds = [0.1, 0.2, 0.25, 1 / 3, 0.4, 0.5, 0.6, 0.9, 1.0]
+    speeds += [math.nextafter(v, 0.0) for v in speeds] + [math.nextafter(v, 1.0) for v in speeds[:-1]]
+    out, x, v_d = [], [0.5] * 6, 0.5
+    for _ in range(n):
+        if rng.random() < 0.08:
+            v_d = rng.choice(speeds + [0.0])
+        v = v_d or 0.5
+        edge = [v, math.nextafter(v, 0.0), math.nextafter(v, 1.0), v - 1e-9, v - 2e-9, v + 1e-9, 2 * v, 1.0, 0.0, 1.0 - v]
+        r = rng.random()
+        if r < 0.2:
+            pass  # the same legs again
+        elif r < 0.6:
+            x = [min(1.0, max(0.0, rng.choice(edge))) if rng.random() < 0.6 else x[j] for j in range(6)]
+        else:
+            x = [min(1.0, k * v) if rng.random() < 0.8 else 1.0 for k in (rng.randrange(0, 12) for _ in range(6))]
+        stable = rng.random() < 0.8
+        dx = 0.0 if rng.random() < 0.3 else rng.choice([v, rng.random()])
+        out.append((v_d, list(x), stable, dx))
+    return out
+
+
+def _closed_loop_inputs(policy: GaitPolicy, rng: random.Random, n: int):
+    """Boundaries of a walk on the Python plant that the Python policy itself drives, with speed
+    changes, legs failing and repaired, and now and then the plant put into a random reachable
+    configuration (the controller then meets a state it did not predict).  Yields the inputs the
+    controller sees; the caller's policy.decide call is what drives the plant."""
+    plant = HexapodPlant()
+    speeds = [0.1, 0.2, 0.33, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.25, 0.45]
+    v_d, stable, dx = 0.5, True, 0.0
+    for k in range(n):
+        r = rng.random()
+        if r < 0.04:
+            v_d = rng.choice(speeds)
+        elif r < 0.07:
+            leg = rng.randrange(6)
+            plant.leg_ok = [j != leg for j in range(6)] if rng.random() < 0.7 else [True] * 6
+        elif r < 0.08:
+            stance = [rng.random() < 0.7 for _ in range(6)]
+            plant.set_state([rng.choice([0.0, 0.1, 0.3, 0.5, 0.9]) if s else 1.0 for s in stance], stance)
+        x = list(plant.leglim)
+        yield v_d, x, stable, dx
+        res = plant.step(policy.last_stance, v_d)
+        stable, dx = res.stable, res.dx
+
+
+class _Driven(GaitPolicy):
+    """GaitPolicy that keeps its last strokes for the closed loop."""
+
+    def decide(self, *args, **kwargs):
+        d = super().decide(*args, **kwargs)
+        self.last_stance = d.stance
+        return d
+
+
+def test_native_lookahead_policy_equals_policy_py_on_knife_edges(build, tmp_path, budget_spent):
+    """Lookahead bank, open loop: 500 boundaries on the search's edges (horizon steps, the good
+    step's DX_TOLERANCE, legs with exactly the travel a step needs), plus falls, repeats and
+    failures: the native strokes and rule_count equal GaitPolicy.decide's at each one."""
+    path = build_native_fmu(CONTROLLER, tmp_path, build["lookahead"]["bank_path"])
+    records = sorted(build["lookahead"]["bank"], key=lambda r: r.v_d)
+    policy = GaitPolicy(records, "lookahead", KinematicModel(transition))
+    with_failure = _compare_decisions(path, policy, _knife_edge_inputs(random.Random(7), 500))
+    c = policy.counts
+    # Teeth: every kind of decision, R2 beliefs, and searches cut by NODE_BUDGET.
+    assert c["network"] > 20 and c["plan"] > 5 and c["recover"] > 5 and c["brace"] > 5 and c["stand"] > 5, c
+    assert c["alternative"] > 0, c
+    assert 20 < with_failure < 480, with_failure
+    assert sum(budget_spent) >= 1, sum(budget_spent)
+
+
+def test_native_lookahead_policy_equals_policy_py_on_random_inputs(build, tmp_path, budget_spent):
+    """Lookahead bank, open loop: the adaptive fuzz's 500 random boundaries (repeated leg
+    positions, falls, standstills, failures and repairs, v_d = 0)."""
+    path = build_native_fmu(CONTROLLER, tmp_path, build["lookahead"]["bank_path"])
+    records = sorted(build["lookahead"]["bank"], key=lambda r: r.v_d)
+    policy = GaitPolicy(records, "lookahead", KinematicModel(transition))
+    with_failure = _compare_decisions(path, policy, _random_inputs(random.Random(11), 500))
+    c = policy.counts
+    assert c["network"] > 20 and c["recover"] > 20 and c["brace"] > 20 and c["stand"] > 5, c
+    assert 10 < with_failure < 490, with_failure
+    assert sum(budget_spent) >= 1, sum(budget_spent)
+
+
+def test_native_lookahead_policy_equals_policy_py_in_closed_loop(build, tmp_path):
+    """Lookahead bank, closed loop: 1500 boundaries of a walk on the plant driven by the Python
+    policy, with speed changes, legs failing and repaired (falls follow) and jumps to random
+    configurations; the native controller, fed the same inputs, decides the same at each one."""
+    path = build_native_fmu(CONTROLLER, tmp_path, build["lookahead"]["bank_path"])
+    records = sorted(build["lookahead"]["bank"], key=lambda r: r.v_d)
+    policy = _Driven(records, "lookahead", KinematicModel(transition))
+    inputs = _closed_loop_inputs(policy, random.Random(3), 1500)
+    seen = []
+
+    def recorded():
+        for item in inputs:
+            seen.append(item)
+            yield item
+
+    with_failure = _compare_decisions(path, policy, recorded())
+    c = policy.counts
+    assert len(seen) == 1500
+    assert c["network"] > 500 and c["plan"] + c["recover"] > 10 and c["brace"] > 0, c
+    assert sum(not st for _, _, st, _ in seen) > 10, "falls happened"
+    assert with_failure > 100, with_failure
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_native_fmu_state_holds_the_policy_memory_mid_recovery(build, policy):
     """fmi2Get/SetFMUstate and the serialised state carry the native policy's memory (believed
-    failed leg, known falls): saved right after leg 1 failed, the run after a restore (and in a
-    fresh instance from the bytes) equals the run after the save, and equals pythonfmu's."""
-    runs = {name: state_roundtrip_after_leg_failure(build[name], v_d=0.33, leg=1) for name in ("native", "py")}
+    failed leg, known falls, the look-ahead's model state and prediction): saved right after
+    leg 1 failed, the run after a restore (and in a fresh instance from the bytes) equals the run
+    after the save, and equals pythonfmu's."""
+    runs = {name: state_roundtrip_after_leg_failure(build[policy][name], v_d=0.33, leg=1) for name in ("native", "py")}
     assert runs["native"] == runs["py"]
     # Teeth: after the restore the network serving leg 1 decides; a state without the policy's
     # belief would play the six-legged network R1 picks.
-    bank = build["bank"]
+    bank = build[policy]["bank"]
     leg1 = next(r for r in bank if r.failed_leg == 1).network.rule_count
     six = next(r for r in sorted(bank, key=lambda r: r.v_d) if r.failed_leg is None and r.v_d >= 0.33).network.rule_count
     counts = {s["controller"]["rule_count"] for s in runs["native"]}
@@ -142,7 +341,8 @@ def _python_refusal(data: dict) -> str:
     """What the Python side (bank.py + policy.py, as the pythonfmu controller loads them) says."""
     try:
         records = sorted(bank_from_dict(data, "@@"), key=lambda r: r.v_d)
-        GaitPolicy(records, bank_policy(data, "@@"))
+        name = bank_policy(data, "@@")
+        GaitPolicy(records, name, KinematicModel(transition) if name == "lookahead" else None)
     except (BankError, PolicyError) as e:
         return str(e).replace("@@: ", "")
     raise AssertionError("the Python side accepts this bank")
@@ -151,7 +351,7 @@ def _python_refusal(data: dict) -> str:
 @pytest.mark.parametrize(
     "change,text",
     [
-        (lambda d: d.__setitem__("policy", "zigzag"), "unknown policy 'zigzag' (known: nearest, adaptive)"),
+        (lambda d: d.__setitem__("policy", "zigzag"), "unknown policy 'zigzag' (known: nearest, adaptive, lookahead)"),
         (lambda d: d.__setitem__("policy", "nearest"), "but policy 'nearest' cannot use it"),
         (lambda d: d["networks"][-1].__setitem__("failed_leg", 7), "failed_leg must be a leg number 1..6, got 7"),
         (lambda d: d.__setitem__("networks", [n for n in d["networks"] if n.get("failed_leg")]), "the bank holds no network for six working legs"),
@@ -161,7 +361,7 @@ def _python_refusal(data: dict) -> str:
 def test_a_bank_the_native_policy_cannot_play_is_refused_naming_why(build, tmp_path, change, text):
     """fmi2ExitInitializationMode returns fmi2Error and the log names the bad value (DESIGN 6),
     in the words of the Python side for the same bank."""
-    data = json.loads(Path(build["bank_path"]).read_text(encoding="utf-8"))
+    data = json.loads(Path(build["lookahead"]["bank_path"]).read_text(encoding="utf-8"))
     change(data)
     (tmp_path / "bank.json").write_text(json.dumps(data), encoding="utf-8")
     with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json"), "c") as fmu:
@@ -174,7 +374,7 @@ def test_a_bank_the_native_policy_cannot_play_is_refused_naming_why(build, tmp_p
 
 
 def test_hexgait_run_native_plays_the_same_bank_as_the_default_run(tmp_path_factory):
-    """`hexgait run --native` builds the native FMUs from the default (adaptive) bank, the one the
+    """`hexgait run --native` builds the native FMUs from the default (lookahead) bank, the one the
     pythonfmu FMUs carry: the same scenario gives the same steps either way."""
     from conftest_fmu import default_build_dir
 

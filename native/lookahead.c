@@ -1,0 +1,352 @@
+/* See lookahead.h.  Each function names the lookahead.py code it repeats ("py:"). */
+#include "lookahead.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* py: COMMANDS = sorted(all 64, key=(-legs down, bit pattern)) */
+const int LA_COMMANDS[64] = {
+    63, 31, 47, 55, 59, 61, 62, 15, 23, 27, 29, 30, 39, 43, 45, 46, 51, 53, 54, 57, 58, 60,
+    7,  11, 13, 14, 19, 21, 22, 25, 26, 28, 35, 37, 38, 41, 42, 44, 49, 50, 52, 56, 3,  5,
+    6,  9,  10, 12, 17, 18, 20, 24, 33, 34, 36, 40, 48, 1,  2,  4,  8,  16, 32, 0,
+};
+
+static const double HIP_X[LA_NUM_LEGS] = {LA_HIP_SPACING, 0.0, -LA_HIP_SPACING, -LA_HIP_SPACING, 0.0, LA_HIP_SPACING};
+
+static int popcount6(int c) {
+    int n = 0, j;
+    for (j = 0; j < LA_NUM_LEGS; j++) n += c >> j & 1;
+    return n;
+}
+
+/* py: not any(c[:3]) or not any(c[3:]) */
+static int one_side_empty(int c) { return (c & 7) == 0 || (c & 56) == 0; }
+
+/* ---- the failure memo: a dict keyed by the exact state ------------------------------------ */
+
+typedef struct {
+    unsigned gen; /* valid when equal to the work's generation */
+    int depth;
+    LaState state;
+} LaEntry;
+
+struct LaWork {
+    LaEntry *table;
+    size_t cap; /* a power of two */
+    size_t count;
+    unsigned gen;
+};
+
+#define LA_INITIAL_CAP ((size_t)1 << 16) /* > NODE_BUDGET / load 1/2: no growth in practice */
+
+LaWork *la_work_new(void) {
+    LaWork *w = (LaWork *)calloc(1, sizeof(LaWork));
+    if (!w) return NULL;
+    w->table = (LaEntry *)calloc(LA_INITIAL_CAP, sizeof(LaEntry));
+    if (!w->table) {
+        free(w);
+        return NULL;
+    }
+    w->cap = LA_INITIAL_CAP;
+    w->gen = 0;
+    return w;
+}
+
+void la_work_free(LaWork *w) {
+    if (!w) return;
+    free(w->table);
+    free(w);
+}
+
+/* Python's dict compares float keys with ==: -0.0 and 0.0 are one key.  Hash them alike. */
+static uint64_t hash_state(const LaState *s) {
+    uint64_t h = 1469598103934665603ULL;
+    int j;
+    for (j = 0; j < LA_NUM_LEGS; j++) {
+        double d = s->leglim[j];
+        uint64_t b;
+        if (d == 0.0) d = 0.0;
+        memcpy(&b, &d, sizeof b);
+        h ^= b + 0x9e3779b97f4a7c15ULL + (h << 6) + (h >> 2);
+        h *= 1099511628211ULL;
+    }
+    for (j = 0; j < LA_NUM_LEGS; j++) h = (h ^ (uint64_t)(s->stance[j] != 0)) * 1099511628211ULL;
+    h ^= h >> 29;
+    return h;
+}
+
+static int same_state(const LaState *a, const LaState *b) {
+    int j;
+    for (j = 0; j < LA_NUM_LEGS; j++)
+        if (!(a->leglim[j] == b->leglim[j]) || (a->stance[j] != 0) != (b->stance[j] != 0)) return 0;
+    return 1;
+}
+
+static LaEntry *memo_slot(LaWork *w, const LaState *s) {
+    size_t mask = w->cap - 1, i = (size_t)hash_state(s) & mask;
+    for (;;) {
+        LaEntry *e = &w->table[i];
+        if (e->gen != w->gen || same_state(&e->state, s)) return e;
+        i = (i + 1) & mask;
+    }
+}
+
+/* py: self.failed.get(state, 0) */
+static int memo_get(LaWork *w, const LaState *s) {
+    LaEntry *e = memo_slot(w, s);
+    return e->gen == w->gen ? e->depth : 0;
+}
+
+static void memo_grow(LaWork *w) {
+    size_t cap = w->cap * 2, i;
+    LaEntry *old = w->table, *t = (LaEntry *)calloc(cap, sizeof(LaEntry));
+    size_t old_cap = w->cap;
+    if (!t) return; /* keep the old table; memo_set refuses to fill it completely */
+    w->table = t;
+    w->cap = cap;
+    for (i = 0; i < old_cap; i++) {
+        if (old[i].gen == w->gen) *memo_slot(w, &old[i].state) = old[i];
+    }
+    free(old);
+}
+
+/* py: self.failed[state] = depth */
+static void memo_set(LaWork *w, const LaState *s, int depth) {
+    LaEntry *e = memo_slot(w, s);
+    if (e->gen != w->gen) {
+        if ((w->count + 1) * 2 > w->cap) {
+            memo_grow(w);
+            e = memo_slot(w, s);
+            if (w->count + 2 > w->cap) return; /* out of memory and full: cannot happen within NODE_BUDGET */
+        }
+        e->gen = w->gen;
+        e->state = *s;
+        w->count++;
+    }
+    e->depth = depth;
+}
+
+/* ---- the model (KinematicModel) ------------------------------------------------------------ */
+
+int la_model_step(const LaState *state, int command, double v_d, const int leg_ok[LA_NUM_LEGS], double *dx, LaState *next) {
+    int cmd[LA_NUM_LEGS], j;
+    double after[LA_NUM_LEGS];
+    HexStepResult res;
+    for (j = 0; j < LA_NUM_LEGS; j++) cmd[j] = command >> j & 1;
+    hex_transition(HIP_X, LA_MAX_LEGLIM, state->leglim, state->stance, leg_ok, cmd, v_d, &res, after);
+    if (!res.stable) {
+        *dx = 0.0;
+        if (next != state) *next = *state;
+        return 0;
+    }
+    *dx = res.dx;
+    for (j = 0; j < LA_NUM_LEGS; j++) {
+        next->leglim[j] = after[j];
+        next->stance[j] = res.stance[j] != 0;
+    }
+    return 1;
+}
+
+void la_from_inputs(const double x[LA_NUM_LEGS], const int stance[LA_NUM_LEGS], LaState *out) {
+    int j;
+    for (j = 0; j < LA_NUM_LEGS; j++) {
+        out->leglim[j] = x[j] * LA_MAX_LEGLIM; /* py: v * m */
+        out->stance[j] = stance[j] != 0;
+    }
+}
+
+int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]) {
+    int j;
+    for (j = 0; j < LA_NUM_LEGS; j++)
+        if (!(state->leglim[j] / LA_MAX_LEGLIM == x[j])) return 0;
+    return 1;
+}
+
+int la_horizon(double v) {
+    /* py: min(int(math.floor(1.0 / v)) + 2, MAX_HORIZON) (v > 0; see the report on 1.0 / v = inf) */
+    double f = floor(1.0 / v);
+    if (!(f < (double)(LA_MAX_HORIZON - 2))) return LA_MAX_HORIZON;
+    return (int)f + 2;
+}
+
+/* ---- the search (Search) ------------------------------------------------------------------- */
+
+void la_search_init(LaSearch *s, LaWork *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx) {
+    int j;
+    s->v_d = v_d;
+    s->v = v;
+    for (j = 0; j < LA_NUM_LEGS; j++) s->leg_ok[j] = leg_ok[j] != 0;
+    s->propose = propose;
+    s->ctx = ctx;
+    s->budget = LA_NODE_BUDGET;
+    s->work = work;
+    s->m = LA_MAX_LEGLIM;
+    /* a fresh memo: a new generation of the table */
+    work->gen++;
+    if (work->gen == 0) {
+        memset(work->table, 0, work->cap * sizeof(LaEntry));
+        work->gen = 1;
+    }
+    work->count = 0;
+}
+
+/* py: Search._step */
+static int search_step(LaSearch *s, const LaState *state, int c, double *dx, LaState *next) {
+    s->budget -= 1;
+    return la_model_step(state, c, s->v_d, s->leg_ok, dx, next);
+}
+
+/* py: Search.good_commands: fills out, returns the count. */
+static int good_commands(const LaSearch *s, const LaState *state, int out[64]) {
+    double need = s->v * s->m - LA_DX_TOLERANCE * s->m;
+    double key[64];
+    int able[LA_NUM_LEGS], n = 0, k, j;
+    for (j = 0; j < LA_NUM_LEGS; j++) able[j] = s->leg_ok[j] && state->leglim[j] >= need;
+    for (k = 0; k < 64; k++) {
+        int c = LA_COMMANDS[k], bad = 0;
+        for (j = 0; j < LA_NUM_LEGS; j++)
+            if ((c >> j & 1) && !able[j]) bad = 1;
+        if (bad || one_side_empty(c)) continue;
+        out[n++] = c;
+    }
+    /* py: out.sort(key=(-sum(c), sum(leglim[j] for lifted working legs))), stable.  The sum runs
+     * left to right from 0 as CPython 3.11's sum() of floats does. */
+    for (k = 0; k < n; k++) {
+        double sum = 0.0;
+        for (j = 0; j < LA_NUM_LEGS; j++)
+            if (!(out[k] >> j & 1) && s->leg_ok[j]) sum = sum + state->leglim[j];
+        key[k] = sum;
+    }
+    for (k = 1; k < n; k++) { /* stable insertion sort: move before strictly greater keys only */
+        int c = out[k], pc = -popcount6(c), p = k;
+        double kc = key[k];
+        while (p > 0) {
+            int pq = -popcount6(out[p - 1]);
+            double kq = key[p - 1];
+            if (!(pc < pq || (pc == pq && kc < kq))) break;
+            out[p] = out[p - 1];
+            key[p] = key[p - 1];
+            p--;
+        }
+        out[p] = c;
+        key[p] = kc;
+    }
+    return n;
+}
+
+/* py: Search.good: 1 and *next if the command makes a good step. */
+static int good(LaSearch *s, const LaState *state, int c, LaState *next) {
+    double dx;
+    int stable = search_step(s, state, c, &dx, next);
+    return stable && dx >= s->v - LA_DX_TOLERANCE;
+}
+
+/* py: Search.can_walk */
+static int can_walk(LaSearch *s, const LaState *state, int n) {
+    int order[64], count, first, k, prev;
+    LaState nxt;
+    if (n <= 0) return 1;
+    if (memo_get(s->work, state) >= n) return 0;
+    first = s->propose ? s->propose(s->ctx, state) : -1;
+    count = good_commands(s, state, order);
+    if (first >= 0) {
+        for (k = 0; k < count; k++) {
+            if (order[k] == first) { /* py: order.remove(first); order.insert(0, first) */
+                memmove(order + 1, order, sizeof(int) * (size_t)k);
+                order[0] = first;
+                break;
+            }
+        }
+    }
+    for (k = 0; k < count; k++) {
+        if (s->budget <= 0) return 0;
+        if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, n - 1)) return 1;
+    }
+    if (s->budget > 0) { /* a search cut by the budget proves nothing */
+        prev = memo_get(s->work, state);
+        memo_set(s->work, state, prev > n ? prev : n); /* py: max(self.failed.get(state, 0), n) */
+    }
+    return 0;
+}
+
+/* py: Search.walk_from: the command or -1; *how LA_NETWORK or LA_PLAN. */
+static int walk_from(LaSearch *s, const LaState *state, const int *cands, int ncand, int *how) {
+    int h = la_horizon(s->v) - 1, tried[64], order[64], count, k;
+    LaState nxt;
+    memset(tried, 0, sizeof tried);
+    for (k = 0; k < ncand; k++) {
+        tried[cands[k]] = 1;
+        if (good(s, state, cands[k], &nxt) && can_walk(s, &nxt, h)) {
+            *how = LA_NETWORK;
+            return cands[k];
+        }
+    }
+    count = good_commands(s, state, order);
+    for (k = 0; k < count; k++) {
+        if (tried[order[k]] || s->budget <= 0) continue;
+        if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, h)) {
+            *how = LA_PLAN;
+            return order[k];
+        }
+    }
+    return -1;
+}
+
+typedef struct {
+    int command;
+    double key; /* -dx */
+    LaState next;
+} LaMove;
+
+/* py: Search._stable_moves: fills out (furthest first, then COMMANDS order), returns the count. */
+static int stable_moves(LaSearch *s, const LaState *state, LaMove out[64]) {
+    int n = 0, k, p;
+    for (k = 0; k < 64; k++) {
+        int c = LA_COMMANDS[k];
+        double dx;
+        LaMove mv;
+        if (one_side_empty(c) || s->budget <= 0) continue;
+        if (!search_step(s, state, c, &dx, &mv.next) || same_state(&mv.next, state)) continue;
+        mv.command = c;
+        mv.key = -dx;
+        /* py: out.sort() on (-dx, index, ...): stable insertion by -dx */
+        p = n;
+        while (p > 0 && mv.key < out[p - 1].key) {
+            out[p] = out[p - 1];
+            p--;
+        }
+        out[p] = mv;
+        n++;
+    }
+    return n;
+}
+
+/* py: Search._reaches */
+static int reaches(LaSearch *s, const LaState *state, int depth) {
+    LaMove moves[64];
+    int n, k, how;
+    if (walk_from(s, state, NULL, 0, &how) >= 0) return 1;
+    if (depth <= 0 || s->budget <= 0) return 0;
+    n = stable_moves(s, state, moves);
+    for (k = 0; k < n; k++)
+        if (reaches(s, &moves[k].next, depth - 1)) return 1;
+    return 0;
+}
+
+int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, int *how) {
+    LaMove moves[64];
+    int found = walk_from(s, state, candidates, ncandidates, how), depth, n, k;
+    if (found >= 0) return found;
+    for (depth = 1; depth <= LA_RECOVERY_DEPTH; depth++) { /* shortest recovery first */
+        n = stable_moves(s, state, moves);
+        for (k = 0; k < n; k++) {
+            if (reaches(s, &moves[k].next, depth - 1)) {
+                *how = LA_RECOVER;
+                return moves[k].command;
+            }
+        }
+    }
+    return -1;
+}

@@ -1,0 +1,75 @@
+/* The look-ahead of the "lookahead" bank policy: the twin of gait_controller/lookahead.py.
+ *
+ * The controller steps a model of the plant before it commands: the plant's own transition
+ * function (hexapod_plant.c, hex_transition: the native plant steps with the same code) with the
+ * geometry the bank was trained against (hip_spacing 12, max_leglim 10, KinematicModel's
+ * defaults).  Search repeats lookahead.Search line by line: good_commands and its stable order,
+ * can_walk with its failure memo (keyed by the exact state: == on the doubles, as a Python dict of
+ * float tuples) and the NODE_BUDGET model steps per decision (every model step counts, the
+ * budget checks sit where the Python has them), walk_from, choose with its recovery,
+ * _stable_moves and _reaches.  Commands are 6-bit masks (bit j = leg j + 1 down).
+ */
+#ifndef HEXGAIT_LOOKAHEAD_H
+#define HEXGAIT_LOOKAHEAD_H
+
+#include "hexapod_plant.h"
+
+#define LA_NUM_LEGS HEX_NUM_LEGS
+#define LA_DX_TOLERANCE 1e-9   /* lookahead.DX_TOLERANCE */
+#define LA_MAX_HORIZON 12      /* lookahead.MAX_HORIZON */
+#define LA_NODE_BUDGET 20000   /* lookahead.NODE_BUDGET */
+#define LA_RECOVERY_DEPTH 2    /* lookahead.RECOVERY_DEPTH */
+#define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
+#define LA_MAX_LEGLIM 10.0
+#define LA_ALL_DOWN 63
+
+/* A model state: leglim in units and stance, exactly as the plant keeps them. */
+typedef struct {
+    double leglim[LA_NUM_LEGS];
+    int stance[LA_NUM_LEGS]; /* 0 or 1 */
+} LaState;
+
+/* Search how: who chose the command. */
+enum { LA_NETWORK = 0, LA_PLAN = 1, LA_RECOVER = 2 };
+
+/* The failure memo's table (allocated once per controller instance, reused per decision). */
+typedef struct LaWork LaWork;
+LaWork *la_work_new(void);
+void la_work_free(LaWork *w);
+
+/* The network's command at a state (a mask), or -1 (py: propose(state) is None). */
+typedef int (*LaPropose)(void *ctx, const LaState *state);
+
+typedef struct {
+    double v_d, v;
+    int leg_ok[LA_NUM_LEGS];
+    LaPropose propose; /* may be NULL */
+    void *ctx;
+    long budget;
+    LaWork *work;
+    double m;
+} LaSearch;
+
+/* lookahead.COMMANDS: most legs down first, then by the bit pattern. */
+extern const int LA_COMMANDS[64];
+
+/* py: KinematicModel.step(state, command, v_d, leg_ok): stable?; dx and next (after a fall the
+ * state itself, dx 0.0).  next may alias state. */
+int la_model_step(const LaState *state, int command, double v_d, const int leg_ok[LA_NUM_LEGS], double *dx, LaState *next);
+
+/* py: KinematicModel.from_inputs(x, stance) */
+void la_from_inputs(const double x[LA_NUM_LEGS], const int stance[LA_NUM_LEGS], LaState *out);
+
+/* py: tuple(u / m for u in state[0]) == x */
+int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]);
+
+/* py: Search(model, v_d, v, leg_ok, propose): a fresh search (budget, empty memo). */
+void la_search_init(LaSearch *s, LaWork *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx);
+
+/* py: Search.choose(state, candidates): the command (mask) and *how, or -1 (None). */
+int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, int *how);
+
+/* py: horizon(v) */
+int la_horizon(double v);
+
+#endif
