@@ -53,6 +53,29 @@ COMMANDS = tuple(
 )
 
 
+def _lifted_travel(c, lift, ok) -> float:
+    """Travel of the working legs command c lifts, summed leg 1 to 6."""
+    t = 0.0
+    for j in range(NUM_LEGS):
+        if not c[j] and ok[j]:
+            t += lift[j]
+    return t
+
+
+def _supported_subsets(able: int) -> tuple:
+    """Commands (in COMMANDS order) with legs down only among ``able`` and a leg down each side."""
+    out = []
+    for c in COMMANDS:
+        bits = sum(1 << j for j in range(NUM_LEGS) if c[j])
+        if bits & ~able or not any(c[:3]) or not any(c[3:]):
+            continue
+        out.append(c)
+    return tuple(out)
+
+
+_SUPPORTED_SUBSETS = tuple(_supported_subsets(a) for a in range(64))
+
+
 class KinematicModel:
     """The plant's transition function with its geometry: what the controller predicts with.
 
@@ -106,16 +129,14 @@ class Search:
         """Commands that can make a good step from ``state`` (a necessary condition), in order."""
         leglim, _ = state
         need = self.v * self.m - DX_TOLERANCE * self.m
-        able = [self.leg_ok[j] and leglim[j] >= need for j in range(NUM_LEGS)]
-        out = []
-        for c in COMMANDS:
-            if any(c[j] and not able[j] for j in range(NUM_LEGS)):
-                continue
-            if not any(c[:3]) or not any(c[3:]):
-                continue
-            out.append(c)
+        able = 0
+        for j in range(NUM_LEGS):
+            if self.leg_ok[j] and leglim[j] >= need:
+                able |= 1 << j
+        out = list(_SUPPORTED_SUBSETS[able])
         # Same number of legs down: lift the legs with least travel first (stable sort).
-        out.sort(key=lambda c: (-sum(c), sum(leglim[j] for j in range(NUM_LEGS) if not c[j] and self.leg_ok[j])))
+        lift = [leglim[j] if self.leg_ok[j] else 0.0 for j in range(NUM_LEGS)]
+        out.sort(key=lambda c: (-sum(c), _lifted_travel(c, lift, self.leg_ok)))
         return out
 
     def good(self, state, command):
@@ -145,25 +166,35 @@ class Search:
             self.failed[state] = max(self.failed.get(state, 0), n)
         return False
 
-    def walk_from(self, state, candidates=()):
-        """(command, "network" | "plan") of the first good step to a state that can walk the horizon."""
+    def walk_from(self, state, candidates=(), accept=None):
+        """(command, "network" | "plan") of the first good step to a state that can walk the
+        horizon (and that ``accept(state, command, next state)`` accepts, if given)."""
         h = horizon(self.v) - 1
         tried = set()
         for c in candidates:
             tried.add(c)
             nxt = self.good(state, c)
-            if nxt is not None and self.can_walk(nxt, h):
+            if nxt is not None and self.can_walk(nxt, h) and (accept is None or accept(state, c, nxt)):
                 return c, "network"
         for c in self.good_commands(state):
             if c in tried or self.budget <= 0:
                 continue
             nxt = self.good(state, c)
-            if nxt is not None and self.can_walk(nxt, h):
+            if nxt is not None and self.can_walk(nxt, h) and (accept is None or accept(state, c, nxt)):
                 return c, "plan"
         return None
 
-    def choose(self, state, candidates=()):
-        """The command to give now and who chose it ("network", "plan", "recover"), or None."""
+    def reaches(self, state, depth: int = RECOVERY_DEPTH) -> bool:
+        """A good walk of the horizon starts from ``state`` within ``depth`` stable steps."""
+        return self._reaches(state, depth)
+
+    def choose(self, state, candidates=(), accept=None):
+        """The command to give now and who chose it ("network", "plan", "recover"), or None.
+        With ``accept``, a good step it accepts is looked for first."""
+        if accept is not None:
+            found = self.walk_from(state, candidates, accept)
+            if found is not None:
+                return found
         found = self.walk_from(state, candidates)
         if found is not None:
             return found

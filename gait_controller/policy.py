@@ -93,6 +93,9 @@ FALL_MEMORY = 64
 SPEED_EPS = 1e-12
 
 
+TOLERANCE_BUDGET = 2000  # model steps per R9 recovery check (running out counts as not recoverable)
+RECOVER_MEMO = 100_000  # R9 results kept (a pure cache; cleared when full)
+PROBE_EVERY = 10  # decisions between R10 probes for a repaired leg
 FORGET_AFTER = 40  # decisions after which R4 forgets a bad command (the plant may have changed)
 
 
@@ -166,7 +169,11 @@ class GaitPolicy:
         self._pred = None
         self._pred_stable = True
         self._last_v = 0.0
-        self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0}
+        self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
+        self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
+        self._last_probe = -PROBE_EVERY  # decision number of the last R10 probe
+        self._recover_memo: dict = {}  # R9's pure results (not FMU state: recomputed the same)
+        self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0, "probe": 0}
 
     # -- the decision -------------------------------------------------------------------------
     def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0) -> Decision:
@@ -176,7 +183,9 @@ class GaitPolicy:
         else:
             d = self._adaptive(v_d, x, bool(stable), float(dx))
         if self.name == "lookahead":  # predict the state this command leads to (R7)
-            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_d, self._leg_ok())
+            hypothesis = None if d.source == "probe" else self.failed_leg
+            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_d, self._leg_ok(hypothesis))
+            self._pred_failed = hypothesis
             self._last_v = v_d
         self._last = (x, d.stance)
         self.counts[d.source] += 1
@@ -295,8 +304,13 @@ class GaitPolicy:
         if stable == self._pred_stable and (not stable or tuple(u / m for u in self._pred[0]) == x):
             return None  # as predicted
         cmd = self._last[1]
-        for leg in (None,) + tuple(j + 1 for j in range(NUM_LEGS) if cmd[j]):
-            if leg == self.failed_leg:
+        ev = self._evidence
+        # Hypotheses, the likelier first: legs last seen failing, no failure, legs not seen
+        # either way, legs last seen bearing load (ties by leg number).
+        order = sorted((None,) + tuple(j + 1 for j in range(NUM_LEGS) if cmd[j]),
+                       key=lambda leg: 1 if leg is None else (0, 2, 3)[ev[leg - 1] + 1] * 10 + leg)
+        for leg in order:
+            if leg == self._pred_failed:
                 continue  # the belief the observation just contradicted
             st, _, nxt = self.model.step(self._state, cmd, self._last_v, self._leg_ok(leg))
             if st == stable and (not stable or tuple(u / m for u in nxt[0]) == x):
@@ -337,8 +351,19 @@ class GaitPolicy:
 
         search = Search(self.model, v_d, v, ok, propose)
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
-        found = search.choose(state, cands)
+        accept = None
+        if failed is None and self.for_failure and v_d <= max(g[-1].v_d for g in self.for_failure.values()):
+            def accept(st0, c, st):
+                return self._tolerant(st0, c, st, v_d)
+        found = search.choose(state, cands, accept)
         if found is None:
+            if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
+                # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
+                # walk would start: try it (a fall tells the leg is still out, R2 explains it).
+                probe = Search(self.model, v_d, v_d, self._leg_ok(None)).walk_from(state)
+                if probe is not None:
+                    self._last_probe = self._n
+                    return Decision(probe[0], 0, "probe", None, failed)
             # Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted).
             cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok)[0]), ALL_DOWN)
             return Decision(self._reveal(cmd), 0, "brace", None, failed)
@@ -348,6 +373,34 @@ class GaitPolicy:
             i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
+
+    def _tolerant(self, st0, c, st, v_d: float) -> bool:
+        """R9 *failure tolerance*: command c from st0 leads to st; were any one leg to fail now
+        (during this step, or right after it), a good walk at that failure's speed could still be
+        reached from where the robot would be.  A pure function of its arguments; memoised."""
+        for leg in sorted(self.for_failure):
+            vf = self.for_failure[leg][-1].v_d
+            if v_d > vf:
+                continue  # that failure forces a slow-down anyway: no speed to keep
+            vf = v_d
+            ok = self._leg_ok(leg)
+            if not self._recoverable(st, v_d, vf, leg, ok):
+                return False
+            st_j = self.model.step(st0, c, v_d, ok)[2]
+            if st_j != st and not self._recoverable(st_j, v_d, vf, leg, ok):
+                return False
+        return True
+
+    def _recoverable(self, state, v_d, vf, leg, ok) -> bool:
+        key = (state, v_d, vf, leg)
+        r = self._recover_memo.get(key)
+        if r is None:
+            if len(self._recover_memo) >= RECOVER_MEMO:
+                self._recover_memo.clear()
+            search = Search(self.model, v_d, vf, ok)
+            search.budget = TOLERANCE_BUDGET
+            r = self._recover_memo[key] = search.reaches(state)
+        return r
 
     def _futile(self, x, stance) -> bool:
         """R6: a command that falls whatever the geometry (DESIGN 2): no working leg down on one
@@ -360,6 +413,7 @@ class GaitPolicy:
         for j in range(NUM_LEGS):
             if not last_cmd[j]:
                 continue
+            self._evidence[j] = -1 if x[j] >= 1.0 else 1  # seen failing / seen bearing load
             if x[j] >= 1.0:
                 if self.failed_leg is None:
                     self.failed_leg = j + 1
@@ -385,7 +439,10 @@ class GaitPolicy:
                 "state": _state_json(self._state),
                 "predicted": None if self._pred is None else _state_json(self._pred),
                 "predicted_stable": self._pred_stable,
+                "predicted_failed_leg": self._pred_failed,
                 "v_d": self._last_v,
+                "last_probe": self._last_probe,
+                "evidence": list(self._evidence),
             },
             "counts": dict(self.counts),
         }
@@ -402,6 +459,9 @@ class GaitPolicy:
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])
         self._pred_stable = True if model is None else bool(model["predicted_stable"])
         self._last_v = 0.0 if model is None else float(model["v_d"])
+        self._pred_failed = None if model is None or model["predicted_failed_leg"] is None else int(model["predicted_failed_leg"])
+        self._last_probe = -PROBE_EVERY if model is None else int(model["last_probe"])
+        self._evidence = [0] * NUM_LEGS if model is None else [int(v) for v in model["evidence"]]
         self.counts = {k: int(v) for k, v in state["counts"].items()}
 
 

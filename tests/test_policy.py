@@ -51,7 +51,7 @@ def test_r1_the_slowest_network_at_or_above_v_d_decides():
     assert pol.decide(0.21, X).v_d_network == 0.4  # nearest would be 0.2
     assert pol.decide(0.2, X).v_d_network == 0.2
     assert pol.decide(0.95, X).v_d_network == 0.9  # above the grid: the fastest
-    assert pol.counts == {"network": 3, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0}
+    assert pol.counts == {"network": 3, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0, "probe": 0}
 
 
 def test_r3_after_a_fall_all_legs_go_down_and_r4_never_repeats_a_command_that_fell():
@@ -68,7 +68,7 @@ def test_r3_after_a_fall_all_legs_go_down_and_r4_never_repeats_a_command_that_fe
     pol.decide(0.4, X, stable=False, dx=0.0)  # that fell too: brace
     d = pol.decide(0.4, X, stable=True, dx=0.0)
     assert d.source == "brace", "every network's command fell at X: brace"
-    assert pol.counts == {"network": 2, "brace": 3, "stand": 0, "alternative": 1, "plan": 0, "recover": 0}
+    assert pol.counts == {"network": 2, "brace": 3, "stand": 0, "alternative": 1, "plan": 0, "recover": 0, "probe": 0}
 
 
 def test_the_brace_is_always_stable_on_the_plant_with_any_one_leg_failed():
