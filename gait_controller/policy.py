@@ -352,7 +352,8 @@ class GaitPolicy:
         search = Search(self.model, v_d, v, ok, propose)
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
-        if failed is None and self.for_failure and v_d <= max(g[-1].v_d for g in self.for_failure.values()):
+        steady = self._last is None or v_d == self._last_v  # R9 at a steady speed only
+        if failed is None and steady and self.for_failure and v_d <= max(g[-1].v_d for g in self.for_failure.values()):
             def accept(st0, c, st):
                 return self._tolerant(st0, c, st, v_d)
         found = search.choose(state, cands, accept)

@@ -1,6 +1,8 @@
 """Issue 5 points 3-4 through the real FMUs: the speed-change and leg-failure scenarios of the library
 run on GaitController.fmu + HexapodPlant.fmu built as `hexgait build` builds them (the adaptive
-bank), pass their expectations, and equal the in-process stand-in step for step; the leg-failure
+bank played by the lookahead policy), pass their expectations (the issue's goals: no fall and
+dx = v_d within 3 steps of a speed change; after a leg failure no fall after a bounded recovery at
+the best walkable speed), and equal the in-process stand-in step for step; the leg-failure
 scenarios run at the best walkable speed of their failure (gait_controller.optimal); the new
 ``expect.settle_within`` expectation is validated and evaluated.
 
@@ -18,7 +20,8 @@ from scenarios.runner import FmuCoSimulation, InProcessCoSimulation, ensure_fmus
 from scenarios.scenario import ScenarioError, library_dir, load_scenario, loads_scenario
 from scenarios.steps import make_step
 
-ISSUE5 = ["speed-steps", "speed-continuous-ramp", "speed-ramp"] + [f"leg-failure-{i}" for i in range(1, 7)]
+ISSUE5 = ["speed-steps", "speed-continuous-ramp", "speed-ramp", "leg-failure"] + [f"leg-failure-{i}" for i in range(1, 7)]
+LEGS = range(1, 7)
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +36,7 @@ def build(tmp_path_factory):
 
 def test_the_default_build_carries_the_adaptive_bank_with_a_network_per_failed_leg(build):
     _d, bank = build
-    assert bank.policy == "adaptive"
+    assert bank.policy == "lookahead"
     failed = {r.failed_leg: r for r in bank if r.failed_leg is not None}
     assert sorted(failed) == [1, 2, 3, 4, 5, 6]
     mirrored = 0
@@ -61,15 +64,16 @@ def test_issue5_scenario_passes_through_the_fmus_and_equals_the_stand_in(build, 
     assert fmu.ok, [(c.name, c.detail) for c in fmu.failed_checks]
     assert [s.to_message() for s in fmu.steps] == [s.to_message() for s in ref.steps]
     counts = stand_in.policy.counts
-    # The learned networks decide; the rule-based brace (R3/R4) is a small share where the robot
-    # walks (the leg-failure runs of legs 2-5 end in trap states and brace most of the time).
-    if not name.startswith("leg-failure-") or name in ("leg-failure-1", "leg-failure-6"):
-        assert counts["brace"] <= 0.03 * sc.steps, counts
+    # The learned networks make most decisions; the look-ahead's search (plan, recover), the
+    # vetted brace and the repair probe the rest.  Not so in "leg-failure": at v_d 0.7 with leg 3
+    # out (five legs walk at most 0.25) the robot stands braced until the leg is repaired.
+    if name != "leg-failure":
+        assert counts["network"] >= 0.8 * sc.steps, counts
 
 
-@pytest.mark.parametrize("leg", [1, 6])
-def test_after_a_failure_the_robot_walks_at_90_percent_of_the_best_walkable_speed(build, leg):
-    """Issue 5 point 4 for the legs where it holds: no fall after the recovery, dx >= 0.9 v_best."""
+@pytest.mark.parametrize("leg", LEGS)
+def test_after_a_failure_the_robot_walks_at_the_best_walkable_speed_without_a_fall(build, leg):
+    """Issue 5 point 4: no fall after a bounded recovery, dx >= 0.9 v_best (here: = v_best)."""
     d, _bank = build
     sc = load_scenario(library_dir() / f"leg-failure-{leg}.toml")
     best = best_walkable_speed(leg).v_d
@@ -79,32 +83,33 @@ def test_after_a_failure_the_robot_walks_at_90_percent_of_the_best_walkable_spee
     after = [s for s in run.steps if s.step >= fail_at]
     bad = [s.step for s in after if not (s.stable and abs(s.dx - best) <= 1e-9)]
     recovered = (bad[-1] - fail_at + 1) if bad else 0
-    assert recovered <= 25, f"leg {leg}: still not walking {recovered} steps after the failure"
+    assert recovered <= 10, f"leg {leg}: still not walking {recovered} steps after the failure"
+    assert sum(not s.stable for s in after) <= 2
     tail = [s for s in after if s.step > fail_at + recovered]
     assert all(s.stable for s in tail)
     assert sum(s.dx for s in tail) / len(tail) >= 0.9 * best
 
 
-def test_without_leg_5_the_robot_walks_on_without_a_fall_below_90_percent(build):
-    """Issue 5 point 4 partly: no fall at all, but 84 % of the best walkable speed, not 90 %."""
-    d, _bank = build
-    sc = load_scenario(library_dir() / "leg-failure-5.toml")
-    run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
-    assert all(s.stable for s in run.steps)
-    tail = [s.dx for s in run.steps[200:]]
-    assert 0.8 * 0.5 <= sum(tail) / len(tail) < 0.9 * 0.5
-
-
-def test_speed_steps_walk_every_speed_at_v_d_after_settling(build):
-    """Issue 5 point 3: after every change of v_d the gait of the new speed is reached (dx = v_d)."""
+def test_speed_steps_settle_within_three_steps_of_every_change_without_a_fall(build):
+    """Issue 5 point 3: after every change of v_d, dx = v_d from the third step on at the latest."""
     d, _bank = build
     sc = load_scenario(library_dir() / "speed-steps.toml")
     run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
     times = settle_times(sc, run.steps)
     assert len(times) == 16
-    assert all(t is not None for _c, t in times), f"a speed never reached dx = v_d: {times}"
-    # The goal (every change within 3 steps) is not met; at least the faster half is.
-    assert sum(1 for _c, t in times if t <= 3) >= 8, times
+    assert all(t is not None and t <= 3 for _c, t in times), times
+    assert run.steps[-1].falls == 0
+
+
+def test_without_the_look_ahead_the_same_networks_fall_at_speed_changes(build):
+    """Teeth for R7-R8: the very bank played by the adaptive policy (no model) falls in the speed
+    scenarios and does not settle within 3 steps; the look-ahead is what makes zero falls."""
+    _d, bank = build
+    sc = load_scenario(library_dir() / "speed-steps.toml")
+    plain = run_scenario(sc, InProcessCoSimulation(bank, policy="adaptive"))
+    looked = run_scenario(sc, InProcessCoSimulation(bank, policy="lookahead"))
+    assert plain.steps[-1].falls >= 1 and looked.steps[-1].falls == 0
+    assert max(t for _c, t in settle_times(sc, plain.steps)) > 3 >= max(t for _c, t in settle_times(sc, looked.steps))
 
 
 # -- expect.settle_within ---------------------------------------------------------------------------
