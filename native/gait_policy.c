@@ -50,6 +50,7 @@ int policy_prepare(RbfBank *bank, char *err, int err_size) {
 void policy_reset(PolicyState *s) {
     memset(s, 0, sizeof *s);
     s->pred_stable = 1; /* py: self._pred_stable = True */
+    s->last_probe = -POLICY_PROBE_EVERY;
 }
 
 /* ---- R4's memory (GaitPolicy._fell, a dict in insertion order) ------------------------------ */
@@ -110,6 +111,7 @@ static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
     int j;
     for (j = 0; j < RBF_NUM_LEGS; j++) {
         if (!s->last_command[j]) continue;
+        s->evidence[j] = x[j] >= 1.0 ? -1 : 1; /* seen failing / seen bearing load */
         if (x[j] >= 1.0) {
             if (s->failed_leg == 0) s->failed_leg = j + 1;
         } else if (s->failed_leg == j + 1) {
@@ -218,16 +220,36 @@ static int reveal(int failed_leg, int c) { return failed_leg ? c | 1 << (failed_
 /* py: _explain(x, stable): 1 and *out when a belief (none, or one leg of the command's stance
  * failed) reproduces what the plant did (failed_leg updated); 0 when as predicted or unexplained. */
 static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaState *out) {
-    int cmd, k, ok[RBF_NUM_LEGS];
+    static const int weight[3] = {0, 2, 3};
+    int cmd, k, n, ok[RBF_NUM_LEGS], order[RBF_NUM_LEGS + 1], key[RBF_NUM_LEGS + 1];
     if (!s->has_model_state || !s->has_pred) return 0;
     if (stable == s->pred_stable && (!stable || la_state_shows(&s->pred, x))) return 0; /* as predicted */
     cmd = to_mask(s->last_command);
-    for (k = 0; k <= RBF_NUM_LEGS; k++) { /* py: (None,) + legs of the command's stance */
-        int leg = k, st;
+    /* py: sorted((None,) + legs of the command's stance, key=1 for None, else
+     * (0, 2, 3)[evidence + 1] * 10 + leg), stable: the likelier hypotheses first */
+    n = 0;
+    order[n] = 0;
+    key[n++] = 1;
+    for (k = 1; k <= RBF_NUM_LEGS; k++) {
+        if (!(cmd >> (k - 1) & 1)) continue;
+        order[n] = k;
+        key[n++] = weight[s->evidence[k - 1] + 1] * 10 + k;
+    }
+    for (k = 1; k < n; k++) {
+        int o = order[k], kk = key[k], p = k;
+        while (p > 0 && kk < key[p - 1]) {
+            order[p] = order[p - 1];
+            key[p] = key[p - 1];
+            p--;
+        }
+        order[p] = o;
+        key[p] = kk;
+    }
+    for (k = 0; k < n; k++) {
+        int leg = order[k], st;
         double dx;
         LaState nxt;
-        if (leg > 0 && !(cmd >> (leg - 1) & 1)) continue;
-        if (leg == s->failed_leg) continue; /* the belief the observation just contradicted */
+        if (leg == s->pred_failed) continue; /* the belief the observation just contradicted */
         leg_ok_for(leg, ok);
         st = la_model_step(&s->model_state, cmd, s->last_v, ok, &dx, &nxt);
         if (st == stable && (!stable || la_state_shows(&nxt, x))) {
@@ -273,6 +295,47 @@ static int propose(void *ctx, const LaState *st) {
     return reveal(p->failed_leg, to_mask(stance)) & to_mask(p->ok);
 }
 
+typedef struct {
+    const RbfBank *bank;
+    double v_d;
+} TolerantCtx;
+
+/* py: _recoverable(state, v_d, vf, leg, ok): memoised (a pure cache) */
+static int recoverable(const RbfBank *bank, const LaState *state, double v_d, double vf, int leg, const int ok[RBF_NUM_LEGS]) {
+    int r = la_cache_get(bank->lookahead_work, state, v_d, vf, leg);
+    if (r < 0) {
+        LaSearch search;
+        la_search_init(&search, la_work_memo(bank->lookahead_work, 1), v_d, vf, ok, NULL, NULL);
+        search.budget = POLICY_TOLERANCE_BUDGET;
+        r = la_reaches(&search, state, LA_RECOVERY_DEPTH);
+        la_cache_set(bank->lookahead_work, state, v_d, vf, leg, r);
+    }
+    return r;
+}
+
+/* py: _tolerant(st0, c, st, v_d) (R9): were any one leg to fail now, a good walk at that
+ * failure's speed could still be reached. */
+static int tolerant(void *ctx, const LaState *st0, int c, const LaState *st) {
+    const TolerantCtx *t = (const TolerantCtx *)ctx;
+    const RbfBank *bank = t->bank;
+    double v_d = t->v_d;
+    int leg;
+    for (leg = 1; leg <= RBF_NUM_LEGS; leg++) { /* py: sorted(self.for_failure) */
+        int size = bank->group_size[leg], ok[RBF_NUM_LEGS];
+        double vf, dx;
+        LaState st_j;
+        if (size == 0) continue;
+        vf = bank->networks[bank->groups[bank->group_start[leg] + size - 1]].v_d;
+        if (v_d > vf) continue; /* that failure forces a slow-down anyway */
+        vf = v_d;
+        leg_ok_for(leg, ok);
+        if (!recoverable(bank, st, v_d, vf, leg, ok)) return 0;
+        (void)la_model_step(st0, c, v_d, ok, &dx, &st_j);
+        if (!la_same_state(&st_j, st) && !recoverable(bank, &st_j, v_d, vf, leg, ok)) return 0;
+    }
+    return 1;
+}
+
 /* py: _look_ahead(v_d, v, group, candidates) */
 static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, int pick, const int *cand_rank,
                        const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
@@ -283,11 +346,44 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     ctx.pick = &bank->networks[pick];
     ctx.failed_leg = failed;
     for (k = 0; k < RBF_NUM_LEGS; k++) ctx.ok[k] = ok[k];
-    la_search_init(&search, bank->lookahead_work, v_d, v, ok, propose, &ctx);
+    la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v_d, v, ok, propose, &ctx);
     cands = ncand <= 64 ? stack_cands : (int *)malloc(sizeof(int) * (size_t)ncand);
     if (!cands) ncand = 0; /* cannot happen with any real bank */
     for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
-    found = la_choose(&search, &s->model_state, cands, ncand, &how);
+    {
+        /* py: accept (R9) when no failure is believed and v_d is within some failure's speed */
+        TolerantCtx tctx;
+        int leg, any = 0;
+        double top = 0.0;
+        for (leg = 1; leg <= RBF_NUM_LEGS; leg++) {
+            int size = bank->group_size[leg];
+            double vf;
+            if (size == 0) continue;
+            vf = bank->networks[bank->groups[bank->group_start[leg] + size - 1]].v_d;
+            if (!any || vf > top) top = vf; /* py: max() keeps the first of equals: same value */
+            any = 1;
+        }
+        tctx.bank = bank;
+        tctx.v_d = v_d;
+        if (failed == 0 && any && v_d <= top) found = la_choose(&search, &s->model_state, cands, ncand, tolerant, &tctx, &how);
+        else found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
+    }
+    if (found < 0 && failed != 0 && s->decisions - s->last_probe >= POLICY_PROBE_EVERY) {
+        /* R10 probe: stuck with a leg believed failed; if the leg were repaired a good walk would
+         * start: try it (a fall tells the leg is still out, R2 explains it). */
+        LaSearch probe;
+        int all_ok[RBF_NUM_LEGS], phow, pc;
+        leg_ok_for(0, all_ok);
+        la_search_init(&probe, la_work_memo(bank->lookahead_work, 0), v_d, v_d, all_ok, NULL, NULL);
+        pc = la_walk_from(&probe, &s->model_state, &phow);
+        if (pc >= 0) {
+            s->last_probe = s->decisions;
+            from_mask(pc, stance);
+            set_decision(d, stance, 0, SOURCE_PROBE, -1, failed, 0);
+            if (cands != stack_cands) free(cands);
+            return;
+        }
+    }
     if (found < 0) {
         /* Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted). */
         int cmd = LA_ALL_DOWN;
@@ -422,8 +518,10 @@ void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double
         /* py: predict the state this command leads to (R7) */
         int ok[RBF_NUM_LEGS];
         double pdx;
-        leg_ok_for(s->failed_leg, ok);
+        int hypothesis = d->source == SOURCE_PROBE ? 0 : s->failed_leg;
+        leg_ok_for(hypothesis, ok);
         s->pred_stable = la_model_step(&s->model_state, to_mask(d->stance), v_d, ok, &pdx, &s->pred);
+        s->pred_failed = hypothesis;
         s->has_pred = 1;
         s->last_v = v_d;
     }

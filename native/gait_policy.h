@@ -6,8 +6,9 @@
  *             brace after a fall (R3), no known fall or standstill twice (R4), no output where
  *             nothing was learnt (R5), never a side without support (R6).
  *   lookahead adaptive plus the model of the plant (lookahead.c): R7 vet the networks' commands,
- *             R8 plan or recover where none is good (else a brace vetted on the model), R2 explains
- *             surprises with the model (_explain), and the model state is kept (_model_state).
+ *             R8 plan or recover where none is good (else a brace vetted on the model), R9 prefer
+ *             failure-tolerant steps, R10 probe for a repaired leg, R2 explains surprises with the
+ *             model (_explain, hypotheses ordered by evidence), the model state is kept.
  * Same float comparisons, same tie rules and the same iteration order as the Python module, so
  * both controllers make the same decision at every step (tests/test_native_policy.py).
  *
@@ -24,9 +25,14 @@
 #define POLICY_FALL_MEMORY 64   /* policy.FALL_MEMORY */
 #define POLICY_FORGET_AFTER 40  /* policy.FORGET_AFTER */
 #define POLICY_SPEED_EPS 1e-12  /* policy.SPEED_EPS */
+#define POLICY_TOLERANCE_BUDGET 2000 /* policy.TOLERANCE_BUDGET */
+#define POLICY_PROBE_EVERY 10   /* policy.PROBE_EVERY */
 
 /* Decision sources, in the order of GaitPolicy.counts. */
-enum { SOURCE_NETWORK = 0, SOURCE_BRACE = 1, SOURCE_STAND = 2, SOURCE_ALTERNATIVE = 3, SOURCE_PLAN = 4, SOURCE_RECOVER = 5, SOURCE_COUNTS = 6 };
+enum {
+    SOURCE_NETWORK = 0, SOURCE_BRACE = 1, SOURCE_STAND = 2, SOURCE_ALTERNATIVE = 3, SOURCE_PLAN = 4, SOURCE_RECOVER = 5,
+    SOURCE_PROBE = 6, SOURCE_COUNTS = 7
+};
 
 /* One remembered (leg positions, command) pair and the decision number it was remembered at. */
 typedef struct {
@@ -43,7 +49,7 @@ typedef struct {
     int fell_count;                      /* entries of fell[] in use, in insertion order (dict order) */
     PolicyItem fell[POLICY_FALL_MEMORY + 1];
     long long decisions;                 /* GaitPolicy._n */
-    long long counts[SOURCE_COUNTS];     /* network, brace, stand, alternative, plan, recover */
+    long long counts[SOURCE_COUNTS];     /* network, brace, stand, alternative, plan, recover, probe */
     /* lookahead: the model state the last decision was made from (GaitPolicy._state), the one it
      * predicted (_pred, _pred_stable) and that decision's v_d (_last_v) */
     int has_model_state;
@@ -52,12 +58,15 @@ typedef struct {
     LaState pred;
     int pred_stable;
     double last_v;
+    int pred_failed;                     /* _pred_failed: the belief the prediction was made under, 0 = none */
+    long long last_probe;                /* _last_probe: decision number of the last R10 probe */
+    int evidence[RBF_NUM_LEGS];          /* _evidence: -1 last seen failing, 1 bearing load, 0 not seen */
 } PolicyState;
 
 typedef struct {
     int stance[RBF_NUM_LEGS];
     int rule_count;
-    int source;       /* SOURCE_NETWORK, SOURCE_BRACE, SOURCE_STAND, SOURCE_PLAN or SOURCE_RECOVER */
+    int source;       /* SOURCE_NETWORK, SOURCE_BRACE, SOURCE_STAND, SOURCE_PLAN, SOURCE_RECOVER or SOURCE_PROBE */
     int network;      /* index into bank->networks of the deciding network, -1 for none */
     int failed_leg;   /* believed failed leg when deciding, 0 = none */
     int alternative;  /* a network other than R1's pick decided */

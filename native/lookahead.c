@@ -32,33 +32,55 @@ typedef struct {
     LaState state;
 } LaEntry;
 
-struct LaWork {
+struct LaMemo {
     LaEntry *table;
     size_t cap; /* a power of two */
     size_t count;
     unsigned gen;
+};
+typedef struct LaMemo LaWorkMemo;
+
+typedef struct {
+    int used, leg, result;
+    double v_d, vf;
+    LaState state;
+} LaCacheEntry;
+
+#define LA_CACHE_CAP ((size_t)1 << 17)
+
+struct LaWork {
+    struct LaMemo memo[2];
+    LaCacheEntry *cache;
+    size_t cache_count;
 };
 
 #define LA_INITIAL_CAP ((size_t)1 << 16) /* > NODE_BUDGET / load 1/2: no growth in practice */
 
 LaWork *la_work_new(void) {
     LaWork *w = (LaWork *)calloc(1, sizeof(LaWork));
+    int i;
     if (!w) return NULL;
-    w->table = (LaEntry *)calloc(LA_INITIAL_CAP, sizeof(LaEntry));
-    if (!w->table) {
-        free(w);
+    w->cache = (LaCacheEntry *)calloc(LA_CACHE_CAP, sizeof(LaCacheEntry));
+    for (i = 0; i < 2; i++) {
+        w->memo[i].table = (LaEntry *)calloc(LA_INITIAL_CAP, sizeof(LaEntry));
+        w->memo[i].cap = LA_INITIAL_CAP;
+    }
+    if (!w->cache || !w->memo[0].table || !w->memo[1].table) {
+        la_work_free(w);
         return NULL;
     }
-    w->cap = LA_INITIAL_CAP;
-    w->gen = 0;
     return w;
 }
 
 void la_work_free(LaWork *w) {
     if (!w) return;
-    free(w->table);
+    free(w->memo[0].table);
+    free(w->memo[1].table);
+    free(w->cache);
     free(w);
 }
+
+LaMemo *la_work_memo(LaWork *w, int which) { return &w->memo[which]; }
 
 /* Python's dict compares float keys with ==: -0.0 and 0.0 are one key.  Hash them alike. */
 static uint64_t hash_state(const LaState *s) {
@@ -77,29 +99,29 @@ static uint64_t hash_state(const LaState *s) {
     return h;
 }
 
-static int same_state(const LaState *a, const LaState *b) {
+int la_same_state(const LaState *a, const LaState *b) {
     int j;
     for (j = 0; j < LA_NUM_LEGS; j++)
         if (!(a->leglim[j] == b->leglim[j]) || (a->stance[j] != 0) != (b->stance[j] != 0)) return 0;
     return 1;
 }
 
-static LaEntry *memo_slot(LaWork *w, const LaState *s) {
+static LaEntry *memo_slot(LaMemo *w, const LaState *s) {
     size_t mask = w->cap - 1, i = (size_t)hash_state(s) & mask;
     for (;;) {
         LaEntry *e = &w->table[i];
-        if (e->gen != w->gen || same_state(&e->state, s)) return e;
+        if (e->gen != w->gen || la_same_state(&e->state, s)) return e;
         i = (i + 1) & mask;
     }
 }
 
 /* py: self.failed.get(state, 0) */
-static int memo_get(LaWork *w, const LaState *s) {
+static int memo_get(LaMemo *w, const LaState *s) {
     LaEntry *e = memo_slot(w, s);
     return e->gen == w->gen ? e->depth : 0;
 }
 
-static void memo_grow(LaWork *w) {
+static void memo_grow(LaMemo *w) {
     size_t cap = w->cap * 2, i;
     LaEntry *old = w->table, *t = (LaEntry *)calloc(cap, sizeof(LaEntry));
     size_t old_cap = w->cap;
@@ -113,7 +135,7 @@ static void memo_grow(LaWork *w) {
 }
 
 /* py: self.failed[state] = depth */
-static void memo_set(LaWork *w, const LaState *s, int depth) {
+static void memo_set(LaMemo *w, const LaState *s, int depth) {
     LaEntry *e = memo_slot(w, s);
     if (e->gen != w->gen) {
         if ((w->count + 1) * 2 > w->cap) {
@@ -126,6 +148,46 @@ static void memo_set(LaWork *w, const LaState *s, int depth) {
         w->count++;
     }
     e->depth = depth;
+}
+
+/* ---- R9's cache of recovery results (pure: cleared when half full) ------------------------- */
+
+static size_t cache_slot(LaWork *w, const LaState *st, double v_d, double vf, int leg) {
+    uint64_t h = hash_state(st);
+    double a = v_d == 0.0 ? 0.0 : v_d, b = vf == 0.0 ? 0.0 : vf;
+    uint64_t ba, bb;
+    size_t mask = LA_CACHE_CAP - 1, i;
+    memcpy(&ba, &a, sizeof ba);
+    memcpy(&bb, &b, sizeof bb);
+    h = (h ^ ba) * 1099511628211ULL;
+    h = (h ^ bb) * 1099511628211ULL;
+    h = (h ^ (uint64_t)leg) * 1099511628211ULL;
+    h ^= h >> 31;
+    for (i = (size_t)h & mask;; i = (i + 1) & mask) {
+        LaCacheEntry *e = &w->cache[i];
+        if (!e->used || (e->leg == leg && e->v_d == v_d && e->vf == vf && la_same_state(&e->state, st))) return i;
+    }
+}
+
+int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg) {
+    LaCacheEntry *e = &w->cache[cache_slot(w, state, v_d, vf, leg)];
+    return e->used ? e->result : -1;
+}
+
+void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, int result) {
+    LaCacheEntry *e;
+    if (w->cache_count * 2 >= LA_CACHE_CAP) {
+        memset(w->cache, 0, LA_CACHE_CAP * sizeof(LaCacheEntry));
+        w->cache_count = 0;
+    }
+    e = &w->cache[cache_slot(w, state, v_d, vf, leg)];
+    if (!e->used) w->cache_count++;
+    e->used = 1;
+    e->leg = leg;
+    e->v_d = v_d;
+    e->vf = vf;
+    e->state = *state;
+    e->result = result;
 }
 
 /* ---- the model (KinematicModel) ------------------------------------------------------------ */
@@ -173,7 +235,7 @@ int la_horizon(double v) {
 
 /* ---- the search (Search) ------------------------------------------------------------------- */
 
-void la_search_init(LaSearch *s, LaWork *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx) {
+void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx) {
     int j;
     s->v_d = v_d;
     s->v = v;
@@ -181,7 +243,7 @@ void la_search_init(LaSearch *s, LaWork *work, double v_d, double v, const int l
     s->propose = propose;
     s->ctx = ctx;
     s->budget = LA_NODE_BUDGET;
-    s->work = work;
+    s->memo = work;
     s->m = LA_MAX_LEGLIM;
     /* a fresh memo: a new generation of the table */
     work->gen++;
@@ -248,7 +310,7 @@ static int can_walk(LaSearch *s, const LaState *state, int n) {
     int order[64], count, first, k, prev;
     LaState nxt;
     if (n <= 0) return 1;
-    if (memo_get(s->work, state) >= n) return 0;
+    if (memo_get(s->memo, state) >= n) return 0;
     first = s->propose ? s->propose(s->ctx, state) : -1;
     count = good_commands(s, state, order);
     if (first >= 0) {
@@ -265,20 +327,20 @@ static int can_walk(LaSearch *s, const LaState *state, int n) {
         if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, n - 1)) return 1;
     }
     if (s->budget > 0) { /* a search cut by the budget proves nothing */
-        prev = memo_get(s->work, state);
-        memo_set(s->work, state, prev > n ? prev : n); /* py: max(self.failed.get(state, 0), n) */
+        prev = memo_get(s->memo, state);
+        memo_set(s->memo, state, prev > n ? prev : n); /* py: max(self.failed.get(state, 0), n) */
     }
     return 0;
 }
 
 /* py: Search.walk_from: the command or -1; *how LA_NETWORK or LA_PLAN. */
-static int walk_from(LaSearch *s, const LaState *state, const int *cands, int ncand, int *how) {
+static int walk_from(LaSearch *s, const LaState *state, const int *cands, int ncand, LaAccept accept, void *actx, int *how) {
     int h = la_horizon(s->v) - 1, tried[64], order[64], count, k;
     LaState nxt;
     memset(tried, 0, sizeof tried);
     for (k = 0; k < ncand; k++) {
         tried[cands[k]] = 1;
-        if (good(s, state, cands[k], &nxt) && can_walk(s, &nxt, h)) {
+        if (good(s, state, cands[k], &nxt) && can_walk(s, &nxt, h) && (!accept || accept(actx, state, cands[k], &nxt))) {
             *how = LA_NETWORK;
             return cands[k];
         }
@@ -286,7 +348,7 @@ static int walk_from(LaSearch *s, const LaState *state, const int *cands, int nc
     count = good_commands(s, state, order);
     for (k = 0; k < count; k++) {
         if (tried[order[k]] || s->budget <= 0) continue;
-        if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, h)) {
+        if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, h) && (!accept || accept(actx, state, order[k], &nxt))) {
             *how = LA_PLAN;
             return order[k];
         }
@@ -308,7 +370,7 @@ static int stable_moves(LaSearch *s, const LaState *state, LaMove out[64]) {
         double dx;
         LaMove mv;
         if (one_side_empty(c) || s->budget <= 0) continue;
-        if (!search_step(s, state, c, &dx, &mv.next) || same_state(&mv.next, state)) continue;
+        if (!search_step(s, state, c, &dx, &mv.next) || la_same_state(&mv.next, state)) continue;
         mv.command = c;
         mv.key = -dx;
         /* py: out.sort() on (-dx, index, ...): stable insertion by -dx */
@@ -327,7 +389,7 @@ static int stable_moves(LaSearch *s, const LaState *state, LaMove out[64]) {
 static int reaches(LaSearch *s, const LaState *state, int depth) {
     LaMove moves[64];
     int n, k, how;
-    if (walk_from(s, state, NULL, 0, &how) >= 0) return 1;
+    if (walk_from(s, state, NULL, 0, NULL, NULL, &how) >= 0) return 1;
     if (depth <= 0 || s->budget <= 0) return 0;
     n = stable_moves(s, state, moves);
     for (k = 0; k < n; k++)
@@ -335,9 +397,18 @@ static int reaches(LaSearch *s, const LaState *state, int depth) {
     return 0;
 }
 
-int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, int *how) {
+int la_walk_from(LaSearch *s, const LaState *state, int *how) { return walk_from(s, state, NULL, 0, NULL, NULL, how); }
+
+int la_reaches(LaSearch *s, const LaState *state, int depth) { return reaches(s, state, depth); }
+
+int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how) {
     LaMove moves[64];
-    int found = walk_from(s, state, candidates, ncandidates, how), depth, n, k;
+    int found, depth, n, k;
+    if (accept) { /* py: with accept, a good step it accepts is looked for first */
+        found = walk_from(s, state, candidates, ncandidates, accept, actx, how);
+        if (found >= 0) return found;
+    }
+    found = walk_from(s, state, candidates, ncandidates, NULL, NULL, how);
     if (found >= 0) return found;
     for (depth = 1; depth <= LA_RECOVERY_DEPTH; depth++) { /* shortest recovery first */
         n = stable_moves(s, state, moves);

@@ -32,13 +32,24 @@ typedef struct {
 /* Search how: who chose the command. */
 enum { LA_NETWORK = 0, LA_PLAN = 1, LA_RECOVER = 2 };
 
-/* The failure memo's table (allocated once per controller instance, reused per decision). */
+/* A search's failure memo (a table reused per search: a new generation is an empty dict). */
+typedef struct LaMemo LaMemo;
+
+/* The per-instance work space (allocated once per controller instance, reused per decision):
+ * the memo of the decision's search, the memo of the nested R9 recovery searches, and R9's
+ * cache of recovery results (policy._recover_memo: a pure cache, not FMU state). */
 typedef struct LaWork LaWork;
 LaWork *la_work_new(void);
 void la_work_free(LaWork *w);
+LaMemo *la_work_memo(LaWork *w, int which); /* 0: the decision's search, 1: R9's nested ones */
+/* R9 cache: 1/0 when (state, v_d, vf, leg) is known, -1 when not. */
+int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg);
+void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, int result);
 
 /* The network's command at a state (a mask), or -1 (py: propose(state) is None). */
 typedef int (*LaPropose)(void *ctx, const LaState *state);
+/* py: accept(state, command, next state) of walk_from/choose. */
+typedef int (*LaAccept)(void *ctx, const LaState *from, int command, const LaState *to);
 
 typedef struct {
     double v_d, v;
@@ -46,7 +57,7 @@ typedef struct {
     LaPropose propose; /* may be NULL */
     void *ctx;
     long budget;
-    LaWork *work;
+    LaMemo *memo;
     double m;
 } LaSearch;
 
@@ -64,10 +75,20 @@ void la_from_inputs(const double x[LA_NUM_LEGS], const int stance[LA_NUM_LEGS], 
 int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]);
 
 /* py: Search(model, v_d, v, leg_ok, propose): a fresh search (budget, empty memo). */
-void la_search_init(LaSearch *s, LaWork *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx);
+void la_search_init(LaSearch *s, LaMemo *memo, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx);
 
-/* py: Search.choose(state, candidates): the command (mask) and *how, or -1 (None). */
-int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, int *how);
+/* py: Search.choose(state, candidates, accept): the command (mask) and *how, or -1 (None);
+ * accept may be NULL. */
+int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how);
+
+/* py: Search.walk_from(state) (no candidates, no accept): the command or -1. */
+int la_walk_from(LaSearch *s, const LaState *state, int *how);
+
+/* py: Search.reaches(state, depth) */
+int la_reaches(LaSearch *s, const LaState *state, int depth);
+
+/* py: state != other (== on the doubles) */
+int la_same_state(const LaState *a, const LaState *b);
 
 /* py: horizon(v) */
 int la_horizon(double v);

@@ -1,6 +1,6 @@
 """The native GaitController plays the bank's policy as the pythonfmu controller does (issue 5 bank
 through the issue 6 build): native/gait_policy.c is the twin of gait_controller/policy.py (modes
-``nearest``, ``adaptive`` and ``lookahead``: rules R1-R8, failed-leg inference, fall memory, the
+``nearest``, ``adaptive`` and ``lookahead``: rules R1-R10, failed-leg inference, fall memory, the
 look-ahead's model state; DESIGN 4-5), native/lookahead.c the twin of gait_controller/lookahead.py
 (its model: hexapod_plant.c's hex_transition, the plant's own step), reads the bank's ``policy``
 and per-network ``failed_leg`` fields, keeps the policy's memory in the FMU state, and refuses a
@@ -279,7 +279,7 @@ def test_native_lookahead_policy_equals_policy_py_on_knife_edges(build, tmp_path
     c = policy.counts
     # Teeth: every kind of decision, R2 beliefs, and searches cut by NODE_BUDGET.
     assert c["network"] > 20 and c["plan"] > 5 and c["recover"] > 5 and c["brace"] > 5 and c["stand"] > 5, c
-    assert c["alternative"] > 0, c
+    assert c["alternative"] > 0 and c["probe"] > 0, c
     assert 20 < with_failure < 480, with_failure
     assert sum(budget_spent) >= 1, sum(budget_spent)
 
@@ -315,7 +315,7 @@ def test_native_lookahead_policy_equals_policy_py_in_closed_loop(build, tmp_path
     with_failure = _compare_decisions(path, policy, recorded())
     c = policy.counts
     assert len(seen) == 1500
-    assert c["network"] > 500 and c["plan"] + c["recover"] > 10 and c["brace"] > 0, c
+    assert c["network"] > 500 and c["plan"] + c["recover"] > 10 and c["brace"] > 0 and c["probe"] > 0, c
     assert sum(not st for _, _, st, _ in seen) > 10, "falls happened"
     assert with_failure > 100, with_failure
 
