@@ -353,7 +353,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     {
         /* py: accept (R9) when no failure is believed and v_d is within some failure's speed */
         TolerantCtx tctx;
-        int leg, any = 0;
+        int leg, any = 0, steady;
         double top = 0.0;
         for (leg = 1; leg <= RBF_NUM_LEGS; leg++) {
             int size = bank->group_size[leg];
@@ -365,7 +365,9 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         }
         tctx.bank = bank;
         tctx.v_d = v_d;
-        if (failed == 0 && any && v_d <= top) found = la_choose(&search, &s->model_state, cands, ncand, tolerant, &tctx, &how);
+        /* py: steady = self._last is None or v_d == self._last_v (R9 at a steady speed only) */
+        steady = !s->has_last || v_d == s->last_v;
+        if (failed == 0 && steady && any && v_d <= top) found = la_choose(&search, &s->model_state, cands, ncand, tolerant, &tctx, &how);
         else found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }
     if (found < 0 && failed != 0 && s->decisions - s->last_probe >= POLICY_PROBE_EVERY) {
