@@ -1,9 +1,10 @@
 """GaitController.fmu: the learned RBF gait generator (paper sections 3-4, DESIGN section 4) as an
 FMI 2.0 co-simulation slave.
 
-An adapter only: network, reward, learner, bank and policy are ``gait_controller/{network,reward,
-learner,bank,rng,policy}.py``, packed into the FMU as ``hexgait_gc_runtime``; the trained networks
-are the JSON resource ``gait_bank.json``.
+An adapter only: network, reward, learner, bank, look-ahead and policy are ``gait_controller/
+{network,reward,learner,bank,rng,lookahead,policy}.py``, packed into the FMU as
+``hexgait_gc_runtime`` together with ``plant_models/hexapod.py`` (the look-ahead's model of the
+plant); the trained networks are the JSON resource ``gait_bank.json``.
 
 Timing (DESIGN section 5): in the doStep that *starts* at gait boundary k*T the controller reads
 v_d and leglim_1..6 and decides the strokes p_1..p_6 of gait step k+1; they show from the end of
@@ -11,9 +12,10 @@ that doStep on and are held in every other doStep.
 
 - ``learning = false`` (default): the bank's policy (``gait_controller/policy.py``) picks the
   network that decides from v_d, leglim and the stable/dx of the last step: ``nearest`` (banks
-  without a policy: the network trained nearest to v_d, ties to the slower) or ``adaptive`` (the
-  bank ``hexgait build`` makes: speed changes and failed legs, rules R1-R4 there); v_d = 0 means
-  stand still, all legs down.
+  without a policy: the network trained nearest to v_d, ties to the slower), ``adaptive`` (rules
+  R1-R6 for speed changes and failed legs) or ``lookahead`` (the bank ``hexgait build`` makes:
+  R1-R6 plus a model of the plant that vets and plans each step, R7-R10); v_d = 0 means stand
+  still, all legs down.
 - ``learning = true``: online reinforcement learning from scratch, the same core as ``hexgait
   train``: the learner starts from two random rules drawn from ``SeededRandom(seed)``; at each
   boundary k > 0 it first credits the previous decision with the Eq. 13 reward of the ``stable`` and

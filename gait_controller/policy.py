@@ -63,16 +63,29 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
        look-ahead's search decides: another command with a good step and a good walk after it,
        else the shortest recovery (at most two stable, possibly short, steps to such a state),
        else the stable command with most legs down ("brace", vetted on the model).
+    R9 *failure tolerance* (at a steady v_d no faster than some failure's best walkable speed):
+       among R7-R8's good steps, one is preferred after which, were any one leg (whose failure
+       keeps that speed walkable) to fail during the step or right after it, the look-ahead could
+       still reach a good walk at that speed within two stable steps.  A gait may walk the speed
+       and still run into states from which a lost leg cannot be recovered (a rear leg at 0.25:
+       the last able leg of a side behind the centre of gravity with no travel left, which can
+       be neither lifted nor pushed); R9 steers clear of them where it can.  Its checks are a
+       pure function of state and speed, so they are memoised (not part of the FMU state).
+    R10 *probe*: stuck braced with a leg believed failed, every :data:`PROBE_EVERY` decisions the
+       policy tries the step that would start a good walk were the leg repaired; a fall says it
+       is still out (and is explained as such), a good step that it is back.
     R2 then also uses the model (:meth:`GaitPolicy._explain`): when the plant does not do what
-       the model predicted, the first of "no leg failed", "leg 1 failed", ..., "leg 6 failed"
-       (legs of the command's stance) that reproduces the observation exactly becomes the belief,
-       so a failure is known at the first surprise, a fall included, and a wrong guess is
-       corrected at the next one.  R3's brace after a fall is used only for a fall nothing
-       explains, and standing stuck is left to R8 (the model knows whether the state changed).
+       the model predicted, the first hypothesis that reproduces the observation exactly becomes
+       the belief, in the order: legs last seen failing, no failed leg, legs never seen either
+       way, legs last seen bearing load (each group by leg number; only legs of the command's
+       stance; "seen" = R2's evidence from a stable step with dx > 0).  So a failure is known at
+       the first surprise, a fall included, and a wrong guess is corrected at the next one.
+       R3's brace after a fall is used only for a fall nothing explains, and standing stuck is
+       left to R8 (the model knows whether the state changed).
 
     The model's state is the plant's, exactly: the policy keeps the state it predicted (leglim in
     units, stance) while the inputs match it, and rebuilds it from the inputs when they do not.
-    ``counts`` also tallies ``plan`` and ``recover`` (R8's search) decisions.
+    ``counts`` also tallies ``plan`` and ``recover`` (R8's search) and ``probe`` (R10) decisions.
 
 Rule_count is that of the network that decided (0 for a brace, a planned step or standing still).
 """
