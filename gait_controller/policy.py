@@ -66,7 +66,10 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
     R9 *failure tolerance* (at a steady v_d no faster than some failure's best walkable speed):
        among R7-R8's good steps, one is preferred after which, were any one leg (whose failure
        keeps that speed walkable) to fail during the step or right after it, the look-ahead could
-       still reach a good walk at that speed within two stable steps.  A gait may walk the speed
+       still reach a good walk at that speed within two stable steps, and from whose end state
+       such a tolerant step exists again (the next decision will not know of a failure either).
+       After a fall with several explanations (R2), a step is preferred from which the robot
+       could recover were one of the other explanations true.  A gait may walk the speed
        and still run into states from which a lost leg cannot be recovered (a rear leg at 0.25:
        the last able leg of a side behind the centre of gravity with no travel left, which can
        be neither lifted nor pushed); R9 steers clear of them where it can.  Its checks are a
@@ -182,6 +185,7 @@ class GaitPolicy:
         self._pred = None
         self._pred_stable = True
         self._last_v = 0.0
+        self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
         self._last_probe = -PROBE_EVERY  # decision number of the last R10 probe
@@ -322,14 +326,19 @@ class GaitPolicy:
         # either way, legs last seen bearing load (ties by leg number).
         order = sorted((None,) + tuple(j + 1 for j in range(NUM_LEGS) if cmd[j]),
                        key=lambda leg: 1 if leg is None else (0, 2, 3)[ev[leg - 1] + 1] * 10 + leg)
+        fits = []
         for leg in order:
             if leg == self._pred_failed:
                 continue  # the belief the observation just contradicted
             st, _, nxt = self.model.step(self._state, cmd, self._last_v, self._leg_ok(leg))
             if st == stable and (not stable or tuple(u / m for u in nxt[0]) == x):
-                self.failed_leg = leg
-                return nxt
-        return None
+                fits.append((leg, nxt))
+        if not fits:
+            return None
+        self.failed_leg = fits[0][0]
+        # The other explanations stay suspects until a furthering step tells them apart.
+        self._suspects = tuple(leg for leg, _ in fits[1:] if leg is not None)
+        return fits[0][1]
 
     def _model_state(self, x, stable: bool):
         """The plant state as the model has it: the predicted one while it matches the inputs."""
@@ -368,7 +377,18 @@ class GaitPolicy:
         steady = self._last is None or v_d == self._last_v  # R9 at a steady speed only
         if failed is None and steady and self.for_failure and v_d <= max(g[-1].v_d for g in self.for_failure.values()):
             def accept(st0, c, st):
-                return self._tolerant(st0, c, st, v_d)
+                return self._tolerant(st0, c, st, v_d) and self._has_tolerant_step(st, v_d, v)
+        elif self._suspects:
+            # After a fall with several explanations the belief is the first; prefer a step from
+            # which the robot could still recover were another one true.
+            def accept(st0, c, st):
+                for leg in self._suspects:
+                    grp = self.for_failure.get(leg)
+                    vf = min(v_d, grp[-1].v_d) if grp else v_d
+                    ok_j = self._leg_ok(leg)
+                    if not self._recoverable(self.model.step(st0, c, v_d, ok_j)[2], v_d, vf, leg, ok_j):
+                        return False
+                return True
         found = search.choose(state, cands, accept)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
@@ -405,6 +425,17 @@ class GaitPolicy:
                 return False
         return True
 
+    def _has_tolerant_step(self, st, v_d, v) -> bool:
+        """From st some good step that R9 accepts exists (so the next decision, still unaware
+        of a failure, has a tolerant choice).  Memoised like R9's checks."""
+        key = ("step", st, v_d, v)
+        r = self._recover_memo.get(key)
+        if r is None:
+            search = Search(self.model, v_d, v, self._leg_ok(None))
+            r = search.walk_from(st, (), lambda a, c, b: self._tolerant(a, c, b, v_d)) is not None
+            self._recover_memo[key] = r
+        return r
+
     def _recoverable(self, state, v_d, vf, leg, ok) -> bool:
         key = (state, v_d, vf, leg)
         r = self._recover_memo.get(key)
@@ -424,6 +455,7 @@ class GaitPolicy:
 
     def _update_failure(self, last_cmd, x) -> None:
         """R2: a stable step with dx > 0 has just happened after command ``last_cmd``."""
+        self._suspects = ()
         for j in range(NUM_LEGS):
             if not last_cmd[j]:
                 continue
