@@ -109,6 +109,7 @@ static int futile(const PolicyState *s, const int stance[RBF_NUM_LEGS]) {
 /* py: _update_failure (R2), after a stable step with dx > 0 that followed command last_command. */
 static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
     int j;
+    s->suspect_count = 0; /* py: self._suspects = () */
     for (j = 0; j < RBF_NUM_LEGS; j++) {
         if (!s->last_command[j]) continue;
         s->evidence[j] = x[j] >= 1.0 ? -1 : 1; /* seen failing / seen bearing load */
@@ -222,6 +223,7 @@ static int reveal(int failed_leg, int c) { return failed_leg ? c | 1 << (failed_
 static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaState *out) {
     static const int weight[3] = {0, 2, 3};
     int cmd, k, n, ok[RBF_NUM_LEGS], order[RBF_NUM_LEGS + 1], key[RBF_NUM_LEGS + 1];
+    int nfits = 0, first_leg = 0, nsusp = 0, suspects[RBF_NUM_LEGS + 1];
     if (!s->has_model_state || !s->has_pred) return 0;
     if (stable == s->pred_stable && (!stable || la_state_shows(&s->pred, x))) return 0; /* as predicted */
     cmd = to_mask(s->last_command);
@@ -253,12 +255,21 @@ static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaS
         leg_ok_for(leg, ok);
         st = la_model_step(&s->model_state, cmd, s->last_v, ok, &dx, &nxt);
         if (st == stable && (!stable || la_state_shows(&nxt, x))) {
-            s->failed_leg = leg;
-            *out = nxt;
-            return 1;
+            /* py: fits.append((leg, nxt)) */
+            if (nfits == 0) {
+                first_leg = leg;
+                *out = nxt;
+            } else if (leg != 0) {
+                suspects[nsusp++] = leg; /* py: the other explanations stay suspects */
+            }
+            nfits++;
         }
     }
-    return 0;
+    if (nfits == 0) return 0;
+    s->failed_leg = first_leg;
+    s->suspect_count = nsusp;
+    for (k = 0; k < nsusp; k++) s->suspects[k] = suspects[k];
+    return 1;
 }
 
 /* py: _model_state(x, stable) */
@@ -305,7 +316,7 @@ static int recoverable(const RbfBank *bank, const LaState *state, double v_d, do
     int r = la_cache_get(bank->lookahead_work, state, v_d, vf, leg);
     if (r < 0) {
         LaSearch search;
-        la_search_init(&search, la_work_memo(bank->lookahead_work, 1), v_d, vf, ok, NULL, NULL);
+        la_search_init(&search, la_work_memo(bank->lookahead_work, 2), v_d, vf, ok, NULL, NULL);
         search.budget = POLICY_TOLERANCE_BUDGET;
         r = la_reaches(&search, state, LA_RECOVERY_DEPTH);
         la_cache_set(bank->lookahead_work, state, v_d, vf, leg, r);
@@ -336,6 +347,60 @@ static int tolerant(void *ctx, const LaState *st0, int c, const LaState *st) {
     return 1;
 }
 
+/* py: _has_tolerant_step(st, v_d, v): from st some good step R9 accepts exists; memoised. */
+static int has_tolerant_step(const RbfBank *bank, const LaState *st, double v_d, double v) {
+    int r = la_cache_get(bank->lookahead_work, st, v_d, v, 0);
+    if (r < 0) {
+        LaSearch search;
+        TolerantCtx t;
+        int ok[RBF_NUM_LEGS], how;
+        t.bank = bank;
+        t.v_d = v_d;
+        leg_ok_for(0, ok);
+        la_search_init(&search, la_work_memo(bank->lookahead_work, 1), v_d, v, ok, NULL, NULL);
+        r = la_walk_from_accept(&search, st, tolerant, &t, &how) >= 0;
+        la_cache_set(bank->lookahead_work, st, v_d, v, 0, r);
+    }
+    return r;
+}
+
+typedef struct {
+    const RbfBank *bank;
+    const PolicyState *s;
+    double v_d, v;
+} AcceptCtx;
+
+/* py: accept = _tolerant(...) and _has_tolerant_step(st, v_d, v) */
+static int accept_tolerant(void *ctx, const LaState *st0, int c, const LaState *st) {
+    const AcceptCtx *a = (const AcceptCtx *)ctx;
+    TolerantCtx t;
+    t.bank = a->bank;
+    t.v_d = a->v_d;
+    return tolerant(&t, st0, c, st) && has_tolerant_step(a->bank, st, a->v_d, a->v);
+}
+
+/* py: accept after a fall with several explanations: recoverable were another one true */
+static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *st) {
+    const AcceptCtx *a = (const AcceptCtx *)ctx;
+    const RbfBank *bank = a->bank;
+    double v_d = a->v_d;
+    int k;
+    (void)st;
+    for (k = 0; k < a->s->suspect_count; k++) {
+        int leg = a->s->suspects[k], size = bank->group_size[leg], ok_j[RBF_NUM_LEGS];
+        double vf = v_d, dx;
+        LaState nxt;
+        if (size > 0) {
+            double top = bank->networks[bank->groups[bank->group_start[leg] + size - 1]].v_d;
+            vf = top < v_d ? top : v_d; /* py: min(v_d, grp[-1].v_d) */
+        }
+        leg_ok_for(leg, ok_j);
+        (void)la_model_step(st0, c, v_d, ok_j, &dx, &nxt);
+        if (!recoverable(bank, &nxt, v_d, vf, leg, ok_j)) return 0;
+    }
+    return 1;
+}
+
 /* py: _look_ahead(v_d, v, group, candidates) */
 static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, int pick, const int *cand_rank,
                        const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
@@ -352,7 +417,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
     {
         /* py: accept (R9) when no failure is believed and v_d is within some failure's speed */
-        TolerantCtx tctx;
+        AcceptCtx actx;
         int leg, any = 0, steady;
         double top = 0.0;
         for (leg = 1; leg <= RBF_NUM_LEGS; leg++) {
@@ -363,12 +428,18 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             if (!any || vf > top) top = vf; /* py: max() keeps the first of equals: same value */
             any = 1;
         }
-        tctx.bank = bank;
-        tctx.v_d = v_d;
+        actx.bank = bank;
+        actx.s = s;
+        actx.v_d = v_d;
+        actx.v = v;
         /* py: steady = self._last is None or v_d == self._last_v (R9 at a steady speed only) */
         steady = !s->has_last || v_d == s->last_v;
-        if (failed == 0 && steady && any && v_d <= top) found = la_choose(&search, &s->model_state, cands, ncand, tolerant, &tctx, &how);
-        else found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
+        if (failed == 0 && steady && any && v_d <= top)
+            found = la_choose(&search, &s->model_state, cands, ncand, accept_tolerant, &actx, &how);
+        else if (s->suspect_count > 0)
+            found = la_choose(&search, &s->model_state, cands, ncand, accept_suspects, &actx, &how);
+        else
+            found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }
     if (found < 0 && failed != 0 && s->decisions - s->last_probe >= POLICY_PROBE_EVERY) {
         /* R10 probe: stuck with a leg believed failed; if the leg were repaired a good walk would

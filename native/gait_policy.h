@@ -61,6 +61,8 @@ typedef struct {
     int pred_failed;                     /* _pred_failed: the belief the prediction was made under, 0 = none */
     long long last_probe;                /* _last_probe: decision number of the last R10 probe */
     int evidence[RBF_NUM_LEGS];          /* _evidence: -1 last seen failing, 1 bearing load, 0 not seen */
+    int suspect_count;                   /* _suspects: other explanations of the last fall (R2) */
+    int suspects[RBF_NUM_LEGS];
 } PolicyState;
 
 typedef struct {

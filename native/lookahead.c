@@ -49,7 +49,7 @@ typedef struct {
 #define LA_CACHE_CAP ((size_t)1 << 17)
 
 struct LaWork {
-    struct LaMemo memo[2];
+    struct LaMemo memo[3];
     LaCacheEntry *cache;
     size_t cache_count;
 };
@@ -61,11 +61,11 @@ LaWork *la_work_new(void) {
     int i;
     if (!w) return NULL;
     w->cache = (LaCacheEntry *)calloc(LA_CACHE_CAP, sizeof(LaCacheEntry));
-    for (i = 0; i < 2; i++) {
+    for (i = 0; i < 3; i++) {
         w->memo[i].table = (LaEntry *)calloc(LA_INITIAL_CAP, sizeof(LaEntry));
         w->memo[i].cap = LA_INITIAL_CAP;
     }
-    if (!w->cache || !w->memo[0].table || !w->memo[1].table) {
+    if (!w->cache || !w->memo[0].table || !w->memo[1].table || !w->memo[2].table) {
         la_work_free(w);
         return NULL;
     }
@@ -76,6 +76,7 @@ void la_work_free(LaWork *w) {
     if (!w) return;
     free(w->memo[0].table);
     free(w->memo[1].table);
+    free(w->memo[2].table);
     free(w->cache);
     free(w);
 }
@@ -398,6 +399,10 @@ static int reaches(LaSearch *s, const LaState *state, int depth) {
 }
 
 int la_walk_from(LaSearch *s, const LaState *state, int *how) { return walk_from(s, state, NULL, 0, NULL, NULL, how); }
+
+int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void *actx, int *how) {
+    return walk_from(s, state, NULL, 0, accept, actx, how);
+}
 
 int la_reaches(LaSearch *s, const LaState *state, int depth) { return reaches(s, state, depth); }
 

@@ -41,8 +41,11 @@ typedef struct LaMemo LaMemo;
 typedef struct LaWork LaWork;
 LaWork *la_work_new(void);
 void la_work_free(LaWork *w);
-LaMemo *la_work_memo(LaWork *w, int which); /* 0: the decision's search, 1: R9's nested ones */
-/* R9 cache: 1/0 when (state, v_d, vf, leg) is known, -1 when not. */
+/* 0: the decision's search (and R10's probe), 1: R9's _has_tolerant_step search, 2: R9's
+ * recovery searches (_recoverable), which never nest further */
+LaMemo *la_work_memo(LaWork *w, int which);
+/* R9 cache: 1/0 when (state, v_d, vf, leg) is known, -1 when not; leg 0 keys
+ * _has_tolerant_step's ("step", state, v_d, v) with vf = v. */
 int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg);
 void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, int result);
 
@@ -83,6 +86,9 @@ int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncan
 
 /* py: Search.walk_from(state) (no candidates, no accept): the command or -1. */
 int la_walk_from(LaSearch *s, const LaState *state, int *how);
+
+/* py: Search.walk_from(state, (), accept) */
+int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void *actx, int *how);
 
 /* py: Search.reaches(state, depth) */
 int la_reaches(LaSearch *s, const LaState *state, int depth);
