@@ -105,7 +105,12 @@ class KinematicModel:
 
 
 def horizon(v: float) -> int:
-    return min(int(math.floor(1.0 / v)) + 2, MAX_HORIZON)
+    """Steps a good walk must last: floor(1/v) + 2, at most MAX_HORIZON (also for v so small that
+    1/v overflows)."""
+    k = 1.0 / v
+    if k >= MAX_HORIZON - 2:
+        return MAX_HORIZON
+    return min(int(math.floor(k)) + 2, MAX_HORIZON)
 
 
 class Search:

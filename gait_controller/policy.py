@@ -489,6 +489,7 @@ class GaitPolicy:
                 "v_d": self._last_v,
                 "last_probe": self._last_probe,
                 "evidence": list(self._evidence),
+                "suspects": list(self._suspects),
             },
             "counts": dict(self.counts),
         }
@@ -508,6 +509,7 @@ class GaitPolicy:
         self._pred_failed = None if model is None or model["predicted_failed_leg"] is None else int(model["predicted_failed_leg"])
         self._last_probe = -PROBE_EVERY if model is None else int(model["last_probe"])
         self._evidence = [0] * NUM_LEGS if model is None else [int(v) for v in model["evidence"]]
+        self._suspects = () if model is None else tuple(int(v) for v in model["suspects"])
         self.counts = {k: int(v) for k, v in state["counts"].items()}
 
 

@@ -35,9 +35,9 @@ def rec(stance, v_d, failed_leg=None) -> NetworkRecord:
     return NetworkRecord(constant_net(stance), v_d, 0, 1, True, PAPER, None, failed_leg)
 
 
-def walk(policy, plant, speeds, leg_ok=lambda k: (True,) * 6):
+def walk(policy, plant, speeds, leg_ok=lambda k: (True,) * 6, last=(True, 0.0)):
     """Run policy and plant together; returns the plant's StepResults."""
-    out, last = [], (True, 0.0)
+    out = []
     for k, v in enumerate(speeds):
         plant.leg_ok = list(leg_ok(k))
         d = policy.decide(v, plant.leglim, *last)
@@ -107,6 +107,7 @@ def test_commands_are_ordered_most_legs_down_first_and_the_horizon_covers_a_leg_
     assert COMMANDS[0] == (True,) * 6 and COMMANDS[-1] == ALL_UP and len(set(COMMANDS)) == 64
     assert [sum(c) for c in COMMANDS] == sorted((sum(c) for c in COMMANDS), reverse=True)
     assert horizon(0.9) == 3 and horizon(0.25) == 6 and horizon(0.05) == 12
+    assert horizon(1e-6) == 12 and horizon(5e-324) == 12  # 1/v overflows to inf: no crash
 
 
 def test_a_lost_leg_is_known_at_the_first_surprise_and_a_wrong_guess_corrected():
@@ -140,14 +141,26 @@ def test_the_lookahead_memory_survives_a_json_round_trip():
     bank = [rec(TRI_A, 0.5), rec(ALL_UP, 0.9), rec(TRI_A, 0.5, failed_leg=2)]
     a = GaitPolicy(bank, "lookahead", MODEL)
     plant = HexapodPlant()
-    walk(a, plant, [0.5] * 40, lambda k: tuple(not (k >= 30 and j == 1) for j in range(6)))
+    last = (True, 0.0)
+    for k in range(60):  # until right after a fall with several explanations (suspects)
+        plant.leg_ok = [not (k >= 30 and j == 1) for j in range(6)]
+        d = a.decide(0.5, plant.leglim, *last)
+        if a._suspects:
+            break
+        r = plant.step(d.stance, 0.5)
+        last = (r.stable, r.dx)
+    assert a._suspects, "no fall with several explanations happened"
+    r = plant.step(d.stance, 0.5)
+    last = (r.stable, r.dx)
     saved = json.loads(json.dumps(a.get_state()))
+    assert saved["model"]["suspects"]
     b = GaitPolicy(bank, "lookahead", MODEL)
     b.set_state(saved)
+    assert b.get_state() == saved  # every field read back, the suspects too
     pa, pb = HexapodPlant(), HexapodPlant()
     pa.restore_state(plant.get_state())
     pb.restore_state(plant.get_state())
-    ra = walk(a, pa, [0.5, 0.9, 0.3] * 10, lambda k: (True, False, True, True, True, True))
-    rb = walk(b, pb, [0.5, 0.9, 0.3] * 10, lambda k: (True, False, True, True, True, True))
+    ra = walk(a, pa, [0.5, 0.9, 0.3] * 10, lambda k: (True, False, True, True, True, True), last)
+    rb = walk(b, pb, [0.5, 0.9, 0.3] * 10, lambda k: (True, False, True, True, True, True), last)
     assert [(r.stable, r.dx, r.stance) for r in ra] == [(r.stable, r.dx, r.stance) for r in rb]
     assert a.get_state() == b.get_state()
