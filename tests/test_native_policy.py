@@ -151,21 +151,7 @@ def test_native_adaptive_policy_equals_policy_py_decision_for_decision(build, tm
     records = sorted(build["adaptive"]["bank"], key=lambda r: r.v_d)
     policy = GaitPolicy(records, "adaptive")
     inputs = _random_inputs(random.Random(11), 3000)
-    fmu = FmuInstance(path, "controller")
-    with_failure = 0
-    try:
-        fmu.initialize({})
-        names = fmu.names("output")
-        for k, (v_d, x, stable, dx) in enumerate(inputs):
-            fmu.set({"v_d": v_d, **{f"leglim_{i}": v for i, v in zip(LEGS, x)}, "stable": stable, "dx": dx})
-            fmu.do_step(float(k), 1.0)
-            got = fmu.get(names)
-            d = policy.decide(v_d, x, stable, dx)
-            with_failure += d.failed_leg is not None
-            assert [got[f"p_{i}"] for i in LEGS] == list(d.stance), f"boundary {k}: strokes differ ({d})"
-            assert got["rule_count"] == d.rule_count, f"boundary {k}: rule_count differs ({d})"
-    finally:
-        fmu.close()
+    with_failure = _compare_decisions(path, policy, inputs)
     c = policy.counts
     # Teeth: every kind of decision happened, and R4 filled and overflowed its memory.
     assert c["network"] > 500 and c["brace"] > 300 and c["stand"] > 50 and c["alternative"] > 50, c
