@@ -312,13 +312,12 @@ class GaitPolicy:
         """R2 with the model: when the plant did not do what the model predicted, find what
         explains what it did: no leg failed, or one leg of the command's stance failed (the same
         step replayed on the model that way gives the same stability and, if stable, the very
-        leg positions).  The first explanation in the order (none, leg 1, ..., leg 6) becomes
-        the belief, and the state it predicts is returned.  A fall can have several
-        explanations; a wrong belief shows as the next surprise and is explained again."""
+        leg positions).  The first explanation in the evidence order (see the module docstring)
+        becomes the belief, the others the suspects, and the state it predicts is returned.  A
+        wrong belief shows as the next surprise and is explained again."""
         if self._state is None or self._pred is None:
             return None
-        m = self.model.max_leglim
-        if stable == self._pred_stable and (not stable or tuple(u / m for u in self._pred[0]) == x):
+        if stable == self._pred_stable and (not stable or self._shows(self._pred, x)):
             return None  # as predicted
         cmd = self._last[1]
         ev = self._evidence
@@ -331,7 +330,7 @@ class GaitPolicy:
             if leg == self._pred_failed:
                 continue  # the belief the observation just contradicted
             st, _, nxt = self.model.step(self._state, cmd, self._last_v, self._leg_ok(leg))
-            if st == stable and (not stable or tuple(u / m for u in nxt[0]) == x):
+            if st == stable and (not stable or self._shows(nxt, x)):
                 fits.append((leg, nxt))
         if not fits:
             return None
@@ -340,12 +339,16 @@ class GaitPolicy:
         self._suspects = tuple(leg for leg, _ in fits[1:] if leg is not None)
         return fits[0][1]
 
+    def _shows(self, state, x) -> bool:
+        """The model state gives exactly the inputs x (normalised leglim)."""
+        m = self.model.max_leglim
+        return tuple(u / m for u in state[0]) == x
+
     def _model_state(self, x, stable: bool):
         """The plant state as the model has it: the predicted one while it matches the inputs."""
-        m = self.model.max_leglim
         if self._pred is not None:
             guess = self._pred if stable else self._state
-            if tuple(u / m for u in guess[0]) == x:
+            if self._shows(guess, x):
                 return guess
             # The plant did something the model did not predict (an unknown failure, a step
             # the master ran differently): rebuild from the inputs.  A leg with travel used is
@@ -413,15 +416,13 @@ class GaitPolicy:
         (during this step, or right after it), a good walk at that failure's speed could still be
         reached from where the robot would be.  A pure function of its arguments; memoised."""
         for leg in sorted(self.for_failure):
-            vf = self.for_failure[leg][-1].v_d
-            if v_d > vf:
+            if v_d > self.for_failure[leg][-1].v_d:
                 continue  # that failure forces a slow-down anyway: no speed to keep
-            vf = v_d
             ok = self._leg_ok(leg)
-            if not self._recoverable(st, v_d, vf, leg, ok):
+            if not self._recoverable(st, v_d, v_d, leg, ok):
                 return False
             st_j = self.model.step(st0, c, v_d, ok)[2]
-            if st_j != st and not self._recoverable(st_j, v_d, vf, leg, ok):
+            if st_j != st and not self._recoverable(st_j, v_d, v_d, leg, ok):
                 return False
         return True
 
