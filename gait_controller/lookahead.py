@@ -38,8 +38,9 @@ from __future__ import annotations
 
 import math
 
+from .reward import DX_TOLERANCE
+
 NUM_LEGS = 6
-DX_TOLERANCE = 1e-9  # gait_controller.training.DX_TOLERANCE
 MAX_HORIZON = 12
 NODE_BUDGET = 20000  # model steps per decision
 RECOVERY_DEPTH = 2

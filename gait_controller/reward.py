@@ -17,6 +17,9 @@ import math
 
 LEFT_LEGS = (0, 1, 2)
 RIGHT_LEGS = (3, 4, 5)
+# A step furthered the body by v_d when |dx - v_d| <= DX_TOLERANCE: the good step of training
+# (convergence), the optimum's check and the controller's look-ahead share this one constant.
+DX_TOLERANCE = 1e-9
 
 NO_SIDE_SUPPORT = -3.5
 BOTH_SIDES_FELL = -2.5

@@ -20,12 +20,11 @@ from plant_models import HexapodPlant
 from .learner import PAPER, GaitLearner, LearnerParams
 from .metrics import legs_down_bound
 from .network import RBFNetwork
-from .reward import reward
+from .reward import DX_TOLERANCE, reward
 from .rng import RandomSource, SeededRandom
 
 CONVERGENCE_WINDOW = 50
 MAX_STEPS = 3000
-DX_TOLERANCE = 1e-9
 
 
 class TrainingError(ValueError):
