@@ -1,4 +1,4 @@
-"""Kinematic static-stability model of the six-legged robot (paper section 2, DESIGN section 2).
+"""Kinematic static-stability model of the six-legged robot (paper section 2), with turning.
 
 Geometry (body frame, x forward along the centre line, centre of gravity at the origin):
 
@@ -13,7 +13,7 @@ leg  name          hip x      side
 6    right-front   +H         y = -w
 ===  ============  =========  ======
 
-``H = hip_spacing`` (12 units).  Each leg has ``leglim`` units of backward travel left; its foot
+``H = hip_spacing`` (12 units), ``w = HALF_WIDTH`` (6 units; it matters only for turning).  Each leg has ``leglim`` units of backward travel left; its foot
 stands at ``hip x + leglim - max_leglim / 2``.  A leg in return stroke (swing) is carried forward to
 ``leglim = max_leglim``, so a leg newly put down touches ground at its foremost position.
 
@@ -25,6 +25,31 @@ One call of :meth:`HexapodPlant.step` is one gait step (Eq. 2-6):
 4. stable: the body advances ``dx = min(v_d, lim_p, lim_l)`` (Eq. 4-5) and the stance legs lose
    ``dx * max_leglim`` of travel (Eq. 6); unstable: the robot falls, ``dx = 0`` and the state is
    left exactly as it was, so the next step starts again from the previous configuration.
+
+Turning (the paper's third direction of future work).  The legs travel only along x, so the robot
+turns like a tank: ``turn = κ`` in [-1, 1] asks the left stance legs to push back
+``s_L = v_d (1 - κ)`` and the right ones ``s_R = v_d (1 + κ)`` (fractions of ``max_leglim``);
+κ > 0 turns left (counter-clockwise), κ = ±1 holds one side still.  Stability and ``lim_p`` are
+decided exactly as above, before the motion.  With κ ≠ 0 one scale factor
+
+    σ = min(1, lim_p / v_d, lim_L / s_L, lim_R / s_R)
+
+(``lim_L``, ``lim_R`` = least travel left of the left / right stance legs, normalised; a term with
+a zero denominator is left out; ``v_d = 0`` gives σ = 0) shrinks both strides alike, so the turn
+keeps its shape when a leg runs short: the realised strides are ``d_L = σ s_L``, ``d_R = σ s_R``,
+the body advances ``dx = σ v_d`` (their mean, which is what the centre of gravity does on the
+centre line), and the left / right stance legs lose ``d_L``, ``d_R`` times ``max_leglim`` of
+travel (clamped at 0).  κ = 0 is the straight step above, the very same operations.
+
+The plant also keeps a pose in the world: heading ψ (radians, counter-clockwise, accumulated, not
+wrapped to ±π) and position (X, Y), all zero at the start.  Per stable step
+
+    Δψ = (d_R - d_L) max_leglim / (2 w)
+    X += dx max_leglim cos(ψ + Δψ / 2),   Y += dx max_leglim sin(ψ + Δψ / 2),   ψ += Δψ
+
+so at σ = 1 the robot walks a circle of radius ``w / κ``; a fall leaves the pose as it was.  ``x``
+stays the distance walked (the sum of ``dx max_leglim``); on a straight walk X equals x exactly
+and Y and ψ stay 0.
 
 The polygon's trace on the centre line has a closed form here: every left foot has ``y = +w`` and
 every right foot ``y = -w``, so a point of the convex hull lies on ``y = 0`` exactly when it mixes
@@ -43,6 +68,7 @@ LEG_NAMES = ("left-front", "left-middle", "left-rear", "right-rear", "right-midd
 LEFT_LEGS = (0, 1, 2)
 RIGHT_LEGS = (3, 4, 5)
 NUM_LEGS = 6
+HALF_WIDTH = 6.0  # w: the feet's distance from the centre line (units); sets the turning radius
 
 
 class PlantError(ValueError):
@@ -55,6 +81,9 @@ class StepResult:
 
     ``dx``, ``lim_p`` and ``lim_l`` are normalised by ``max_leglim``.  Where a limit is undefined
     (no trace, no stance leg) it is reported as 0.0 rather than NaN, so that logs stay finite.
+    ``lim_l`` is the least travel left over all stance legs, whatever the turn.  ``d_left`` and
+    ``d_right`` are the strides the left and right stance legs realised (normalised; both equal
+    ``dx`` when going straight, 0.0 after a fall).
     """
 
     stable: bool
@@ -64,6 +93,8 @@ class StepResult:
     sply: bool  # configuration stability of the new polygon (Eq. 2)
     traces_overlap: bool  # old and new centre-line traces intersect (Eq. 3, second clause)
     stance: tuple[bool, ...]  # the stance set that was tried (commanded and able to bear load)
+    d_left: float = 0.0  # realised stride of the left stance legs (normalised)
+    d_right: float = 0.0  # realised stride of the right stance legs (normalised)
 
     @property
     def fell(self) -> bool:
@@ -96,11 +127,12 @@ def _check_real(name: str, value: float, lo: float | None = None, hi: float | No
 
 
 class HexapodPlant:
-    """The paper's simplified hexapod (section 2) as resolved in DESIGN section 2.
+    """The paper's simplified hexapod (section 2), able to turn (see the module docstring).
 
     State: per leg the backward travel left (units) and whether it is in power stroke, the body
-    position ``x`` (units), step and fall counters, and which legs can bear load (``leg_ok``).
-    Start state: all six legs in power stroke with ``leglim = max_leglim / 2``.
+    position ``x`` (units, distance walked), the world pose ``world_x``, ``world_y`` (units) and
+    ``heading`` (radians), step and fall counters, and which legs can bear load (``leg_ok``).
+    Start state: all six legs in power stroke with ``leglim = max_leglim / 2``, pose zero.
     """
 
     def __init__(self, hip_spacing: float = 12.0, max_leglim: float = 10.0):
@@ -118,6 +150,9 @@ class HexapodPlant:
         self._stance = [True] * NUM_LEGS
         self.leg_ok = [True] * NUM_LEGS
         self.x = 0.0
+        self.world_x = 0.0
+        self.world_y = 0.0
+        self.heading = 0.0
         self.steps = 0
         self.falls = 0
 
@@ -135,6 +170,11 @@ class HexapodPlant:
     @property
     def stance(self) -> tuple[bool, ...]:
         return tuple(self._stance)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """``(X, Y, heading)``: position in the world (units) and heading (radians, not wrapped)."""
+        return (self.world_x, self.world_y, self.heading)
 
     def foot_x(self) -> list[float]:
         half = self.max_leglim / 2.0
@@ -163,43 +203,78 @@ class HexapodPlant:
             "stance": list(self._stance),
             "leg_ok": list(self.leg_ok),
             "x": self.x,
+            "world_x": self.world_x,
+            "world_y": self.world_y,
+            "heading": self.heading,
             "steps": self.steps,
             "falls": self.falls,
         }
 
     def restore_state(self, state: dict) -> None:
+        """Put back a :meth:`get_state` dict; one saved before the pose existed walked straight,
+        so its pose is ``(x, 0, 0)``."""
         self._leglim = [float(v) for v in state["leglim"]]
         self._stance = [bool(v) for v in state["stance"]]
         self.leg_ok = [bool(v) for v in state["leg_ok"]]
         self.x = float(state["x"])
+        self.world_x = float(state.get("world_x", self.x))
+        self.world_y = float(state.get("world_y", 0.0))
+        self.heading = float(state.get("heading", 0.0))
         self.steps = int(state["steps"])
         self.falls = int(state["falls"])
 
     # -- dynamics ----------------------------------------------------------------------------
-    def step(self, stance, v_d: float) -> StepResult:
-        """Apply one commanded configuration (six booleans, True = power stroke) at speed v_d.
+    def step(self, stance, v_d: float, turn: float = 0.0) -> StepResult:
+        """Apply one commanded configuration (six booleans, True = power stroke) at speed v_d and
+        turn κ in [-1, 1] (0 = straight, > 0 = left).
 
         A leg whose ``leg_ok`` is False cannot bear load: commanded down, it stays in the air.
         """
         if len(stance) != NUM_LEGS:
             raise PlantError(f"stance needs six values, got {len(stance)}")
         v_d = _check_real("v_d", v_d, 0.0, 1.0)
+        turn = _check_real("turn", turn, -1.0, 1.0)
         self.steps += 1
-        res, leglim = transition(self.hip_x, self.max_leglim, self._leglim, self._stance, self.leg_ok, stance, v_d)
+        res, leglim = transition(self.hip_x, self.max_leglim, self._leglim, self._stance, self.leg_ok, stance, v_d, turn)
         if not res.stable:
             self.falls += 1
             return res
         self._leglim = leglim
         self._stance = list(res.stance)
-        self.x += res.dx * self.max_leglim
+        m = self.max_leglim
+        self.x += res.dx * m
+        self.world_x, self.world_y, self.heading = advance_pose(
+            self.world_x, self.world_y, self.heading, res.dx, res.d_left, res.d_right, m)
         return res
 
 
-def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_d: float):
-    """One gait step (Eq. 2-6) as a pure function: ``(StepResult, new leglim in units)``.
+def advance_pose(world_x: float, world_y: float, heading: float, dx: float, d_left: float, d_right: float,
+                 max_leglim: float):
+    """The world pose after one stable step of strides ``d_left``, ``d_right`` and furthering ``dx``
+    (normalised): ``(X, Y, heading)``.
+
+    The heading turns by ``(d_right - d_left) max_leglim / (2 HALF_WIDTH)`` and the body moves
+    ``dx max_leglim`` along the mean heading of the step.  Where that mean heading is zero its
+    cosine and sine are 1 and the (signed) zero itself, exactly what ``math.cos``/``math.sin`` give,
+    so a straight walk needs no trigonometry.
+    """
+    dpsi = (d_right - d_left) * max_leglim / (2.0 * HALF_WIDTH)
+    mid = heading + dpsi / 2.0
+    if mid == 0.0:
+        c, s = 1.0, mid
+    else:
+        c, s = math.cos(mid), math.sin(mid)
+    travel = dx * max_leglim
+    return world_x + travel * c, world_y + travel * s, heading + dpsi
+
+
+def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_d: float, turn: float = 0.0):
+    """One gait step (Eq. 2-6, and the turning step of the module docstring) as a pure function:
+    ``(StepResult, new leglim in units)``.
 
     ``leglim`` (units) and ``stance_now`` are the configuration before the step, ``command`` the
-    commanded strokes; ``v_d`` is not checked here (:meth:`HexapodPlant.step` does).  After a fall
+    commanded strokes; ``v_d`` and ``turn`` are not checked here (:meth:`HexapodPlant.step` does);
+    ``turn == 0`` is the straight step, operation for operation.  After a fall
     the returned leglim is the given one, unchanged.  :meth:`HexapodPlant.step` is this function
     plus its counters; the controller's look-ahead (:mod:`gait_controller.policy`) calls it too, so
     the plant and the controller's model of it are one code.
@@ -222,10 +297,36 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
     lim_l = min(down) / m if down else 0.0
 
     if not (sply and overlap):
-        return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, tuple(new)), leglim
+        return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, tuple(new), 0.0, 0.0), leglim
 
-    dx = min(v_d, lim_p, lim_l)
-    travel = dx * m
-    # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
-    after = [max(leglim[i] - travel, 0.0) if new[i] else m for i in range(NUM_LEGS)]
-    return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new)), after
+    if turn == 0.0:
+        dx = min(v_d, lim_p, lim_l)
+        travel = dx * m
+        # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
+        after = [max(leglim[i] - travel, 0.0) if new[i] else m for i in range(NUM_LEGS)]
+        return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new), dx, dx), after
+
+    # Turning: one scale factor sigma on both sides' strides (a stable step has stance legs on
+    # both sides, so lim_L and lim_R exist).
+    s_left = v_d * (1.0 - turn)
+    s_right = v_d * (1.0 + turn)
+    lim_left = min(leglim[i] for i in LEFT_LEGS if new[i]) / m
+    lim_right = min(leglim[i] for i in RIGHT_LEGS if new[i]) / m
+    if v_d == 0.0:
+        sigma = 0.0
+    else:
+        sigma = min(1.0, lim_p / v_d)
+        if s_left != 0.0:
+            sigma = min(sigma, lim_left / s_left)
+        if s_right != 0.0:
+            sigma = min(sigma, lim_right / s_right)
+    d_left = sigma * s_left
+    d_right = sigma * s_right
+    dx = sigma * v_d
+    travel_left = d_left * m
+    travel_right = d_right * m
+    after = [
+        (max(leglim[i] - (travel_left if i in LEFT_LEGS else travel_right), 0.0) if new[i] else m)
+        for i in range(NUM_LEGS)
+    ]
+    return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new), d_left, d_right), after
