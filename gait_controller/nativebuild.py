@@ -43,15 +43,16 @@ refused at initialisation with the field named.  The network is capped at
 
 Rebuilding: ``documentation/rebuild.txt`` in each FMU holds the commands per platform
 (:func:`rebuild_recipe`, the one place they are written; docs/fmus.md shows the same text, and
-``python -m gait_controller.nativebuild --rebuild-recipes`` prints it).  No library is linked: the
-plant needs only the C library, and on glibc the controller finds libm at run time
-(``native/fmu_libm.h``), so that ``fmpy compile`` (which links nothing) gives a binary that loads.
+``python -m gait_controller.nativebuild --rebuild-recipes`` prints it).  No library is linked: on
+glibc both models find libm at run time (``native/fmu_libm.h``; the plant calls cos and sin for
+its world pose while turning), so that ``fmpy compile`` (which links nothing) gives a binary that
+loads.
 
 Floating point: the C code repeats the Python operations in the Python order; ``-ffp-contract=off``
 forbids fused multiply-adds and no ``-ffast-math`` keeps IEEE semantics.  + - * / and sqrt are
 correctly rounded everywhere, so the plant and the network inference equal the Python models bit
-for bit on any IEEE platform.  The reward (exp, pow) and the learner's Gaussian draws (log, cos,
-sin) call the C maths library, as CPython does: they equal the Python of the same machine (same
+for bit on any IEEE platform.  The reward (exp, pow), the learner's Gaussian draws (log, cos,
+sin) and the plant's pose while turning (cos, sin) call the C maths library, as CPython does: they equal the Python of the same machine (same
 libm), which the tests verify on x86-64 Linux with glibc.  The win64 DLLs carry mingw-w64's own
 maths functions, which differ from glibc's in the last bit for about 0.1 % of arguments (docs/fmus.md,
 "Maths libraries").  On 32-bit x86 add ``-msse2 -mfpmath=sse`` (x87 registers keep excess
@@ -164,12 +165,12 @@ PLANT = NativeModel(
     "hexgait_plant_fmu",
     "PLANT_TABLE",
     "hexgait_plant_runtime",
-    ("fmu_common.c", "hexapod_plant_hooks.c", "hexapod_plant_fmu.c", "hexapod_plant.c"),
-    ("hexapod_plant_fmu.h", "hexapod_plant.h"),
+    # fmu_libm.c: cos and sin of the world pose while turning
+    ("fmu_common.c", "hexapod_plant_hooks.c", "hexapod_plant_fmu.c", "hexapod_plant.c", "fmu_libm.c"),
+    ("hexapod_plant_fmu.h", "hexapod_plant.h", "fmu_libm.h"),
     False,
     "Static-stability hexapod of Dynamic gait pattern generation with reinforcement learning (IFAC 2005), "
     "one gait step per gait_period, native C build (no Python)",
-    needs_libm=False,
 )
 # The closed loop as one FMU (DESIGN 7): the two models' own code (without their *_hooks.c),
 # coupled inside it by native/hexapod_walk_fmu.c; its table is derived from theirs
@@ -511,7 +512,7 @@ def rebuild_recipe(model: NativeModel) -> str:
         "the same order, and these flags keep the results equal to the Python models bit for bit.",
     ]
     out += [
-        "No library needs linking: on glibc the controller looks exp, pow, log, cos, sin and sqrt up in",
+        "No library needs linking: on glibc the model looks exp, pow, log, cos, sin and sqrt up in",
         "libm.so.6 at fmi2Instantiate (fmu_libm.h; glibc older than 2.34 needs -ldl for that), so",
         "`fmpy compile`, which links nothing, builds a binary that loads too.",
     ] if model.needs_libm else ["This model needs only the C library, so `fmpy compile` builds a binary that loads too."]

@@ -1,6 +1,8 @@
 /* See hexapod_plant.h.  Comments "py:" quote the Python line each block mirrors. */
 #include "hexapod_plant.h"
 
+#include "fmu_libm.h"
+
 static const int LEFT_LEGS[3] = {0, 1, 2};
 static const int RIGHT_LEGS[3] = {3, 4, 5};
 
@@ -25,6 +27,9 @@ void hex_plant_reset(HexPlant *p) {
         p->leg_ok[i] = 1;
     }
     p->x = 0.0;
+    p->world_x = 0.0;
+    p->world_y = 0.0;
+    p->heading = 0.0;
     p->steps = 0;
     p->falls = 0;
 }
@@ -68,9 +73,22 @@ static int centre_line_trace(const double feet[HEX_NUM_LEGS], const int stance[H
     return 1;
 }
 
-void hex_transition(const double hip_x[HEX_NUM_LEGS], double max_leglim, const double leglim[HEX_NUM_LEGS],
-                    const int stance_now[HEX_NUM_LEGS], const int leg_ok[HEX_NUM_LEGS], const int command[HEX_NUM_LEGS], double v_d,
-                    HexStepResult *out, double after[HEX_NUM_LEGS]) {
+/* py: min(leglim[i] for i in side if new[i]); the caller knows there is one. */
+static double side_min(const int side[3], const double leglim[HEX_NUM_LEGS], const int new_stance[HEX_NUM_LEGS]) {
+    double v = 0.0;
+    int k, n = 0;
+    for (k = 0; k < 3; k++) {
+        int i = side[k];
+        if (!new_stance[i]) continue;
+        v = n == 0 ? leglim[i] : py_min2(v, leglim[i]);
+        n++;
+    }
+    return v;
+}
+
+void hex_transition_turn(const double hip_x[HEX_NUM_LEGS], double max_leglim, const double leglim[HEX_NUM_LEGS],
+                         const int stance_now[HEX_NUM_LEGS], const int leg_ok[HEX_NUM_LEGS], const int command[HEX_NUM_LEGS],
+                         double v_d, double turn, HexStepResult *out, double after[HEX_NUM_LEGS]) {
     int new_stance[HEX_NUM_LEGS];
     double feet[HEX_NUM_LEGS];
     double m = max_leglim;
@@ -110,25 +128,86 @@ void hex_transition(const double hip_x[HEX_NUM_LEGS], double max_leglim, const d
     if (!(sply && overlap)) {
         out->stable = 0;
         out->dx = 0.0;
+        out->d_left = 0.0;
+        out->d_right = 0.0;
         for (i = 0; i < HEX_NUM_LEGS; i++) after[i] = leglim[i];
         return;
     }
-    /* py: dx = min(v_d, lim_p, lim_l) */
-    dx = py_min2(py_min2(v_d, lim_p), lim_l);
-    travel = dx * m;
-    for (i = 0; i < HEX_NUM_LEGS; i++) {
-        /* Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l. */
-        after[i] = new_stance[i] ? py_max2(leglim[i] - travel, 0.0) : m;
-    }
     out->stable = 1;
-    out->dx = dx;
+    if (turn == 0.0) {
+        /* py: dx = min(v_d, lim_p, lim_l) */
+        dx = py_min2(py_min2(v_d, lim_p), lim_l);
+        travel = dx * m;
+        for (i = 0; i < HEX_NUM_LEGS; i++) {
+            /* Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l. */
+            after[i] = new_stance[i] ? py_max2(leglim[i] - travel, 0.0) : m;
+        }
+        out->dx = dx;
+        out->d_left = dx;
+        out->d_right = dx;
+        return;
+    }
+    {
+        /* Turning: one scale factor sigma on both sides' strides (a stable step has stance legs
+         * on both sides, so lim_left and lim_right exist). */
+        double s_left = v_d * (1.0 - turn);
+        double s_right = v_d * (1.0 + turn);
+        double lim_left = side_min(LEFT_LEGS, leglim, new_stance) / m;
+        double lim_right = side_min(RIGHT_LEGS, leglim, new_stance) / m;
+        double sigma, d_left, d_right, travel_left, travel_right;
+        if (v_d == 0.0) {
+            sigma = 0.0;
+        } else {
+            sigma = py_min2(1.0, lim_p / v_d);
+            if (s_left != 0.0) sigma = py_min2(sigma, lim_left / s_left);
+            if (s_right != 0.0) sigma = py_min2(sigma, lim_right / s_right);
+        }
+        d_left = sigma * s_left;
+        d_right = sigma * s_right;
+        dx = sigma * v_d;
+        travel_left = d_left * m;
+        travel_right = d_right * m;
+        for (i = 0; i < HEX_NUM_LEGS; i++) {
+            /* legs 0-2 are the left ones (LEFT_LEGS) */
+            after[i] = new_stance[i] ? py_max2(leglim[i] - (i < 3 ? travel_left : travel_right), 0.0) : m;
+        }
+        out->dx = dx;
+        out->d_left = d_left;
+        out->d_right = d_right;
+    }
 }
 
-void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, HexStepResult *out) {
+void hex_transition(const double hip_x[HEX_NUM_LEGS], double max_leglim, const double leglim[HEX_NUM_LEGS],
+                    const int stance_now[HEX_NUM_LEGS], const int leg_ok[HEX_NUM_LEGS], const int command[HEX_NUM_LEGS], double v_d,
+                    HexStepResult *out, double after[HEX_NUM_LEGS]) {
+    hex_transition_turn(hip_x, max_leglim, leglim, stance_now, leg_ok, command, v_d, 0.0, out, after);
+}
+
+void hex_advance_pose(double *world_x, double *world_y, double *heading, double dx, double d_left, double d_right, double max_leglim) {
+    /* py: dpsi = (d_right - d_left) * max_leglim / (2.0 * HALF_WIDTH) */
+    double dpsi = (d_right - d_left) * max_leglim / (2.0 * HEX_HALF_WIDTH);
+    double mid = *heading + dpsi / 2.0;
+    double c, s, travel;
+    if (mid == 0.0) {
+        /* cos(+-0) = 1 and sin(+-0) = +-0 exactly: a straight walk needs no libm */
+        c = 1.0;
+        s = mid;
+    } else {
+        c = fmu_cos(mid);
+        s = fmu_sin(mid);
+    }
+    travel = dx * max_leglim;
+    *world_x = *world_x + travel * c;
+    *world_y = *world_y + travel * s;
+    *heading = *heading + dpsi;
+}
+
+void hex_plant_step_turn(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, double turn, HexStepResult *out) {
     double after[HEX_NUM_LEGS];
+    double m = p->max_leglim;
     int i;
     p->steps += 1;
-    hex_transition(p->hip_x, p->max_leglim, p->leglim, p->stance, p->leg_ok, command, v_d, out, after);
+    hex_transition_turn(p->hip_x, p->max_leglim, p->leglim, p->stance, p->leg_ok, command, v_d, turn, out, after);
     if (!out->stable) {
         p->falls += 1;
         return;
@@ -137,6 +216,11 @@ void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, He
         p->leglim[i] = after[i];
         p->stance[i] = out->stance[i];
     }
-    /* py: self.x += res.dx * self.max_leglim */
-    p->x += out->dx * p->max_leglim;
+    /* py: self.x += res.dx * m */
+    p->x += out->dx * m;
+    hex_advance_pose(&p->world_x, &p->world_y, &p->heading, out->dx, out->d_left, out->d_right, m);
+}
+
+void hex_plant_step(HexPlant *p, const int command[HEX_NUM_LEGS], double v_d, HexStepResult *out) {
+    hex_plant_step_turn(p, command, v_d, 0.0, out);
 }

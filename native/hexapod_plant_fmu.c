@@ -5,25 +5,29 @@
  * boundary (k+1)*T; it applies the strokes p_1..p_6, v_d and leg_ok_1..6 present at the inputs
  * during that doStep.  Every other doStep holds the outputs.
  */
-#include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "hexapod_plant_fmu.h"
 #include "HexapodPlant_variables.h"
 #include "hexapod_plant.h"
+#include "fmu_libm.h"
 
 const VarInfo *const PLANT_VARS = VARIABLES;
 const int PLANT_NUM_VARS = NUM_VARIABLES;
-
-#define HALF_WIDTH 6.0 /* w: the feet's distance from the centre line (DESIGN 2, 2b) */
 
 static const int VR_P[HEX_NUM_LEGS] = {VR_p_1, VR_p_2, VR_p_3, VR_p_4, VR_p_5, VR_p_6};
 static const int VR_LEG_OK[HEX_NUM_LEGS] = {VR_leg_ok_1, VR_leg_ok_2, VR_leg_ok_3, VR_leg_ok_4, VR_leg_ok_5, VR_leg_ok_6};
 static const int VR_LEGLIM[HEX_NUM_LEGS] = {VR_leglim_1, VR_leglim_2, VR_leglim_3, VR_leglim_4, VR_leglim_5, VR_leglim_6};
 
 void plant_instantiate(Instance *inst, const char *resource_dir) {
-    (void)inst;
+    /* cos and sin of the pose while turning; NULL unless built to find libm at run time and it is not there */
+    const char *libm_error = fmu_libm_load();
     (void)resource_dir; /* the plant needs no resources */
+    if (libm_error) {
+        strncpy(inst->resource_error, libm_error, sizeof inst->resource_error - 1);
+        inst->resource_error[sizeof inst->resource_error - 1] = '\0';
+    }
 }
 
 void plant_free_resources(Instance *inst) { (void)inst; }
@@ -50,47 +54,31 @@ int plant_exit_initialization(Instance *inst, char *buf, size_t size) {
     return 0;
 }
 
-/* py: HexapodPlant._advance_pose, DESIGN 2b's pose update for one stable step.  The straight plant
- * has d_left = d_right = dx, so dpsi = 0 and the angle a stays exactly 0: its cosine is 1 and its
- * sine 0 (what libm's cos and sin return there; the plant links no libm while it only walks
- * straight, the turn input being refused), and world_x adds the very dx * max_leglim that x adds. */
-static void advance_pose(PlantState *s, double dx, double d_left, double d_right) {
-    double m = s->plant.max_leglim, psi = s->c.r[VR_heading];
-    double dpsi = (d_right - d_left) * m / (2.0 * HALF_WIDTH);
-    double a = psi + dpsi / 2.0;
-    double ca = a == 0.0 ? 1.0 : NAN, sa = a == 0.0 ? 0.0 : NAN; /* cos(a), sin(a); only a = 0 occurs */
-    s->c.r[VR_world_x] += dx * m * ca;
-    s->c.r[VR_world_y] += dx * m * sa;
-    s->c.r[VR_heading] = psi + dpsi;
-}
-
 int plant_do_step(Instance *inst, int starts, int ends, long long k, char *buf, size_t size) {
     PlantState *s = (PlantState *)inst->state;
     HexPlant *p = &s->plant;
     int command[HEX_NUM_LEGS], i, down = 0;
     HexStepResult res;
-    double turn = s->c.r[VR_turn];
-    char tv[40];
     (void)starts;
     (void)k;
-    if (turn != 0.0) { /* py: turn_refusal */
-        snprintf(buf, size, "turn = %s refused: turning is not implemented yet, this HexapodPlant walks straight only (turn must be 0)",
-                 fmu_repr(turn, tv));
-        return 1;
-    }
+    (void)buf;
+    (void)size;
     if (!ends) return 0; /* hold */
     for (i = 0; i < HEX_NUM_LEGS; i++) {
         command[i] = s->c.iv[VR_P[i]];
         p->leg_ok[i] = s->c.iv[VR_LEG_OK[i]];
     }
-    hex_plant_step(p, command, s->c.r[VR_v_d], &res);
-    if (res.stable) advance_pose(s, res.dx, res.dx, res.dx);
+    /* v_d and turn lie in their ranges (the table's, checked by the caller) */
+    hex_plant_step_turn(p, command, s->c.r[VR_v_d], s->c.r[VR_turn], &res);
     s->c.iv[VR_applied] = s->c.iv[VR_decision];
     for (i = 0; i < HEX_NUM_LEGS; i++) {
         s->c.r[VR_LEGLIM[i]] = hex_plant_leglim_normalised(p, i);
         down += p->stance[i];
     }
     s->c.r[VR_x] = p->x;
+    s->c.r[VR_world_x] = p->world_x;
+    s->c.r[VR_world_y] = p->world_y;
+    s->c.r[VR_heading] = p->heading;
     s->c.r[VR_dx] = res.dx;
     s->c.iv[VR_stable] = res.stable;
     s->c.iv[VR_falls] = (int)p->falls;

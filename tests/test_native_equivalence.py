@@ -1,7 +1,8 @@
 """The native C FMUs compute what the Python models compute, bit for bit (issue 6 point 2).
 
 - HexapodPlant.fmu (C) against ``plant_models.HexapodPlant`` on long random command sequences,
-  output by output (DESIGN 2, paper Eq. 2-6).
+  straight and turning (random turn in [-1, 1] with exact 0 and ±1), output by output, the world
+  pose included (paper Eq. 2-6 and the turning step).
 - GaitController.fmu (C) against ``gait_controller`` (nearest bank network, RBFNetwork.output,
   Eq. 10; reward Eq. 13) on long random inputs, and against the pythonfmu GaitController.fmu fed
   the very same inputs.
@@ -51,35 +52,39 @@ def assert_same_outputs(got: dict, want: dict, where: str) -> None:
 # -- the plant --------------------------------------------------------------------------------------
 
 
-def random_commands(rng: random.Random, steps: int):
+def random_commands(rng: random.Random, steps: int, turning: bool = False):
     """Commands that walk: of up to four random stance sets the first the Python plant finds stable
     is taken (else the last), so the run covers long stable stretches *and* falls; v_d is random
-    (with exact 0, 1 and tiny values), and now and then a leg cannot bear load."""
+    (with exact 0, 1 and tiny values), and now and then a leg cannot bear load.  ``turning``: turn
+    is random in [-1, 1], exact 0 and ±1 included (else always 0)."""
     probe = HexapodPlant()
     for n in range(steps):
         v_d = rng.choice([rng.random(), rng.random(), 0.0, 1.0, 1e-9, round(rng.random(), 1)])
+        turn = rng.choice([rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 0.0, 1.0, -1.0, round(rng.uniform(-1.0, 1.0), 1)]) if turning else 0.0
         leg_ok = [rng.random() > 0.05 for _ in LEGS]
         probe.leg_ok = leg_ok
         for _try in range(4):
             stance = [rng.random() < 0.6 for _ in LEGS]
             saved = probe.get_state()
-            res = probe.step(stance, v_d)
+            res = probe.step(stance, v_d, turn)
             if res.stable:
                 break
             probe.restore_state(saved)
-        yield stance, v_d, leg_ok
+        yield stance, v_d, turn, leg_ok
 
 
 def plant_outputs(p: HexapodPlant, res) -> dict:
     out = {f"leglim_{i}": v for i, v in zip(LEGS, p.leglim)}
     out.update(x=p.x, dx=res.dx, stable=res.stable, falls=p.falls, steps=p.steps, lim_p=res.lim_p, lim_l=res.lim_l,
-               legs_down=sum(p.stance), sply=res.sply)
+               legs_down=sum(p.stance), sply=res.sply, world_x=p.world_x, world_y=p.world_y, heading=p.heading)
     return out
 
 
-@pytest.mark.parametrize("hip_spacing,max_leglim,seed", [(12.0, 10.0, 1), (7.5, 3.3, 2)])
-def test_native_plant_equals_python_plant_bit_for_bit(native, hip_spacing, max_leglim, seed):
-    """DESIGN 2 / Eq. 2-6: 3000 random gait steps, every output equal after every step."""
+@pytest.mark.parametrize("hip_spacing,max_leglim,seed,turning",
+                         [(12.0, 10.0, 1, False), (7.5, 3.3, 2, False), (12.0, 10.0, 3, True), (7.5, 3.3, 4, True)])
+def test_native_plant_equals_python_plant_bit_for_bit(native, hip_spacing, max_leglim, seed, turning):
+    """Eq. 2-6 and the turning step: 3000 random gait steps, every output (the pose included)
+    equal after every step."""
     rng = random.Random(seed)
     ref = HexapodPlant(hip_spacing, max_leglim)
     fmu = FmuInstance(native["HexapodPlant"], "plant")
@@ -87,15 +92,23 @@ def test_native_plant_equals_python_plant_bit_for_bit(native, hip_spacing, max_l
         fmu.initialize({"hip_spacing": hip_spacing, "max_leglim": max_leglim})
         names = fmu.names("output")
         stable_steps = 0
-        for n, (stance, v_d, leg_ok) in enumerate(random_commands(rng, 3000)):
-            fmu.set({**{f"p_{i}": s for i, s in zip(LEGS, stance)}, **{f"leg_ok_{i}": ok for i, ok in zip(LEGS, leg_ok)}, "v_d": v_d})
+        sides = set()
+        for n, (stance, v_d, turn, leg_ok) in enumerate(random_commands(rng, 3000, turning)):
+            fmu.set({**{f"p_{i}": s for i, s in zip(LEGS, stance)}, **{f"leg_ok_{i}": ok for i, ok in zip(LEGS, leg_ok)},
+                     "v_d": v_d, "turn": turn})
             fmu.do_step(float(n), 1.0)
             ref.leg_ok = leg_ok
-            res = ref.step(stance, v_d)
+            res = ref.step(stance, v_d, turn)
             stable_steps += res.stable
+            if res.stable and res.dx > 0.0:
+                sides.add("left" if res.d_right > res.d_left else "right" if res.d_left > res.d_right else "straight")
             assert_same_outputs(fmu.get(names), plant_outputs(ref, res), f"gait step {n + 1}")
         assert 500 < stable_steps < 2900, f"the sequence should mix walking and falling, got {stable_steps} stable steps"
         assert ref.x > 0.0
+        if turning:  # both turns and straight steps walked, and the heading wandered far
+            assert sides == {"left", "right", "straight"} and ref.world_x != ref.x and abs(ref.world_y) > 1.0
+        else:
+            assert ref.pose == (ref.x, 0.0, 0.0)
     finally:
         fmu.close()
 

@@ -6,7 +6,8 @@
   the rebuilt FMUs walk exactly as the shipped ones.
 - ``fmpy compile`` (CMake template that takes the source files of modelDescription.xml and links
   no library) gives binaries that load in a host without libm and walk, and learn, exactly as the
-  shipped ones: the plant needs only libc, the controller finds libm at run time (native/fmu_libm.h).
+  shipped ones: both need only libc and find libm at run time (native/fmu_libm.h; the plant for
+  its pose while turning).
 """
 
 from __future__ import annotations
