@@ -1,17 +1,15 @@
-"""HexapodPlant.fmu: the paper's static-stability hexapod (DESIGN sections 2 and 4) as an FMI 2.0
+"""HexapodPlant.fmu: the paper's static-stability hexapod, able to turn, as an FMI 2.0
 co-simulation slave.
 
 An adapter only: the model is ``plant_models/hexapod.py``, packed into the FMU as
 ``hexgait_plant_runtime.hexapod``; this file maps FMI variables and the timing protocol onto it.
 
-Timing (DESIGN section 5): gait step k+1 happens in the communication step that *ends* at the gait
-boundary (k+1)*T; it applies the strokes p_1..p_6, v_d and leg_ok_1..6 present at the inputs during
+Timing: gait step k+1 happens in the communication step that *ends* at the gait boundary
+(k+1)*T; it applies the strokes p_1..p_6, v_d, turn and leg_ok_1..6 present at the inputs during
 that doStep.  Every other doStep holds the outputs.  The step size h must divide T.
 """
 
 from __future__ import annotations
-
-import math
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
@@ -29,7 +27,6 @@ from hexgait_plant_runtime.hexapod import HexapodPlant as PlantModel
 
 LEGS = range(1, 7)
 NOT_CONNECTED = -1  # the decision input's default (and applied's value before any step)
-HALF_WIDTH = 6.0  # w: the feet's distance from the centre line (DESIGN 2, 2b)
 LEG_WORDS = ("left-front", "left-middle", "left-rear", "right-rear", "right-middle", "right-front")
 
 # The one variable table of this FMU: registration, checks, docstrings and docs/fmus.md are driven by it.
@@ -37,7 +34,7 @@ PLANT_TABLE: list[VarSpec] = (
     [VarSpec(f"p_{i}", "Boolean", "input", True, f"commanded stroke of leg {i} ({LEG_WORDS[i - 1]}): true = power stroke (stance), false = return stroke", "boolean") for i in LEGS]
     + [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step as a fraction of max_leglim (Eq. 5)", "1", 0.0, 1.0)]
     + [
-        VarSpec("turn", "Real", "input", 0.0, "turn kappa to walk (the controller's turn_cmd): left stance legs push v_d (1 - kappa), right ones v_d (1 + kappa); only 0 until turning is implemented", "1", -1.0, 1.0),
+        VarSpec("turn", "Real", "input", 0.0, "turn kappa to walk (the controller's turn_cmd): left stance legs push v_d (1 - kappa), right ones v_d (1 + kappa); > 0 turns left", "1", -1.0, 1.0),
         VarSpec("decision", "Integer", "input", NOT_CONNECTED, "number of the command at the p inputs (the controller's decisions output); -1 = not connected", "count"),
     ]
     + [VarSpec(f"leg_ok_{i}", "Boolean", "input", True, f"leg {i} can bear load; false = commanded down, it stays in the air", "boolean") for i in LEGS]
@@ -52,8 +49,8 @@ PLANT_TABLE: list[VarSpec] = (
         VarSpec("lim_l", "Real", "output", 0.0, "least remaining travel of the stance legs, normalised by max_leglim; 0 if none (Eq. 5)", "1"),
         VarSpec("legs_down", "Integer", "output", 6, "legs in power stroke after the last gait step", "count"),
         VarSpec("applied", "Integer", "output", NOT_CONNECTED, "the decision input carried out in the last gait step (for the controller's late-command check); -1 before the first step", "count"),
-        VarSpec("world_x", "Real", "output", 0.0, "position in the world along the start heading (equals x while walking straight)", "length units"),
-        VarSpec("world_y", "Real", "output", 0.0, "position in the world to the left of the start heading (0 while walking straight)", "length units"),
+        VarSpec("world_x", "Real", "output", 0.0, "position in the world along the start heading (equals x until the robot turns)", "length units"),
+        VarSpec("world_y", "Real", "output", 0.0, "position in the world to the left of the start heading (0 until the robot turns)", "length units"),
         VarSpec("heading", "Real", "output", 0.0, "heading in the world, counter-clockwise from the start heading, accumulated (not wrapped)", "rad"),
         VarSpec("sply", "Boolean", "output", True, "the centre of gravity lies in the last tried support polygon (configuration stability, Eq. 2)", "boolean"),
         VarSpec("hip_spacing", "Real", "parameter", 12.0, "distance between neighbouring hips along the body", "length units", 0.0, None),
@@ -61,10 +58,6 @@ PLANT_TABLE: list[VarSpec] = (
         VarSpec("gait_period", "Real", "parameter", 1.0, "duration T of one gait step (must be positive)", "s", 0.0, None),
     ]
 )
-
-
-def turn_refusal(turn: float) -> str:
-    return f"turn = {turn!r} refused: turning is not implemented yet, this HexapodPlant walks straight only (turn must be 0)"
 
 
 class HexapodPlant(GuardedSlave, Fmi2Slave):
@@ -98,39 +91,24 @@ class HexapodPlant(GuardedSlave, Fmi2Slave):
         core = self.core
         core.begin_step(t, h)
         _starts, ends, _k = self.clock.begin(t, h)
-        turn = float(core.get("turn"))
-        if turn != 0.0:
-            raise Refusal(turn_refusal(turn))
         if ends:
             stance = [bool(core.get(f"p_{i}")) for i in LEGS]
             self.plant.leg_ok = [bool(core.get(f"leg_ok_{i}")) for i in LEGS]
-            res = self.plant.step(stance, float(core.get("v_d")))
-            if res.stable:
-                self._advance_pose(res.dx, res.dx, res.dx)
+            res = self.plant.step(stance, float(core.get("v_d")), float(core.get("turn")))
             core.set_output("applied", int(core.get("decision")))
             self._show(res)
         self.clock.commit()
         return True
-
-    def _advance_pose(self, dx: float, d_left: float, d_right: float) -> None:
-        """DESIGN 2b's pose update for one stable step (strides normalised by max_leglim).
-
-        The straight plant has d_left = d_right = dx, so dpsi = 0 and the heading stays exactly 0:
-        cos(0) = 1, sin(0) = 0, and world_x adds the very dx * max_leglim that x adds.
-        """
-        core, m = self.core, self.plant.max_leglim
-        psi = float(core.get("heading"))
-        dpsi = (d_right - d_left) * m / (2.0 * HALF_WIDTH)
-        a = psi + dpsi / 2.0
-        core.set_output("world_x", float(core.get("world_x")) + dx * m * math.cos(a))
-        core.set_output("world_y", float(core.get("world_y")) + dx * m * math.sin(a))
-        core.set_output("heading", psi + dpsi)
 
     def _show(self, res) -> None:
         core, plant = self.core, self.plant
         for i, v in zip(LEGS, plant.leglim):
             core.set_output(f"leglim_{i}", v)
         core.set_output("x", plant.x)
+        world_x, world_y, heading = plant.pose
+        core.set_output("world_x", world_x)
+        core.set_output("world_y", world_y)
+        core.set_output("heading", heading)
         core.set_output("dx", res.dx)
         core.set_output("stable", res.stable)
         core.set_output("falls", plant.falls)

@@ -176,7 +176,7 @@ PROVOCATIONS = {
     "controller h 0.4": ("GaitController", {}, [], 0.4),
     "controller h 2": ("GaitController", {}, [], 2.0),
     "plant v_d -0.1": ("HexapodPlant", {}, [{"v_d": -0.1}]),
-    "plant turn -0.25 (not implemented)": ("HexapodPlant", {}, [{"turn": -0.25}]),
+    "plant turn nan (range)": ("HexapodPlant", {}, [{"turn": math.nan}]),
     "plant turn 1.5 (range)": ("HexapodPlant", {}, [{"turn": 1.5}]),
     "plant max_leglim 0": ("HexapodPlant", {"max_leglim": 0.0}, []),
     "plant hip_spacing -1": ("HexapodPlant", {"hip_spacing": -1.0}, []),
