@@ -25,6 +25,7 @@ from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
 from test_native_equivalence import native  # noqa: F401 - fixture
 
 from gait_controller import nativebuild
+from scenarios.master import FmuInstance
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = {m.model: m for m in nativebuild.MODELS}
@@ -204,3 +205,21 @@ def test_fmpy_compiled_controller_learns_the_same(native, fmpy_compiled):  # noq
     finally:
         a.close()
         b.close()
+
+
+def test_fmpy_compiled_plant_turns_the_same(native, fmpy_compiled):  # noqa: F811
+    """Turning calls cos and sin (found at run time): the fmpy-compiled plant's pose is the shipped
+    one's, bit for bit, over 600 random gait steps with random turn."""
+    import random
+
+    from test_fmu_plant import _drive
+    from test_native_equivalence import random_commands
+
+    commands = list(random_commands(random.Random(21), 600, turning=True))
+    runs = []
+    for build, name in ((native, "p1"), (fmpy_compiled, "p2")):
+        with FmuInstance(build["HexapodPlant"], name) as fmu:
+            fmu.initialize({})
+            runs.append(_drive(fmu, commands, 0, 1))
+    assert runs[0] == runs[1]
+    assert float.fromhex(runs[0][-1]["heading"]) != 0.0 and float.fromhex(runs[0][-1]["world_y"]) != 0.0
