@@ -13,12 +13,16 @@ Network file (``format: "hexgait.network"``, ``format_version: 1``)::
      "weights": [[w11, ..., w16], ...]}   # W, one row per rule, one column per leg (Eq. 8)
 
 Bank file (``format: "hexgait.bank"``): ``{"format", "format_version", "networks": [network...],
-"build": {...}}``, networks sorted by ``v_d``.
+"build": {...}}``, networks sorted by failed leg (six legs first), then ``turn``, then ``v_d``.
 
 Optional fields (format_version 1 still; readers that do not know them ignore them, and files
 without them read as before):
 
 - network ``"failed_leg": L`` (1..6): trained with leg L unable to bear load (absent: six legs);
+- network ``"turn": κ`` (a number in [-1, 1]): trained at turn κ (the plant's differential
+  strides, left stance legs pushing ``v_d (1 - κ)``, right ones ``v_d (1 + κ)``); absent: 0, a
+  straight gait.  Written only when non-zero, so a straight network's file is what it always was,
+  and every file from before turning loads as κ = 0;
 - bank ``"policy"``: how the controller picks a network per step, ``"nearest"`` (the default
   when absent), ``"adaptive"`` or ``"lookahead"`` (see :mod:`gait_controller.policy`).
 """
@@ -56,6 +60,7 @@ class NetworkRecord:
     params: LearnerParams
     extra: dict | None = None  # e.g. which seeds were tried before this one
     failed_leg: int | None = None  # trained with this leg (1..6) unable to bear load; None: six legs
+    turn: float = 0.0  # the turn κ in [-1, 1] it was trained at (0: straight; files without the key)
 
     def to_dict(self) -> dict:
         d = {
@@ -73,6 +78,8 @@ class NetworkRecord:
         }
         if self.failed_leg is not None:
             d["failed_leg"] = self.failed_leg
+        if self.turn != 0.0:
+            d["turn"] = self.turn
         if self.extra:
             d["extra"] = self.extra
         return d
@@ -101,7 +108,11 @@ class NetworkRecord:
         leg = d.get("failed_leg")
         if leg is not None and (isinstance(leg, bool) or leg not in range(1, 7)):
             raise BankError(f"{where}: failed_leg must be a leg number 1..6, got {leg!r}")
-        return cls(net, float(v_d), int(d["seed"]), int(d["steps"]), bool(d["converged"]), params, d.get("extra"), leg)
+        turn = d.get("turn", 0.0)
+        if not isinstance(turn, (int, float)) or isinstance(turn, bool) or not math.isfinite(turn) or not -1 <= turn <= 1:
+            raise BankError(f"{where}: turn must be a number in [-1, 1], got {turn!r}")
+        return cls(net, float(v_d), int(d["seed"]), int(d["steps"]), bool(d["converged"]), params, d.get("extra"), leg,
+                   float(turn))
 
 
 def dumps(obj: dict) -> str:
@@ -141,7 +152,7 @@ def bank_to_dict(records: list[NetworkRecord], build: dict | None = None, policy
         "format": BANK_FORMAT,
         "format_version": FORMAT_VERSION,
         "build": build or {},
-        "networks": [r.to_dict() for r in sorted(records, key=lambda r: (r.failed_leg or 0, r.v_d))],
+        "networks": [r.to_dict() for r in sorted(records, key=lambda r: (r.failed_leg or 0, r.turn, r.v_d))],
     }
     if policy is not None:
         if policy not in BANK_POLICIES:

@@ -9,21 +9,30 @@ steps a *model* of the plant before it commands: the plant's own transition func
 the plant geometry the bank was trained against.
 
 Definitions (``v`` = the speed the step should reach; the model steps the plant at ``v_d``, the
-speed the controller commands, its ``v_cmd``: the decision's search has ``v_d = v``):
+speed the controller commands, its ``v_cmd``: the decision's search has ``v_d = v``; ``κ`` =
+``turn``, the turn the model steps at, the controller's ``turn_cmd``; κ = 0 is the straight plant,
+operation for operation, so every straight decision is what it was before turning):
 
 - a *good* step is stable with ``dx >= v - DX_TOLERANCE`` (the scenarios' and the learner's
-  good step);
+  good step).  With turn the plant's ``dx = σ v_d`` (σ its stride scale), so at ``v_d = v`` a good
+  step is one with σ = 1 (to the tolerance): the left stance legs pushed ``d_L = v (1 - κ)``, the
+  right ones ``d_R = v (1 + κ)``, the strides commanded;
 - a state *can walk* ``n`` steps when some command makes a good step to a state that can walk
   ``n - 1`` (every state can walk 0).  The search is depth first; its children are the network's
-  own command first, then every other command that can be good (legs with less than ``v`` of
-  travel stay up, each side keeps a working leg down), most legs down first, among those the ones
-  lifting the legs with least travel first.  A failed search is remembered per state and depth;
+  own command first, then every other command that can be good (legs with less travel than a good
+  step takes from their side stay up, each side keeps a working leg down), most legs down first,
+  among those the ones lifting the legs with least travel first.  The travel a good step takes, in
+  units, is per side ``need_L = v a_L m - DX_TOLERANCE a_L m`` with ``a_L = 1 - κ`` and ``need_R``
+  likewise with ``a_R = 1 + κ`` (``m`` = max_leglim; evaluated left to right, so at κ = 0 both are
+  the straight ``v m - DX_TOLERANCE m`` bit for bit; at κ = 1 the left side needs 0: every working
+  left leg may stay down).  A failed search is remembered per state and depth;
   the search stops after :data:`NODE_BUDGET` model steps per decision (then: cannot walk), so a
   decision's cost is bounded;
-- the *horizon* at speed ``v`` is ``min(floor(1/v) + 2, MAX_HORIZON)`` steps: a leg put down
-  lasts at most ``floor(1/v)`` good steps, so within the horizon every leg has had to be lifted
-  and put down again at least once; a state that can walk that far has come through a whole
-  cycle of its legs.
+- the *horizon* at speed ``v`` and turn κ is :func:`horizon` of the slower side's stride
+  ``s = v (1 - |κ|)``: ``min(floor(1/s) + 2, MAX_HORIZON)`` steps, ``MAX_HORIZON`` for ``s = 0``
+  (κ = ±1).  A leg put down lasts at most ``floor(1/s)`` good steps on the slower side (fewer on
+  the faster one), so within the horizon every leg has had to be lifted and put down again at
+  least once; a state that can walk that far has come through a whole cycle of its legs.
 
 ``choose`` returns the first command, in the order (1) the network's candidates, (2) the other
 commands, that makes a good step to a state that can walk the horizon; else (3) *recovery*: the
@@ -85,12 +94,13 @@ _SUPPORTED_SUBSETS = tuple(_supported_subsets(a) for a in range(64))
 
 
 @lru_cache(maxsize=1 << 16)
-def _good_commands(leglim: tuple, need: float, leg_ok: tuple) -> tuple:
-    """:meth:`Search.good_commands` for leg positions ``leglim`` (units) and the travel ``need``
-    a good step takes; a pure function, memoised (the searches ask for the same states often)."""
+def _good_commands(leglim: tuple, need_left: float, need_right: float, leg_ok: tuple) -> tuple:
+    """:meth:`Search.good_commands` for leg positions ``leglim`` (units) and the travel a good step
+    takes from a left (legs 1-3) and a right (legs 4-6) stance leg; a pure function, memoised
+    (the searches ask for the same states often)."""
     able = 0
     for j in range(NUM_LEGS):
-        if leg_ok[j] and leglim[j] >= need:
+        if leg_ok[j] and leglim[j] >= (need_left if j < 3 else need_right):
             able |= 1 << j
     out = list(_SUPPORTED_SUBSETS[able])
     # Same number of legs down: lift the legs with least travel first (stable sort).
@@ -119,20 +129,21 @@ class KinematicModel:
         self.hip_x = (h, 0.0, -h, -h, 0.0, h)
         self._memo: dict = {}
 
-    def step(self, state, command, v_d: float, leg_ok):
-        """(stable, dx, next state); after a fall the state is unchanged."""
-        key = (state, tuple(command), v_d, tuple(leg_ok))
+    def step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
+        """(stable, dx, next state) of the plant stepped at speed ``v_d`` and turn ``turn``; after
+        a fall the state is unchanged."""
+        key = (state, tuple(command), v_d, tuple(leg_ok), turn)
         memo = self._memo
         out = memo.get(key)
         if out is None:
             if len(memo) >= STEP_MEMO:
                 memo.clear()
-            out = memo[key] = self._step(state, command, v_d, leg_ok)
+            out = memo[key] = self._step(state, command, v_d, leg_ok, turn)
         return out
 
-    def _step(self, state, command, v_d: float, leg_ok):
+    def _step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
         leglim, stance = state
-        res, after = self.transition(self.hip_x, self.max_leglim, leglim, stance, leg_ok, command, v_d)
+        res, after = self.transition(self.hip_x, self.max_leglim, leglim, stance, leg_ok, command, v_d, turn)
         if not res.stable:
             return False, 0.0, state
         return True, res.dx, (tuple(after), res.stance)
@@ -143,10 +154,14 @@ class KinematicModel:
         return (tuple(v * m for v in x), tuple(bool(s) for s in stance))
 
 
-def horizon(v: float) -> int:
-    """Steps a good walk must last: floor(1/v) + 2, at most MAX_HORIZON (also for v so small that
-    1/v overflows)."""
-    k = 1.0 / v
+def horizon(v: float, turn: float = 0.0) -> int:
+    """Steps a good walk must last at speed v and turn κ: with ``s = v (1 - |κ|)`` (the slower
+    side's stride; ``s = v`` bit for bit at κ = 0), floor(1/s) + 2, at most MAX_HORIZON (also for
+    s so small that 1/s overflows, and for s = 0)."""
+    s = v * (1.0 - abs(turn))
+    if s <= 0.0:
+        return MAX_HORIZON
+    k = 1.0 / s
     if k >= MAX_HORIZON - 2:
         return MAX_HORIZON
     return min(int(math.floor(k)) + 2, MAX_HORIZON)
@@ -155,10 +170,11 @@ def horizon(v: float) -> int:
 class Search:
     """One decision's look-ahead (fresh per decision: its memory and budget are per decision)."""
 
-    def __init__(self, model: KinematicModel, v_d: float, v: float, leg_ok, propose=None):
+    def __init__(self, model: KinematicModel, v_d: float, v: float, leg_ok, propose=None, turn: float = 0.0):
         self.model = model
         self.v_d = v_d
         self.v = v
+        self.turn = turn  # the model steps at this turn (the decision's turn_cmd)
         self.leg_ok = tuple(leg_ok)
         self.propose = propose  # state -> the network's command there (or None)
         self.budget = NODE_BUDGET
@@ -167,11 +183,14 @@ class Search:
 
     def _step(self, state, command):
         self.budget -= 1
-        return self.model.step(state, command, self.v_d, self.leg_ok)
+        return self.model.step(state, command, self.v_d, self.leg_ok, self.turn)
 
     def good_commands(self, state) -> list:
         """Commands that can make a good step from ``state`` (a necessary condition), in order."""
-        return list(_good_commands(tuple(state[0]), self.v * self.m - DX_TOLERANCE * self.m, self.leg_ok))
+        a_left, a_right = 1.0 - self.turn, 1.0 + self.turn
+        need_left = self.v * a_left * self.m - DX_TOLERANCE * a_left * self.m
+        need_right = self.v * a_right * self.m - DX_TOLERANCE * a_right * self.m
+        return list(_good_commands(tuple(state[0]), need_left, need_right, self.leg_ok))
 
     def good(self, state, command):
         """The next state if ``command`` makes a good step, else None."""
@@ -203,7 +222,7 @@ class Search:
     def walk_from(self, state, candidates=(), accept=None):
         """(command, "network" | "plan") of the first good step to a state that can walk the
         horizon (and that ``accept(state, command, next state)`` accepts, if given)."""
-        h = horizon(self.v) - 1
+        h = horizon(self.v, self.turn) - 1
         tried = set()
         for c in candidates:
             tried.add(c)

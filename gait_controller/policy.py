@@ -137,7 +137,8 @@ class Decision:
     v_d_network: float | None = None  # training speed of the deciding network
     failed_leg: int | None = None  # leg believed failed when deciding (1-based)
     alternative: bool = False  # a network other than R1's pick decided (R4, R5 or R6 skipped it)
-    v_cmd: float = 0.0  # the speed the plant is to walk this step at (v_d, or a failure's capped speed)
+    v_cmd: float = 0.0  # the speed the plant is to walk this step at (v_d, or a capped speed, T2)
+    turn_cmd: float = 0.0  # the turn the plant is to walk this step at (the turn asked for, T3)
 
 
 @dataclass(frozen=True)
@@ -145,14 +146,32 @@ class _Entry:
     network: RBFNetwork
     v_d: float
     failed_leg: int | None
+    turn: float = 0.0
 
 
 def _entries(records) -> list[_Entry]:
     out = []
     for r in records:
         leg = getattr(r, "failed_leg", None)
-        out.append(_Entry(r.network, float(r.v_d), None if leg is None else int(leg)))
+        turn = float(getattr(r, "turn", 0.0))
+        if leg is not None and turn != 0.0:
+            raise PolicyError(f"the bank holds a network for failed leg {leg} trained at turn {turn!r}; "
+                              "the policy plays failed-leg networks trained straight (turn 0) only")
+        out.append(_Entry(r.network, float(r.v_d), None if leg is None else int(leg), turn))
     return out
+
+
+def speed_limit(v_straight: float, turn: float) -> float:
+    """T2: the fastest speed at which the commanded strides can be held at turn κ, for a group of
+    networks whose straight limit is ``v_straight`` (1 for six legs, a failure's best walkable
+    speed): ``v_straight / (1 + |κ|)``, which holds the faster side's stride ``v (1 + |κ|)`` at the
+    straight limit.  At κ = 0 it is ``v_straight`` bit for bit."""
+    return v_straight / (1.0 + abs(turn))
+
+
+def nearest_turn(turns, turn: float) -> float:
+    """T1: the trained turn nearest to ``turn`` (ties: the smaller |κ|, then the smaller κ)."""
+    return min(turns, key=lambda t: (abs(t - turn), abs(t), t))
 
 
 class GaitPolicy:
@@ -170,9 +189,19 @@ class GaitPolicy:
         self.name = name
         self.model = model
         entries = _entries(records)
-        self.healthy = sorted((e for e in entries if e.failed_leg is None), key=lambda e: e.v_d)
-        if not self.healthy:
+        six = [e for e in entries if e.failed_leg is None]
+        if not six:
             raise PolicyError("the bank holds no network for six working legs")
+        # T1: the six-legged networks by the turn they were trained at (one cell per turn).
+        self.cells: dict[float, list[_Entry]] = {}
+        for e in six:
+            self.cells.setdefault(e.turn, []).append(e)
+        for cell in self.cells.values():
+            cell.sort(key=lambda e: e.v_d)
+        if 0.0 not in self.cells:
+            raise PolicyError("the bank holds no network for six working legs walking straight (turn 0)")
+        self.turns = tuple(sorted(self.cells))
+        self.healthy = self.cells[0.0]  # the straight six-legged networks
         self.for_failure: dict[int, list[_Entry]] = {}
         for e in entries:
             if e.failed_leg is not None:
@@ -200,6 +229,7 @@ class GaitPolicy:
         self._pred_stable = True
         self._last_v = 0.0  # the v_d of the last decision (R9: a steady speed)
         self._last_v_cmd = 0.0  # and the speed it commanded (what the plant walked at)
+        self._last_turn = 0.0  # and the turn it commanded (T3: the turn asked for)
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
@@ -207,22 +237,30 @@ class GaitPolicy:
         self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0, "probe": 0}
 
     # -- the decision -------------------------------------------------------------------------
-    def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0) -> Decision:
+    def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0, turn: float = 0.0) -> Decision:
         x = tuple(float(v) for v in x)
+        turn = float(turn)
         if self.name == "nearest":
-            d = self._nearest(v_d, x)
+            d = self._nearest(v_d, x, turn)
         else:
-            d = self._adaptive(v_d, x, bool(stable), float(dx))
-        # The speed the plant is to walk at (the controller's v_cmd): with a leg believed failed,
-        # that failure's best walkable speed (R2's cap); a probe tries the walk at v_d.
-        v_cmd = v_d if self.name == "nearest" or d.source == "probe" else self._group(v_d)[1]
-        d = replace(d, v_cmd=v_cmd)
+            d = self._adaptive(v_d, x, bool(stable), float(dx), turn)
+        # The speed the plant is to walk at (the controller's v_cmd): T2's cap of the group that
+        # decides (with a leg believed failed, that failure's best walkable speed, R2); a probe
+        # tries the walk at six legs' cap.  The turn is the one asked for (T3).
+        if self.name == "nearest":
+            v_cmd = v_d
+        elif d.source == "probe":
+            v_cmd = min(v_d, speed_limit(1.0, turn))
+        else:
+            v_cmd = self._group(v_d, turn)[1]
+        d = replace(d, v_cmd=v_cmd, turn_cmd=turn)
         if self.name == "lookahead":  # predict the state this command leads to (R7)
             hypothesis = None if d.source == "probe" else self.failed_leg
-            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis))
+            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn)
             self._pred_failed = hypothesis
             self._last_v = v_d
             self._last_v_cmd = v_cmd
+        self._last_turn = turn
         self._last = (x, d.stance)
         self.counts[d.source] += 1
         self.counts["alternative"] += d.alternative
@@ -238,13 +276,13 @@ class GaitPolicy:
         n = self._fell.get(item)
         return n is not None and self._n - n <= FORGET_AFTER
 
-    def _nearest(self, v_d: float, x) -> Decision:
+    def _nearest(self, v_d: float, x, turn: float = 0.0) -> Decision:
         if v_d == 0.0:
             return Decision(ALL_DOWN, 0, "stand")
-        e = min(self.healthy, key=lambda e: (abs(e.v_d - v_d), e.v_d))
+        e = min(self._cell(turn), key=lambda e: (abs(e.v_d - v_d), e.v_d))
         return Decision(e.network.output(x), e.network.rule_count, "network", e.v_d)
 
-    def _adaptive(self, v_d: float, x, stable: bool, dx: float) -> Decision:
+    def _adaptive(self, v_d: float, x, stable: bool, dx: float, turn: float = 0.0) -> Decision:
         fell = stuck = False
         explained = None
         if self._last is not None:
@@ -270,9 +308,9 @@ class GaitPolicy:
         unload = tuple(v > 0.0 for v in x)
         if stuck and self.name != "lookahead" and unload != ALL_DOWN and not self._known_bad((x, unload)):
             return Decision(unload, 0, "brace", None, self.failed_leg)
-        group, v, candidates = self._candidates(v_d, x)
+        group, v, candidates = self._candidates(v_d, x, turn)
         if self.name == "lookahead":
-            d = self._look_ahead(v_d, v, group, candidates)
+            d = self._look_ahead(v_d, v, group, candidates, turn)
             if d is not None:
                 return d
         else:
@@ -284,11 +322,18 @@ class GaitPolicy:
             return Decision(unload, 0, "brace", None, self.failed_leg)
         return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)  # R4: every network would repeat a fall
 
-    def _group(self, v_d: float):
-        """R2's group of networks and the speed to walk at (capped at a failure's best speed)."""
-        group = self.for_failure.get(self.failed_leg, self.healthy) if self.failed_leg is not None else self.healthy
-        v = min(v_d, group[-1].v_d) if self.failed_leg is not None and group is not self.healthy else v_d
-        return group, v
+    def _cell(self, turn: float) -> list[_Entry]:
+        """T1: the six-legged networks of the trained turn nearest to ``turn``."""
+        return self.cells[nearest_turn(self.turns, turn)]
+
+    def _group(self, v_d: float, turn: float = 0.0):
+        """R2's group of networks and the speed to walk at, T2's cap: with a leg believed failed
+        that has networks, those (trained straight) and ``min(v_d, speed_limit(their fastest v_d,
+        κ))``; else T1's cell and ``min(v_d, speed_limit(1, κ))`` (= v_d at κ = 0)."""
+        group = self.for_failure.get(self.failed_leg) if self.failed_leg is not None else None
+        if group is not None:
+            return group, min(v_d, speed_limit(group[-1].v_d, turn))
+        return self._cell(turn), min(v_d, speed_limit(1.0, turn))
 
     def _network_stance(self, e: _Entry, x):
         """The network's command for x, or None where no rule covers x (R5)."""
@@ -312,13 +357,14 @@ class GaitPolicy:
             return stance
         return tuple(s or j + 1 == self.failed_leg for j, s in enumerate(stance))
 
-    def _candidates(self, v_d: float, x):
+    def _candidates(self, v_d: float, x, turn: float = 0.0):
         """(group, v, [(rank, entry, command)]): the networks' commands in R1's order, without
-        those R4-R6 rule out."""
-        group, v = self._group(v_d)
+        those R4-R6 rule out (a failure group's, then T1's cell's)."""
+        group, v = self._group(v_d, turn)
         ranked = self._ranked(group, v)
-        if group is not self.healthy:
-            ranked += self._ranked(self.healthy, v)
+        cell = self._cell(turn)
+        if group is not cell:
+            ranked += self._ranked(cell, v)
         out = []
         for i, e in enumerate(ranked):
             stance = self._network_stance(e, x)
@@ -355,7 +401,7 @@ class GaitPolicy:
         for leg in order:
             if leg == self._pred_failed:
                 continue  # the belief the observation just contradicted
-            st, _, nxt = self.model.step(self._state, cmd, self._last_v_cmd, self._leg_ok(leg))
+            st, _, nxt = self.model.step(self._state, cmd, self._last_v_cmd, self._leg_ok(leg), self._last_turn)
             if st == stable and (not stable or self._shows(nxt, x)):
                 fits.append((leg, nxt))
         if not fits:
@@ -386,8 +432,9 @@ class GaitPolicy:
         stance = tuple(ok[j] and (x[j] < 1.0 or bool(base[j])) for j in range(NUM_LEGS))
         return self.model.from_inputs(x, stance)
 
-    def _look_ahead(self, v_d: float, v: float, group, candidates):
-        """R7 vet the networks' commands on the model, R8 plan where none is good."""
+    def _look_ahead(self, v_d: float, v: float, group, candidates, turn: float = 0.0):
+        """R7 vet the networks' commands on the model, R8 plan where none is good (at the turn
+        asked for: the model steps at it)."""
         state = self._state
         ok = self._leg_ok()
         pick = self._ranked(group, v)[0]
@@ -400,23 +447,24 @@ class GaitPolicy:
                 return None
             return tuple(s and ok[j] for j, s in enumerate(stance))
 
-        search = Search(self.model, v, v, ok, propose)  # the plant walks at v (v_cmd)
+        search = Search(self.model, v, v, ok, propose, turn)  # the plant walks at v (v_cmd), turn (turn_cmd)
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
-        steady = self._last is None or v_d == self._last_v  # R9 at a steady speed only
-        if failed is None and steady and self.for_failure and v_d <= max(g[-1].v_d for g in self.for_failure.values()):
+        # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
+        steady = self._last is None or (v_d == self._last_v and turn == self._last_turn)
+        if failed is None and steady and self.for_failure and v <= max(speed_limit(g[-1].v_d, turn) for g in self.for_failure.values()):
             def accept(st0, c, st):
-                return self._tolerant(st0, c, st, v_d) and self._has_tolerant_step(st, v_d, v)
+                return self._tolerant(st0, c, st, v, turn) and self._has_tolerant_step(st, v, v, turn)
         elif self._suspects:
             # After a fall with several explanations the belief is the first; prefer a step from
             # which the robot could still recover were another one true.
             def accept(st0, c, st):
                 for leg in self._suspects:
                     grp = self.for_failure.get(leg)
-                    vf = min(v_d, grp[-1].v_d) if grp else v_d
+                    vf = min(v_d, speed_limit(grp[-1].v_d if grp else 1.0, turn))
                     ok_j = self._leg_ok(leg)
                     # this step at the speed commanded now; then, that leg believed, at its speed
-                    if not self._recoverable(self.model.step(st0, c, v, ok_j)[2], vf, vf, leg, ok_j):
+                    if not self._recoverable(self.model.step(st0, c, v, ok_j, turn)[2], vf, vf, leg, ok_j, turn):
                         return False
                 return True
         found = search.choose(state, cands, accept)
@@ -424,12 +472,13 @@ class GaitPolicy:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
                 # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
                 # walk would start: try it (a fall tells the leg is still out, R2 explains it).
-                probe = Search(self.model, v_d, v_d, self._leg_ok(None)).walk_from(state)
+                vh = min(v_d, speed_limit(1.0, turn))
+                probe = Search(self.model, vh, vh, self._leg_ok(None), None, turn).walk_from(state)
                 if probe is not None:
                     self._last_probe = self._n
                     return Decision(probe[0], 0, "probe", None, failed)
             # Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted).
-            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok)[0]), ALL_DOWN)
+            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok, turn)[0]), ALL_DOWN)
             return Decision(self._reveal(cmd), 0, "brace", None, failed)
         cmd, how = found
         cmd = self._reveal(cmd)
@@ -438,39 +487,39 @@ class GaitPolicy:
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
 
-    def _tolerant(self, st0, c, st, v_d: float) -> bool:
+    def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
         """R9 *failure tolerance*: command c from st0 leads to st; were any one leg to fail now
         (during this step, or right after it), a good walk at that failure's speed could still be
         reached from where the robot would be.  A pure function of its arguments; memoised."""
         for leg in sorted(self.for_failure):
-            if v_d > self.for_failure[leg][-1].v_d:
+            if v_d > speed_limit(self.for_failure[leg][-1].v_d, turn):
                 continue  # that failure forces a slow-down anyway: no speed to keep
             ok = self._leg_ok(leg)
-            if not self._recoverable(st, v_d, v_d, leg, ok):
+            if not self._recoverable(st, v_d, v_d, leg, ok, turn):
                 return False
-            st_j = self.model.step(st0, c, v_d, ok)[2]
-            if st_j != st and not self._recoverable(st_j, v_d, v_d, leg, ok):
+            st_j = self.model.step(st0, c, v_d, ok, turn)[2]
+            if st_j != st and not self._recoverable(st_j, v_d, v_d, leg, ok, turn):
                 return False
         return True
 
-    def _has_tolerant_step(self, st, v_d, v) -> bool:
+    def _has_tolerant_step(self, st, v_d, v, turn: float = 0.0) -> bool:
         """From st some good step that R9 accepts exists (so the next decision, still unaware
         of a failure, has a tolerant choice).  Memoised like R9's checks."""
-        key = ("step", st, v_d, v)
+        key = ("step", st, v_d, v, turn)
         r = self._recover_memo.get(key)
         if r is None:
-            search = Search(self.model, v_d, v, self._leg_ok(None))
-            r = search.walk_from(st, (), lambda a, c, b: self._tolerant(a, c, b, v_d)) is not None
+            search = Search(self.model, v_d, v, self._leg_ok(None), None, turn)
+            r = search.walk_from(st, (), lambda a, c, b: self._tolerant(a, c, b, v_d, turn)) is not None
             self._recover_memo[key] = r
         return r
 
-    def _recoverable(self, state, v_d, vf, leg, ok) -> bool:
-        key = (state, v_d, vf, leg)
+    def _recoverable(self, state, v_d, vf, leg, ok, turn: float = 0.0) -> bool:
+        key = (state, v_d, vf, leg, turn)
         r = self._recover_memo.get(key)
         if r is None:
             if len(self._recover_memo) >= RECOVER_MEMO:
                 self._recover_memo.clear()
-            search = Search(self.model, v_d, vf, ok)
+            search = Search(self.model, v_d, vf, ok, None, turn)
             search.budget = TOLERANCE_BUDGET
             r = self._recover_memo[key] = search.reaches(state)
         return r
@@ -482,10 +531,13 @@ class GaitPolicy:
         return not any(ok[:3]) or not any(ok[3:])
 
     def _update_failure(self, last_cmd, x) -> None:
-        """R2: a stable step with dx > 0 has just happened after command ``last_cmd``."""
+        """R2: a stable step with dx > 0 has just happened after command ``last_cmd`` (at the
+        turn of the last decision; at κ = 1 the left stance legs do not move, at κ = -1 the right
+        ones, so those tell nothing)."""
         self._suspects = ()
+        moved = (self._last_turn < 1.0, self._last_turn > -1.0)  # (left, right) stance legs pushed
         for j in range(NUM_LEGS):
-            if not last_cmd[j]:
+            if not last_cmd[j] or not moved[j >= 3]:
                 continue
             self._evidence[j] = -1 if x[j] >= 1.0 else 1  # seen failing / seen bearing load
             if x[j] >= 1.0:
@@ -509,6 +561,7 @@ class GaitPolicy:
             "last": last,
             "fell": [{"x": list(fx), "command": list(fc), "at": n} for (fx, fc), n in self._fell.items()],
             "decisions": self._n,
+            "turn": self._last_turn,
             "model": None if self._state is None else {
                 "state": _state_json(self._state),
                 "predicted": None if self._pred is None else _state_json(self._pred),
@@ -530,6 +583,7 @@ class GaitPolicy:
         self._last = None if last is None else (tuple(float(v) for v in last["x"]), tuple(bool(v) for v in last["command"]))
         self._fell = {(tuple(float(v) for v in f["x"]), tuple(bool(v) for v in f["command"])): int(f["at"]) for f in state["fell"]}
         self._n = int(state["decisions"])
+        self._last_turn = float(state.get("turn", 0.0))  # states from before turning walked straight
         model = state.get("model")
         self._state = None if model is None else _state_from_json(model["state"])
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])
