@@ -86,11 +86,15 @@ class LearnerParams:
     # v_d), k) / k with k = floor(1 / v_d), instead of x; for_speed(v_d) stores v_d in input_speed.
     quantise_input: bool = False
     input_speed: float = 0.0
+    # The turn kappa the whole steps are counted at (for_speed(v_d, turn) stores it): a side's
+    # legs push back by their own stride, v_d (1 - kappa) left and v_d (1 + kappa) right (see
+    # stride_per_leg), so a leg's whole steps are counted in its side's stride.  0 = straight.
+    input_turn: float = 0.0
 
-    def for_speed(self, v_d: float) -> "LearnerParams":
-        """The parameters a run at speed v_d uses (paper mode: itself, unchanged)."""
-        if self.quantise_input and self.input_speed != v_d:
-            return replace(self, input_speed=float(v_d))
+    def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
+        """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
+        if self.quantise_input and (self.input_speed != v_d or self.input_turn != turn):
+            return replace(self, input_speed=float(v_d), input_turn=float(turn))
         return self
 
     def to_dict(self) -> dict:
@@ -106,6 +110,18 @@ class LearnerParams:
 
 
 PAPER = LearnerParams()
+
+
+def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
+    """The stride each leg's side is asked for at (v_d, kappa), legs 1-6: v_d (1 - kappa) for the
+    left legs 1-3, v_d (1 + kappa) for the right legs 4-6 (the turning plant's s_L, s_R).
+
+    kappa = 0 gives v_d itself for every leg (the straight plant's stride, the same number).
+    """
+    if turn == 0.0:
+        return (v_d,) * NUM_LEGS
+    left, right = v_d * (1.0 - turn), v_d * (1.0 + turn)
+    return (left, left, left, right, right, right)
 
 
 def initial_network(params: LearnerParams, rng: RandomSource) -> RBFNetwork:
@@ -164,18 +180,19 @@ class GaitLearner:
         self._pending = (acts, stance)
         return stance
 
-    def act(self, x, v_d: float | None = None) -> tuple[bool, ...]:
+    def act(self, x, v_d: float | None = None, turn: float | None = None) -> tuple[bool, ...]:
         """The mode's decision for x without learning: no rule is added, nothing is left pending.
 
         For playing a trained network (e.g. the controller FMU with learning off).  Paper mode
         gives exactly ``network.output(x)``; improved mode quantises x and lets the nearest rule
         decide, which ``network.output`` does not know about.  ``v_d``: the speed to quantise
         with when the parameters do not carry it (``input_speed`` 0, e.g. a record saved with the
-        mode's parameters rather than ``TrainResult.params``).
+        mode's parameters rather than ``TrainResult.params``); ``turn``: the turn to quantise with
+        in that case (default 0, straight).
         """
         x = check_input(x)
         if self.params.quantise_input:
-            x = self.network_input(x, v_d)
+            x = self.network_input(x, v_d, turn)
         net = self.network
         if not self.params.winner_take_all:
             raw = net.raw_activations(x)
@@ -189,17 +206,39 @@ class GaitLearner:
                 acts[best] = raw[best]
         return tuple(s > 0.0 for s in net.leg_sums(acts))
 
-    def network_input(self, x, v_d: float | None = None) -> tuple[float, ...]:
-        """What the rules see for leg travel x: x itself, or whole steps left (quantise_input)."""
+    def network_input(self, x, v_d: float | None = None, turn: float | None = None) -> tuple[float, ...]:
+        """What the rules see for leg travel x: x itself, or whole steps left (quantise_input).
+
+        Whole steps are counted in the leg's own stride (:func:`stride_per_leg`): leg j sees
+        min(floor(x_j / s_j), k_j) / k_j with k_j = floor(1 / s_j) (at least 1, so that a stride
+        longer than the whole travel, where no leg has a step left, still gives a number).  A side
+        asked for no stride (kappa = +-1) never spends travel: its legs see 1, always a step left.
+        The speed and turn are the ones the parameters carry (``for_speed``), else the arguments.
+        """
         if not self.params.quantise_input:
             return tuple(x)
-        v = self.params.input_speed or (v_d if v_d is not None else 0.0)
+        p = self.params
+        if p.input_speed:
+            v, kappa = p.input_speed, p.input_turn
+        else:
+            v, kappa = (v_d if v_d is not None else 0.0), (turn if turn is not None else 0.0)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 < v <= 1.0):
             raise LearnerError(
                 f"quantise_input needs the speed in (0, 1] (LearnerParams.for_speed(v_d) or act(x, v_d)), got {v!r}"
             )
-        k = math.floor(1.0 / v + 1e-9)
-        return tuple(min(math.floor(xj / v + 1e-9), k) / k for xj in x)
+        if kappa == 0.0:
+            k = math.floor(1.0 / v + 1e-9)
+            return tuple(min(math.floor(xj / v + 1e-9), k) / k for xj in x)
+        if not (isinstance(kappa, (int, float)) and -1.0 <= kappa <= 1.0):
+            raise LearnerError(f"quantise_input needs the turn in [-1, 1], got {kappa!r}")
+        out = []
+        for xj, s in zip(x, stride_per_leg(v, kappa)):
+            if s == 0.0:
+                out.append(1.0)
+                continue
+            k = max(math.floor(1.0 / s + 1e-9), 1)
+            out.append(min(math.floor(xj / s + 1e-9), k) / k)
+        return tuple(out)
 
     def _new_rule_row(self, raw: list[float], x: tuple[float, ...]) -> list[float]:
         kind = self.params.new_rule_weights
@@ -236,19 +275,22 @@ class GaitLearner:
             row.append(total / len(vals))
         return row
 
-    def outcome_reward(self, stable: bool, dx: float, v_d: float) -> float | list[float]:
-        """The mode's reward for the pending decision, from the plant's answer (stable, dx) at v_d.
+    def outcome_reward(self, stable: bool, dx: float, v_d: float, turn: float = 0.0) -> float | list[float]:
+        """The mode's reward for the pending decision, from the plant's answer (stable, dx) at (v_d, kappa).
 
-        Paper mode: Eq. 13, one float (exactly :func:`gait_controller.reward.reward`).
+        Paper mode: Eq. 13, one float (exactly :func:`gait_controller.reward.reward`; it sees dx
+        and v_d only: with a turn dx = sigma v_d, so a short turning step is already a short step).
         ``reward = "per_leg"``: six floats, Eq. 13's terms credited leg by leg
-        (:mod:`gait_controller.improved` explains why):
+        (:mod:`gait_controller.improved` explains why).  Leg j's stride ``s_j`` is its side's
+        (:func:`stride_per_leg`; v_d when going straight) and its realised stride ``d_j`` is
+        ``dx (1 -+ kappa)`` (dx when going straight):
 
         - fall: Eq. 13's penalty for legs that were lifted, ``fall_blame_down`` times it for legs
           that were down (putting a leg down never breaks stability: the polygon only grows);
-        - stable, ``dx < v_d`` and some stance legs' travel ``x_j <= dx`` (they set lim_l, Eq. 4):
-          ``limiter_penalty`` for those legs, 0 for the others;
+        - stable, ``dx < v_d`` and some stance legs' travel ``x_j <= d_j`` (they set lim_l, Eq. 4,
+          or lim_L / lim_R when turning): ``limiter_penalty`` for those legs, 0 for the others;
         - otherwise the main term of Eq. 13 for every leg;
-        - plus ``stance_bonus`` for a leg down that had travel ``x_j >= v_d`` for the step, minus it
+        - plus ``stance_bonus`` for a leg down that had travel ``x_j >= s_j`` for the step, minus it
           for such a leg lifted (a leg lifted with less travel is not charged).
         """
         if self._pending is None:
@@ -262,22 +304,24 @@ class GaitLearner:
         x = self._pending_x
         main = _paper_main_term(stable, dx, v_d, stance)
         tol = 1e-9
+        need = stride_per_leg(v_d, turn)  # the travel a leg needs for the step
+        done = stride_per_leg(dx, turn)  # the stride its side realised
         if not stable:
             # Only a lifted leg that still had travel for the step could have helped; a lifted leg
             # with less travel had to lift.  When no lifted leg could have helped, every lifted leg
             # is blamed (the way out is then a step with a short leg down, not a good step).
-            could = [not s and x[j] >= v_d - tol for j, s in enumerate(stance)]
+            could = [not s and x[j] >= need[j] - tol for j, s in enumerate(stance)]
             if not any(could):
                 could = self._share([not s for s in stance], p.fall_blame_share)
             out = [main if c else (main * p.fall_blame_down if s else 0.0) for c, s in zip(could, stance)]
-        elif dx < v_d - tol and any(s and x[j] <= dx + tol for j, s in enumerate(stance)):
-            out = [p.limiter_penalty if (s and x[j] <= dx + tol) else 0.0 for j, s in enumerate(stance)]
+        elif dx < v_d - tol and any(s and x[j] <= done[j] + tol for j, s in enumerate(stance)):
+            out = [p.limiter_penalty if (s and x[j] <= done[j] + tol) else 0.0 for j, s in enumerate(stance)]
         elif dx < v_d - tol and p.short_step_penalty < 0.0:
             out = [min(main, p.short_step_penalty)] * NUM_LEGS
         else:
             out = [main] * NUM_LEGS
         for j, s in enumerate(stance):
-            if x[j] >= v_d - tol:
+            if x[j] >= need[j] - tol:
                 out[j] += p.stance_bonus if s else -p.stance_bonus
         return out
 

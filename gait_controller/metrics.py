@@ -30,6 +30,29 @@ def legs_down_bound(v_d: float) -> float:
     return 6.0 * k / (k + 1)
 
 
+def turning_legs_down_bound(v_d: float, turn: float) -> float:
+    """The bound of :func:`legs_down_bound` when turning at kappa = ``turn``: per side.
+
+    The left legs push back ``s_L = v_d (1 - kappa)`` per step, the right ones ``s_R = v_d (1 + kappa)``,
+    so a left leg stays down at most ``k_L = floor(1 / s_L)`` steps and a right one ``k_R``: at most
+    ``3 k_L / (k_L + 1) + 3 k_R / (k_R + 1)`` legs down on average.  A side asked for no stride
+    (kappa = +-1) can keep its three legs down for ever (3); a stride longer than the whole travel
+    (k = 0) allows no good step at all (0).  kappa = 0 gives 6k/(k+1).
+    """
+    if v_d <= 0.0:
+        raise ValueError("the stance bound needs v_d > 0")
+    if turn == 0.0:
+        return legs_down_bound(v_d)
+    total = 0.0
+    for s in (v_d * (1.0 - turn), v_d * (1.0 + turn)):
+        if s <= 0.0:
+            total += 3.0
+        else:
+            k = math.floor(1.0 / s + 1e-9)
+            total += 3.0 * k / (k + 1)
+    return total
+
+
 def legs_down_mean(patterns: Sequence[Sequence[bool]]) -> float:
     return sum(sum(1 for s in p if s) for p in patterns) / len(patterns) if patterns else 0.0
 

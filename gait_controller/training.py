@@ -8,6 +8,13 @@ Hooks for other modes (paper mode takes none of them, bit for bit the paper loop
 resolved for the speed (``LearnerParams.for_speed``); a ``reward="per_leg"`` learner gets its
 per-leg credit from ``GaitLearner.outcome_reward`` (the history still records Eq. 13); and
 ``converge_legs_fraction`` also demands that many legs down (a share of 6k/(k+1)) over the window.
+
+Turning (``turn`` = kappa, the plant's differential strides): the task is the pair (v_d, kappa),
+as v_d alone is when going straight.  The network input stays the six leg travels (the paper's
+network, unchanged; a network is trained for one (v_d, kappa), as for one v_d); the plant steps
+with the turn, the per-leg credit counts each leg's travel in its side's stride, and the stopping
+rule is the same: the last 50 steps stable with dx = v_d (to 1e-9).  With a turn dx = sigma v_d, so
+that means sigma = 1: both commanded strides reached.  kappa = 0 is the straight loop, bit for bit.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from dataclasses import dataclass, field
 from plant_models import HexapodPlant
 
 from .learner import PAPER, GaitLearner, LearnerParams
-from .metrics import legs_down_bound
+from .metrics import legs_down_bound, turning_legs_down_bound
 from .network import RBFNetwork
 from .reward import DX_TOLERANCE, reward
 from .rng import RandomSource, SeededRandom
@@ -50,6 +57,7 @@ class TrainResult:
     converged: bool
     steps: int
     history: list[StepRecord] = field(default_factory=list)
+    turn: float = 0.0
 
     @property
     def rules(self) -> int:
@@ -70,6 +78,16 @@ def check_speed(v_d: float) -> float:
     return v
 
 
+def check_turn(turn: float) -> float:
+    try:
+        k = float(turn)
+    except (TypeError, ValueError):
+        raise TrainingError(f"turn must be a number in [-1, 1], got {turn!r}") from None
+    if not math.isfinite(k) or not -1.0 <= k <= 1.0:
+        raise TrainingError(f"turn must be a finite value in [-1, 1] (0 = straight, > 0 = left), got {turn!r}")
+    return k
+
+
 def good_step(stable: bool, dx: float, v_d: float) -> bool:
     """A step that counts towards convergence: stable and dx equal to v_d."""
     return stable and abs(dx - v_d) <= DX_TOLERANCE
@@ -83,13 +101,15 @@ def train(
     window: int = CONVERGENCE_WINDOW,
     rng: RandomSource | None = None,
     plant: HexapodPlant | None = None,
+    turn: float = 0.0,
 ) -> TrainResult:
-    """Learn a gait for speed v_d from two random rules; deterministic for a given seed."""
+    """Learn a gait for speed v_d and turn kappa from two random rules; deterministic for a given seed."""
     v_d = check_speed(v_d)
+    turn = check_turn(turn)
     if v_d == 0.0:
         raise TrainingError("v_d = 0 is standing still: there is no gait to learn (the controller keeps all legs down)")
     rng = rng if rng is not None else SeededRandom(seed)
-    params = params.for_speed(v_d)  # paper mode: the same object
+    params = params.for_speed(v_d, turn)  # paper mode: the same object
     learner = GaitLearner(params, rng)
     plant = plant if plant is not None else HexapodPlant()
     history: list[StepRecord] = []
@@ -98,17 +118,19 @@ def train(
     paper_reward = params.reward == "paper"
     # Optional stricter stopping rule (improved mode): the window must also hold a good gait, at
     # least this many legs down on average (a share of the plant-independent bound 6k/(k+1)).
-    legs_needed = params.converge_legs_fraction * legs_down_bound(v_d) * window if params.converge_legs_fraction else 0.0
+    # Turning: the bound counts each side's stride (turning_legs_down_bound).
+    bound = legs_down_bound(v_d) if turn == 0.0 else turning_legs_down_bound(v_d, turn)
+    legs_needed = params.converge_legs_fraction * bound * window if params.converge_legs_fraction else 0.0
     down_in_window = 0
     for _n in range(max_steps):
         x = plant.leglim
         stance = learner.decide(x)
-        res = plant.step(stance, v_d)
+        res = plant.step(stance, v_d) if turn == 0.0 else plant.step(stance, v_d, turn)
         if paper_reward:
             r = reward(res.stable, res.dx, v_d, stance)
             learner.reinforce(r)
         else:
-            credit = learner.outcome_reward(res.stable, res.dx, v_d)
+            credit = learner.outcome_reward(res.stable, res.dx, v_d, turn)
             learner.reinforce(credit)
             r = reward(res.stable, res.dx, v_d, stance)  # the record keeps Eq. 13 for comparison
         history.append(StepRecord(x, stance, res.stable, res.dx, r, learner.network.rule_count))
@@ -123,4 +145,4 @@ def train(
         elif run >= window:
             converged = True
             break
-    return TrainResult(v_d, seed, params, learner.network, converged, len(history), history)
+    return TrainResult(v_d, seed, params, learner.network, converged, len(history), history, turn)

@@ -1,0 +1,146 @@
+"""Learning to turn: training at (v_d, kappa), the improved mode's per-side strides, bad turns refused."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gait_controller.improved import IMPROVED
+from gait_controller.learner import PAPER, GaitLearner, LearnerParams, stride_per_leg
+from gait_controller.metrics import legs_down_bound, turning_legs_down_bound
+from gait_controller.rng import SeededRandom
+from gait_controller.training import TrainingError, good_step, train
+from plant_models import HexapodPlant
+
+
+def test_stride_per_leg_is_the_plants_sides():
+    assert stride_per_leg(0.4) == (0.4,) * 6
+    assert stride_per_leg(0.4, 0.0) == (0.4,) * 6
+    assert stride_per_leg(0.4, 0.5) == (0.2, 0.2, 0.2, 0.4 * 1.5, 0.4 * 1.5, 0.4 * 1.5)
+    assert stride_per_leg(0.3, -1.0) == (0.6, 0.6, 0.6, 0.0, 0.0, 0.0)
+
+
+def test_turning_bound_counts_each_side():
+    assert turning_legs_down_bound(0.4, 0.0) == legs_down_bound(0.4)
+    # kappa 0.5 at 0.4: s_L 0.2 (k 5), s_R 0.6 (k 1): 3*5/6 + 3*1/2
+    assert turning_legs_down_bound(0.4, 0.5) == pytest.approx(2.5 + 1.5)
+    # kappa 1: the left side never moves (3), right s_R = 0.6: 1.5
+    assert turning_legs_down_bound(0.3, 1.0) == pytest.approx(3.0 + 1.5)
+    # a stride longer than the whole travel: no good step on that side
+    assert turning_legs_down_bound(0.9, 0.5) == pytest.approx(3 * 2 / 3 + 0.0)
+
+
+def test_the_plant_is_stepped_with_the_turn():
+    """Replaying a turning run's commands on a turning plant gives its dx step by step."""
+    r = train(0.3, 2, PAPER, max_steps=200, turn=0.5)
+    assert r.turn == 0.5
+    plant = HexapodPlant()
+    straight = HexapodPlant()
+    differ = 0
+    for rec in r.history:
+        assert plant.leglim == rec.x
+        res = plant.step(rec.stance, 0.3, 0.5)
+        assert (res.stable, res.dx) == (rec.stable, rec.dx)
+        differ += straight.step(rec.stance, 0.3).dx != res.dx
+    assert differ > 0  # the turn changed the plant's answers
+
+
+def test_paper_mode_turning_differs_from_straight_and_is_deterministic():
+    a = train(0.4, 3, PAPER, max_steps=300, turn=0.25)
+    b = train(0.4, 3, PAPER, max_steps=300, turn=0.25)
+    s = train(0.4, 3, PAPER, max_steps=300)
+    assert [h.stance for h in a.history] == [h.stance for h in b.history]
+    assert a.network.weights == b.network.weights
+    assert [h.dx for h in a.history] != [h.dx for h in s.history]
+
+
+def test_turn_zero_is_the_straight_run():
+    a = train(0.4, 1, IMPROVED, turn=0.0)
+    b = train(0.4, 1, IMPROVED)
+    assert [h.stance for h in a.history] == [h.stance for h in b.history]
+    assert a.network.weights == b.network.weights and a.params == b.params
+
+
+@pytest.mark.parametrize("v_d, turn", [(0.1, 0.5), (0.3, 1.0), (0.7, 0.25), (0.2, -0.5)])
+def test_improved_learns_to_turn_at_full_strides(v_d, turn):
+    """Converged = the last 50 steps stable with sigma = 1: both commanded strides realised."""
+    r = train(v_d, 0, IMPROVED, turn=turn)
+    assert r.converged and r.params.input_turn == turn and r.params.input_speed == v_d
+    plant = HexapodPlant()
+    results = [plant.step(h.stance, v_d, turn) for h in r.history]
+    for res in results[-50:]:
+        assert res.stable and good_step(res.stable, res.dx, v_d)
+        assert res.d_left == pytest.approx(v_d * (1 - turn), abs=1e-12)
+        assert res.d_right == pytest.approx(v_d * (1 + turn), abs=1e-12)
+    # the improved stopping rule: 98 % of the per-side bound over the window
+    assert r.legs_down_mean() >= 0.98 * turning_legs_down_bound(v_d, turn) - 1e-9
+    # at sigma = 1 the path is a circle of radius w / kappa: the heading turned by d_R - d_L per step
+    x0, y0, h0 = plant.pose
+    assert h0 != 0.0
+
+
+def test_unreachable_cell_runs_out_without_converging():
+    """v_d (1 + kappa) > 1: a right leg cannot push the commanded stride even from full travel."""
+    r = train(0.9, 0, IMPROVED, turn=0.5, max_steps=300)
+    assert not r.converged and r.steps == 300
+    assert not any(good_step(h.stable, h.dx, 0.9) for h in r.history)
+
+
+@pytest.mark.parametrize("bad", [1.5, -1.01, math.nan, math.inf, "left", None])
+def test_bad_turn_is_refused_naming_the_value(bad):
+    with pytest.raises(TrainingError, match="turn must be") as e:
+        train(0.5, 0, PAPER, turn=bad)
+    assert repr(bad) in str(e.value)
+
+
+def test_quantised_input_counts_steps_in_the_sides_stride():
+    p = IMPROVED.for_speed(0.4, 0.5)  # s_L = 0.2 (k 5), s_R = 0.6 (k 1)
+    assert (p.input_speed, p.input_turn) == (0.4, 0.5)
+    learner = GaitLearner(p, SeededRandom(0))
+    z = learner.network_input((1.0, 0.5, 0.15, 1.0, 0.7, 0.5))
+    assert z == (1.0, 2 / 5, 0 / 5, 1.0, 1.0, 0.0)
+    straight = GaitLearner(IMPROVED.for_speed(0.4), SeededRandom(0))
+    assert straight.network_input((1.0, 0.5, 0.15, 1.0, 0.7, 0.5)) == (1.0, 0.5, 0.0, 1.0, 0.5, 0.5)
+    # kappa = 1: the left side never spends travel (always a step left); right s_R = 0.8 (k 1)
+    one = GaitLearner(IMPROVED.for_speed(0.4, 1.0), SeededRandom(0))
+    assert one.network_input((0.5, 0.1, 1.0, 0.79, 0.8, 1.0)) == (1.0, 1.0, 1.0, 0.0, 1.0, 1.0)
+    # a stride beyond the whole travel (0.9 * 1.5): no leg on that side has a step left
+    far = GaitLearner(IMPROVED.for_speed(0.9, 0.5), SeededRandom(0))
+    assert far.network_input((1.0,) * 6)[3:] == (0.0, 0.0, 0.0)
+    # mode parameters without a stored speed: act() takes the turn as an argument
+    bare = GaitLearner(IMPROVED, SeededRandom(0))
+    assert bare.network_input((1.0, 0.5, 0.15, 1.0, 0.7, 0.5), 0.4, 0.5) == z
+
+
+def test_per_leg_credit_names_the_side_that_limited_the_turn():
+    """All legs down, leg 3 at 0.3, leg 4 at 0.6, v_d 0.5, kappa 0.5: s_L = 0.25, s_R = 0.75.
+
+    Straight, leg 3 (0.3 < 0.5) would limit; turning, leg 3 has travel for its 0.25 and leg 4
+    (0.6 < 0.75) limits: sigma = 0.8, dx = 0.4, d_R = 0.6.
+    """
+    x = (1.0, 1.0, 0.3, 0.6, 1.0, 1.0)
+    plant = HexapodPlant()
+    plant.set_state(list(x), [True] * 6)
+    res = plant.step([True] * 6, 0.5, 0.5)
+    assert res.stable and res.dx == pytest.approx(0.4) and res.d_right == pytest.approx(0.6)
+    learner = GaitLearner(IMPROVED.for_speed(0.5, 0.5), SeededRandom(1))
+    assert learner.decide(x) == (True,) * 6  # a new rule at a new input starts with every leg down
+    out = learner.outcome_reward(res.stable, res.dx, 0.5, 0.5)
+    p = IMPROVED
+    # leg 4 limited (no bonus: it had no travel for its stride); every other leg had travel: +bonus
+    assert out == [p.stance_bonus, p.stance_bonus, p.stance_bonus, p.limiter_penalty, p.stance_bonus, p.stance_bonus]
+    # the same answer read as a straight step (stride 0.5 for every leg) would blame leg 3 instead
+    straight = GaitLearner(IMPROVED.for_speed(0.5), SeededRandom(1))
+    straight.decide(x)
+    s_out = straight.outcome_reward(res.stable, res.dx, 0.5)
+    assert s_out[2] == p.limiter_penalty and s_out[3] == p.stance_bonus
+
+
+def test_params_with_a_turn_round_trip_and_old_records_load():
+    p = IMPROVED.for_speed(0.3, -0.25)
+    assert LearnerParams.from_dict(p.to_dict()) == p
+    old = PAPER.to_dict()
+    del old["input_turn"]  # a network file written before turning existed
+    assert LearnerParams.from_dict(old) == PAPER
+    assert PAPER.for_speed(0.3, 0.5) is PAPER  # paper mode has no per-task parameters
