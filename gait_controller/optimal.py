@@ -54,6 +54,7 @@ gait).  The first walkable one is reported, with its best gait.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -95,6 +96,9 @@ class OptimalGait:
     method: str
     states: int = 0
     stance_runs: tuple[int, ...] = field(default=())
+    turn: float = 0.0
+    bound_exact: Fraction | None = None
+    working_bound_exact: Fraction | None = None
 
     @property
     def legs_down_mean(self) -> float:
@@ -111,9 +115,25 @@ class OptimalGait:
 
     @property
     def working_bound(self) -> float:
-        """n k / (k+1) for the n legs that can bear load: the bound a failed leg leaves."""
+        """n k / (k+1) for the n legs that can bear load: the bound a failed leg leaves.
+
+        Turning: the sum over the working legs of k_L/(k_L+1) or k_R/(k_R+1) (1 for a side that
+        never runs short of travel).
+        """
+        if self.working_bound_exact is not None:
+            return float(self.working_bound_exact)
         n = NUM_LEGS - (self.failed_leg is not None)
         return self.bound * n / NUM_LEGS
+
+    @property
+    def legs_down_optimum(self) -> float | None:
+        """The best mean legs down at (v_d, turn) with sigma = 1 every step, None where there is none."""
+        return self.legs_down_mean if self.walkable else None
+
+    @property
+    def strides(self) -> tuple[float, float]:
+        """(s_L, s_R): the left and right stance legs' strides a good step realises (normalised)."""
+        return self.v_d * (1.0 - self.turn), self.v_d * (1.0 + self.turn)
 
     @property
     def working_bound_reached(self) -> bool:
@@ -122,14 +142,17 @@ class OptimalGait:
     def to_dict(self) -> dict:
         return {
             "v_d": self.v_d,
+            "turn": self.turn,
             "failed_leg": self.failed_leg,
             "walkable": self.walkable,
             "legs_down_mean": self.legs_down_mean if self.walkable else None,
+            "legs_down_optimum": self.legs_down_optimum,
             "legs_down_exact": f"{self.legs_down.numerator}/{self.legs_down.denominator}" if self.walkable else None,
             "bound": self.bound,
             "bound_reached": self.bound_reached,
             "working_bound": self.working_bound,
             "working_bound_reached": self.working_bound_reached,
+            "strides": list(self.strides),
             "period": self.period,
             "cycle": [[int(s) for s in p] for p in self.cycle],
             "start_leglim": list(self.start_leglim),
@@ -140,18 +163,46 @@ class OptimalGait:
 
 
 # -- exact lattice model ---------------------------------------------------------------------
-class _Lattice:
-    """The plant's good-step rules on the ``max_leglim - m d`` lattice, in exact integers."""
+def side_strides(v_d: Fraction, turn: Fraction) -> tuple[Fraction, Fraction]:
+    """(s_L, s_R): the strides a good step asks of the left and right stance legs, exactly."""
+    return v_d * (1 - turn), v_d * (1 + turn)
 
-    def __init__(self, v_d: Fraction, failed_leg: int | None, hip_spacing: float, max_leglim: float):
+
+def stance_cap(s: Fraction) -> int | None:
+    """How many good steps a leg placed at full travel can push with stride s: floor(1/s), None if s = 0."""
+    return None if s == 0 else math.floor(1 / s)
+
+
+class _Lattice:
+    """The plant's good-step rules on the ``max_leglim - m d_i`` lattice, in exact integers.
+
+    ``d_i`` is leg i's stride (``s_L`` or ``s_R`` times ``max_leglim``); a leg on a side with stride 0
+    (κ = ±1) never loses travel, so its state is only up (0) or down at full travel (1).
+    """
+
+    def __init__(self, v_d: Fraction, failed_leg: int | None, hip_spacing: float, max_leglim: float,
+                 turn: Fraction = Fraction(0)):
         h, L = Fraction(str(hip_spacing)), Fraction(str(max_leglim))
+        self.v_d, self.turn = v_d, turn
         d = v_d * L
-        scale = math.lcm(h.denominator, L.denominator, d.denominator) * 2  # *2: L/2 must be an integer
+        s_left, s_right = side_strides(v_d, turn)
+        self.strides = (s_left, s_right)
+        d_side = [s_left * L, s_right * L]
+        scale = math.lcm(h.denominator, L.denominator, d.denominator, *(x.denominator for x in d_side)) * 2
         self.L = int(L * scale)
-        self.d = int(d * scale)
+        self.d = int(d * scale)  # the body's furthering v_d * max_leglim: what lim_p must allow
         hs = int(h * scale)
         self.hip = np.array([hs, 0, -hs, -hs, 0, hs], dtype=np.int64)
         self.k = math.floor(Fraction(1) / v_d) if v_d > 0 else 0
+        side_of = [0 if i in LEFT_LEGS else 1 for i in range(NUM_LEGS)]
+        self.dleg = np.array([int(d_side[side_of[i]] * scale) for i in range(NUM_LEGS)], dtype=np.int64)
+        caps = [stance_cap(self.strides[side_of[i]]) for i in range(NUM_LEGS)]
+        self.side_k = (stance_cap(s_left), stance_cap(s_right))
+        # Per leg: the most steps in stance (unbounded: a sentinel no count reaches) and the
+        # largest state value (an unbounded leg's state saturates at 1 = down at full travel).
+        self.kleg = np.array([np.iinfo(np.int64).max if c is None else c for c in caps], dtype=np.int64)
+        self.top = np.array([1 if c is None else c for c in caps], dtype=np.int64)
+        self.unbounded = np.array([c is None for c in caps])
         self.ok = np.array([i + 1 != failed_leg for i in range(NUM_LEGS)])
         self.working = [i for i in range(NUM_LEGS) if self.ok[i]]
         # Commands that only use legs able to bear load (a failed leg commanded down stays up, so
@@ -160,7 +211,7 @@ class _Lattice:
 
     def feet(self, m: np.ndarray) -> np.ndarray:
         """Foot x of every leg (scaled units) for states m (shape (N, 6)), before the body moves."""
-        lim = np.where(m > 0, self.L - m * self.d, self.L)
+        lim = np.where(m > 0, self.L - m * self.dleg, self.L)
         return self.hip + lim - self.L // 2
 
     @staticmethod
@@ -173,23 +224,43 @@ class _Lattice:
         hi = np.where(sl, fl, -big).max(1) + np.where(sr, fr, -big).max(1)
         return lo, hi, sl.any(1) & sr.any(1)
 
+    def _placed(self, feet: np.ndarray, new: np.ndarray):
+        """The new polygon's tests that need no previous one: sply and lim_p >= v_d (Eq. 2, 4)."""
+        nlo, nhi, nex = self.trace(feet, new)
+        return nex & (nlo <= 0) & (0 <= nhi) & (nhi >= 2 * self.d), nlo, nhi, nex
+
     def good(self, m: np.ndarray, new: np.ndarray) -> np.ndarray:
-        """Which rows (state m, command new) are good steps: stable and dx == v_d (Eq. 2-5)."""
+        """Which rows (state m, command new) are good steps: stable and sigma == 1 (dx == v_d).
+
+        Stable (Eq. 2-3) with lim_p >= v_d, and every stance leg has at least its side's stride of
+        travel left (``lim_L >= s_L``, ``lim_R >= s_R``; for κ = 0 both are Eq. 5's lim_l >= v_d).
+        """
         feet = self.feet(m)
         olo, ohi, oex = self.trace(feet, m > 0)
-        nlo, nhi, nex = self.trace(feet, new)
-        sply = nex & (nlo <= 0) & (0 <= nhi)
+        placed, nlo, nhi, nex = self._placed(feet, new)
         overlap = oex & nex & (np.maximum(olo, nlo) <= np.minimum(ohi, nhi))
-        lim_p_ok = nhi >= 2 * self.d  # trace front end (2*hi) at least d ahead
-        lim_l_ok = ~(new & (m >= self.k)).any(1)  # every stance leg keeps >= d of travel
-        return sply & overlap & lim_p_ok & lim_l_ok
+        lim_l_ok = ~(new & (m >= self.kleg)).any(1)  # every stance leg keeps >= its stride of travel
+        return placed & overlap & lim_l_ok
 
-    @staticmethod
-    def advance(m: np.ndarray, new: np.ndarray) -> np.ndarray:
-        return np.where(new, m + 1, 0)
+    def advance(self, m: np.ndarray, new: np.ndarray) -> np.ndarray:
+        return np.where(new, np.minimum(m + 1, self.top), 0)
 
     def normalised_leglim(self, m) -> tuple[float, ...]:
-        return tuple(float(Fraction(self.L - mi * self.d, self.L)) if mi > 0 else 1.0 for mi in m)
+        return tuple(float(Fraction(self.L - int(mi) * int(di), self.L)) if mi > 0 else 1.0
+                     for mi, di in zip(m, self.dleg))
+
+    def leg_bound(self, i: int) -> Fraction:
+        """Leg i's largest share of steps in stance: k/(k+1), 1 for a leg that never runs short, 0 if failed."""
+        if not self.ok[i]:
+            return Fraction(0)
+        if self.unbounded[i]:
+            return Fraction(1)
+        k = int(self.kleg[i])
+        return Fraction(k, k + 1)
+
+    def bound(self) -> Fraction:
+        """Mean legs down no periodic gait of good steps can exceed (sum of the working legs' shares)."""
+        return sum((self.leg_bound(i) for i in range(NUM_LEGS)), Fraction(0))
 
 
 def _bits(mask: int) -> np.ndarray:
@@ -197,28 +268,38 @@ def _bits(mask: int) -> np.ndarray:
 
 
 def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
-    """Step 1: a gait where every working leg repeats k down / 1 up, or None.
+    """Step 1: a gait where every working leg repeats k_i down / 1 up, or None.
 
-    Leg i with phase p is in the air at steps t with (t + p) % (k+1) == 0 and down otherwise; its
-    stance count at step t is then (t + p) % (k+1).  All phase vectors are tested together.
+    Leg i with phase p is in the air at steps t with (t + p) % (k_i+1) == 0 and down otherwise; its
+    stance count at step t is then (t + p) % (k_i+1).  A leg whose side has stride 0 (κ = ±1) is
+    down at every step.  The gait's period is the lcm of the legs' k_i + 1; the first periodic leg's
+    phase is fixed by a time shift and all the others' phase vectors are tested together.
     """
-    k, P = lat.k, lat.k + 1
-    legs = lat.working
-    if k < 1 or len(legs) < 2:
-        return None
     work = lat.ok.astype(bool)
-    total = P ** (len(legs) - 1)
+    if any(lat.kleg[i] < 1 for i in lat.working) or len(lat.working) < 2:
+        return None
+    periodic = [i for i in lat.working if not lat.unbounded[i]]
+    steady = work & lat.unbounded  # working legs that stay down
+    if not periodic:
+        return None
+    per = np.ones(NUM_LEGS, dtype=np.int64)
+    for i in periodic:
+        per[i] = lat.kleg[i] + 1
+    P = math.lcm(*(int(per[i]) for i in periodic))
+    moving = np.zeros(NUM_LEGS, dtype=bool)
+    moving[periodic] = True
+    total = math.prod(int(per[i]) for i in periodic[1:])
     # Chunks, so that the first stable phase vector ends the search without building all of them.
     for start in range(0, total, BOUND_CHUNK):
         idx = np.arange(start, min(start + BOUND_CHUNK, total))
         phases = np.zeros((len(idx), NUM_LEGS), dtype=np.int64)
-        for leg in legs[1:]:
-            phases[:, leg] = idx % P
-            idx = idx // P
+        for leg in periodic[1:]:
+            phases[:, leg] = idx % per[leg]
+            idx = idx // per[leg]
         for t in range(P):
-            # state before step t: stance count (t - 1 + p) % P on working legs (0 = in the air)
-            m = np.where(work, (t - 1 + phases) % P, 0)
-            new = work & ((t + phases) % P != 0)
+            # state before step t: stance count (t - 1 + p) % P_i on periodic legs (0 = in the air)
+            m = np.where(moving, (t - 1 + phases) % per, np.where(steady, 1, 0))
+            new = steady | (moving & ((t + phases) % per != 0))
             phases = phases[lat.good(m, new)]
             if len(phases) == 0:
                 break
@@ -227,26 +308,27 @@ def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
     else:
         return None
     p = phases[0]
-    m0 = np.where(work, (p - 1) % P, 0)
-    cycle = [work & ((t + p) % P != 0) for t in range(P)]
+    m0 = np.where(moving, (p - 1) % per, np.where(steady, 1, 0))
+    cycle = [steady | (moving & ((t + p) % per != 0)) for t in range(P)]
     return m0, cycle
 
 
 def _state_graph(lat: _Lattice):
     """Step 2's graph: all lattice states, successor index per command (-1 = not a good step)."""
     legs = lat.working
-    base = lat.k + 1
-    n = base ** len(legs)
+    bases = [int(lat.top[leg]) + 1 for leg in legs]
+    n = math.prod(bases)
     if n > MAX_GENERAL_STATES:
+        turn = f", turn = {float(lat.turn):g}" if lat.turn else ""
         raise OptimalError(
-            f"v_d = {lat.d / lat.L:g}: no gait reaches the bound, and the full state graph for the general "
+            f"v_d = {lat.d / lat.L:g}{turn}: no gait reaches the bound, and the full state graph for the general "
             f"search has {n} states (limit {MAX_GENERAL_STATES}); try a higher speed"
         )
     idx = np.arange(n)
     m = np.zeros((n, NUM_LEGS), dtype=np.int64)
     weights = np.zeros(NUM_LEGS, dtype=np.int64)
     w = 1
-    for leg in legs:
+    for leg, base in zip(legs, bases):
         m[:, leg] = (idx // w) % base
         weights[leg] = w
         w *= base
@@ -361,19 +443,25 @@ def _general(lat: _Lattice):
     return mean, m[start], cycle, len(nodes)
 
 
-def _check_on_plant(v_d: float, failed_leg: int | None, lat: _Lattice, m0, cycle, hip_spacing, max_leglim) -> None:
-    """Replay the cycle three times on the real plant: every step must be stable with dx == v_d."""
+def _check_on_plant(v_d: float, failed_leg: int | None, lat: _Lattice, m0, cycle, hip_spacing, max_leglim,
+                    turn: float = 0.0) -> None:
+    """Replay the cycle three times on the real plant: every step must be stable with sigma == 1
+    (dx == v_d and, turning, each side's stride as asked)."""
     plant = HexapodPlant(hip_spacing, max_leglim)
     plant.set_state(list(lat.normalised_leglim(m0)), [bool(v > 0) for v in m0])
     if failed_leg is not None:
         plant.leg_ok[failed_leg - 1] = False
+    s_left, s_right = v_d * (1.0 - turn), v_d * (1.0 + turn)
     for rep in range(3):
         for t, pattern in enumerate(cycle):
-            res = plant.step([bool(s) for s in pattern], v_d)
-            if not res.stable or abs(res.dx - v_d) > DX_TOLERANCE:
+            res = plant.step([bool(s) for s in pattern], v_d, turn)
+            if (not res.stable or abs(res.dx - v_d) > DX_TOLERANCE or abs(res.d_left - s_left) > DX_TOLERANCE
+                    or abs(res.d_right - s_right) > DX_TOLERANCE):
+                at = f"v_d = {v_d!r}" + (f", turn = {turn!r}" if turn else "")
                 raise OptimalError(
-                    f"v_d = {v_d!r}: the exact search's cycle fails on the float plant at step {t + 1} of period "
-                    f"{rep + 1} (stable={res.stable}, dx={res.dx!r}); please report this boundary case"
+                    f"{at}: the exact search's cycle fails on the float plant at step {t + 1} of period "
+                    f"{rep + 1} (stable={res.stable}, dx={res.dx!r}, d_left={res.d_left!r}, d_right={res.d_right!r}); "
+                    f"please report this boundary case"
                 )
 
 
@@ -394,20 +482,40 @@ def _runs(cycle) -> tuple[int, ...]:
     return tuple(out)
 
 
-def _check_args(v_d: float, failed_leg: int | None) -> None:
+def _check_args(v_d: float, failed_leg: int | None, turn: float = 0.0) -> None:
     if isinstance(v_d, bool) or not isinstance(v_d, (int, float)) or not math.isfinite(v_d) or not 0.0 < v_d <= 1.0:
         raise OptimalError(f"v_d must be a number in (0, 1], got {v_d!r}")
     if failed_leg is not None and (isinstance(failed_leg, bool) or failed_leg not in range(1, NUM_LEGS + 1)):
         raise OptimalError(f"failed_leg must be a leg number 1..6 (or None), got {failed_leg!r}")
+    if isinstance(turn, bool) or not isinstance(turn, (int, float)) or not math.isfinite(turn) or not -1.0 <= turn <= 1.0:
+        raise OptimalError(f"turn must be a number in [-1, 1], got {turn!r}")
+
+
+def _exact(x: float) -> Fraction:
+    """A speed or turn as the decimal it is written as (0.35 is 35/100, not the nearest double)."""
+    return Fraction(str(float(x)))
+
+
+def _lattice(v_d, failed_leg, hip_spacing, max_leglim, turn) -> _Lattice:
+    return _Lattice(_exact(v_d), failed_leg, hip_spacing, max_leglim, _exact(turn))
 
 
 def optimal_gait(
-    v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.0, max_leglim: float = 10.0
+    v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.0, max_leglim: float = 10.0,
+    turn: float = 0.0,
 ) -> OptimalGait:
-    """The periodic gait with the most legs in power stroke at speed v_d (see the module docstring)."""
-    _check_args(v_d, failed_leg)
-    lat = _Lattice(Fraction(str(float(v_d))), failed_leg, hip_spacing, max_leglim)
-    bound = legs_down_bound(v_d)
+    """The periodic gait with the most legs in power stroke at speed v_d and turn κ (see the module
+    docstring); ``walkable`` is False where no gait holds sigma = 1 (dx = v_d, both strides as asked)."""
+    _check_args(v_d, failed_leg, turn)
+    turn = float(turn) + 0.0  # -0.0 is straight too
+    lat = _lattice(v_d, failed_leg, hip_spacing, max_leglim, turn)
+    if turn == 0.0:
+        bound, bound_exact, working_exact = legs_down_bound(v_d), None, None
+    else:
+        intact = _Lattice(lat.v_d, None, hip_spacing, max_leglim, lat.turn)
+        bound_exact = intact.bound()
+        bound, working_exact = float(bound_exact), lat.bound()
+    extra = dict(turn=turn, bound_exact=bound_exact, working_bound_exact=working_exact)
     found = _bound_gait(lat)
     if found is not None:
         m0, cycle = found
@@ -416,10 +524,11 @@ def optimal_gait(
     else:
         gen = _general(lat)
         if gen is None:
-            return OptimalGait(float(v_d), failed_leg, False, (), (), (), Fraction(0), bound, "max mean cycle (Howard): no cycle", 0)
+            return OptimalGait(float(v_d), failed_leg, False, (), (), (), Fraction(0), bound,
+                               "max mean cycle (Howard): no cycle", 0, **extra)
         mean, m0, cycle, states = gen
         method = "max mean cycle (Howard policy iteration)"
-    _check_on_plant(float(v_d), failed_leg, lat, m0, cycle, hip_spacing, max_leglim)
+    _check_on_plant(float(v_d), failed_leg, lat, m0, cycle, hip_spacing, max_leglim, turn)
     pats = tuple(tuple(bool(s) for s in p) for p in cycle)
     return OptimalGait(
         float(v_d),
@@ -433,26 +542,49 @@ def optimal_gait(
         method,
         states,
         _runs(pats),
+        **extra,
     )
 
 
-def walkable(v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.0, max_leglim: float = 10.0) -> bool:
-    """Is there any periodic gait of good steps (no fall, dx == v_d) at this speed?"""
-    _check_args(v_d, failed_leg)
-    lat = _Lattice(Fraction(str(float(v_d))), failed_leg, hip_spacing, max_leglim)
+def walkable(v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.0, max_leglim: float = 10.0,
+             turn: float = 0.0) -> bool:
+    """Is there any periodic gait of good steps (no fall, sigma = 1: dx == v_d) at this speed and turn?"""
+    _check_args(v_d, failed_leg, turn)
+    lat = _lattice(v_d, failed_leg, hip_spacing, max_leglim, turn)
+    if max(lat.strides) > 1:  # one side would need more than a full stride per step
+        return False
     if _bound_gait(lat) is not None:
         return True
     _m, succ = _state_graph(lat)
     return bool(_prune(succ).any())
 
 
+def stride_limit(turn: float) -> float:
+    """1 / (1 + |κ|): above this v_d one side's stride would exceed max_leglim, so sigma = 1 cannot hold."""
+    return float(1 / (1 + abs(_exact(turn))))
+
+
 def best_walkable_speed(
-    failed_leg: int | None, step: Fraction = SPEED_GRID_STEP, hip_spacing: float = 12.0, max_leglim: float = 10.0
+    failed_leg: int | None = None, step: Fraction = SPEED_GRID_STEP, hip_spacing: float = 12.0,
+    max_leglim: float = 10.0, turn: float = 0.0,
 ) -> OptimalGait | None:
-    """The highest speed on the grid ``step, 2*step, ... 1`` that is walkable, with its best gait."""
+    """The highest speed on the grid ``step, 2*step, ... 1`` that is walkable (sigma = 1 held at this
+    turn), with its best gait.  Speeds above ``1 / (1 + |turn|)`` are skipped without a search."""
+    _check_args(1.0, failed_leg, turn)
     n = int(1 / step)
+    top = 1 / (1 + abs(_exact(turn)))
     for i in range(n, 0, -1):
+        if step * i > top:
+            continue
         v = float(step * i)
-        if walkable(v, failed_leg, hip_spacing, max_leglim):
-            return optimal_gait(v, failed_leg, hip_spacing, max_leglim)
+        if walkable(v, failed_leg, hip_spacing, max_leglim, turn):
+            return optimal_gait(v, failed_leg, hip_spacing, max_leglim, turn)
     return None
+
+
+@functools.lru_cache(maxsize=4096)
+def legs_down_optimum(v_d: float, turn: float = 0.0, failed_leg: int | None = None, hip_spacing: float = 12.0,
+                      max_leglim: float = 10.0) -> float | None:
+    """The best mean legs down at (v_d, turn) (``optimal_gait(...).legs_down_mean``), None where sigma = 1
+    cannot be held; cached, for sweeps that ask it per entry."""
+    return optimal_gait(v_d, failed_leg, hip_spacing, max_leglim, turn).legs_down_optimum
