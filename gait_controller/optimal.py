@@ -47,6 +47,23 @@ periodic gait is the cycle of maximum mean weight in the good-transition graph. 
    optima below the bound for other geometries (hip_spacing 4, leg 1 failed, v_d 0.25: 27/7 legs
    down against a bound of 4; ``tests/test_optimal.py`` checks it against Karp's theorem).
 
+*Turning* (κ = ``turn`` in [-1, 1]).  A good step is then one the plant walks with ``σ = 1``:
+stable, ``lim_p >= v_d``, every left stance leg with at least ``s_L = v_d (1 - κ)`` of travel and
+every right one with at least ``s_R = v_d (1 + κ)``.  The lattice has one stride per side:
+left legs are on ``max_leglim - m s_L max_leglim`` with ``m <= k_L = floor(1 / s_L)``, right legs
+likewise with ``k_R``; a side with stride 0 (κ = ±1) never loses travel, so its legs are only up
+or down at full travel.  The bound becomes ``3 k_L/(k_L+1) + 3 k_R/(k_R+1)`` (a stride-0 side
+counts 3; with a failed leg, that side counts its two working legs), reached only by gaits where
+every leg repeats "``k`` of its side down, one up" with period ``lcm(k_L+1, k_R+1)``, which step 1
+enumerates as before; step 2 is unchanged on the two-stride lattice.  κ is read as the decimal it is
+written as, like ``v_d``, and κ = 0 is exactly the straight search above.  ``σ = 1`` needs
+``v_d (1 + |κ|) <= 1`` (one side's stride would exceed a full travel); the highest such speed where a
+gait exists is :func:`best_walkable_speed` with ``turn``.  The replay runs on the turning plant
+(``HexapodPlant.step(..., v_d, turn)``) and checks ``dx``, ``d_left`` and ``d_right``.  On the
+default geometry the bound is reached at most grid points; below it (e.g. κ = 0.25 at v_d 0.5:
+3 legs down against 3.5) Howard's step finds the optimum (``docs/beyond-the-paper.md`` has the
+table, :mod:`benchmarks.turning_table` makes it).
+
 *Highest walkable speed* with a failed leg: speeds ``0.99, 0.98, ... 0.01`` are tried from the
 top; a speed is walkable when the pruned graph of step 2 is non-empty (or step 1 already finds a
 gait).  The first walkable one is reported, with its best gait.
@@ -557,6 +574,12 @@ def walkable(v_d: float, failed_leg: int | None = None, hip_spacing: float = 12.
         return True
     _m, succ = _state_graph(lat)
     return bool(_prune(succ).any())
+
+
+def side_caps(v_d: float, turn: float = 0.0) -> tuple[int | None, int | None]:
+    """(k_L, k_R): most good steps a left / right leg can push from full travel; None for stride 0."""
+    s_left, s_right = side_strides(_exact(v_d), _exact(turn))
+    return stance_cap(s_left), stance_cap(s_right)
 
 
 def stride_limit(turn: float) -> float:
