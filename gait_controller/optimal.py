@@ -60,9 +60,9 @@ written as, like ``v_d``, and κ = 0 is exactly the straight search above.  ``σ
 ``v_d (1 + |κ|) <= 1`` (one side's stride would exceed a full travel); the highest such speed where a
 gait exists is :func:`best_walkable_speed` with ``turn``.  The replay runs on the turning plant
 (``HexapodPlant.step(..., v_d, turn)``) and checks ``dx``, ``d_left`` and ``d_right``.  On the
-default geometry the bound is reached at most grid points; below it (e.g. κ = 0.25 at v_d 0.5:
-3 legs down against 3.5) Howard's step finds the optimum (``docs/beyond-the-paper.md`` has the
-table, :mod:`benchmarks.turning_table` makes it).
+default geometry the bound is reached in 41 of the 47 cells of the (v_d, κ) table where σ = 1 can
+be held; below it (e.g. κ = 0.25 at v_d 0.5: 3 legs down against 3.5) Howard's step finds the
+optimum (``docs/beyond-the-paper.md`` has the table, :mod:`benchmarks.turning_table` makes it).
 
 *Highest walkable speed* with a failed leg: speeds ``0.99, 0.98, ... 0.01`` are tried from the
 top; a speed is walkable when the pruned graph of step 2 is non-empty (or step 1 already finds a

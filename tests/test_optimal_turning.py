@@ -296,6 +296,9 @@ def test_the_docs_turning_table_is_what_the_search_gives():
     page = (Path(__file__).resolve().parent.parent / "docs" / "beyond-the-paper.md").read_text(encoding="utf-8")
     assert tt.page_table(page) == tt.markdown(gaits, best)
     # what the page's prose says about the table
+    reachable = [g for g in gaits.values() if g.walkable]
+    assert (len(reachable), sum(g.bound_reached for g in reachable)) == (47, 41)
+    assert "Of\nthe 47 cells where σ = 1 can be held, 41 reach the bound." in page
     for k in tt.TURNS:
         assert best[k].v_d == math.floor(100 / (1 + abs(k))) / 100  # the stride limit on the grid
         for v in tt.SPEEDS:
