@@ -8,6 +8,7 @@
  * the shortest round-trip reprs Python writes come back as the very same doubles; the decimal point
  * is swapped for the C locale's own first, so a host that called setlocale() cannot change them.
  */
+#include "fmu_common.h" /* fmu_repr */
 #include "gait_policy.h"
 #include "learner_defaults.h"
 #include "rbf_network.h"
@@ -25,6 +26,7 @@ typedef enum { J_NULL, J_FALSE, J_TRUE, J_NUMBER, J_STRING, J_ARRAY, J_OBJECT } 
 typedef struct JValue {
     JType type;
     double num;
+    int integer;           /* J_NUMBER written without fraction or exponent (Python's json reads an int) */
     char *str;             /* J_STRING */
     int n;                 /* J_ARRAY, J_OBJECT: number of items */
     struct JValue *items;  /* J_ARRAY, J_OBJECT */
@@ -236,6 +238,7 @@ static int j_parse_number(JParser *p, JValue *out) {
     }
     out->type = J_NUMBER;
     out->num = strtod(tok, &end);
+    out->integer = strpbrk(tok, "eE") == NULL && strchr(tok, point) == NULL;
     return 1;
 }
 
@@ -467,6 +470,48 @@ static int read_failed_leg(const JValue *leg, const char *where, RbfNetwork *net
     return fail(err, es, "%s: failed_leg must be a leg number 1..6, got a JSON %s", where, type_name(leg));
 }
 
+/* Optional "turn": a number in [-1, 1] (bank.py: an int or float, not a bool, finite); absent: 0,
+ * straight.  The message shows the value as Python's repr of what json read. */
+static int read_turn(const JValue *turn, const char *where, RbfNetwork *net, char *err, int es) {
+    char shown[64];
+    net->turn = 0.0;
+    if (!turn) return 0;
+    if (turn->type == J_NUMBER && isfinite(turn->num) && turn->num >= -1.0 && turn->num <= 1.0) {
+        net->turn = turn->num; /* py: float(turn) */
+        return 0;
+    }
+    if (turn->type == J_NUMBER) {
+        if (turn->integer && fabs(turn->num) < 1e16) snprintf(shown, sizeof shown, "%.0f", turn->num);
+        else fmu_repr(turn->num, shown);
+    } else if (turn->type == J_STRING) {
+        return fail(err, es, "%s: turn must be a number in [-1, 1], got '%s'", where, turn->str);
+    } else if (turn->type == J_TRUE || turn->type == J_FALSE) {
+        snprintf(shown, sizeof shown, "%s", turn->type == J_TRUE ? "True" : "False");
+    } else if (turn->type == J_NULL) {
+        snprintf(shown, sizeof shown, "None");
+    } else {
+        snprintf(shown, sizeof shown, "a JSON %s", type_name(turn));
+    }
+    return fail(err, es, "%s: turn must be a number in [-1, 1], got %s", where, shown);
+}
+
+/* py: GaitPolicy's _entries: a failed-leg network trained at a turn is refused (the first in the
+ * bank's v_d order, as the pythonfmu controller passes the records). */
+static int check_failed_leg_turns(const RbfBank *bank, char *err, int es) {
+    int i;
+    for (i = 0; i < bank->count; i++) {
+        const RbfNetwork *e = &bank->networks[i];
+        if (e->failed_leg && e->turn != 0.0) {
+            char shown[40];
+            return fail(err, es,
+                        "the bank holds a network for failed leg %d trained at turn %s; the policy plays failed-leg networks "
+                        "trained straight (turn 0) only",
+                        e->failed_leg, fmu_repr(e->turn, shown));
+        }
+    }
+    return 0;
+}
+
 /* The bank's "policy" (bank.bank_policy): absent = nearest; any name this C code does not
  * implement is refused, naming it, rather than played as some other policy. */
 static int read_policy(const JValue *root, const char *path, RbfBank *bank, char *err, int es) {
@@ -533,7 +578,8 @@ static int read_network(const JValue *d, const char *where, RbfNetwork *net, cha
     if (!net->centres || !net->weights) return fail(err, es, "%s: out of memory", where);
     if (read_rows(centres, "centre", where, centres->n, net->centres, err, es)) return -1;
     if (read_rows(weights, "weight", where, weights->n, net->weights, err, es)) return -1;
-    return read_failed_leg(j_get(d, "failed_leg"), where, net, err, es);
+    if (read_failed_leg(j_get(d, "failed_leg"), where, net, err, es)) return -1;
+    return read_turn(j_get(d, "turn"), where, net, err, es); /* py: after failed_leg, as from_dict */
 }
 
 static int read_bank(const JValue *root, const char *path, RbfBank *bank, char *err, int es) {
@@ -639,7 +685,8 @@ int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, ch
     rc = read_bank(&root, path, bank, bank_err, (int)sizeof bank_err);
     if (!rc) {
         sort_by_speed(bank);
-        rc = policy_prepare(bank, bank_err, (int)sizeof bank_err);
+        rc = check_failed_leg_turns(bank, bank_err, (int)sizeof bank_err);
+        if (!rc) rc = policy_prepare(bank, bank_err, (int)sizeof bank_err);
     }
     if (rc) fail(err, err_size, "weights resource is corrupt: %s", bank_err);
     else rc = check_modes(&root, path, err, err_size);

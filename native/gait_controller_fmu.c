@@ -12,10 +12,13 @@
  * strokes show from the end of that doStep on and are held in every other doStep.  At each boundary k > 0
  * it first shows the Eq. 13 reward of the previous decision, from the stable and dx inputs.
  *
- * With each decision it shows v_cmd (the speed the plant is to walk at: v_d, or a failed leg's
- * capped speed), turn_cmd (0) and decided_by.  Before deciding it checks DESIGN 5's handshake: a
+ * The turn input (kappa in [-1, 1], read with v_d at the boundary) goes to the policy: it picks
+ * the six-legged networks trained at the nearest turn, caps the speed so that the faster side's
+ * stride can be held, and its look-ahead's model steps the turning plant.  With each decision it
+ * shows v_cmd (the speed the plant is to walk at: v_d, or the policy's cap), turn_cmd (the turn
+ * the plant is to walk at) and decided_by.  Before deciding it checks DESIGN 5's handshake: a
  * connected applied input (not -1) must be the decision shown since boundary k-1 (at boundary 0:
- * no step yet).  A non-zero turn is refused (not implemented yet), and so is a hip_spacing or
+ * no step yet).  A hip_spacing or
  * max_leglim other than the bank's geometry (the look-ahead's model, lookahead.c, has it built in:
  * LA_HIP_SPACING, LA_MAX_LEGLIM) unless learning = true.  Texts as in the pythonfmu slave.
  *
@@ -139,15 +142,9 @@ int controller_exit_initialization(Instance *inst, char *buf, size_t size) {
 int controller_do_step(Instance *inst, int starts, int ends, long long k, char *buf, size_t size) {
     ControllerState *s = (ControllerState *)inst->state;
     const RbfBank *bank = (const RbfBank *)inst->resources;
-    double x[RBF_NUM_LEGS], v_d, v_cmd, turn = s->c.r[VR_turn];
+    double x[RBF_NUM_LEGS], v_d, v_cmd, turn = s->c.r[VR_turn], turn_cmd;
     int out[RBF_NUM_LEGS], j, rules, decided_by;
-    char tv[40];
     (void)ends;
-    if (turn != 0.0) { /* py: turn_refusal */
-        snprintf(buf, size, "turn = %s refused: turning is not implemented yet, this GaitController walks straight only (turn must be 0)",
-                 fmu_repr(turn, tv));
-        return 1;
-    }
     if (!starts) return 0; /* hold */
     if (s->c.iv[VR_applied] != NOT_CONNECTED && (k == 0 || s->c.iv[VR_applied] != s->c.iv[VR_decisions])) {
         /* py: DESIGN 5's handshake, late_command_refusal: at boundary k >= 1 the plant reports the
@@ -185,20 +182,23 @@ int controller_do_step(Instance *inst, int starts, int ends, long long k, char *
         for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = 1; /* stand still: all legs down */
         rules = s->learner.rule_count;
         v_cmd = 0.0;
+        turn_cmd = turn;
         decided_by = DECIDED_BY_STAND;
     } else if (s->learning) {
         learner_decide(&s->learner, x, out);
         rules = s->learner.rule_count;
         v_cmd = v_d;
+        turn_cmd = turn;
         decided_by = DECIDED_BY_NETWORK;
     } else {
-        /* py: self.policy.decide(v_d, x, stable, dx); v_d = 0 stands still inside the policy,
+        /* py: self.policy.decide(v_d, x, stable, dx, turn); v_d = 0 stands still inside the policy,
          * which still updates its memory (R2, R4) from the step just walked */
         PolicyDecision d;
-        policy_decide(bank, &s->policy, v_d, x, s->c.iv[VR_stable], s->c.r[VR_dx], &d);
+        policy_decide_turn(bank, &s->policy, v_d, turn, x, s->c.iv[VR_stable], s->c.r[VR_dx], &d);
         for (j = 0; j < RBF_NUM_LEGS; j++) out[j] = d.stance[j];
         rules = d.rule_count;
         v_cmd = d.v_cmd;
+        turn_cmd = d.turn_cmd;
         decided_by = DECIDED_BY[d.source];
     }
     s->has_last = 1;
@@ -209,7 +209,7 @@ int controller_do_step(Instance *inst, int starts, int ends, long long k, char *
     }
     s->c.iv[VR_rule_count] = rules;
     s->c.r[VR_v_cmd] = v_cmd;
-    s->c.r[VR_turn_cmd] = 0.0;
+    s->c.r[VR_turn_cmd] = turn_cmd;
     s->c.iv[VR_decided_by] = decided_by;
     s->c.iv[VR_decisions] = (int)(k + 1);
     return 0;

@@ -9,12 +9,18 @@
 /* ---- the bank's groups (GaitPolicy.__init__) ------------------------------------------------ */
 
 int policy_prepare(RbfBank *bank, char *err, int err_size) {
-    int i, leg, k = 0;
-    bank->groups = (int *)malloc(sizeof(int) * (size_t)(bank->count > 0 ? bank->count : 1));
+    int i, leg, k = 0, c, n = bank->count > 0 ? bank->count : 1;
+    /* groups, then T1's cells, their starts and sizes: one allocation (callers free groups) */
+    bank->groups = (int *)malloc(sizeof(int) * 4 * (size_t)n);
     if (!bank->groups) {
         snprintf(err, (size_t)err_size, "out of memory while grouping the bank");
         return -1;
     }
+    bank->cells = bank->groups + n;
+    bank->cell_start = bank->groups + 2 * n;
+    bank->cell_size = bank->groups + 3 * n;
+    bank->cell_count = 0;
+    bank->cell_straight = -1;
     /* py: healthy = sorted(e for e in entries if e.failed_leg is None, key=v_d); the bank is
      * sorted stably by v_d already, so filtering keeps Python's order.  Same for each failed leg. */
     for (leg = 0; leg <= RBF_NUM_LEGS; leg++) {
@@ -25,6 +31,35 @@ int policy_prepare(RbfBank *bank, char *err, int err_size) {
     }
     if (bank->group_size[0] == 0) {
         snprintf(err, (size_t)err_size, "the bank holds no network for six working legs");
+        return -1;
+    }
+    /* py: cells = the six-legged entries by turn (each sorted by v_d: the bank's order, filtered);
+     * turns = sorted(cells).  First the distinct turns (== on the doubles, as the dict's keys) in
+     * ascending order, each by one network of that turn (held in cell_size for now); then each
+     * cell's networks. */
+    for (i = 0; i < bank->count; i++) {
+        const RbfNetwork *e = &bank->networks[i];
+        int p;
+        if (e->failed_leg) continue;
+        for (c = 0; c < bank->cell_count; c++)
+            if (bank->networks[bank->cell_size[c]].turn == e->turn) break;
+        if (c < bank->cell_count) continue;
+        for (p = bank->cell_count; p > 0 && bank->networks[bank->cell_size[p - 1]].turn > e->turn; p--)
+            bank->cell_size[p] = bank->cell_size[p - 1];
+        bank->cell_size[p] = i;
+        bank->cell_count++;
+    }
+    k = 0;
+    for (c = 0; c < bank->cell_count; c++) {
+        double turn = bank->networks[bank->cell_size[c]].turn;
+        bank->cell_start[c] = k;
+        for (i = 0; i < bank->count; i++)
+            if (!bank->networks[i].failed_leg && bank->networks[i].turn == turn) bank->cells[k++] = i;
+        bank->cell_size[c] = k - bank->cell_start[c];
+        if (turn == 0.0) bank->cell_straight = c;
+    }
+    if (bank->cell_straight < 0) {
+        snprintf(err, (size_t)err_size, "the bank holds no network for six working legs walking straight (turn 0)");
         return -1;
     }
     if (bank->policy == BANK_POLICY_LOOKAHEAD && !bank->lookahead_work) {
@@ -106,12 +141,16 @@ static int futile(const PolicyState *s, const int stance[RBF_NUM_LEGS]) {
     return !(ok[0] || ok[1] || ok[2]) || !(ok[3] || ok[4] || ok[5]);
 }
 
-/* py: _update_failure (R2), after a stable step with dx > 0 that followed command last_command. */
+/* py: _update_failure (R2), after a stable step with dx > 0 that followed command last_command
+ * at turn last_turn (at turn 1 the left stance legs do not move, at -1 the right ones: they tell
+ * nothing). */
 static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
-    int j;
+    int j, moved[2];
     s->suspect_count = 0; /* py: self._suspects = () */
+    moved[0] = s->last_turn < 1.0; /* (left, right) stance legs pushed */
+    moved[1] = s->last_turn > -1.0;
     for (j = 0; j < RBF_NUM_LEGS; j++) {
-        if (!s->last_command[j]) continue;
+        if (!s->last_command[j] || !moved[j >= 3]) continue;
         s->evidence[j] = x[j] >= 1.0 ? -1 : 1; /* seen failing / seen bearing load */
         if (x[j] >= 1.0) {
             if (s->failed_leg == 0) s->failed_leg = j + 1;
@@ -127,11 +166,63 @@ static int key_less(double da, double va, double db, double vb) {
     return va < vb;
 }
 
+/* A group of networks (py: a list of _Entry): network indices in v_d order. */
+typedef struct {
+    const int *g;
+    int size;
+} Group;
+
+static Group failure_group(const RbfBank *bank, int leg) {
+    Group r;
+    r.g = bank->groups + bank->group_start[leg];
+    r.size = bank->group_size[leg];
+    return r;
+}
+
+/* the fastest v_d of a group (py: group[-1].v_d) */
+static double group_top(const RbfBank *bank, Group grp) { return bank->networks[grp.g[grp.size - 1]].v_d; }
+
+/* py: speed_limit(v_straight, turn) (T2): v_straight / (1 + |turn|); turn 0 gives v_straight */
+static double speed_limit(double v_straight, double turn) { return v_straight / (1.0 + fabs(turn)); }
+
+/* py: min(a, b): a unless b < a */
+static double py_min(double a, double b) { return b < a ? b : a; }
+
+/* py: _cell(turn) = cells[nearest_turn(turns, turn)] (T1): min over the ascending turns by
+ * (abs(t - turn), abs(t), t), the first minimum. */
+static Group cell_for(const RbfBank *bank, double turn) {
+    Group r;
+    int c, best = 0;
+    for (c = 1; c < bank->cell_count; c++) {
+        double t = bank->networks[bank->cells[bank->cell_start[c]]].turn;
+        double b = bank->networks[bank->cells[bank->cell_start[best]]].turn;
+        double dt = fabs(t - turn), db = fabs(b - turn);
+        if (dt < db || (dt == db && (fabs(t) < fabs(b) || (fabs(t) == fabs(b) && t < b)))) best = c;
+    }
+    r.g = bank->cells + bank->cell_start[best];
+    r.size = bank->cell_size[best];
+    return r;
+}
+
+/* py: _group(v_d, turn): R2's group and the speed to walk at, T2's cap; *is_cell when it is T1's
+ * cell (py: group is cell). */
+static Group group_for(const RbfBank *bank, const PolicyState *s, double v_d, double turn, double *v, int *is_cell) {
+    if (s->failed_leg != 0 && bank->group_size[s->failed_leg] > 0) {
+        Group g = failure_group(bank, s->failed_leg);
+        *v = py_min(v_d, speed_limit(group_top(bank, g), turn));
+        *is_cell = 0;
+        return g;
+    }
+    *v = py_min(v_d, speed_limit(1.0, turn));
+    *is_cell = 1;
+    return cell_for(bank, turn);
+}
+
 /* py: _ranked: R1's pick first (slowest speed >= v - SPEED_EPS, else the fastest), then the rest
  * of the group sorted stably by (abs(v_d - v), v_d).  Appends to out, returns the new length. */
-static int ranked(const RbfBank *bank, int group, double v, int *out, int n) {
-    const int *g = bank->groups + bank->group_start[group];
-    int size = bank->group_size[group], first = g[size - 1], i, start = n;
+static int ranked(const RbfBank *bank, Group grp, double v, int *out, int n) {
+    const int *g = grp.g;
+    int size = grp.size, first = g[size - 1], i, start = n;
     for (i = 0; i < size; i++) {
         if (bank->networks[g[i]].v_d >= v - POLICY_SPEED_EPS) {
             first = g[i];
@@ -179,15 +270,19 @@ static int all_down(const int stance[RBF_NUM_LEGS]) {
 }
 
 /* py: _nearest */
-static void decide_nearest(const RbfBank *bank, double v_d, const double x[RBF_NUM_LEGS], PolicyDecision *d) {
-    const int *g = bank->groups + bank->group_start[0];
-    int best = g[0], i, out[RBF_NUM_LEGS];
+static void decide_nearest(const RbfBank *bank, double v_d, double turn, const double x[RBF_NUM_LEGS], PolicyDecision *d) {
+    Group cell;
+    const int *g;
+    int best, i, out[RBF_NUM_LEGS];
     if (v_d == 0.0) {
         set_decision(d, ALL_DOWN, 0, SOURCE_STAND, -1, 0, 0);
         return;
     }
-    /* py: min(healthy, key=(abs(e.v_d - v_d), e.v_d)): the first minimum */
-    for (i = 1; i < bank->group_size[0]; i++) {
+    cell = cell_for(bank, turn);
+    g = cell.g;
+    best = g[0];
+    /* py: min(self._cell(turn), key=(abs(e.v_d - v_d), e.v_d)): the first minimum */
+    for (i = 1; i < cell.size; i++) {
         const RbfNetwork *e = &bank->networks[g[i]], *b = &bank->networks[best];
         if (key_less(fabs(e->v_d - v_d), e->v_d, fabs(b->v_d - v_d), b->v_d)) best = g[i];
     }
@@ -253,7 +348,7 @@ static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaS
         LaState nxt;
         if (leg == s->pred_failed) continue; /* the belief the observation just contradicted */
         leg_ok_for(leg, ok);
-        st = la_model_step(&s->model_state, cmd, s->last_v_cmd, ok, &dx, &nxt);
+        st = la_model_step(&s->model_state, cmd, s->last_v_cmd, ok, s->last_turn, &dx, &nxt);
         if (st == stable && (!stable || la_state_shows(&nxt, x))) {
             /* py: fits.append((leg, nxt)) */
             if (nfits == 0) {
@@ -308,58 +403,59 @@ static int propose(void *ctx, const LaState *st) {
 
 typedef struct {
     const RbfBank *bank;
-    double v_d;
+    double v_d, turn;
 } TolerantCtx;
 
-/* py: _recoverable(state, v_d, vf, leg, ok): memoised (a pure cache) */
-static int recoverable(const RbfBank *bank, const LaState *state, double v_d, double vf, int leg, const int ok[RBF_NUM_LEGS]) {
-    int r = la_cache_get(bank->lookahead_work, state, v_d, vf, leg);
+/* py: _recoverable(state, v_d, vf, leg, ok, turn): memoised (a pure cache) */
+static int recoverable(const RbfBank *bank, const LaState *state, double v_d, double vf, int leg, const int ok[RBF_NUM_LEGS],
+                       double turn) {
+    int r = la_cache_get(bank->lookahead_work, state, v_d, vf, leg, turn);
     if (r < 0) {
         LaSearch search;
-        la_search_init(&search, la_work_memo(bank->lookahead_work, 2), v_d, vf, ok, NULL, NULL);
+        la_search_init(&search, la_work_memo(bank->lookahead_work, 2), v_d, vf, ok, NULL, NULL, turn);
         search.budget = POLICY_TOLERANCE_BUDGET;
         r = la_reaches(&search, state, LA_RECOVERY_DEPTH);
-        la_cache_set(bank->lookahead_work, state, v_d, vf, leg, r);
+        la_cache_set(bank->lookahead_work, state, v_d, vf, leg, turn, r);
     }
     return r;
 }
 
-/* py: _tolerant(st0, c, st, v_d) (R9): were any one leg to fail now, a good walk at that
+/* py: _tolerant(st0, c, st, v_d, turn) (R9): were any one leg to fail now, a good walk at that
  * failure's speed could still be reached. */
 static int tolerant(void *ctx, const LaState *st0, int c, const LaState *st) {
     const TolerantCtx *t = (const TolerantCtx *)ctx;
     const RbfBank *bank = t->bank;
-    double v_d = t->v_d;
+    double v_d = t->v_d, turn = t->turn;
     int leg;
     for (leg = 1; leg <= RBF_NUM_LEGS; leg++) { /* py: sorted(self.for_failure) */
-        int size = bank->group_size[leg], ok[RBF_NUM_LEGS];
-        double vf, dx;
+        int ok[RBF_NUM_LEGS];
+        double dx;
         LaState st_j;
-        if (size == 0) continue;
-        vf = bank->networks[bank->groups[bank->group_start[leg] + size - 1]].v_d;
-        if (v_d > vf) continue; /* that failure forces a slow-down anyway */
-        vf = v_d;
+        if (bank->group_size[leg] == 0) continue;
+        /* that failure forces a slow-down anyway: no speed to keep */
+        if (v_d > speed_limit(group_top(bank, failure_group(bank, leg)), turn)) continue;
         leg_ok_for(leg, ok);
-        if (!recoverable(bank, st, v_d, vf, leg, ok)) return 0;
-        (void)la_model_step(st0, c, v_d, ok, &dx, &st_j);
-        if (!la_same_state(&st_j, st) && !recoverable(bank, &st_j, v_d, vf, leg, ok)) return 0;
+        if (!recoverable(bank, st, v_d, v_d, leg, ok, turn)) return 0;
+        (void)la_model_step(st0, c, v_d, ok, turn, &dx, &st_j);
+        if (!la_same_state(&st_j, st) && !recoverable(bank, &st_j, v_d, v_d, leg, ok, turn)) return 0;
     }
     return 1;
 }
 
-/* py: _has_tolerant_step(st, v_d, v): from st some good step R9 accepts exists; memoised. */
-static int has_tolerant_step(const RbfBank *bank, const LaState *st, double v_d, double v) {
-    int r = la_cache_get(bank->lookahead_work, st, v_d, v, 0);
+/* py: _has_tolerant_step(st, v_d, v, turn): from st some good step R9 accepts exists; memoised. */
+static int has_tolerant_step(const RbfBank *bank, const LaState *st, double v_d, double v, double turn) {
+    int r = la_cache_get(bank->lookahead_work, st, v_d, v, 0, turn);
     if (r < 0) {
         LaSearch search;
         TolerantCtx t;
         int ok[RBF_NUM_LEGS], how;
         t.bank = bank;
         t.v_d = v_d;
+        t.turn = turn;
         leg_ok_for(0, ok);
-        la_search_init(&search, la_work_memo(bank->lookahead_work, 1), v_d, v, ok, NULL, NULL);
+        la_search_init(&search, la_work_memo(bank->lookahead_work, 1), v_d, v, ok, NULL, NULL, turn);
         r = la_walk_from_accept(&search, st, tolerant, &t, &how) >= 0;
-        la_cache_set(bank->lookahead_work, st, v_d, v, 0, r);
+        la_cache_set(bank->lookahead_work, st, v_d, v, 0, turn, r);
     }
     return r;
 }
@@ -367,43 +463,43 @@ static int has_tolerant_step(const RbfBank *bank, const LaState *st, double v_d,
 typedef struct {
     const RbfBank *bank;
     const PolicyState *s;
-    double v_d, v;
+    double v_d, v, turn;
 } AcceptCtx;
 
-/* py: accept = _tolerant(...) and _has_tolerant_step(st, v_d, v) */
+/* py: accept = _tolerant(st0, c, st, v, turn) and _has_tolerant_step(st, v, v, turn) (R9 at the
+ * speed walked, v: v_d at turn 0) */
 static int accept_tolerant(void *ctx, const LaState *st0, int c, const LaState *st) {
     const AcceptCtx *a = (const AcceptCtx *)ctx;
     TolerantCtx t;
     t.bank = a->bank;
-    t.v_d = a->v_d;
-    return tolerant(&t, st0, c, st) && has_tolerant_step(a->bank, st, a->v_d, a->v);
+    t.v_d = a->v;
+    t.turn = a->turn;
+    return tolerant(&t, st0, c, st) && has_tolerant_step(a->bank, st, a->v, a->v, a->turn);
 }
 
 /* py: accept after a fall with several explanations: recoverable were another one true */
 static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *st) {
     const AcceptCtx *a = (const AcceptCtx *)ctx;
     const RbfBank *bank = a->bank;
-    double v_d = a->v_d, v = a->v;
+    double v_d = a->v_d, v = a->v, turn = a->turn;
     int k;
     (void)st;
     for (k = 0; k < a->s->suspect_count; k++) {
-        int leg = a->s->suspects[k], size = bank->group_size[leg], ok_j[RBF_NUM_LEGS];
-        double vf = v_d, dx;
+        int leg = a->s->suspects[k], ok_j[RBF_NUM_LEGS];
+        double vf, dx;
         LaState nxt;
-        if (size > 0) {
-            double top = bank->networks[bank->groups[bank->group_start[leg] + size - 1]].v_d;
-            vf = top < v_d ? top : v_d; /* py: min(v_d, grp[-1].v_d) */
-        }
+        /* py: vf = min(v_d, speed_limit(grp[-1].v_d if grp else 1.0, turn)) */
+        vf = py_min(v_d, speed_limit(bank->group_size[leg] > 0 ? group_top(bank, failure_group(bank, leg)) : 1.0, turn));
         leg_ok_for(leg, ok_j);
         /* py: this step at the speed commanded now; then, that leg believed, at its speed */
-        (void)la_model_step(st0, c, v, ok_j, &dx, &nxt);
-        if (!recoverable(bank, &nxt, vf, vf, leg, ok_j)) return 0;
+        (void)la_model_step(st0, c, v, ok_j, turn, &dx, &nxt);
+        if (!recoverable(bank, &nxt, vf, vf, leg, ok_j, turn)) return 0;
     }
     return 1;
 }
 
-/* py: _look_ahead(v_d, v, group, candidates) */
-static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, int pick, const int *cand_rank,
+/* py: _look_ahead(v_d, v, group, candidates, turn) */
+static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, double turn, int pick, const int *cand_rank,
                        const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
     LaSearch search;
     ProposeCtx ctx;
@@ -412,20 +508,20 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     ctx.pick = &bank->networks[pick];
     ctx.failed_leg = failed;
     for (k = 0; k < RBF_NUM_LEGS; k++) ctx.ok[k] = ok[k];
-    la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v, v, ok, propose, &ctx); /* the plant walks at v */
+    /* the plant walks at v (v_cmd), turn (turn_cmd) */
+    la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v, v, ok, propose, &ctx, turn);
     cands = ncand <= 64 ? stack_cands : (int *)malloc(sizeof(int) * (size_t)ncand);
     if (!cands) ncand = 0; /* cannot happen with any real bank */
     for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
     {
-        /* py: accept (R9) when no failure is believed and v_d is within some failure's speed */
+        /* py: accept (R9) when no failure is believed and v is within some failure's speed at turn */
         AcceptCtx actx;
         int leg, any = 0, steady;
         double top = 0.0;
         for (leg = 1; leg <= RBF_NUM_LEGS; leg++) {
-            int size = bank->group_size[leg];
             double vf;
-            if (size == 0) continue;
-            vf = bank->networks[bank->groups[bank->group_start[leg] + size - 1]].v_d;
+            if (bank->group_size[leg] == 0) continue;
+            vf = speed_limit(group_top(bank, failure_group(bank, leg)), turn);
             if (!any || vf > top) top = vf; /* py: max() keeps the first of equals: same value */
             any = 1;
         }
@@ -433,9 +529,10 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         actx.s = s;
         actx.v_d = v_d;
         actx.v = v;
-        /* py: steady = self._last is None or v_d == self._last_v (R9 at a steady speed only) */
-        steady = !s->has_last || v_d == s->last_v;
-        if (failed == 0 && steady && any && v_d <= top)
+        actx.turn = turn;
+        /* py: steady = self._last is None or (v_d == self._last_v and turn == self._last_turn) */
+        steady = !s->has_last || (v_d == s->last_v && turn == s->last_turn);
+        if (failed == 0 && steady && any && v <= top)
             found = la_choose(&search, &s->model_state, cands, ncand, accept_tolerant, &actx, &how);
         else if (s->suspect_count > 0)
             found = la_choose(&search, &s->model_state, cands, ncand, accept_suspects, &actx, &how);
@@ -447,8 +544,9 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
          * start: try it (a fall tells the leg is still out, R2 explains it). */
         LaSearch probe;
         int all_ok[RBF_NUM_LEGS], phow, pc;
+        double vh = py_min(v_d, speed_limit(1.0, turn));
         leg_ok_for(0, all_ok);
-        la_search_init(&probe, la_work_memo(bank->lookahead_work, 0), v_d, v_d, all_ok, NULL, NULL);
+        la_search_init(&probe, la_work_memo(bank->lookahead_work, 0), vh, vh, all_ok, NULL, NULL, turn);
         pc = la_walk_from(&probe, &s->model_state, &phow);
         if (pc >= 0) {
             s->last_probe = s->decisions;
@@ -464,7 +562,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         for (k = 0; k < 64; k++) {
             double dx;
             LaState nxt;
-            if (la_model_step(&s->model_state, LA_COMMANDS[k], v_d, ok, &dx, &nxt)) {
+            if (la_model_step(&s->model_state, LA_COMMANDS[k], v_d, ok, turn, &dx, &nxt)) {
                 cmd = LA_COMMANDS[k];
                 break;
             }
@@ -485,10 +583,11 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
 }
 
 /* py: _adaptive (and its lookahead branches) */
-static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
-                            PolicyDecision *d) {
+static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, double turn, const double x[RBF_NUM_LEGS], int stable,
+                            double dx, PolicyDecision *d) {
     int lookahead = bank->policy == BANK_POLICY_LOOKAHEAD;
-    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, group, n = 0, i, nc = 0, explained = 0;
+    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, n = 0, i, nc = 0, explained = 0, is_cell;
+    Group group;
     int *ranked_nets, *cand_rank, *cand_net, *cand_cmd, *heap = NULL;
     int stack[4 * 64];
     LaState explained_state;
@@ -529,13 +628,8 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, con
         set_decision(d, unload, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
         return;
     }
-    /* py: group = for_failure.get(failed_leg, healthy); v capped at the group's fastest speed */
-    group = s->failed_leg != 0 && bank->group_size[s->failed_leg] > 0 ? s->failed_leg : 0;
-    v = v_d;
-    if (group != 0) {
-        double top = bank->networks[bank->groups[bank->group_start[group] + bank->group_size[group] - 1]].v_d;
-        v = top < v_d ? top : v_d; /* py: min(v_d, top) returns v_d unless top < v_d */
-    }
+    /* py: group, v = _group(v_d, turn): a failure's group or T1's cell, v capped (T2) */
+    group = group_for(bank, s, v_d, turn, &v, &is_cell);
     if (bank->count <= 64) {
         ranked_nets = stack;
     } else {
@@ -549,9 +643,9 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, con
     cand_rank = ranked_nets + (bank->count <= 64 ? 64 : bank->count);
     cand_net = cand_rank + (bank->count <= 64 ? 64 : bank->count);
     cand_cmd = cand_net + (bank->count <= 64 ? 64 : bank->count);
-    /* py: _candidates: R1's order (the group, then the six-legged ones), without R4-R6's */
+    /* py: _candidates: R1's order (the group, then T1's cell), without R4-R6's */
     n = ranked(bank, group, v, ranked_nets, 0);
-    if (group != 0) n = ranked(bank, 0, v, ranked_nets, n);
+    if (!is_cell) n = ranked(bank, cell_for(bank, turn), v, ranked_nets, n);
     for (i = 0; i < n; i++) {
         const RbfNetwork *e = &bank->networks[ranked_nets[i]];
         int stance[RBF_NUM_LEGS];
@@ -570,7 +664,7 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, con
         }
     }
     if (lookahead) { /* py: _look_ahead(v_d, v, group, candidates); pick = _ranked(group, v)[0] */
-        look_ahead(bank, s, v_d, v, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, d);
+        look_ahead(bank, s, v_d, v, turn, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, d);
         free(heap);
         return;
     }
@@ -583,29 +677,35 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, con
     set_decision(d, ALL_DOWN, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
 }
 
-void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
-                   PolicyDecision *d) {
+void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double turn, const double x[RBF_NUM_LEGS], int stable,
+                        double dx, PolicyDecision *d) {
     int j;
-    if (bank->policy == BANK_POLICY_NEAREST) decide_nearest(bank, v_d, x, d);
-    else decide_adaptive(bank, s, v_d, x, stable != 0, dx, d);
-    /* py: v_cmd = v_d for nearest and a probe, else _group(v_d)[1] (a failure's capped speed) */
-    d->v_cmd = v_d;
-    if (bank->policy != BANK_POLICY_NEAREST && d->source != SOURCE_PROBE && s->failed_leg != 0 && bank->group_size[s->failed_leg] > 0) {
-        double top = bank->networks[bank->groups[bank->group_start[s->failed_leg] + bank->group_size[s->failed_leg] - 1]].v_d;
-        d->v_cmd = top < v_d ? top : v_d;
+    if (bank->policy == BANK_POLICY_NEAREST) decide_nearest(bank, v_d, turn, x, d);
+    else decide_adaptive(bank, s, v_d, turn, x, stable != 0, dx, d);
+    /* py: v_cmd = v_d for nearest; min(v_d, speed_limit(1, turn)) for a probe (six legs' cap);
+     * else _group(v_d, turn)[1] (T2's cap of the group that decides); turn_cmd = turn (T3) */
+    if (bank->policy == BANK_POLICY_NEAREST) {
+        d->v_cmd = v_d;
+    } else if (d->source == SOURCE_PROBE) {
+        d->v_cmd = py_min(v_d, speed_limit(1.0, turn));
+    } else {
+        int is_cell;
+        (void)group_for(bank, s, v_d, turn, &d->v_cmd, &is_cell);
     }
+    d->turn_cmd = turn;
     if (bank->policy == BANK_POLICY_LOOKAHEAD) {
         /* py: predict the state this command leads to (R7) */
         int ok[RBF_NUM_LEGS];
         double pdx;
         int hypothesis = d->source == SOURCE_PROBE ? 0 : s->failed_leg;
         leg_ok_for(hypothesis, ok);
-        s->pred_stable = la_model_step(&s->model_state, to_mask(d->stance), d->v_cmd, ok, &pdx, &s->pred);
+        s->pred_stable = la_model_step(&s->model_state, to_mask(d->stance), d->v_cmd, ok, turn, &pdx, &s->pred);
         s->pred_failed = hypothesis;
         s->has_pred = 1;
         s->last_v = v_d;
         s->last_v_cmd = d->v_cmd;
     }
+    s->last_turn = turn;
     /* py: self._last = (x, d.stance); counts; _n += 1 */
     s->has_last = 1;
     for (j = 0; j < RBF_NUM_LEGS; j++) {
@@ -615,4 +715,9 @@ void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double
     s->counts[d->source]++;
     s->counts[SOURCE_ALTERNATIVE] += d->alternative;
     s->decisions++;
+}
+
+void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
+                   PolicyDecision *d) {
+    policy_decide_turn(bank, s, v_d, 0.0, x, stable, dx, d);
 }

@@ -2,6 +2,10 @@
  *
  * Three policies, named by the bank's "policy" key (bank_json.c reads it; absent = "nearest"):
  *   nearest   the network trained nearest to v_d decides (ties: the slower); v_d = 0 stands still.
+ * With a turn kappa (the controller's turn input) the six-legged networks are those trained at
+ * the turn nearest to kappa (T1), the speed is capped so that the faster side's stride can be held
+ * (T2, speed_limit), the plant is commanded the turn asked for (T3) and the look-ahead's model
+ * steps at it; kappa = 0 is every straight decision, operation for operation.
  *   adaptive  rules R1-R6 of policy.py: speed pick (R1), failed-leg inference from the inputs (R2),
  *             brace after a fall (R3), no known fall or standstill twice (R4), no output where
  *             nothing was learnt (R5), never a side without support (R6).
@@ -59,6 +63,7 @@ typedef struct {
     int pred_stable;
     double last_v;
     double last_v_cmd;                   /* _last_v_cmd: the speed that decision commanded (the plant walked at) */
+    double last_turn;                    /* _last_turn: the turn the last decision commanded (every policy) */
     int pred_failed;                     /* _pred_failed: the belief the prediction was made under, 0 = none */
     long long last_probe;                /* _last_probe: decision number of the last R10 probe */
     int evidence[RBF_NUM_LEGS];          /* _evidence: -1 last seen failing, 1 bearing load, 0 not seen */
@@ -73,18 +78,23 @@ typedef struct {
     int network;      /* index into bank->networks of the deciding network, -1 for none */
     int failed_leg;   /* believed failed leg when deciding, 0 = none */
     int alternative;  /* a network other than R1's pick decided */
-    double v_cmd;     /* the speed the plant is to walk this step at (py: Decision.v_cmd) */
+    double v_cmd;     /* the speed the plant is to walk this step at (py: Decision.v_cmd, T2's cap) */
+    double turn_cmd;  /* the turn the plant is to walk this step at (py: Decision.turn_cmd, T3) */
 } PolicyDecision;
 
-/* Check the bank can be played with its policy and group its networks (healthy, per failed leg),
- * as GaitPolicy.__init__ does; a lookahead bank also gets its search table (bank->lookahead_work,
+/* Check the bank can be played with its policy and group its networks (six legs by trained turn:
+ * T1's cells; per failed leg), as GaitPolicy.__init__ does (its refusal of a failed-leg network
+ * trained at a turn is bank_json.c's, which can print the turn as Python's repr); a lookahead bank also gets its search table (bank->lookahead_work,
  * freed by rbf_bank_free).  bank must already be sorted by v_d (stably).  0, or -1 with the
  * PolicyError text in err. */
 int policy_prepare(RbfBank *bank, char *err, int err_size);
 
 void policy_reset(PolicyState *s);
 
-/* GaitPolicy.decide(v_d, x, stable, dx). */
+/* GaitPolicy.decide(v_d, x, stable, dx, turn): turn in [-1, 1] (checked by the caller). */
+void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double turn, const double x[RBF_NUM_LEGS], int stable,
+                        double dx, PolicyDecision *d);
+/* policy_decide_turn with turn 0 (straight). */
 void policy_decide(const RbfBank *bank, PolicyState *s, double v_d, const double x[RBF_NUM_LEGS], int stable, double dx,
                    PolicyDecision *d);
 

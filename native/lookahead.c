@@ -42,7 +42,7 @@ typedef struct LaMemo LaWorkMemo;
 
 typedef struct {
     int used, leg, result;
-    double v_d, vf;
+    double v_d, vf, turn;
     LaState state;
 } LaCacheEntry;
 
@@ -153,52 +153,57 @@ static void memo_set(LaMemo *w, const LaState *s, int depth) {
 
 /* ---- R9's cache of recovery results (pure: cleared when half full) ------------------------- */
 
-static size_t cache_slot(LaWork *w, const LaState *st, double v_d, double vf, int leg) {
+static size_t cache_slot(LaWork *w, const LaState *st, double v_d, double vf, int leg, double turn) {
     uint64_t h = hash_state(st);
-    double a = v_d == 0.0 ? 0.0 : v_d, b = vf == 0.0 ? 0.0 : vf;
-    uint64_t ba, bb;
+    double a = v_d == 0.0 ? 0.0 : v_d, b = vf == 0.0 ? 0.0 : vf, t = turn == 0.0 ? 0.0 : turn;
+    uint64_t ba, bb, bt;
     size_t mask = LA_CACHE_CAP - 1, i;
     memcpy(&ba, &a, sizeof ba);
     memcpy(&bb, &b, sizeof bb);
+    memcpy(&bt, &t, sizeof bt);
     h = (h ^ ba) * 1099511628211ULL;
     h = (h ^ bb) * 1099511628211ULL;
+    h = (h ^ bt) * 1099511628211ULL;
     h = (h ^ (uint64_t)leg) * 1099511628211ULL;
     h ^= h >> 31;
     for (i = (size_t)h & mask;; i = (i + 1) & mask) {
         LaCacheEntry *e = &w->cache[i];
-        if (!e->used || (e->leg == leg && e->v_d == v_d && e->vf == vf && la_same_state(&e->state, st))) return i;
+        if (!e->used || (e->leg == leg && e->v_d == v_d && e->vf == vf && e->turn == turn && la_same_state(&e->state, st))) return i;
     }
 }
 
-int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg) {
-    LaCacheEntry *e = &w->cache[cache_slot(w, state, v_d, vf, leg)];
+int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg, double turn) {
+    LaCacheEntry *e = &w->cache[cache_slot(w, state, v_d, vf, leg, turn)];
     return e->used ? e->result : -1;
 }
 
-void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, int result) {
+void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, double turn, int result) {
     LaCacheEntry *e;
     if (w->cache_count * 2 >= LA_CACHE_CAP) {
         memset(w->cache, 0, LA_CACHE_CAP * sizeof(LaCacheEntry));
         w->cache_count = 0;
     }
-    e = &w->cache[cache_slot(w, state, v_d, vf, leg)];
+    e = &w->cache[cache_slot(w, state, v_d, vf, leg, turn)];
     if (!e->used) w->cache_count++;
     e->used = 1;
     e->leg = leg;
     e->v_d = v_d;
     e->vf = vf;
+    e->turn = turn;
     e->state = *state;
     e->result = result;
 }
 
 /* ---- the model (KinematicModel) ------------------------------------------------------------ */
 
-int la_model_step(const LaState *state, int command, double v_d, const int leg_ok[LA_NUM_LEGS], double *dx, LaState *next) {
+int la_model_step(const LaState *state, int command, double v_d, const int leg_ok[LA_NUM_LEGS], double turn, double *dx,
+                  LaState *next) {
     int cmd[LA_NUM_LEGS], j;
     double after[LA_NUM_LEGS];
     HexStepResult res;
     for (j = 0; j < LA_NUM_LEGS; j++) cmd[j] = command >> j & 1;
-    hex_transition(HIP_X, LA_MAX_LEGLIM, state->leglim, state->stance, leg_ok, cmd, v_d, &res, after);
+    /* py: self.transition(hip_x, max_leglim, leglim, stance, leg_ok, command, v_d, turn) */
+    hex_transition_turn(HIP_X, LA_MAX_LEGLIM, state->leglim, state->stance, leg_ok, cmd, v_d, turn, &res, after);
     if (!res.stable) {
         *dx = 0.0;
         if (next != state) *next = *state;
@@ -227,12 +232,15 @@ int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]) {
     return 1;
 }
 
-int la_horizon(double v) {
-    /* py: min(int(math.floor(1.0 / v)) + 2, MAX_HORIZON) (v > 0; see the report on 1.0 / v = inf).
-     * Without libm's floor: for an integer n, floor(q) < n exactly when q < n, and below that bound
-     * q >= 0 truncates to floor(q) (a negative q, impossible here, is rounded down by hand). */
-    double q = 1.0 / v;
+int la_horizon(double v, double turn) {
+    /* py: s = v * (1.0 - abs(turn)); MAX_HORIZON for s <= 0; else min(int(math.floor(1.0 / s)) + 2,
+     * MAX_HORIZON) (1.0 / s = inf included).  Without libm's floor: for an integer n, floor(q) < n
+     * exactly when q < n, and below that bound q >= 0 truncates to floor(q) (a negative q,
+     * impossible here, is rounded down by hand).  At turn 0, s = v * 1.0 = v exactly. */
+    double s = v * (1.0 - fabs(turn)), q;
     int f;
+    if (s <= 0.0) return LA_MAX_HORIZON;
+    q = 1.0 / s;
     if (!(q < (double)(LA_MAX_HORIZON - 2))) return LA_MAX_HORIZON;
     f = (int)q;
     if ((double)f > q) f -= 1;
@@ -241,10 +249,12 @@ int la_horizon(double v) {
 
 /* ---- the search (Search) ------------------------------------------------------------------- */
 
-void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx) {
+void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx,
+                    double turn) {
     int j;
     s->v_d = v_d;
     s->v = v;
+    s->turn = turn;
     for (j = 0; j < LA_NUM_LEGS; j++) s->leg_ok[j] = leg_ok[j] != 0;
     s->propose = propose;
     s->ctx = ctx;
@@ -263,15 +273,19 @@ void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int l
 /* py: Search._step */
 static int search_step(LaSearch *s, const LaState *state, int c, double *dx, LaState *next) {
     s->budget -= 1;
-    return la_model_step(state, c, s->v_d, s->leg_ok, dx, next);
+    return la_model_step(state, c, s->v_d, s->leg_ok, s->turn, dx, next);
 }
 
 /* py: Search.good_commands: fills out, returns the count. */
 static int good_commands(const LaSearch *s, const LaState *state, int out[64]) {
-    double need = s->v * s->m - LA_DX_TOLERANCE * s->m;
+    /* py: a_left, a_right = 1 - turn, 1 + turn; need_x = v * a_x * m - DX_TOLERANCE * a_x * m (left
+     * to right: at turn 0 both are the straight v * m - DX_TOLERANCE * m bit for bit) */
+    double a_left = 1.0 - s->turn, a_right = 1.0 + s->turn;
+    double need_left = s->v * a_left * s->m - LA_DX_TOLERANCE * a_left * s->m;
+    double need_right = s->v * a_right * s->m - LA_DX_TOLERANCE * a_right * s->m;
     double key[64];
     int able[LA_NUM_LEGS], n = 0, k, j;
-    for (j = 0; j < LA_NUM_LEGS; j++) able[j] = s->leg_ok[j] && state->leglim[j] >= need;
+    for (j = 0; j < LA_NUM_LEGS; j++) able[j] = s->leg_ok[j] && state->leglim[j] >= (j < 3 ? need_left : need_right);
     for (k = 0; k < 64; k++) {
         int c = LA_COMMANDS[k], bad = 0;
         for (j = 0; j < LA_NUM_LEGS; j++)
@@ -341,7 +355,7 @@ static int can_walk(LaSearch *s, const LaState *state, int n) {
 
 /* py: Search.walk_from: the command or -1; *how LA_NETWORK or LA_PLAN. */
 static int walk_from(LaSearch *s, const LaState *state, const int *cands, int ncand, LaAccept accept, void *actx, int *how) {
-    int h = la_horizon(s->v) - 1, tried[64], order[64], count, k;
+    int h = la_horizon(s->v, s->turn) - 1, tried[64], order[64], count, k;
     LaState nxt;
     memset(tried, 0, sizeof tried);
     for (k = 0; k < ncand; k++) {

@@ -1,10 +1,11 @@
 /* The look-ahead of the "lookahead" bank policy: the twin of gait_controller/lookahead.py.
  *
  * The controller steps a model of the plant before it commands: the plant's own transition
- * function (hexapod_plant.c, hex_transition: the native plant steps with the same code) with the
+ * function (hexapod_plant.c, hex_transition_turn at the decision's turn: the native plant steps with
+ * the same code) with the
  * geometry the bank was trained against (hip_spacing 12, max_leglim 10, KinematicModel's
  * defaults).  Search repeats lookahead.Search line by line: good_commands and its stable order,
- * can_walk with its failure memo (keyed by the exact state: == on the doubles, as a Python dict of
+ * good_commands' per-side travel (need_left, need_right), can_walk with its failure memo (keyed by the exact state: == on the doubles, as a Python dict of
  * float tuples) and the NODE_BUDGET model steps per decision (every model step counts, the
  * budget checks sit where the Python has them), walk_from, choose with its recovery,
  * _stable_moves and _reaches.  Commands are 6-bit masks (bit j = leg j + 1 down).
@@ -44,10 +45,10 @@ void la_work_free(LaWork *w);
 /* 0: the decision's search (and R10's probe), 1: R9's _has_tolerant_step search, 2: R9's
  * recovery searches (_recoverable), which never nest further */
 LaMemo *la_work_memo(LaWork *w, int which);
-/* R9 cache: 1/0 when (state, v_d, vf, leg) is known, -1 when not; leg 0 keys
- * _has_tolerant_step's ("step", state, v_d, v) with vf = v. */
-int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg);
-void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, int result);
+/* R9 cache: 1/0 when (state, v_d, vf, leg, turn) is known, -1 when not; leg 0 keys
+ * _has_tolerant_step's ("step", state, v_d, v, turn) with vf = v. */
+int la_cache_get(LaWork *w, const LaState *state, double v_d, double vf, int leg, double turn);
+void la_cache_set(LaWork *w, const LaState *state, double v_d, double vf, int leg, double turn, int result);
 
 /* The network's command at a state (a mask), or -1 (py: propose(state) is None). */
 typedef int (*LaPropose)(void *ctx, const LaState *state);
@@ -56,6 +57,7 @@ typedef int (*LaAccept)(void *ctx, const LaState *from, int command, const LaSta
 
 typedef struct {
     double v_d, v;
+    double turn; /* the turn the model steps at (py: Search.turn, the decision's turn_cmd) */
     int leg_ok[LA_NUM_LEGS];
     LaPropose propose; /* may be NULL */
     void *ctx;
@@ -67,9 +69,11 @@ typedef struct {
 /* lookahead.COMMANDS: most legs down first, then by the bit pattern. */
 extern const int LA_COMMANDS[64];
 
-/* py: KinematicModel.step(state, command, v_d, leg_ok): stable?; dx and next (after a fall the
- * state itself, dx 0.0).  next may alias state. */
-int la_model_step(const LaState *state, int command, double v_d, const int leg_ok[LA_NUM_LEGS], double *dx, LaState *next);
+/* py: KinematicModel.step(state, command, v_d, leg_ok, turn): stable?; dx and next (after a fall
+ * the state itself, dx 0.0).  next may alias state.  The model steps hex_transition_turn (turn 0:
+ * the straight step, operation for operation). */
+int la_model_step(const LaState *state, int command, double v_d, const int leg_ok[LA_NUM_LEGS], double turn, double *dx,
+                  LaState *next);
 
 /* py: KinematicModel.from_inputs(x, stance) */
 void la_from_inputs(const double x[LA_NUM_LEGS], const int stance[LA_NUM_LEGS], LaState *out);
@@ -77,8 +81,9 @@ void la_from_inputs(const double x[LA_NUM_LEGS], const int stance[LA_NUM_LEGS], 
 /* py: tuple(u / m for u in state[0]) == x */
 int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]);
 
-/* py: Search(model, v_d, v, leg_ok, propose): a fresh search (budget, empty memo). */
-void la_search_init(LaSearch *s, LaMemo *memo, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx);
+/* py: Search(model, v_d, v, leg_ok, propose, turn): a fresh search (budget, empty memo). */
+void la_search_init(LaSearch *s, LaMemo *memo, double v_d, double v, const int leg_ok[LA_NUM_LEGS], LaPropose propose, void *ctx,
+                    double turn);
 
 /* py: Search.choose(state, candidates, accept): the command (mask) and *how, or -1 (None);
  * accept may be NULL. */
@@ -96,7 +101,7 @@ int la_reaches(LaSearch *s, const LaState *state, int depth);
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);
 
-/* py: horizon(v) */
-int la_horizon(double v);
+/* py: horizon(v, turn) */
+int la_horizon(double v, double turn);
 
 #endif

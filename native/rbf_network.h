@@ -41,6 +41,7 @@ typedef struct {
     double *centres;         /* rule_count x 6, row-major */
     double *weights;         /* rule_count x 6, row-major: weights[i*6+j] = w_ij */
     int failed_leg;          /* "failed_leg" of the network file: trained with leg 1..6 failed; 0 = six legs */
+    double turn;             /* "turn" of the network file: the turn kappa it was trained at (absent: 0, straight) */
 } RbfNetwork;
 
 typedef enum { BANK_POLICY_NEAREST = 0, BANK_POLICY_ADAPTIVE = 1, BANK_POLICY_LOOKAHEAD = 2 } BankPolicy;
@@ -53,6 +54,12 @@ typedef struct {
      * six-legged networks first (group 0), then those for failed leg L (group L). */
     int *groups;
     int group_start[RBF_NUM_LEGS + 1], group_size[RBF_NUM_LEGS + 1];
+    /* T1's cells (py: GaitPolicy.cells): the six-legged networks by the turn they were trained at,
+     * cell c holding cells[cell_start[c] .. + cell_size[c]) in v_d order, cells in ascending turn
+     * (py: self.turns); cell_straight is the turn-0 one.  The three arrays point into the groups
+     * allocation (one free). */
+    int cell_count, cell_straight;
+    int *cells, *cell_start, *cell_size;
     /* lookahead policy: the search's failure-memo table (lookahead.h LaWork), one per instance
      * (the bank is loaded per instance), reused by every decision; NULL for the other policies. */
     struct LaWork *lookahead_work;
@@ -67,7 +74,7 @@ int rbf_output_active(const RbfNetwork *net, const double x[RBF_NUM_LEGS], int o
 
 
 /* Read a bank JSON file (format "hexgait.bank", as gait_controller/bank.py writes it), sorted by v_d, with
- * its policy and failed_leg fields, grouped for the policy (policy_prepare).  Returns 0 on success; otherwise fills err with the message the pythonfmu controller gives for the
+ * its policy and the networks' failed_leg and turn fields, grouped for the policy (policy_prepare).  Returns 0 on success; otherwise fills err with the message the pythonfmu controller gives for the
  * same fault (missing, unreadable, not JSON, not a valid bank, a policy it cannot
  * play, e.g. one the native code does not know), naming the file and the bad value. */
 int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, char *err, int err_size);
