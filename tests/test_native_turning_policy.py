@@ -1,0 +1,360 @@
+"""The native controller turns as the Python policy does (issue 13 point 4): native/gait_policy.c
+and native/lookahead.c against gait_controller/policy.py and lookahead.py, decision for decision,
+with a turn.
+
+The bank: the default (lookahead) bank of `hexgait build` (straight networks, networks for failed
+legs) plus six-legged networks trained at turns -0.5, 0.25 and 0.5 (training.train(..., turn=K),
+a few hundred steps each, converged or not: the policy plays whatever the bank holds), so that
+T1's choice of the nearest trained turn, T2's speed caps and the model stepping the turning plant
+all decide something.  The same networks with ``"policy": "adaptive"`` and, without the failed-leg
+networks, ``"nearest"``, give the other two policies.
+
+Compared at every gait boundary: strokes, rule_count, v_cmd and turn_cmd (bit for bit) and
+decided_by, over (v_d, kappa) profiles with changes of turn and of speed, kappa = +-1, turns
+between and beyond the trained ones, and a leg failing and repaired while turning; open loop on
+random inputs too.  HexapodWalk.fmu walks the native pair's turning walk (pose included), and
+the FMU state carries the turn of the last decision.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from pathlib import Path
+
+import pytest
+from test_native_policy import _knife_edge_inputs, _python_refusal, _random_inputs
+
+from gait_controller.bank import NetworkRecord, bank_from_dict
+from gait_controller.bankbuild_adapt import build_adaptive_bank
+from gait_controller.lookahead import KinematicModel
+from gait_controller.nativebuild import CONTROLLER, build_native, build_native_fmu
+from gait_controller.policy import DECIDED_BY, GaitPolicy
+from gait_controller.training import train
+from plant_models.hexapod import HexapodPlant, transition
+from scenarios.master import FmuCallError, FmuInstance
+
+LEGS = range(1, 7)
+TRAINED_TURNS = (-0.5, 0.25, 0.5)
+TURN_SPEEDS = (0.2, 0.4)
+TRAIN_STEPS = 300
+POLICIES = ("lookahead", "adaptive", "nearest")
+
+
+@pytest.fixture(scope="module")
+def banks(tmp_path_factory):
+    """Per policy: the bank file (the default bank plus the turning networks) and its records."""
+    from conftest_fmu import adaptive_bank_cache
+
+    d = tmp_path_factory.mktemp("turning_policy")
+    base = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
+    data = json.loads(Path(base.path).read_text(encoding="utf-8"))
+    params = bank_from_dict(data, "default bank")[0].params
+    turning = []
+    for k, kappa in enumerate(TRAINED_TURNS):
+        for v in TURN_SPEEDS:
+            r = train(v, k, params, max_steps=TRAIN_STEPS, turn=kappa)
+            turning.append(NetworkRecord(r.network, v, k, r.steps, r.converged, r.params, None, None, kappa).to_dict())
+    assert all(n["turn"] in TRAINED_TURNS for n in turning)
+    out = {"base_path": Path(base.path)}
+    for policy in POLICIES:
+        nets = data["networks"] + turning
+        if policy == "nearest":
+            nets = [n for n in nets if not n.get("failed_leg")]
+        path = d / f"bank-{policy}.json"
+        path.write_text(json.dumps({**data, "networks": nets, "policy": policy}), encoding="utf-8")
+        out[policy] = {"path": path, "records": sorted(bank_from_dict(json.loads(path.read_text()), str(path)), key=lambda r: r.v_d)}
+    return out
+
+
+def _policy(banks, name: str) -> GaitPolicy:
+    """The Python policy as the pythonfmu controller loads it (records sorted by v_d)."""
+    return GaitPolicy(banks[name]["records"], name, KinematicModel(transition) if name == "lookahead" else None)
+
+
+class _Driven(GaitPolicy):
+    """GaitPolicy that keeps its last command for the closed loop."""
+
+    def decide(self, *args, **kwargs):
+        d = super().decide(*args, **kwargs)
+        self.last = d
+        if not hasattr(self, "decisions"):
+            self.decisions = []
+        self.decisions.append((d.stance, d.rule_count, d.v_cmd, d.turn_cmd, d.source))
+        return d
+
+
+def _compare(fmu_path, policy: GaitPolicy, inputs) -> dict:
+    """Feed each (v_d, turn, x, stable, dx) to the native controller and to policy.decide: strokes,
+    rule_count, v_cmd, turn_cmd (bit for bit) and decided_by equal at every boundary.  Returns
+    tallies for the teeth."""
+    fmu = FmuInstance(fmu_path, "controller")
+    seen = {"boundaries": 0, "failed": 0, "capped": 0, "turns": set(), "cells": set(), "decisions": []}
+    try:
+        fmu.initialize({})
+        names = fmu.names("output")
+        for k, (v_d, turn, x, stable, dx) in enumerate(inputs):
+            fmu.set({"v_d": v_d, "turn": turn, **{f"leglim_{i}": v for i, v in zip(LEGS, x)}, "stable": stable, "dx": dx})
+            fmu.do_step(float(k), 1.0)
+            got = fmu.get(names)
+            d = policy.decide(v_d, x, stable, dx, turn)
+            where = f"boundary {k} (v_d {v_d!r}, turn {turn!r}): "
+            assert [got[f"p_{i}"] for i in LEGS] == list(d.stance), where + f"strokes differ ({d})"
+            assert got["rule_count"] == d.rule_count, where + f"rule_count differs ({d})"
+            assert got["v_cmd"].hex() == float(d.v_cmd).hex(), where + f"v_cmd differs ({d})"
+            assert got["turn_cmd"].hex() == float(d.turn_cmd).hex(), where + f"turn_cmd differs ({d})"
+            assert got["decided_by"] == DECIDED_BY[d.source], where + f"decided_by differs ({d})"
+            seen["boundaries"] += 1
+            seen["decisions"].append((d.stance, d.rule_count, d.v_cmd, d.turn_cmd, d.source))
+            seen["failed"] += d.failed_leg is not None
+            seen["capped"] += d.v_cmd < v_d
+            seen["turns"].add(turn)
+            if d.v_d_network is not None and d.failed_leg is None:
+                seen["cells"].add(policy._cell(turn)[0].turn)
+    finally:
+        fmu.close()
+    return seen
+
+
+# (v_d, kappa) profiles: per segment (gait steps, v_d, kappa, leg that cannot bear load or None).
+PROFILES = {
+    "turn-changes": [(30, 0.4, 0.0, None), (30, 0.4, 0.25, None), (30, 0.4, 0.5, None), (30, 0.4, -0.5, None),
+                     (20, 0.4, 0.0, None), (20, 0.4, -0.25, None)],
+    "turn-sweep": [(12, 0.3, k / 10, None) for k in range(-10, 11, 2)] + [(12, 0.3, 1.0, None), (12, 0.3, -1.0, None)],
+    "speed-changes-while-turning": [(25, v, -0.5, None) for v in (0.2, 0.4, 0.6, 0.9, 0.3)] + [(25, 0.9, 0.5, None)],
+    "leg-failure-while-turning": [(40, 0.33, 0.25, None), (60, 0.33, 0.25, 3), (20, 0.33, -0.5, 3), (40, 0.33, -0.5, None)],
+    "leg-failure-at-full-turn": [(20, 0.25, 1.0, None), (40, 0.25, 1.0, 5), (20, 0.25, -1.0, 5), (20, 0.25, -1.0, None)],
+}
+
+
+def _profile_inputs(policy: _Driven, profile, stats: dict):
+    """Boundaries of a walk on the Python plant (stepped at the policy's v_cmd and turn_cmd, the
+    wiring of DESIGN 4) through the profile's segments."""
+    plant = HexapodPlant()
+    stable, dx = True, 0.0
+    for steps, v_d, turn, leg in profile:
+        plant.leg_ok = [j + 1 != leg for j in range(6)]
+        for _ in range(steps):
+            yield v_d, turn, list(plant.leglim), stable, dx
+            res = plant.step(policy.last.stance, policy.last.v_cmd, policy.last.turn_cmd)
+            stable, dx = res.stable, res.dx
+            stats["falls"] += not stable
+    stats["heading"] = plant.pose[2]
+
+
+@pytest.mark.parametrize("policy_name", POLICIES)
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_native_equals_python_on_turning_profiles(banks, tmp_path, policy_name, profile):
+    path = build_native_fmu(CONTROLLER, tmp_path, banks[policy_name]["path"])
+    policy = _Driven(banks[policy_name]["records"], policy_name, KinematicModel(transition) if policy_name == "lookahead" else None)
+    stats = {"falls": 0}
+    seen = _compare(path, policy, _profile_inputs(policy, PROFILES[profile], stats))
+    assert seen["boundaries"] == sum(s for s, *_ in PROFILES[profile])
+    # Teeth: the walk turned (the plant's heading moved), and the turns asked for reached the
+    # networks: more than one trained turn's cell decided.
+    assert abs(stats["heading"]) > 0.1 or policy_name == "nearest", stats
+    assert len(seen["cells"]) > 1, seen["cells"]
+    if policy_name != "nearest" and "failure" in profile:
+        assert seen["failed"] > 0, seen  # R2 believed the failure
+    if policy_name != "nearest" and profile == "speed-changes-while-turning":
+        assert seen["capped"] > 0, seen  # T2: v_d 0.9 at kappa -0.5 is walked at 0.9 / 1.5 at most
+
+
+def _with_turns(rng: random.Random, inputs):
+    """Open-loop inputs with a turn: mostly held, now and then a new one (trained, between, +-1, 0)."""
+    turns = [0.0, -0.5, 0.25, 0.5, 1.0, -1.0, 0.1, -0.3, 0.375, 0.8, -0.9]
+    turn = 0.0
+    out = []
+    for v_d, x, stable, dx in inputs:
+        if rng.random() < 0.08:
+            turn = rng.choice(turns)
+        out.append((v_d, turn, x, stable, dx))
+    return out
+
+
+@pytest.mark.parametrize("policy_name", ["lookahead", "adaptive"])
+def test_native_equals_python_on_random_turning_inputs(banks, tmp_path, policy_name):
+    """Open loop: the knife-edge and random boundaries of tests/test_native_policy.py with turns
+    held and changed (falls, repeats, standstills, failures and repairs, v_d = 0)."""
+    path = build_native_fmu(CONTROLLER, tmp_path, banks[policy_name]["path"])
+    policy = _policy(banks, policy_name)
+    rng = random.Random(5)
+    inputs = _with_turns(rng, _knife_edge_inputs(random.Random(7), 250)) + _with_turns(rng, _random_inputs(random.Random(11), 250))
+    seen = _compare(path, policy, inputs)
+    c = policy.counts
+    assert len(seen["turns"]) >= 6 and len(seen["cells"]) >= 3, seen
+    assert c["network"] > 20 and c["brace"] > 5 and c["stand"] > 5, c
+    assert 10 < seen["failed"] < 490, seen
+    if policy_name == "lookahead":
+        assert c["plan"] + c["recover"] > 5, c
+
+
+def test_straight_walks_ignore_the_turning_networks(banks, tmp_path):
+    """kappa = 0 plays the straight cell only: with the turning networks in the bank a straight
+    walk (a leg failing and repaired) is decided exactly as with the default bank, native and
+    Python alike."""
+    straight = [(s, v, 0.0, leg) for s, v, _, leg in PROFILES["leg-failure-while-turning"]]
+    runs = []
+    for name, path in (("turning", banks["lookahead"]["path"]), ("default", banks["base_path"])):
+        records = sorted(bank_from_dict(json.loads(Path(path).read_text(encoding="utf-8")), name), key=lambda r: r.v_d)
+        policy = _Driven(records, "lookahead", KinematicModel(transition))
+        stats = {"falls": 0}
+        seen = _compare(build_native_fmu(CONTROLLER, tmp_path / name, path), policy, _profile_inputs(policy, straight, stats))
+        runs.append(seen["decisions"])
+    assert runs[0] == runs[1]
+    assert len({d[-1] for d in runs[0]}) > 1  # not only the networks decided (the failure)
+
+
+@pytest.mark.parametrize(
+    "change,text",
+    [
+        (lambda d: d["networks"][-1].update(failed_leg=2, turn=0.5),
+         "the bank holds a network for failed leg 2 trained at turn 0.5; the policy plays failed-leg networks trained straight (turn 0) only"),
+        (lambda d: d["networks"][0].__setitem__("turn", 1.5), "turn must be a number in [-1, 1], got 1.5"),
+        (lambda d: d["networks"][0].__setitem__("turn", -2), "turn must be a number in [-1, 1], got -2"),
+        (lambda d: d["networks"][0].__setitem__("turn", "left"), "turn must be a number in [-1, 1], got 'left'"),
+        (lambda d: d["networks"][0].__setitem__("turn", True), "turn must be a number in [-1, 1], got True"),
+        (lambda d: d["networks"][0].__setitem__("turn", None), "turn must be a number in [-1, 1], got None"),
+        (lambda d: [n.__setitem__("turn", 0.25) for n in d["networks"] if not n.get("failed_leg")],
+         "the bank holds no network for six working legs walking straight (turn 0)"),
+    ],
+    ids=["failed-leg-at-a-turn", "turn-too-big", "turn-int-too-small", "turn-a-string", "turn-a-bool", "turn-null", "no-straight-cell"],
+)
+def test_a_turning_bank_the_native_policy_cannot_play_is_refused_as_python_refuses_it(banks, tmp_path, change, text):
+    data = json.loads(banks["lookahead"]["path"].read_text(encoding="utf-8"))
+    change(data)
+    (tmp_path / "bank.json").write_text(json.dumps(data), encoding="utf-8")
+    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json"), "c") as fmu:
+        with pytest.raises(FmuCallError) as e:
+            fmu.initialize({}, {"v_d": 0.5})
+    msg = str(e.value)
+    assert e.value.status == 3 and "weights resource is corrupt: " in msg and text in msg, msg
+    assert _python_refusal(data) in msg, msg
+
+
+def test_a_bank_from_before_turning_still_loads(banks, tmp_path):
+    """No network has a turn key: the straight cell is the whole bank (test above: same walk)."""
+    data = json.loads(banks["base_path"].read_text(encoding="utf-8"))
+    assert not any("turn" in n for n in data["networks"])
+    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, banks["base_path"]), "c") as fmu:
+        fmu.initialize({}, {"v_d": 0.5, "turn": 0.5})
+        fmu.do_step(0.0, 1.0)
+        got = fmu.get(["turn_cmd", "v_cmd", "decided_by"])
+    # T2 caps six legs at 1 / 1.5 > 0.5 and T3 commands the turn asked for
+    assert got["turn_cmd"] == 0.5 and got["v_cmd"] == 0.5 and got["decided_by"] != DECIDED_BY["stand"], got
+
+
+# --- HexapodWalk.fmu and the FMU state ------------------------------------------------------
+
+WALK = PROFILES["turn-changes"][:4] + PROFILES["leg-failure-while-turning"]
+
+
+def _external(profile):
+    """Per gait step (k = 0, 1, ...): the outside world's inputs v_d, turn, leg_ok_i."""
+    for steps, v_d, turn, leg in profile:
+        for _ in range(steps):
+            yield {"v_d": v_d, "turn": turn, **{f"leg_ok_{i}": i != leg for i in LEGS}}
+
+
+@pytest.fixture(scope="module")
+def native_turning(banks, tmp_path_factory):
+    return build_native(tmp_path_factory.mktemp("turning_native"), banks["lookahead"]["path"])
+
+
+def _pair_walk(paths, profile) -> list[dict]:
+    """The native pair, Gauss-Seidel with the controller first at h = T (DESIGN 5), the wiring of
+    fmu_src/wiring.py; per gait step every output of both."""
+    from fmu_src.wiring import CONNECTIONS, CONTROLLER as C, PLANT as P
+
+    c, p = FmuInstance(paths["GaitController"], "controller"), FmuInstance(paths["HexapodPlant"], "plant")
+    out = []
+    try:
+        c.initialize({}, {"v_d": 0.0})
+        p.initialize({}, {})
+        c_out, p_out = c.names("output"), p.names("output")
+        plant = p.get(p_out)
+        for k, ext in enumerate(_external(profile)):
+            c.set({"v_d": ext["v_d"], "turn": ext["turn"], **{inp: plant[o] for s, o, d, inp in CONNECTIONS if d == C}})
+            c.do_step(float(k), 1.0)
+            ctl = c.get(c_out)
+            p.set({**{n: v for n, v in ext.items() if n.startswith("leg_ok_")}, **{inp: ctl[o] for s, o, d, inp in CONNECTIONS if d == P}})
+            p.do_step(float(k), 1.0)
+            plant = p.get(p_out)
+            out.append({**ctl, **plant})
+    finally:
+        c.close()
+        p.close()
+    return out
+
+
+def _hex(values: dict) -> dict:
+    return {n: v.hex() if isinstance(v, float) else v for n, v in values.items()}
+
+
+@pytest.mark.parametrize("h", [1.0, 0.5])
+def test_hexapod_walk_fmu_walks_the_native_pairs_turning_walk(native_turning, h):
+    want = _pair_walk(native_turning, WALK)
+    walk = FmuInstance(native_turning["HexapodWalk"], "walk")
+    got = []
+    try:
+        walk.initialize({}, {"v_d": 0.0})
+        names = walk.names("output")
+        spg = round(1.0 / h)
+        for k, ext in enumerate(_external(WALK)):
+            walk.set(ext)
+            for j in range(spg):
+                walk.do_step((k * spg + j) * h, h)
+            got.append(walk.get(names))
+    finally:
+        walk.close()
+    assert len(got) == len(want) == sum(s for s, *_ in WALK)
+    compared = [n for n in names if n in want[0]]
+    assert {"turn_cmd", "v_cmd", "heading", "world_x", "world_y", "decided_by", "p_1", "x"} <= set(compared), compared
+    for k, (a, b) in enumerate(zip(got, want), start=1):
+        assert _hex({n: a[n] for n in compared}) == _hex({n: b[n] for n in compared}), f"h = {h} T: gait step {k} differs"
+    # Teeth: it turned both ways (turn_cmd followed turn), and the leg failure made a fall.
+    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5}
+    assert abs(want[-1]["heading"]) > 0.1 and want[-1]["falls"] > 0, want[-1]
+
+
+def test_fmu_state_carries_the_turn_of_the_last_decision(banks, tmp_path):
+    """Saved while turning right after a change of turn (R9's steady test and R2 read the last
+    decision's turn), the controller's state restored, and deserialised into a fresh instance,
+    decides on as the uninterrupted controller does, and as the Python policy does."""
+    path = build_native_fmu(CONTROLLER, tmp_path, banks["lookahead"]["path"])
+    policy = _Driven(banks["lookahead"]["records"], "lookahead", KinematicModel(transition))
+    stats = {"falls": 0}
+    inputs = []
+    for v_d, turn, x, stable, dx in _profile_inputs(policy, PROFILES["leg-failure-while-turning"], stats):
+        inputs.append((v_d, turn, x, stable, dx))
+        policy.decide(v_d, x, stable, dx, turn)  # drives the plant of the profile
+    cut = 100  # 40 steps at 0.25, leg 3 lost for 60: the turn changes to -0.5 at the cut
+    names = ["p_1", "p_2", "p_3", "p_4", "p_5", "p_6", "rule_count", "v_cmd", "turn_cmd", "decided_by"]
+
+    def run(fmu, first, last):
+        out = []
+        for k in range(first, last):
+            v_d, turn, x, stable, dx = inputs[k]
+            fmu.set({"v_d": v_d, "turn": turn, **{f"leglim_{i}": v for i, v in zip(LEGS, x)}, "stable": stable, "dx": dx})
+            fmu.do_step(float(k), 1.0)
+            out.append(_hex(fmu.get(names)))
+        return out
+
+    a, b = FmuInstance(path, "a"), FmuInstance(path, "b")
+    try:
+        a.initialize({})
+        b.initialize({})
+        first = run(a, 0, cut)
+        state = a.get_state()
+        blob = a.serialize_state(state)
+        after = run(a, cut, len(inputs))
+        a.set_state(state)
+        assert run(a, cut, len(inputs)) == after
+        b.set_state(b.deserialize_state(blob))
+        assert run(b, cut, len(inputs)) == after
+    finally:
+        a.close()
+        b.close()
+    expected = [_hex({**{f"p_{i}": s for i, s in zip(LEGS, d[0])}, "rule_count": d[1], "v_cmd": d[2], "turn_cmd": d[3],
+                      "decided_by": DECIDED_BY[d[4]]}) for d in policy.decisions]
+    assert first + after == expected
