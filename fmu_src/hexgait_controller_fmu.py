@@ -12,8 +12,16 @@ to walk it at (v_cmd: v_d, or a failed leg's capped speed) and who decided (deci
 from the end of that doStep on and are held in every other doStep.  Before deciding it checks the
 handshake: a connected ``applied`` input (not -1) must be the decision number shown since boundary
 k-1 (and at boundary 0, no step yet), else the master delivered the command a macro step late and
-the step is refused naming the cause and the fix.  A non-zero ``turn`` is refused (turning is not
-implemented yet), and so is a ``hip_spacing``/``max_leglim`` other than the bank's geometry.
+the step is refused naming the cause and the fix.  A ``hip_spacing``/``max_leglim`` other than the
+bank's geometry is refused.
+
+Turning: ``turn`` = κ in [-1, 1] asks for differential strides (left stance legs push
+``v_d (1 - κ)``, right ones ``v_d (1 + κ)``).  The policy plays it (rules T1-T4 of
+``gait_controller/policy.py``: the bank's networks of the nearest trained turn propose, the
+look-ahead's model steps the turning plant) and commands the plant ``v_cmd`` and ``turn_cmd``:
+the speed is capped where the strides cannot be held (``v_d / (1 + |κ|)`` on six legs, the bank's
+``turn_limits`` with a leg lost), the turn only where no speed can hold it with a leg lost.  The
+online learner (``learning = true``) commands the turn it is given.
 
 - ``learning = false`` (default): the bank's policy (``gait_controller/policy.py``) picks the
   network that decides from v_d, leglim and the stable/dx of the last step: ``nearest`` (banks
@@ -68,7 +76,7 @@ DECIDED_BY_TEXT = (
 # The one variable table of this FMU: registration, checks, docstrings and docs/fmus.md are driven by it.
 CONTROLLER_TABLE: list[VarSpec] = (
     [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step as a fraction of max_leglim; 0 = stand still, all legs down", "1", 0.0, 1.0)]
-    + [VarSpec("turn", "Real", "input", 0.0, "desired turn kappa (left stance legs push v_d (1 - kappa), right ones v_d (1 + kappa)); > 0 turns left; only 0 until turning is implemented", "1", -1.0, 1.0)]
+    + [VarSpec("turn", "Real", "input", 0.0, "desired turn kappa (left stance legs push v_d (1 - kappa), right ones v_d (1 + kappa)); > 0 turns left, radius hip half-width / kappa at full strides", "1", -1.0, 1.0)]
     + [VarSpec(f"leglim_{i}", "Real", "input", 0.5, f"leg {i} remaining backward travel from the plant, normalised by max_leglim", "1", 0.0, 1.0) for i in LEGS]
     + [
         VarSpec("stable", "Boolean", "input", True, "the plant's last transition was stable (for the online-learning reward, Eq. 13)", "boolean"),
@@ -77,8 +85,8 @@ CONTROLLER_TABLE: list[VarSpec] = (
     ]
     + [VarSpec(f"p_{i}", "Boolean", "output", True, f"stroke of leg {i} in the next configuration: true = power stroke (stance), false = return stroke", "boolean") for i in LEGS]
     + [
-        VarSpec("v_cmd", "Real", "output", 0.0, "speed commanded to the plant (its v_d input): v_d, or less where the policy caps it (a failed leg's best walkable speed), fraction of max_leglim", "1", 0.0, 1.0),
-        VarSpec("turn_cmd", "Real", "output", 0.0, "turn commanded to the plant (its turn input); 0 until turning is implemented", "1", -1.0, 1.0),
+        VarSpec("v_cmd", "Real", "output", 0.0, "speed commanded to the plant (its v_d input): v_d, or less where the policy caps it (the fastest speed that holds the strides at this turn, a failed leg's best walkable speed), fraction of max_leglim", "1", 0.0, 1.0),
+        VarSpec("turn_cmd", "Real", "output", 0.0, "turn commanded to the plant (its turn input): turn, or nearer 0 where a failed leg cannot walk that turn at any speed", "1", -1.0, 1.0),
         VarSpec("rule_count", "Integer", "output", 0, "rules in the network that made the decision; 0 where no network decided (standing still, a brace, a step the look-ahead planned, a probe)", "count"),
         VarSpec("decided_by", "Integer", "output", DECIDED_BY["stand"], DECIDED_BY_TEXT, "1"),
         VarSpec("decisions", "Integer", "output", 0, "gait decisions made so far (the number of the command now shown; the plant's decision input)", "count"),
@@ -143,10 +151,11 @@ def load_bank_resource(resources: str | None):
     except ValueError as e:
         return None, f"weights resource {path} is corrupt: not valid JSON ({e})"
     try:
-        records = sorted(bank_from_dict(data, path), key=lambda r: r.v_d)
+        bank = bank_from_dict(data, path)
+        records = sorted(bank, key=lambda r: r.v_d)
         name = bank_policy(data, path)
         # The look-ahead's model of the plant is the plant module itself, packed with this FMU.
-        policy = GaitPolicy(records, name, KinematicModel(transition) if name == "lookahead" else None)
+        policy = GaitPolicy(records, name, KinematicModel(transition) if name == "lookahead" else None, bank.turn_limits)
     except (BankError, PolicyError) as e:
         return None, f"weights resource is corrupt: {e}"
     modes = {r.params.mode for r in records}
@@ -211,9 +220,6 @@ class GaitController(GuardedSlave, Fmi2Slave):
         core = self.core
         core.begin_step(t, h)
         starts, _ends, k = self.clock.begin(t, h)
-        turn = float(core.get("turn"))
-        if turn != 0.0:
-            raise Refusal(turn_refusal(turn))
         if starts:
             # DESIGN 5's handshake: at boundary k >= 1 the plant must report the decision shown
             # since boundary k-1; at boundary 0 it must not have stepped yet (a plant stepped
@@ -229,6 +235,7 @@ class GaitController(GuardedSlave, Fmi2Slave):
     def _decide(self, k: int) -> None:
         core = self.core
         v_d = float(core.get("v_d"))
+        turn = float(core.get("turn"))
         x = tuple(float(core.get(f"leglim_{i}")) for i in LEGS)
         if self.last_decision is not None:
             prev_vd, prev_stance = self.last_decision
@@ -236,20 +243,21 @@ class GaitController(GuardedSlave, Fmi2Slave):
             core.set_output("reward", r)
             if self.learner is not None and self.learner.has_pending_decision:
                 self.learner.reinforce(r)
+        turn_cmd = turn  # the online learner commands the turn it is given
         if v_d == 0.0 and self.learner is not None:
             stance, rules, v_cmd, source = STAND_STILL, self.learner.network.rule_count, 0.0, "stand"
         elif self.learner is not None:
             stance = self.learner.decide(x)
             rules, v_cmd, source = self.learner.network.rule_count, v_d, "network"
         else:
-            d = self.policy.decide(v_d, x, bool(core.get("stable")), float(core.get("dx")))
-            stance, rules, v_cmd, source = d.stance, d.rule_count, d.v_cmd, d.source
+            d = self.policy.decide(v_d, x, bool(core.get("stable")), float(core.get("dx")), turn)
+            stance, rules, v_cmd, turn_cmd, source = d.stance, d.rule_count, d.v_cmd, d.turn_cmd, d.source
         self.last_decision = (v_d, tuple(stance))
         for i, s in zip(LEGS, stance):
             core.set_output(f"p_{i}", bool(s))
         core.set_output("rule_count", rules)
         core.set_output("v_cmd", v_cmd)
-        core.set_output("turn_cmd", 0.0)
+        core.set_output("turn_cmd", turn_cmd)
         core.set_output("decided_by", DECIDED_BY[source])
         core.set_output("decisions", k + 1)
 

@@ -23,6 +23,10 @@ without them read as before):
   strides, left stance legs pushing ``v_d (1 - κ)``, right ones ``v_d (1 + κ)``); absent: 0, a
   straight gait.  Written only when non-zero, so a straight network's file is what it always was,
   and every file from before turning loads as κ = 0;
+- bank ``"turn_limits"``: ``[{"failed_leg": L, "turn": κ, "v_max": v}, ...]``, the fastest speed
+  at which the strides can be held (σ = 1) at turn κ with leg L failed, 0 where no speed can
+  (found by the exact search, :func:`gait_controller.optimal.best_walkable_speed`); the policy's
+  rule T2 (:mod:`gait_controller.policy`).  Absent: no table (the policy's formula then);
 - bank ``"policy"``: how the controller picks a network per step, ``"nearest"`` (the default
   when absent), ``"adaptive"`` or ``"lookahead"`` (see :mod:`gait_controller.policy`).
 """
@@ -147,7 +151,8 @@ def load_network(path: str | Path) -> NetworkRecord:
 BANK_POLICIES = ("nearest", "adaptive", "lookahead")
 
 
-def bank_to_dict(records: list[NetworkRecord], build: dict | None = None, policy: str | None = None) -> dict:
+def bank_to_dict(records: list[NetworkRecord], build: dict | None = None, policy: str | None = None,
+                 turn_limits=None) -> dict:
     d = {
         "format": BANK_FORMAT,
         "format_version": FORMAT_VERSION,
@@ -158,7 +163,37 @@ def bank_to_dict(records: list[NetworkRecord], build: dict | None = None, policy
         if policy not in BANK_POLICIES:
             raise BankError(f"unknown bank policy {policy!r} (known: {', '.join(BANK_POLICIES)})")
         d["policy"] = policy
+    if turn_limits:
+        d["turn_limits"] = [{"failed_leg": int(leg), "turn": float(k), "v_max": float(v)} for leg, k, v in sorted(turn_limits)]
     return d
+
+
+def turn_limits_from(d, where: str = "bank") -> tuple:
+    """The bank's ``turn_limits`` as sorted ``(failed_leg, turn, v_max)`` triples (() when absent)."""
+    raw = d.get("turn_limits") if isinstance(d, dict) else None
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise BankError(f"{where}: 'turn_limits' must be a list")
+    out = []
+    for i, e in enumerate(raw):
+        w = f"{where}: turn_limits[{i}]"
+        if not isinstance(e, dict):
+            raise BankError(f"{w}: expected a JSON object")
+        leg, k, v = e.get("failed_leg"), e.get("turn"), e.get("v_max")
+        if isinstance(leg, bool) or leg not in range(1, 7):
+            raise BankError(f"{w}: failed_leg must be a leg number 1..6, got {leg!r}")
+        for name, val in (("turn", k), ("v_max", v)):
+            if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val):
+                raise BankError(f"{w}: {name} must be a number, got {val!r}")
+        if not -1 <= k <= 1:
+            raise BankError(f"{w}: turn must lie in [-1, 1], got {k!r}")
+        if not 0 <= v <= 1:
+            raise BankError(f"{w}: v_max must lie in [0, 1], got {v!r}")
+        out.append((int(leg), float(k), float(v)))
+    if len({(leg, k) for leg, k, _ in out}) != len(out):
+        raise BankError(f"{where}: turn_limits names a (failed_leg, turn) twice")
+    return tuple(sorted(out))
 
 
 def bank_policy(d, where: str = "bank") -> str:
@@ -170,11 +205,13 @@ def bank_policy(d, where: str = "bank") -> str:
 
 
 class Bank(list):
-    """The networks of a bank file (a list of :class:`NetworkRecord`) and its ``policy`` name."""
+    """The networks of a bank file (a list of :class:`NetworkRecord`), its ``policy`` name and its
+    ``turn_limits`` (sorted ``(failed_leg, turn, v_max)`` triples; () when the file has none)."""
 
-    def __init__(self, records=(), policy: str = "nearest"):
+    def __init__(self, records=(), policy: str = "nearest", turn_limits=()):
         super().__init__(records)
         self.policy = policy
+        self.turn_limits = tuple(turn_limits)
 
 
 def bank_from_dict(d, where: str = "bank") -> Bank:
@@ -185,13 +222,15 @@ def bank_from_dict(d, where: str = "bank") -> Bank:
     nets = d.get("networks")
     if not isinstance(nets, list) or not nets:
         raise BankError(f"{where}: 'networks' must be a non-empty list")
-    return Bank([NetworkRecord.from_dict(n, f"{where}: networks[{i}]") for i, n in enumerate(nets)], bank_policy(d, where))
+    return Bank([NetworkRecord.from_dict(n, f"{where}: networks[{i}]") for i, n in enumerate(nets)], bank_policy(d, where),
+                turn_limits_from(d, where))
 
 
-def save_bank(records: list[NetworkRecord], path: str | Path, build: dict | None = None, policy: str | None = None) -> Path:
+def save_bank(records: list[NetworkRecord], path: str | Path, build: dict | None = None, policy: str | None = None,
+              turn_limits=None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(dumps(bank_to_dict(records, build, policy)), encoding="utf-8")
+    path.write_text(dumps(bank_to_dict(records, build, policy, turn_limits)), encoding="utf-8")
     return path
 
 

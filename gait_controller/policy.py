@@ -91,6 +91,45 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
     units, stance) while the inputs match it, and rebuilds it from the inputs when they do not.
     ``counts`` also tallies ``plan`` and ``recover`` (R8's search) and ``probe`` (R10) decisions.
 
+Turning (``turn`` = κ in [-1, 1], the plant's differential strides: left stance legs push
+``v (1 - κ)``, right ones ``v (1 + κ)``).  ``decide(..., turn=κ)``; every policy returns the speed
+and the turn the plant is to walk the step at (``Decision.v_cmd``, ``Decision.turn_cmd``, the
+controller's outputs).  κ = 0 is the straight walk: every rule below then reduces to the rules
+above operation for operation, so every straight decision is what it was before turning.
+
+    T1 *turn cell*: the six-legged networks are grouped by the turn they were trained at (bank
+       field ``turn``; a network without it is straight).  The cell of κ is the trained turn
+       nearest to κ (ties: the smaller |κ|, then the smaller κ; :func:`nearest_turn`); R1's speed
+       pick and its order run within that cell, the networks of other cells take no part.  The
+       straight cell (κ = 0) must exist.  Failed-leg networks are trained straight only (a bank
+       with a turning one is refused); with a leg believed failed R1 runs in that leg's networks,
+       then in the cell of κ_cmd (below).  The networks only propose: R7 vets every proposal on the
+       model stepped at (v_cmd, turn_cmd), and R8 plans where none passes.
+    T2 *caps*: the commanded strides (σ = 1) cannot be held at every (v_d, κ).  Six legs:
+       ``v_cmd = min(v_d, speed_limit(1, κ))`` with ``speed_limit(V, κ) = V / (1 + |κ|)`` (exact:
+       the faster side's stride ``v (1 + |κ|)`` cannot exceed a fresh leg's full travel, and the
+       tripod walks it), ``turn_cmd = κ``.  A leg believed failed (that has networks): with its
+       fastest network's speed V (its best walkable speed straight) :meth:`GaitPolicy._limit`
+       gives ``(v_max, κ_cmd)`` from the bank's ``turn_limits`` table (the exact search's fastest
+       speed with σ = 1 per leg and turn, :mod:`gait_controller.turn_limits`; between two table
+       turns the smaller of their speeds; without a table ``speed_limit(V, κ)``), and where no
+       speed can hold σ = 1 at κ with that leg lost, the turn is capped: κ_cmd is the nearest
+       table turn towards 0 (0 included: V) at which one can, walked at its speed.  Then
+       ``v_cmd = min(v_d, v_max)``, ``turn_cmd = κ_cmd``.  A probe (R10) walks six legs' cap.
+       The speed is capped rather than the turn wherever possible: the path's curvature (κ / w
+       per unit walked) does not depend on the speed, so a capped speed keeps the path a
+       path-follower asked for and only walks it slower.
+    T3 *commanded turn*: the look-ahead's model steps at turn_cmd (R7, R8, R10, the brace, the
+       prediction and R2's explanations of a surprise); R9 checks each failure at that leg's T2
+       speed and skips the legs whose failure forces a slower speed or a smaller turn; R9 and
+       R10 run at a steady (v_d, κ) asked for.  R2's evidence (a stance leg at full travel after a
+       furthering step did not bear load) is read only from the sides whose legs pushed: at
+       turn_cmd = 1 the left stance legs do not move, at -1 the right ones.
+    T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
+       ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
+       (:mod:`gait_controller.lookahead` has the per-side travel a good step needs and the
+       horizon at a turn).
+
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
 """
@@ -181,7 +220,7 @@ class GaitPolicy:
     ``dx`` the outcome of the step the previous decision produced (ignored at the first call).
     """
 
-    def __init__(self, records, name: str = "nearest", model: KinematicModel | None = None):
+    def __init__(self, records, name: str = "nearest", model: KinematicModel | None = None, turn_limits=None):
         if name not in POLICIES:
             raise PolicyError(f"unknown bank policy {name!r} (known: {', '.join(POLICIES)})")
         if name == "lookahead" and model is None:
@@ -210,6 +249,13 @@ class GaitPolicy:
                 self.for_failure.setdefault(e.failed_leg, []).append(e)
         for group in self.for_failure.values():
             group.sort(key=lambda e: e.v_d)
+        # T2's table: per failed leg the (turn, v_max) points of the bank's turn_limits (default:
+        # the bank's own, Bank.turn_limits), by turn; legs without points use the formula.
+        if turn_limits is None:
+            turn_limits = getattr(records, "turn_limits", ())
+        self.turn_limits: dict[int, tuple[tuple[float, float], ...]] = {}
+        for leg, k, v in sorted((int(a), float(b), float(c)) for a, b, c in turn_limits):
+            self.turn_limits[leg] = self.turn_limits.get(leg, ()) + ((k, v),)
         # Pure caches (not FMU state: recomputed the same).  They depend only on the networks,
         # the model and the bank's failure groups, fixed for the policy's life, so they outlive
         # reset(): a second run of the same policy finds its searches' results.
@@ -229,7 +275,8 @@ class GaitPolicy:
         self._pred_stable = True
         self._last_v = 0.0  # the v_d of the last decision (R9: a steady speed)
         self._last_v_cmd = 0.0  # and the speed it commanded (what the plant walked at)
-        self._last_turn = 0.0  # and the turn it commanded (T3: the turn asked for)
+        self._last_turn = 0.0  # the turn asked for at the last decision (R9: a steady turn)
+        self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
@@ -248,19 +295,20 @@ class GaitPolicy:
         # decides (with a leg believed failed, that failure's best walkable speed, R2); a probe
         # tries the walk at six legs' cap.  The turn is the one asked for (T3).
         if self.name == "nearest":
-            v_cmd = v_d
+            v_cmd, turn_cmd = v_d, turn
         elif d.source == "probe":
-            v_cmd = min(v_d, speed_limit(1.0, turn))
+            v_cmd, turn_cmd = min(v_d, speed_limit(1.0, turn)), turn
         else:
-            v_cmd = self._group(v_d, turn)[1]
-        d = replace(d, v_cmd=v_cmd, turn_cmd=turn)
+            _, v_cmd, turn_cmd = self._group(v_d, turn)
+        d = replace(d, v_cmd=v_cmd, turn_cmd=turn_cmd)
         if self.name == "lookahead":  # predict the state this command leads to (R7)
             hypothesis = None if d.source == "probe" else self.failed_leg
-            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn)
+            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn_cmd)
             self._pred_failed = hypothesis
             self._last_v = v_d
             self._last_v_cmd = v_cmd
         self._last_turn = turn
+        self._last_turn_cmd = turn_cmd
         self._last = (x, d.stance)
         self.counts[d.source] += 1
         self.counts["alternative"] += d.alternative
@@ -308,9 +356,9 @@ class GaitPolicy:
         unload = tuple(v > 0.0 for v in x)
         if stuck and self.name != "lookahead" and unload != ALL_DOWN and not self._known_bad((x, unload)):
             return Decision(unload, 0, "brace", None, self.failed_leg)
-        group, v, candidates = self._candidates(v_d, x, turn)
+        group, v, turn_cmd, candidates = self._candidates(v_d, x, turn)
         if self.name == "lookahead":
-            d = self._look_ahead(v_d, v, group, candidates, turn)
+            d = self._look_ahead(v_d, v, group, candidates, turn, turn_cmd)
             if d is not None:
                 return d
         else:
@@ -327,13 +375,47 @@ class GaitPolicy:
         return self.cells[nearest_turn(self.turns, turn)]
 
     def _group(self, v_d: float, turn: float = 0.0):
-        """R2's group of networks and the speed to walk at, T2's cap: with a leg believed failed
-        that has networks, those (trained straight) and ``min(v_d, speed_limit(their fastest v_d,
-        κ))``; else T1's cell and ``min(v_d, speed_limit(1, κ))`` (= v_d at κ = 0)."""
+        """(group, v, κ_cmd): R2's group of networks, and T2's speed and turn to walk at.  With a
+        leg believed failed that has networks: those (trained straight) and the leg's
+        :meth:`_limit` at ``turn``; else T1's cell of ``turn``, ``min(v_d, speed_limit(1, κ))``
+        (= v_d at κ = 0) and the turn asked for."""
         group = self.for_failure.get(self.failed_leg) if self.failed_leg is not None else None
         if group is not None:
-            return group, min(v_d, speed_limit(group[-1].v_d, turn))
-        return self._cell(turn), min(v_d, speed_limit(1.0, turn))
+            v_max, turn_cmd = self._limit(self.failed_leg, turn)
+            return group, min(v_d, v_max), turn_cmd
+        return self._cell(turn), min(v_d, speed_limit(1.0, turn)), turn
+
+    def _limit(self, leg: int, turn: float):
+        """T2 for failed ``leg`` (with failure networks) at ``turn``: ``(v_max, κ_cmd)``.
+
+        ``V`` = the leg's fastest failure network's v_d (its best walkable speed straight).  At
+        κ = 0: ``(V, 0)``.  Without table points for the leg: ``(speed_limit(V, κ), κ)``.  With
+        them: the points are ``(0, V)`` and the table's ``(κ_i, v_i)``; the limit at κ is the
+        point's v where κ is a point, ``min(v_a, v_b)`` of the neighbouring points where κ lies
+        between two, 0 beyond the outermost point.  If that limit is > 0 the answer is
+        ``(limit, κ)``; else the turn is capped: the point nearest κ on the way to 0 (the same
+        sign, smaller |κ|, 0 included) whose v is > 0, ``(v_i, κ_i)``.
+        """
+        v_straight = self.for_failure[leg][-1].v_d
+        if turn == 0.0:
+            return v_straight, turn
+        table = self.turn_limits.get(leg)
+        if not table:
+            return speed_limit(v_straight, turn), turn
+        points = sorted(((0.0, v_straight),) + tuple(p for p in table if p[0] != 0.0))
+        below = [p for p in points if p[0] <= turn]
+        above = [p for p in points if p[0] >= turn]
+        if not below or not above:
+            lim = 0.0
+        elif below[-1][0] == turn:
+            lim = below[-1][1]
+        else:
+            lim = min(below[-1][1], above[0][1])
+        if lim > 0.0:
+            return lim, turn
+        inward = [p for p in points if p[1] > 0.0 and (0.0 <= p[0] < turn if turn > 0.0 else turn < p[0] <= 0.0)]
+        k, v = min(inward, key=lambda p: abs(p[0] - turn))
+        return v, k
 
     def _network_stance(self, e: _Entry, x):
         """The network's command for x, or None where no rule covers x (R5)."""
@@ -358,9 +440,10 @@ class GaitPolicy:
         return tuple(s or j + 1 == self.failed_leg for j, s in enumerate(stance))
 
     def _candidates(self, v_d: float, x, turn: float = 0.0):
-        """(group, v, [(rank, entry, command)]): the networks' commands in R1's order, without
-        those R4-R6 rule out (a failure group's, then T1's cell's)."""
-        group, v = self._group(v_d, turn)
+        """(group, v, κ_cmd, [(rank, entry, command)]): T2's speed and turn, and the networks'
+        commands in R1's order, without those R4-R6 rule out (a failure group's, then the cell of
+        κ_cmd's, T1)."""
+        group, v, turn = self._group(v_d, turn)
         ranked = self._ranked(group, v)
         cell = self._cell(turn)
         if group is not cell:
@@ -372,7 +455,7 @@ class GaitPolicy:
                 continue  # R5: no rule covers x; the all-legs-up output is no learnt decision
             if not self._known_bad((x, stance)) and not self._futile(x, stance):
                 out.append((i, e, stance))
-        return group, v, out
+        return group, v, turn, out
 
     # -- lookahead (R7, R8; gait_controller.lookahead) ------------------------------------------
     def _leg_ok(self, failed: int | None = -1):
@@ -401,7 +484,7 @@ class GaitPolicy:
         for leg in order:
             if leg == self._pred_failed:
                 continue  # the belief the observation just contradicted
-            st, _, nxt = self.model.step(self._state, cmd, self._last_v_cmd, self._leg_ok(leg), self._last_turn)
+            st, _, nxt = self.model.step(self._state, cmd, self._last_v_cmd, self._leg_ok(leg), self._last_turn_cmd)
             if st == stable and (not stable or self._shows(nxt, x)):
                 fits.append((leg, nxt))
         if not fits:
@@ -432,9 +515,10 @@ class GaitPolicy:
         stance = tuple(ok[j] and (x[j] < 1.0 or bool(base[j])) for j in range(NUM_LEGS))
         return self.model.from_inputs(x, stance)
 
-    def _look_ahead(self, v_d: float, v: float, group, candidates, turn: float = 0.0):
-        """R7 vet the networks' commands on the model, R8 plan where none is good (at the turn
-        asked for: the model steps at it)."""
+    def _look_ahead(self, v_d: float, v: float, group, candidates, turn: float = 0.0, turn_cmd: float | None = None):
+        """R7 vet the networks' commands on the model, R8 plan where none is good; the model steps
+        at T2's ``v`` and ``turn_cmd`` (``turn``, the turn asked for, unless T2 capped it)."""
+        turn_cmd = turn if turn_cmd is None else turn_cmd
         state = self._state
         ok = self._leg_ok()
         pick = self._ranked(group, v)[0]
@@ -447,12 +531,12 @@ class GaitPolicy:
                 return None
             return tuple(s and ok[j] for j, s in enumerate(stance))
 
-        search = Search(self.model, v, v, ok, propose, turn)  # the plant walks at v (v_cmd), turn (turn_cmd)
+        search = Search(self.model, v, v, ok, propose, turn_cmd)  # the plant walks at v (v_cmd), turn_cmd
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
         # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
         steady = self._last is None or (v_d == self._last_v and turn == self._last_turn)
-        if failed is None and steady and self.for_failure and v <= max(speed_limit(g[-1].v_d, turn) for g in self.for_failure.values()):
+        if failed is None and steady and self.for_failure and v <= max(self._limit(leg, turn)[0] for leg in self.for_failure):
             def accept(st0, c, st):
                 return self._tolerant(st0, c, st, v, turn) and self._has_tolerant_step(st, v, v, turn)
         elif self._suspects:
@@ -460,11 +544,12 @@ class GaitPolicy:
             # which the robot could still recover were another one true.
             def accept(st0, c, st):
                 for leg in self._suspects:
-                    grp = self.for_failure.get(leg)
-                    vf = min(v_d, speed_limit(grp[-1].v_d if grp else 1.0, turn))
+                    vl, kl = self._limit(leg, turn) if leg in self.for_failure else (speed_limit(1.0, turn), turn)
+                    vf = min(v_d, vl)
                     ok_j = self._leg_ok(leg)
-                    # this step at the speed commanded now; then, that leg believed, at its speed
-                    if not self._recoverable(self.model.step(st0, c, v, ok_j, turn)[2], vf, vf, leg, ok_j, turn):
+                    # this step at the speed and turn commanded now; then, that leg believed, at its
+                    # speed and turn (T2)
+                    if not self._recoverable(self.model.step(st0, c, v, ok_j, turn_cmd)[2], vf, vf, leg, ok_j, kl):
                         return False
                 return True
         found = search.choose(state, cands, accept)
@@ -478,7 +563,7 @@ class GaitPolicy:
                     self._last_probe = self._n
                     return Decision(probe[0], 0, "probe", None, failed)
             # Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted).
-            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok, turn)[0]), ALL_DOWN)
+            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok, turn_cmd)[0]), ALL_DOWN)
             return Decision(self._reveal(cmd), 0, "brace", None, failed)
         cmd, how = found
         cmd = self._reveal(cmd)
@@ -492,8 +577,9 @@ class GaitPolicy:
         (during this step, or right after it), a good walk at that failure's speed could still be
         reached from where the robot would be.  A pure function of its arguments; memoised."""
         for leg in sorted(self.for_failure):
-            if v_d > speed_limit(self.for_failure[leg][-1].v_d, turn):
-                continue  # that failure forces a slow-down anyway: no speed to keep
+            lim, k = self._limit(leg, turn)
+            if v_d > lim or k != turn:
+                continue  # that failure forces a slow-down (or a smaller turn) anyway: nothing to keep
             ok = self._leg_ok(leg)
             if not self._recoverable(st, v_d, v_d, leg, ok, turn):
                 return False
@@ -535,7 +621,7 @@ class GaitPolicy:
         turn of the last decision; at κ = 1 the left stance legs do not move, at κ = -1 the right
         ones, so those tell nothing)."""
         self._suspects = ()
-        moved = (self._last_turn < 1.0, self._last_turn > -1.0)  # (left, right) stance legs pushed
+        moved = (self._last_turn_cmd < 1.0, self._last_turn_cmd > -1.0)  # (left, right) stance legs pushed
         for j in range(NUM_LEGS):
             if not last_cmd[j] or not moved[j >= 3]:
                 continue
@@ -562,6 +648,7 @@ class GaitPolicy:
             "fell": [{"x": list(fx), "command": list(fc), "at": n} for (fx, fc), n in self._fell.items()],
             "decisions": self._n,
             "turn": self._last_turn,
+            "turn_cmd": self._last_turn_cmd,
             "model": None if self._state is None else {
                 "state": _state_json(self._state),
                 "predicted": None if self._pred is None else _state_json(self._pred),
@@ -584,6 +671,7 @@ class GaitPolicy:
         self._fell = {(tuple(float(v) for v in f["x"]), tuple(bool(v) for v in f["command"])): int(f["at"]) for f in state["fell"]}
         self._n = int(state["decisions"])
         self._last_turn = float(state.get("turn", 0.0))  # states from before turning walked straight
+        self._last_turn_cmd = float(state.get("turn_cmd", 0.0))
         model = state.get("model")
         self._state = None if model is None else _state_from_json(model["state"])
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])

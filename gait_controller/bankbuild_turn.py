@@ -1,0 +1,182 @@
+"""The turning networks of the bank ``hexgait build`` makes: one network per cell of a (v_d, κ) grid.
+
+The straight bank (:mod:`gait_controller.bankbuild`, κ = 0) stays as it is.  For every turn κ > 0
+of :data:`TURNS` and every speed of :data:`SPEEDS` at which the commanded strides can be held
+(``v_d <= 1 / (1 + κ)``, the faster side's stride at most a fresh leg's travel) the paper's learner
+(the same core and constants, networks per κ: the network's input is the six leg positions as
+straight, :func:`gait_controller.training.train` with ``turn``) learns a gait on the turning plant.
+A seed *succeeds* as in the straight bank: training converges (50 good steps in a row, good =
+stable with σ = 1) and the frozen network, played from the plant's start state at (v_d, κ), ends
+with 50 good steps of 200.  Seeds are tried from ``base_seed`` on, up to ``max_tries``; a cell no
+seed succeeds in is left out and named in the build record (the policy then proposes with the
+cell's other networks and its look-ahead plans, rule T1).
+
+κ < 0 is the mirror image of κ > 0 (left and right swapped, leg i <-> 7 - i: an exact symmetry of
+the turning plant), so those networks are the mirrored ones, not trained.
+
+Training runs in Python (the C fast path walks straight only), about 1.2 ms per step.  The result
+is cached as ``<cache_dir>/turn-<key>.json``, the key hashing the config, the learner constants
+and the source of the learner, the plant and this module; every rebuild with the same key reads
+it.  Everything is seeded: rebuilding gives the same weights bit for bit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from .bank import NetworkRecord, load_bank, save_bank
+from .modes import params_for
+from .network import NUM_LEGS, RBFNetwork
+from .training import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
+
+TURNS: tuple[float, ...] = (0.25, 0.5, 1.0)  # trained; -0.25, -0.5, -1 are their mirror images
+SPEEDS: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+MAX_TRIES = 6
+REPLAY_STEPS = 200
+MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
+
+_FINGERPRINT_FILES = (
+    "gait_controller/rng.py",
+    "gait_controller/network.py",
+    "gait_controller/reward.py",
+    "gait_controller/learner.py",
+    "gait_controller/training.py",
+    "plant_models/hexapod.py",
+    "gait_controller/bankbuild_turn.py",
+)
+
+
+class TurnBuildError(ValueError):
+    """A turning grid that cannot be trained (a turn outside (0, 1], a speed outside (0, 1])."""
+
+
+def cell_speeds(turn: float, speeds=SPEEDS) -> tuple[float, ...]:
+    """The speeds of the grid at which σ = 1 can be held at ``turn``: ``v (1 + |κ|) <= 1``."""
+    return tuple(v for v in speeds if v * (1.0 + abs(turn)) <= 1.0 + 1e-12)
+
+
+@dataclass(frozen=True)
+class TurnConfig:
+    turns: tuple[float, ...] = TURNS
+    speeds: tuple[float, ...] = SPEEDS
+    mode: str = "paper"
+    base_seed: int = 0
+    max_tries: int = MAX_TRIES
+    max_steps: int = MAX_STEPS
+
+    def __post_init__(self):
+        bad = [k for k in self.turns if not 0.0 < k <= 1.0]
+        if bad:
+            raise TurnBuildError(f"trained turns must lie in (0, 1] (their mirror images give the negative ones); got {bad}")
+        bad = [v for v in self.speeds if not 0.0 < v <= 1.0]
+        if bad:
+            raise TurnBuildError(f"speeds must lie in (0, 1]; got {bad}")
+        params_for(self.mode)  # unknown mode -> ValueError naming the known ones
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["turns"], d["speeds"] = list(self.turns), list(self.speeds)
+        return d
+
+    def key(self) -> str:
+        root = Path(__file__).resolve().parent.parent
+        h = hashlib.sha256()
+        h.update(json.dumps({"config": self.to_dict(), "params": params_for(self.mode).to_dict()}, sort_keys=True).encode())
+        for rel in _FINGERPRINT_FILES:
+            h.update(rel.encode())
+            h.update((root / rel).read_bytes())
+        return h.hexdigest()[:16]
+
+
+def mirror_network(net: RBFNetwork) -> RBFNetwork:
+    """The network for the mirrored robot: leg i's input and output become leg 7 - i's."""
+    return RBFNetwork([[c[MIRROR[j]] for j in range(NUM_LEGS)] for c in net.centres],
+                      [[w[MIRROR[j]] for j in range(NUM_LEGS)] for w in net.weights], net.activation_floor)
+
+
+def good_tail_from_start(network: RBFNetwork, v_d: float, turn: float, steps: int = REPLAY_STEPS) -> int:
+    """Play the frozen network from the plant's start state at (v_d, turn): the final run of good steps."""
+    from plant_models import HexapodPlant
+
+    plant = HexapodPlant()
+    run = 0
+    for _ in range(steps):
+        res = plant.step(network.output(plant.leglim), v_d, turn)
+        run = run + 1 if good_step(res.stable, res.dx, v_d) else 0
+    return run
+
+
+def train_cell(v_d: float, turn: float, config: TurnConfig) -> tuple[NetworkRecord | None, dict]:
+    """The first succeeding seed at (v_d, turn) as a record (None: none of max_tries), and why each
+    seed before it failed."""
+    params = params_for(config.mode)
+    why: dict[str, str] = {}
+    for seed in range(config.base_seed, config.base_seed + config.max_tries):
+        res = train(v_d, seed, params, max_steps=config.max_steps, turn=turn)
+        if not res.converged:
+            why[str(seed)] = f"not converged in {res.steps} steps"
+            continue
+        tail = good_tail_from_start(res.network, v_d, turn)
+        if tail < CONVERGENCE_WINDOW:
+            why[str(seed)] = f"converged in {res.steps} steps but does not walk from the start state"
+            continue
+        failed = [int(s) for s in why]
+        extra = {"seeds_tried": failed + [seed], "failed_seeds": failed, "failures": why,
+                 "replay": {"steps": REPLAY_STEPS, "good_tail": tail}}
+        return NetworkRecord(res.network, v_d, seed, res.steps, True, params, extra, None, turn), why
+    return None, why
+
+
+def train_turning(config: TurnConfig, progress: bool = True) -> tuple[list[NetworkRecord], list[dict]]:
+    """(records for every trained cell and its mirror image, the cells left out)."""
+    cells = [(k, v) for k in config.turns for v in cell_speeds(k, config.speeds)]
+    if progress:
+        print(f"hexgait: turning networks: one learnt per (v_d, turn) cell ({len(cells)} cells at turns "
+              f"{', '.join(f'{k:g}' for k in config.turns)}, in Python; the negative turns get their mirror images)",
+              file=sys.stderr, flush=True)
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(cells), desc="turning networks", unit="cell", file=sys.stderr)
+        except ImportError:
+            bar = None
+    records, missing = [], []
+    try:
+        for k, v in cells:
+            rec, why = train_cell(v, k, config)
+            if rec is None:
+                missing.append({"v_d": v, "turn": k, "failures": why})
+            else:
+                twin = NetworkRecord(mirror_network(rec.network), v, rec.seed, rec.steps, True, rec.params,
+                                     dict(rec.extra, mirror_of_turn=k), None, -k)
+                records += [rec, twin]
+            if bar is not None:
+                bar.set_postfix_str(f"v_d={v:g} turn {k:g}" + ("" if rec is None else f" seed {rec.seed}"))
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return records, missing
+
+
+def build_turning(config: TurnConfig, cache_dir: str | Path, force: bool = False,
+                  progress: bool = True) -> tuple[list[NetworkRecord], list[dict], bool]:
+    """(records, cells left out, reused): from ``<cache_dir>/turn-<key>.json`` if present, else trained."""
+    path = Path(cache_dir) / f"turn-{config.key()}.json"
+    if path.is_file() and not force:
+        bank = load_bank(path)
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return list(bank), list(data.get("build", {}).get("missing", [])), True
+    records, missing = train_turning(config, progress)
+    if not records:
+        raise TurnBuildError("no turning network could be trained (every cell of the grid failed)")
+    tmp = path.with_suffix(".json.partial")
+    save_bank(records, tmp, build={"config": config.to_dict(), "key": config.key(), "missing": missing})
+    tmp.replace(path)
+    return records, missing, False
