@@ -76,7 +76,7 @@ DECIDED_BY_TEXT = (
 # The one variable table of this FMU: registration, checks, docstrings and docs/fmus.md are driven by it.
 CONTROLLER_TABLE: list[VarSpec] = (
     [VarSpec("v_d", "Real", "input", 0.0, "desired furthering per gait step as a fraction of max_leglim; 0 = stand still, all legs down", "1", 0.0, 1.0)]
-    + [VarSpec("turn", "Real", "input", 0.0, "desired turn kappa (left stance legs push v_d (1 - kappa), right ones v_d (1 + kappa)); > 0 turns left, radius hip half-width / kappa at full strides", "1", -1.0, 1.0)]
+    + [VarSpec("turn", "Real", "input", 0.0, "desired turn kappa (left stance legs push v_d (1 - kappa), right ones v_d (1 + kappa)); > 0 turns left (a circle of radius 6 / kappa length units at full strides)", "1", -1.0, 1.0)]
     + [VarSpec(f"leglim_{i}", "Real", "input", 0.5, f"leg {i} remaining backward travel from the plant, normalised by max_leglim", "1", 0.0, 1.0) for i in LEGS]
     + [
         VarSpec("stable", "Boolean", "input", True, "the plant's last transition was stable (for the online-learning reward, Eq. 13)", "boolean"),

@@ -26,6 +26,12 @@ Eq. 10-13, the same constants):
    instants of its gait; fewest falls, then most good steps, wins.  The scenarios
    ``leg-failure-<L>`` use the same speed and fail the leg at one such instant (step 101).
 
+5. *Turning networks* (:mod:`gait_controller.bankbuild_turn`): one six-legged network per cell of
+   a (v_d, κ) grid, κ in ±0.25, ±0.5, ±1 (the negative ones mirror images), cached on their own
+   under ``<cache_dir>/turn/``; and the table of how fast each failed leg can turn
+   (:mod:`gait_controller.turn_limits`) as the bank's ``turn_limits``.  The straight networks
+   above are untouched by them.
+
 Tried and left out: the same adaptation for the six-legged networks, from the steady states of
 the neighbouring speeds' gaits ("transition training").  The paper's update adds N(0, 0.01) noise
 to every weight at every step, and the hundreds of thousands of continued steps it took (210 s
@@ -56,6 +62,7 @@ from plant_models import HexapodPlant
 
 from .bank import NetworkRecord, load_bank, save_bank
 from .bankbuild import BankConfig, build_bank, fastpath_needs_compiling
+from .bankbuild_turn import TurnConfig, build_turning
 from .learner import GaitLearner, LearnerParams
 from .modes import params_for
 from .network import NUM_LEGS, RBFNetwork
@@ -83,6 +90,7 @@ _FINGERPRINT_FILES = (
     "gait_controller/bankbuild_adapt.py",
     "gait_controller/policy.py",
     "gait_controller/optimal.py",
+    "gait_controller/turn_limits.py",
 )
 
 
@@ -100,10 +108,12 @@ class AdaptConfig:
     rounds: int = ROUNDS
     failure_seeds: int = FAILURE_SEEDS
     policy: str = "lookahead"  # what the controller plays the bank with (gait_controller.policy)
+    turning: TurnConfig | None = field(default_factory=TurnConfig)  # None: a straight bank
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["base"] = self.base.to_dict()
+        d["turning"] = None if self.turning is None else self.turning.to_dict()
         d["failure_legs"] = list(self.failure_legs)
         return d
 
@@ -111,6 +121,8 @@ class AdaptConfig:
         root = Path(__file__).resolve().parent.parent
         h = hashlib.sha256()
         h.update(self.base.key().encode())
+        if self.turning is not None:
+            h.update(self.turning.key().encode())
         h.update(json.dumps(self.to_dict(), sort_keys=True).encode())
         for rel in _FINGERPRINT_FILES:
             h.update(rel.encode())
@@ -420,7 +432,8 @@ def choose_failure_network(leg: int, trained: NetworkRecord, healthy: list[Netwo
 
 
 def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool = True) -> list[NetworkRecord]:
-    """The base bank plus failure networks (module docstring); deterministic for a config."""
+    """The base bank plus failure networks and turning networks (module docstring); deterministic
+    for a config."""
     from . import fastbank
 
     params = params_for(config.base.mode)
@@ -469,7 +482,10 @@ def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool =
     finally:
         if bar is not None:
             bar.close()
-    return healthy + failures
+    if config.turning is None:
+        return healthy + failures
+    turning, _missing, _reused = build_turning(config.turning, cache_dir / "turn", progress=progress)
+    return healthy + failures + turning
 
 
 @dataclass
@@ -494,8 +510,13 @@ def build_adaptive_bank(config: AdaptConfig | None = None, cache_dir: str | Path
     if path.is_file() and not force:
         return AdaptBuild(path, load_bank(path), True)
     records = train_adaptive_bank(config, cache_dir, progress)
+    limits = None
+    if config.turning is not None:
+        from .turn_limits import turn_limits
+
+        limits = turn_limits([leg for leg in range(1, 7) if any(r.failed_leg == leg for r in records)])
     tmp = path.with_suffix(".json.partial")
     save_bank(records, tmp, build={"config": config.to_dict(), "key": config.key(), "mode": config.base.mode,
-                                   "builder": "bankbuild_adapt"}, policy=config.policy)
+                                   "builder": "bankbuild_adapt"}, policy=config.policy, turn_limits=limits)
     tmp.replace(path)
-    return AdaptBuild(path, records, False)
+    return AdaptBuild(path, load_bank(path), False)

@@ -14,7 +14,12 @@ cell's other networks and its look-ahead plans, rule T1).
 κ < 0 is the mirror image of κ > 0 (left and right swapped, leg i <-> 7 - i: an exact symmetry of
 the turning plant), so those networks are the mirrored ones, not trained.
 
-Training runs in Python (the C fast path walks straight only), about 1.2 ms per step.  The result
+Training runs in Python (the C fast path walks straight only), about 1.2 ms per step on a quiet
+machine, and the paper's learner converges at a turn far less often than straight (in a first
+measurement at κ = 0.25, v_d 0.1 and 0.2 found no seed of 6 and 0.3 needed seed 5), so the grid
+is small: v_d 0.3 and 0.5 at each turn, 4 seeds per cell.  The networks only propose (the
+look-ahead vets every step on the turning plant, rule T1 of :mod:`gait_controller.policy`); at
+other speeds R1 picks among the cell's two.  The result
 is cached as ``<cache_dir>/turn-<key>.json``, the key hashing the config, the learner constants
 and the source of the learner, the plant and this module; every rebuild with the same key reads
 it.  Everything is seeded: rebuilding gives the same weights bit for bit.
@@ -34,8 +39,8 @@ from .network import NUM_LEGS, RBFNetwork
 from .training import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
 
 TURNS: tuple[float, ...] = (0.25, 0.5, 1.0)  # trained; -0.25, -0.5, -1 are their mirror images
-SPEEDS: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
-MAX_TRIES = 6
+SPEEDS: tuple[float, ...] = (0.3, 0.5)
+MAX_TRIES = 4
 REPLAY_STEPS = 200
 MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
 

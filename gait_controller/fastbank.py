@@ -216,9 +216,10 @@ def _state(s: dict) -> _State:
 
 
 def _state_dict(s: _State) -> dict:
-    """As HexapodPlant.get_state()."""
+    """As HexapodPlant.get_state().  The loops walk straight, where the plant's world pose is
+    ``(x, 0, 0)`` exactly (its X adds the same ``dx max_leglim`` as x), so the pose is that."""
     return {"leglim": list(s.leglim), "stance": [bool(v) for v in s.stance], "leg_ok": [bool(v) for v in s.leg_ok],
-            "x": s.x, "steps": int(s.steps), "falls": int(s.falls)}
+            "x": s.x, "world_x": s.x, "world_y": 0.0, "heading": 0.0, "steps": int(s.steps), "falls": int(s.falls)}
 
 
 def _ints(v) -> ctypes.Array:

@@ -155,7 +155,8 @@ class InProcessCoSimulation:
         if not learning and not self.networks:
             raise ValueError("InProcessCoSimulation needs networks unless learning is on")
         name = policy or getattr(networks, "policy", "nearest")
-        self.policy = GaitPolicy(self.networks, name, plant_model(name)) if self.networks else None
+        limits = getattr(networks, "turn_limits", ())  # the bank's table for a failed leg's turns (policy T2)
+        self.policy = GaitPolicy(self.networks, name, plant_model(name), limits) if self.networks else None
         self.learner = GaitLearner(PAPER, SeededRandom(seed)) if learning else None
         self.metadata = {"cosimulation": "in-process (no FMUs)"}
         self.plant = None

@@ -166,7 +166,6 @@ PROVOCATIONS = {
     "controller v_d nan": ("GaitController", {}, [{"v_d": math.nan}]),
     "controller leglim_3 -0.25": ("GaitController", {}, [{"leglim_3": -0.25}]),
     "controller dx inf": ("GaitController", {}, [{"dx": math.inf}]),
-    "controller turn 0.5 (not implemented)": ("GaitController", {}, [{"turn": 0.5}]),
     "controller turn -2 (range)": ("GaitController", {}, [{"turn": -2.0}]),
     "controller late command": ("GaitController", {}, [{"v_d": 0.9}, {"applied": 0}]),
     "controller hip_spacing 14": ("GaitController", {"hip_spacing": 14.0}, []),
@@ -208,13 +207,29 @@ def test_refusal_texts_quote_the_meaning_not_the_unit(refusal_texts):
 
 def test_refusal_texts_name_cause_and_fix(refusal_texts):
     texts = refusal_texts["native"]
-    assert texts["controller turn 0.5 (not implemented)"][0] == (
-        "GaitController: turn = 0.5 refused: turning is not implemented yet, this GaitController walks straight only (turn must be 0)"
-    )
     assert texts["controller late command"][0] == f"GaitController: {LATE}: {CAUSE_AND_FIX}"
     assert texts["controller hip_spacing 14"][0].startswith(
         "GaitController: geometry hip_spacing = 14.0, max_leglim = 10.0 refused: the bank was trained on hip_spacing = 12.0, max_leglim = 10.0"
     )
+
+
+NATIVE_TURN_REFUSAL = (
+    "GaitController: turn = 0.5 refused: turning is not implemented yet, this GaitController walks straight only (turn must be 0)"
+)
+
+
+def test_the_pythonfmu_controller_turns_the_native_one_still_refuses(fmus, native):  # noqa: F811
+    """The pythonfmu controller plays a turn (policy rules T1-T4) and commands it as turn_cmd; the
+    native controller refuses a non-zero turn until the C twin of the turning policy is in native/
+    (then both builds play it and this test compares their decisions instead)."""
+    assert _refusals(fmus, "GaitController", {}, [{"turn": 0.5}]) == []
+    assert _refusals(native, "GaitController", {}, [{"turn": 0.5}]) == [NATIVE_TURN_REFUSAL]
+    with FmuInstance(fmus["GaitController"], CONTROLLER) as c:
+        c.initialize({}, {"v_d": 0.9, "turn": 0.5})
+        c.do_step(0.0, 1.0)
+        out = c.get(["turn_cmd", "v_cmd"])
+    # six legs at turn 0.5: the speed is capped at 1 / (1 + 0.5), the turn is the one asked for
+    assert out["turn_cmd"] == 0.5 and out["v_cmd"] == 1.0 / 1.5
 
 
 def test_readme_variable_tables_are_generated_from_the_slave_tables():

@@ -1,0 +1,297 @@
+"""Turning in the bank and the policy (gait_controller/policy.py rules T1-T4, lookahead at a turn).
+
+Format: ``turn`` on networks and ``turn_limits`` on banks, old files loading as straight.  Rules:
+the nearest trained turn, the caps (six legs exact, a failed leg by the table, the turn capped
+only where no speed holds it), straight decisions unchanged by turning networks in the bank.
+Behaviour: the default bank with the look-ahead, in process with the Python plant, through turn
+steps and ramps, on six legs and with a leg lost: zero falls, strides reached within 3 steps.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+
+import pytest
+
+from gait_controller.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict, load_bank
+from gait_controller.bankbuild_turn import MIRROR, cell_speeds, mirror_network
+from gait_controller.learner import PAPER
+from gait_controller.lookahead import KinematicModel, Search, horizon
+from gait_controller.network import RBFNetwork
+from gait_controller.policy import GaitPolicy, PolicyError, nearest_turn, speed_limit
+from gait_controller.turn_limits import FAILURE_TURN_LIMITS, turn_limits
+from plant_models import HexapodPlant
+from plant_models.hexapod import transition
+
+TRI_A = (True, False, True, False, True, False)
+TRI_B = (False, True, False, True, False, True)
+
+
+def constant_net(stance) -> RBFNetwork:
+    return RBFNetwork([[0.5] * 6], [[1.0 if s else -1.0 for s in stance]], activation_floor=-1.0)
+
+
+def rec(stance, v_d, failed_leg=None, turn=0.0) -> NetworkRecord:
+    return NetworkRecord(constant_net(stance), v_d, 0, 1, True, PAPER, None, failed_leg, turn)
+
+
+# -- the format --------------------------------------------------------------------------------------
+
+
+def test_a_straight_network_is_written_as_before_and_files_without_turn_load_as_straight():
+    d = rec(TRI_A, 0.5).to_dict()
+    assert "turn" not in d
+    assert NetworkRecord.from_dict(d).turn == 0.0
+    t = rec(TRI_A, 0.5, turn=-0.25).to_dict()
+    assert t["turn"] == -0.25 and NetworkRecord.from_dict(t).turn == -0.25
+    bank = bank_from_dict(bank_to_dict([rec(TRI_A, 0.5)]))
+    assert bank.turn_limits == () and bank[0].turn == 0.0
+
+
+def test_the_shipped_straight_bank_files_load_unchanged(tmp_path):
+    """A bank written before turning (no turn, no turn_limits) loads, and writes back byte for byte."""
+    old = bank_to_dict([rec(TRI_A, 0.3), rec(TRI_B, 0.9), rec(TRI_A, 0.25, failed_leg=3)], policy="lookahead")
+    text = json.dumps(old, indent=1) + "\n"
+    p = tmp_path / "old.json"
+    p.write_text(text)
+    bank = load_bank(p)
+    assert [r.turn for r in bank] == [0.0, 0.0, 0.0] and bank.turn_limits == ()
+    assert json.dumps(bank_to_dict(list(bank), policy="lookahead"), indent=1) + "\n" == text
+
+
+@pytest.mark.parametrize("bad", [1.5, -1.01, "0.5", True, float("nan")])
+def test_a_bad_turn_is_refused_naming_the_value(bad):
+    d = rec(TRI_A, 0.5).to_dict()
+    d["turn"] = bad
+    with pytest.raises(BankError, match="turn must be a number in \\[-1, 1\\]"):
+        NetworkRecord.from_dict(d)
+
+
+def test_turn_limits_round_trip_and_bad_entries_are_refused():
+    d = bank_to_dict([rec(TRI_A, 0.5)], turn_limits=[(2, -0.5, 0.13), (1, 0.25, 0.36)])
+    assert bank_from_dict(d).turn_limits == ((1, 0.25, 0.36), (2, -0.5, 0.13))
+    for entry, msg in (({"failed_leg": 7, "turn": 0.5, "v_max": 0.1}, "failed_leg must be"),
+                       ({"failed_leg": 1, "turn": 2.0, "v_max": 0.1}, "turn must lie in"),
+                       ({"failed_leg": 1, "turn": 0.5, "v_max": -0.1}, "v_max must lie in")):
+        d2 = dict(d, turn_limits=[entry])
+        with pytest.raises(BankError, match=msg):
+            bank_from_dict(d2)
+    with pytest.raises(BankError, match="twice"):
+        bank_from_dict(dict(d, turn_limits=[{"failed_leg": 1, "turn": 0.5, "v_max": 0.1}] * 2))
+
+
+# -- rules T1, T2 ------------------------------------------------------------------------------------
+
+
+def test_t1_the_nearest_trained_turn_decides_ties_to_the_smaller_turn():
+    turns = (-1.0, -0.5, 0.0, 0.25, 0.5)
+    assert nearest_turn(turns, 0.1) == 0.0
+    assert nearest_turn(turns, 0.125) == 0.0  # tie between 0 and 0.25
+    assert nearest_turn(turns, -0.75) == -0.5  # tie between -1 and -0.5
+    assert nearest_turn(turns, 0.9) == 0.5
+    bank = [rec(TRI_A, 0.5), rec(TRI_B, 0.5, turn=0.5)]
+    pol = GaitPolicy(bank, "nearest")
+    assert pol.decide(0.5, (0.5,) * 6, turn=0.3).stance == TRI_B
+    assert pol.decide(0.5, (0.5,) * 6, turn=0.2).stance == TRI_A
+    assert pol.decide(0.5, (0.5,) * 6, turn=0.3).turn_cmd == 0.3
+
+
+def test_t1_a_bank_needs_straight_networks_and_failure_networks_trained_straight():
+    with pytest.raises(PolicyError, match="walking straight"):
+        GaitPolicy([rec(TRI_A, 0.5, turn=0.5)], "adaptive")
+    with pytest.raises(PolicyError, match="failed leg 2 trained at turn"):
+        GaitPolicy([rec(TRI_A, 0.5), rec(TRI_A, 0.3, failed_leg=2, turn=0.5)], "adaptive")
+
+
+def test_t2_six_legs_are_capped_exactly_where_the_faster_side_runs_out_of_travel():
+    for k in (-1.0, -0.5, -0.25, 0.25, 0.5, 1.0):
+        v = speed_limit(1.0, k)
+        assert v == 1.0 / (1.0 + abs(k))
+        # the tripod holds sigma = 1 at that speed ...
+        p = HexapodPlant()
+        for n in range(12):
+            res = p.step(TRI_A if n % 2 == 0 else TRI_B, v, k)
+        assert res.stable and abs(res.dx - v) <= 1e-9
+        # ... and no stance leg can give a stride above one full travel
+        assert v * (1 + abs(k)) <= 1.0 + 1e-15
+    assert speed_limit(1.0, 0.0) == 1.0 and speed_limit(0.33, 0.0) == 0.33
+    pol = GaitPolicy([rec(TRI_A, 0.9)], "adaptive")
+    d = pol.decide(0.9, (0.5,) * 6, turn=0.5)
+    assert d.v_cmd == 1.0 / 1.5 and d.turn_cmd == 0.5
+    assert pol.decide(0.4, (0.5,) * 6, turn=0.5).v_cmd == 0.4
+
+
+def test_t2_a_failed_leg_is_capped_by_the_table_and_turns_less_only_where_no_speed_can():
+    bank = [rec(TRI_A, 0.5), rec(TRI_A, 0.5, failed_leg=2)]
+    pol = GaitPolicy(bank, "adaptive", turn_limits=turn_limits([2]))
+    assert pol._limit(2, 0.0) == (0.5, 0.0)
+    assert pol._limit(2, 0.25) == (0.33, 0.25)
+    assert pol._limit(2, -0.25) == (0.26, -0.25)
+    assert pol._limit(2, 0.1) == (0.33, 0.1)  # between 0 (0.5) and 0.25 (0.33): the smaller
+    assert pol._limit(2, -0.75) == (0.13, -0.5)  # -1 cannot be walked: the turn is capped inwards
+    assert pol._limit(2, -1.0) == (0.13, -0.5)
+    # without a table: the formula on the failure's straight speed
+    plain = GaitPolicy(bank, "adaptive")
+    assert plain._limit(2, 0.5) == (speed_limit(0.5, 0.5), 0.5)
+
+
+def test_the_table_is_mirror_symmetric_and_matches_the_exact_search_where_it_is_quick():
+    from gait_controller.turn_limits import exact_limit
+
+    lim = {(leg, k): v for leg, k, v in turn_limits()}
+    for (leg, k), v in lim.items():
+        assert lim[7 - leg, -k] == v
+    # the cells the search answers within seconds (the rest: python -m benchmarks.turn_limits --check)
+    for leg, k in ((1, 0.25), (1, 1.0), (2, 0.5), (2, -0.25), (2, 1.0)):
+        assert exact_limit(leg, k) == FAILURE_TURN_LIMITS[leg, k], (leg, k)
+
+
+def test_r2_at_full_turn_the_still_side_tells_nothing_about_failures():
+    """At turn 1 the left stance legs do not push: full travel there is no sign of a failure."""
+    pol = GaitPolicy([rec(TRI_A, 0.3), rec(TRI_A, 0.3, failed_leg=1)], "adaptive")
+    x0 = (1.0, 1.0, 1.0, 0.6, 0.6, 0.6)
+    pol.decide(0.3, x0, turn=1.0)
+    # TRI_A: legs 1, 3 (left, still at turn 1) and 5 (right, pushed) down
+    pol.decide(0.3, (1.0, 1.0, 1.0, 1.0, 0.0, 1.0), True, 0.3, turn=1.0)
+    assert pol.failed_leg is None
+    pol.decide(0.3, x0, turn=0.0)
+    pol.decide(0.3, (1.0, 1.0, 0.7, 1.0, 0.3, 1.0), True, 0.3, turn=0.0)
+    assert pol.failed_leg == 1  # straight, leg 1 down and still at full travel: failed
+
+
+# -- the look-ahead at a turn ------------------------------------------------------------------------
+
+
+def test_the_model_steps_the_turning_plant_and_a_good_step_is_sigma_one():
+    model = KinematicModel(transition)
+    state = ((5.0,) * 6, (True,) * 6)
+    st, dx, nxt = model.step(state, TRI_A, 0.3, (True,) * 6, 0.5)
+    res, after = transition(model.hip_x, 10.0, state[0], state[1], (True,) * 6, TRI_A, 0.3, 0.5)
+    assert (st, dx, nxt[0]) == (res.stable, res.dx, tuple(after))
+    s = Search(model, 0.3, 0.3, (True,) * 6, None, 0.5)
+    assert s.good(state, TRI_A) == nxt and res.d_left == 0.3 * 0.5 and res.d_right == 0.3 * 1.5
+    # a right leg with less travel than the right stride stays up in every good command
+    short = ((10.0, 10.0, 10.0, 4.0, 10.0, 10.0), (True,) * 6)
+    assert all(not c[3] for c in s.good_commands(short))
+    assert any(c[3] for c in Search(model, 0.3, 0.3, (True,) * 6, None, -0.5).good_commands(short))
+
+
+def test_the_horizon_is_that_of_the_slower_side():
+    assert horizon(0.5, 0.0) == horizon(0.5) == 4
+    assert horizon(0.5, 0.5) == horizon(0.25) == 6
+    assert horizon(0.5, -1.0) == 12 and horizon(0.9, 1.0) == 12
+
+
+def test_mirrored_networks_at_the_opposite_turn_walk_the_mirrored_trajectory_bit_for_bit():
+    rng = random.Random(4)
+    net = RBFNetwork([[rng.random() for _ in range(6)] for _ in range(8)],
+                     [[rng.uniform(-1, 1) for _ in range(6)] for _ in range(8)])
+    twin = mirror_network(net)
+    a, b = HexapodPlant(), HexapodPlant()
+    for _ in range(200):
+        v, k = rng.choice((0.2, 0.3, 0.45)), rng.choice((0.25, 0.5, 1.0))
+        ra = a.step(net.output(a.leglim), v, k)
+        rb = b.step(twin.output(b.leglim), v, -k)
+        assert (ra.stable, ra.dx, ra.d_left, ra.d_right) == (rb.stable, rb.dx, rb.d_right, rb.d_left)
+        assert a.leglim == tuple(b.leglim[MIRROR[j]] for j in range(6))
+        assert (a.world_x, a.world_y, a.heading) == (b.world_x, -b.world_y, -b.heading)
+
+
+def test_the_grid_cells_are_where_the_strides_can_be_held():
+    grid = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+    assert cell_speeds(0.25, grid) == (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+    assert cell_speeds(0.5, grid) == (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    assert cell_speeds(1.0, grid) == (0.1, 0.2, 0.3, 0.4, 0.5)
+
+
+# -- behaviour with the default bank -----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def default_policy(tmp_path_factory):
+    from conftest_fmu import adaptive_bank_cache
+
+    from gait_controller.bankbuild_adapt import AdaptConfig
+
+    bank = load_bank(adaptive_bank_cache(tmp_path_factory) / f"bank-{AdaptConfig().key()}.json")
+    return bank, GaitPolicy(bank, bank.policy, KinematicModel(transition))
+
+
+def walk(policy, segments, leg=None, leg_at=0):
+    """Play ``segments`` [(steps, v_d, turn)] in process (policy + Python plant), leg ``leg`` lost
+    from step ``leg_at`` on.  Per segment: (v_cmd, turn_cmd, falls, steps until every step to the
+    segment's end is good, i.e. sigma = 1 at the commanded (v, turn); None if never)."""
+    policy.reset()
+    p = HexapodPlant()
+    last = (True, 0.0)
+    k = 0
+    out = []
+    for n, v, kap in segments:
+        falls0, run = p.falls, 0
+        for _ in range(n):
+            p.leg_ok = [not (leg is not None and k >= leg_at and j + 1 == leg) for j in range(6)]
+            d = policy.decide(v, p.leglim, *last, turn=kap)
+            res = p.step(d.stance, d.v_cmd, d.turn_cmd)
+            last = (res.stable, res.dx)
+            k += 1
+            good = res.stable and abs(res.dx - d.v_cmd) <= 1e-9 and d.v_cmd > 0.0
+            run = run + 1 if good else 0
+        out.append((d.v_cmd, d.turn_cmd, p.falls - falls0, n - run + 1 if run else None))
+    return out
+
+
+STEPS = [(0.0, 0.5, -0.5, 1.0, 0.0, -1.0, 0.25, -0.25, 0.0)]
+
+
+def test_the_default_bank_holds_turning_networks_and_the_turn_limits(default_policy):
+    bank, pol = default_policy
+    turns = sorted({r.turn for r in bank if r.failed_leg is None})
+    assert turns == [-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0]
+    assert {(leg, k) for leg, k, _ in bank.turn_limits} == {(leg, k) for leg in range(1, 7) for k in (-1.0, -0.5, -0.25, 0.25, 0.5, 1.0)}
+    assert pol.turns == tuple(turns)
+
+
+@pytest.mark.parametrize("v", [0.3, 0.5])
+def test_turn_steps_on_six_legs_reach_the_strides_within_three_steps_without_a_fall(default_policy, v):
+    _bank, pol = default_policy
+    segs = [(30, v, k) for k in STEPS[0]]
+    for v_cmd, turn_cmd, falls, settle in walk(pol, segs):
+        assert falls == 0
+        assert settle is not None and settle <= 3, (v, turn_cmd, settle)
+        assert turn_cmd in STEPS[0]
+
+
+def test_a_turn_ramp_and_a_turn_beyond_the_speed_limit_are_walked_smoothly(default_policy):
+    _bank, pol = default_policy
+    ramp = [(20, 0.7, 0.0)] + [(3, 0.7, i / 10) for i in range(11)] + [(20, 0.7, 1.0)] + [(3, 0.7, -i / 10) for i in range(11)]
+    res = walk(pol, ramp)
+    assert all(f == 0 for _v, _k, f, _s in res)
+    assert all(s is not None and s <= 3 for _v, _k, _f, s in res)
+    # 0.7 cannot be held beyond turn 3/7: the speed is capped, the turn is not
+    assert res[11][0] == 1.0 / 2.0 and res[11][1] == 1.0
+
+
+@pytest.mark.parametrize("leg", [1, 2, 5, 6])
+def test_turn_steps_with_a_leg_lost_reach_the_strides_within_three_steps_without_a_fall(default_policy, leg):
+    """The leg fails at step 60 (straight, as in the leg-failure scenarios); every turn step after
+    that: no fall, the capped strides reached within 3 steps."""
+    _bank, pol = default_policy
+    segs = [(60, 0.5, 0.0)] + [(30, 0.5, k) for k in STEPS[0]]
+    res = walk(pol, segs, leg=leg, leg_at=60)
+    for v_cmd, turn_cmd, falls, settle in res[2:]:
+        assert falls == 0, (leg, turn_cmd)
+        assert settle is not None and settle <= 3, (leg, v_cmd, turn_cmd, settle)
+
+
+def test_policy_state_round_trip_keeps_the_turn(default_policy):
+    _bank, pol = default_policy
+    walk(pol, [(10, 0.5, 0.5)])
+    state = json.loads(json.dumps(pol.get_state()))
+    assert state["turn"] == 0.5 and state["turn_cmd"] == 0.5
+    twin = GaitPolicy(_bank, _bank.policy, KinematicModel(transition))
+    twin.set_state(state)
+    assert twin.get_state() == state
+    del state["turn"], state["turn_cmd"]  # a state saved before turning walked straight
+    twin.set_state(state)
+    assert twin._last_turn == 0.0 and twin._last_turn_cmd == 0.0
