@@ -639,25 +639,6 @@ def fmu_platforms(fmu: str | Path) -> list[str]:
     return [p.name for p in PLATFORMS if p.name in have] + sorted(have - {p.name for p in PLATFORMS})
 
 
-def native_bank_bytes(bank_path: str | Path) -> bytes:
-    """The bank as the native controller gets it: the file itself, except that its turning
-    networks (``turn`` != 0) and ``turn_limits`` are left out while the C policy walks straight
-    only (its controller refuses a non-zero turn, and native/bank_json.c does not read ``turn``:
-    a turning network would join its straight networks).  A bank without them passes byte for byte."""
-    raw = Path(bank_path).read_bytes()
-    import json
-
-    from .bank import dumps
-
-    d = json.loads(raw)
-    nets = d.get("networks") if isinstance(d, dict) else None
-    if not isinstance(nets, list) or ("turn_limits" not in d and not any(isinstance(n, dict) and n.get("turn", 0) != 0 for n in nets)):
-        return raw
-    d = dict(d, networks=[n for n in nets if not (isinstance(n, dict) and n.get("turn", 0) != 0)])
-    d.pop("turn_limits", None)
-    return dumps(d).encode("utf-8")
-
-
 def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | Path | None = None, cc: str | None = None) -> Path:
     """Build one native FMU into ``out_dir`` and return its path (binaries for every platform of
     :func:`platform_plan`)."""
@@ -672,7 +653,7 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
     if model.needs_bank:
         if bank_path is None:
             raise NativeBuildError(f"{model.model}.fmu needs a bank of trained networks (bank_path)")
-        bank_bytes = native_bank_bytes(bank_path)
+        bank_bytes = Path(bank_path).read_bytes()
     generated: dict[str, str] = {}  # sources/ headers made from tables
     if model.parts:
         from .nativesystem import PARTS, coupling_header

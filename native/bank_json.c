@@ -470,29 +470,116 @@ static int read_failed_leg(const JValue *leg, const char *where, RbfNetwork *net
     return fail(err, es, "%s: failed_leg must be a leg number 1..6, got a JSON %s", where, type_name(leg));
 }
 
+/* Python's repr of what json read, for a message: numbers (an int as an int), strings, True,
+ * False, None; arrays and objects are named by their JSON type. */
+static const char *py_repr(const JValue *v, char *buf, size_t size) {
+    if (!v) snprintf(buf, size, "None");
+    else if (v->type == J_NUMBER && v->integer && fabs(v->num) < 1e16) snprintf(buf, size, "%.0f", v->num);
+    else if (v->type == J_NUMBER) fmu_repr(v->num, buf);
+    else if (v->type == J_STRING) snprintf(buf, size, "'%s'", v->str);
+    else if (v->type == J_TRUE || v->type == J_FALSE) snprintf(buf, size, "%s", v->type == J_TRUE ? "True" : "False");
+    else if (v->type == J_NULL) snprintf(buf, size, "None");
+    else snprintf(buf, size, "a JSON %s", type_name(v));
+    return buf;
+}
+
 /* Optional "turn": a number in [-1, 1] (bank.py: an int or float, not a bool, finite); absent: 0,
  * straight.  The message shows the value as Python's repr of what json read. */
 static int read_turn(const JValue *turn, const char *where, RbfNetwork *net, char *err, int es) {
-    char shown[64];
+    char shown[200];
     net->turn = 0.0;
     if (!turn) return 0;
     if (turn->type == J_NUMBER && isfinite(turn->num) && turn->num >= -1.0 && turn->num <= 1.0) {
         net->turn = turn->num; /* py: float(turn) */
         return 0;
     }
-    if (turn->type == J_NUMBER) {
-        if (turn->integer && fabs(turn->num) < 1e16) snprintf(shown, sizeof shown, "%.0f", turn->num);
-        else fmu_repr(turn->num, shown);
-    } else if (turn->type == J_STRING) {
-        return fail(err, es, "%s: turn must be a number in [-1, 1], got '%s'", where, turn->str);
-    } else if (turn->type == J_TRUE || turn->type == J_FALSE) {
-        snprintf(shown, sizeof shown, "%s", turn->type == J_TRUE ? "True" : "False");
-    } else if (turn->type == J_NULL) {
-        snprintf(shown, sizeof shown, "None");
-    } else {
-        snprintf(shown, sizeof shown, "a JSON %s", type_name(turn));
+    return fail(err, es, "%s: turn must be a number in [-1, 1], got %s", where, py_repr(turn, shown, sizeof shown));
+}
+
+/* py: bank.turn_limits_from: the bank's optional "turn_limits" (absent or null: none), each entry
+ * {"failed_leg": 1..6, "turn": [-1, 1], "v_max": [0, 1]}, checked in file order as Python does,
+ * no (failed_leg, turn) twice; kept sorted by (leg, turn, v_max). */
+static int read_turn_limits(const JValue *root, const char *path, RbfBank *bank, char *err, int es) {
+    const JValue *raw = j_get(root, "turn_limits");
+    char w[4096 + 64], shown[200];
+    int i, j, n, leg;
+    int *legs;
+    if (!raw || raw->type == J_NULL) return 0;
+    if (raw->type != J_ARRAY) return fail(err, es, "%s: 'turn_limits' must be a list", path);
+    n = raw->n;
+    legs = (int *)malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    bank->limit_turn = (double *)malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
+    bank->limit_v = (double *)malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
+    if (!legs || !bank->limit_turn || !bank->limit_v) {
+        free(legs);
+        return fail(err, es, "%s: out of memory", path);
     }
-    return fail(err, es, "%s: turn must be a number in [-1, 1], got %s", where, shown);
+    for (i = 0; i < n; i++) {
+        const JValue *e = &raw->items[i], *lv, *kv, *vv;
+        const char *names[2] = {"turn", "v_max"};
+        const JValue *vals[2];
+        snprintf(w, sizeof w, "%s: turn_limits[%d]", path, i);
+        if (e->type != J_OBJECT) {
+            free(legs);
+            return fail(err, es, "%s: expected a JSON object", w);
+        }
+        lv = j_get(e, "failed_leg");
+        kv = j_get(e, "turn");
+        vv = j_get(e, "v_max");
+        /* py: isinstance(leg, bool) or leg not in range(1, 7) (a float equal to one of them is in) */
+        if (!lv || lv->type != J_NUMBER || !(lv->num >= 1.0 && lv->num <= 6.0 && lv->num == (double)(int)lv->num)) {
+            free(legs);
+            return fail(err, es, "%s: failed_leg must be a leg number 1..6, got %s", w, py_repr(lv, shown, sizeof shown));
+        }
+        vals[0] = kv;
+        vals[1] = vv;
+        for (j = 0; j < 2; j++) {
+            if (!vals[j] || vals[j]->type != J_NUMBER || !isfinite(vals[j]->num)) {
+                free(legs);
+                return fail(err, es, "%s: %s must be a number, got %s", w, names[j], py_repr(vals[j], shown, sizeof shown));
+            }
+        }
+        if (!(kv->num >= -1.0 && kv->num <= 1.0)) {
+            free(legs);
+            return fail(err, es, "%s: turn must lie in [-1, 1], got %s", w, py_repr(kv, shown, sizeof shown));
+        }
+        if (!(vv->num >= 0.0 && vv->num <= 1.0)) {
+            free(legs);
+            return fail(err, es, "%s: v_max must lie in [0, 1], got %s", w, py_repr(vv, shown, sizeof shown));
+        }
+        legs[i] = (int)lv->num;
+        bank->limit_turn[i] = kv->num;
+        bank->limit_v[i] = vv->num;
+    }
+    for (i = 0; i < n; i++)
+        for (j = 0; j < i; j++)
+            if (legs[i] == legs[j] && bank->limit_turn[i] == bank->limit_turn[j]) {
+                free(legs);
+                return fail(err, es, "%s: turn_limits names a (failed_leg, turn) twice", path);
+            }
+    /* py: tuple(sorted(out)): by (leg, turn, v_max); (leg, turn) is unique */
+    for (i = 1; i < n; i++) {
+        int l = legs[i];
+        double k = bank->limit_turn[i], v = bank->limit_v[i];
+        for (j = i - 1; j >= 0 && (legs[j] > l || (legs[j] == l && bank->limit_turn[j] > k)); j--) {
+            legs[j + 1] = legs[j];
+            bank->limit_turn[j + 1] = bank->limit_turn[j];
+            bank->limit_v[j + 1] = bank->limit_v[j];
+        }
+        legs[j + 1] = l;
+        bank->limit_turn[j + 1] = k;
+        bank->limit_v[j + 1] = v;
+    }
+    for (leg = 0; leg <= RBF_NUM_LEGS; leg++) {
+        bank->limit_start[leg] = 0;
+        bank->limit_size[leg] = 0;
+    }
+    for (i = n - 1; i >= 0; i--) {
+        bank->limit_start[legs[i]] = i;
+        bank->limit_size[legs[i]]++;
+    }
+    free(legs);
+    return 0;
 }
 
 /* py: GaitPolicy's _entries: a failed-leg network trained at a turn is refused (the first in the
@@ -600,7 +687,9 @@ static int read_bank(const JValue *root, const char *path, RbfBank *bank, char *
         snprintf(where, sizeof where, "%s: networks[%d]", path, i);
         if (read_network(&nets->items[i], where, &bank->networks[i], err, es)) return -1;
     }
-    return read_policy(root, path, bank, err, es); /* py: after the networks, as bank_from_dict */
+    /* py: after the networks, as bank_from_dict: the policy, then the turn_limits */
+    if (read_policy(root, path, bank, err, es)) return -1;
+    return read_turn_limits(root, path, bank, err, es);
 }
 
 /* Learner modes must agree across the bank (one set of learner constants per bank). */
@@ -646,6 +735,10 @@ int rbf_bank_load(const char *path, const char *resource_name, RbfBank *bank, ch
     bank->networks = NULL;
     bank->groups = NULL;
     bank->lookahead_work = NULL;
+    bank->limit_turn = NULL;
+    bank->limit_v = NULL;
+    memset(bank->limit_start, 0, sizeof bank->limit_start);
+    memset(bank->limit_size, 0, sizeof bank->limit_size);
     bank->policy = BANK_POLICY_NEAREST;
     f = fopen(path, "rb");
     if (!f) {
@@ -704,6 +797,10 @@ void rbf_bank_free(RbfBank *bank) {
     }
     free(bank->networks);
     free(bank->groups);
+    free(bank->limit_turn);
+    free(bank->limit_v);
+    bank->limit_turn = bank->limit_v = NULL;
+    memset(bank->limit_size, 0, sizeof bank->limit_size);
     la_work_free(bank->lookahead_work);
     bank->lookahead_work = NULL;
     bank->groups = NULL;

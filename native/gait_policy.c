@@ -142,13 +142,13 @@ static int futile(const PolicyState *s, const int stance[RBF_NUM_LEGS]) {
 }
 
 /* py: _update_failure (R2), after a stable step with dx > 0 that followed command last_command
- * at turn last_turn (at turn 1 the left stance legs do not move, at -1 the right ones: they tell
+ * at turn last_turn_cmd (at turn 1 the left stance legs do not move, at -1 the right ones: they tell
  * nothing). */
 static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
     int j, moved[2];
     s->suspect_count = 0; /* py: self._suspects = () */
-    moved[0] = s->last_turn < 1.0; /* (left, right) stance legs pushed */
-    moved[1] = s->last_turn > -1.0;
+    moved[0] = s->last_turn_cmd < 1.0; /* (left, right) stance legs pushed */
+    moved[1] = s->last_turn_cmd > -1.0;
     for (j = 0; j < RBF_NUM_LEGS; j++) {
         if (!s->last_command[j] || !moved[j >= 3]) continue;
         s->evidence[j] = x[j] >= 1.0 ? -1 : 1; /* seen failing / seen bearing load */
@@ -204,16 +204,64 @@ static Group cell_for(const RbfBank *bank, double turn) {
     return r;
 }
 
-/* py: _group(v_d, turn): R2's group and the speed to walk at, T2's cap; *is_cell when it is T1's
+/* py: _limit(leg, turn) (T2 for a failed leg with networks): v_max, and *turn_cmd.  The points
+ * are (0, V) and the bank's turn_limits of the leg with a turn other than 0; their turns are
+ * distinct, so Python's sorted list's neighbours of turn are the nearest points below and above,
+ * and its min() by distance has a single answer. */
+static double limit_for(const RbfBank *bank, int leg, double turn, double *turn_cmd) {
+    double v_straight = group_top(bank, failure_group(bank, leg)), lim, best_k = 0.0, best_v = v_straight;
+    const double *tk = bank->limit_turn + bank->limit_start[leg], *tv = bank->limit_v + bank->limit_start[leg];
+    int n = bank->limit_size[leg], i, has_below = 0, has_above = 0, has_best = 0;
+    double below_k = 0.0, below_v = 0.0, above_k = 0.0, above_v = 0.0;
+    *turn_cmd = turn;
+    if (turn == 0.0) return v_straight;
+    if (n == 0) return speed_limit(v_straight, turn);
+    for (i = -1; i < n; i++) { /* i = -1: the point (0, V) */
+        double k = i < 0 ? 0.0 : tk[i], v = i < 0 ? v_straight : tv[i];
+        if (i >= 0 && k == 0.0) continue; /* py: p[0] != 0.0 */
+        if (k <= turn && (!has_below || k > below_k)) {
+            has_below = 1;
+            below_k = k;
+            below_v = v;
+        }
+        if (k >= turn && (!has_above || k < above_k)) {
+            has_above = 1;
+            above_k = k;
+            above_v = v;
+        }
+    }
+    if (!has_below || !has_above) lim = 0.0;
+    else if (below_k == turn) lim = below_v;
+    else lim = py_min(below_v, above_v);
+    if (lim > 0.0) return lim;
+    /* py: the point nearest turn on the way to 0 (0 included) with v > 0: the turn is capped */
+    for (i = -1; i < n; i++) {
+        double k = i < 0 ? 0.0 : tk[i], v = i < 0 ? v_straight : tv[i];
+        if (i >= 0 && k == 0.0) continue;
+        if (!(v > 0.0 && (turn > 0.0 ? 0.0 <= k && k < turn : turn < k && k <= 0.0))) continue;
+        if (!has_best || fabs(k - turn) < fabs(best_k - turn)) {
+            has_best = 1;
+            best_k = k;
+            best_v = v;
+        }
+    }
+    /* (no such point only for a failure network trained at v_d 0, where Python has none either) */
+    *turn_cmd = best_k;
+    return best_v;
+}
+
+/* py: _group(v_d, turn): R2's group, T2's speed *v and turn *turn_cmd; *is_cell when it is T1's
  * cell (py: group is cell). */
-static Group group_for(const RbfBank *bank, const PolicyState *s, double v_d, double turn, double *v, int *is_cell) {
+static Group group_for(const RbfBank *bank, const PolicyState *s, double v_d, double turn, double *v, double *turn_cmd,
+                       int *is_cell) {
     if (s->failed_leg != 0 && bank->group_size[s->failed_leg] > 0) {
         Group g = failure_group(bank, s->failed_leg);
-        *v = py_min(v_d, speed_limit(group_top(bank, g), turn));
+        *v = py_min(v_d, limit_for(bank, s->failed_leg, turn, turn_cmd));
         *is_cell = 0;
         return g;
     }
     *v = py_min(v_d, speed_limit(1.0, turn));
+    *turn_cmd = turn;
     *is_cell = 1;
     return cell_for(bank, turn);
 }
@@ -348,7 +396,7 @@ static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaS
         LaState nxt;
         if (leg == s->pred_failed) continue; /* the belief the observation just contradicted */
         leg_ok_for(leg, ok);
-        st = la_model_step(&s->model_state, cmd, s->last_v_cmd, ok, s->last_turn, &dx, &nxt);
+        st = la_model_step(&s->model_state, cmd, s->last_v_cmd, ok, s->last_turn_cmd, &dx, &nxt);
         if (st == stable && (!stable || la_state_shows(&nxt, x))) {
             /* py: fits.append((leg, nxt)) */
             if (nfits == 0) {
@@ -431,9 +479,11 @@ static int tolerant(void *ctx, const LaState *st0, int c, const LaState *st) {
         int ok[RBF_NUM_LEGS];
         double dx;
         LaState st_j;
+        double lim, k;
         if (bank->group_size[leg] == 0) continue;
-        /* that failure forces a slow-down anyway: no speed to keep */
-        if (v_d > speed_limit(group_top(bank, failure_group(bank, leg)), turn)) continue;
+        /* that failure forces a slow-down (or a smaller turn) anyway: nothing to keep */
+        lim = limit_for(bank, leg, turn, &k);
+        if (v_d > lim || k != turn) continue;
         leg_ok_for(leg, ok);
         if (!recoverable(bank, st, v_d, v_d, leg, ok, turn)) return 0;
         (void)la_model_step(st0, c, v_d, ok, turn, &dx, &st_j);
@@ -463,7 +513,7 @@ static int has_tolerant_step(const RbfBank *bank, const LaState *st, double v_d,
 typedef struct {
     const RbfBank *bank;
     const PolicyState *s;
-    double v_d, v, turn;
+    double v_d, v, turn, turn_cmd;
 } AcceptCtx;
 
 /* py: accept = _tolerant(st0, c, st, v, turn) and _has_tolerant_step(st, v, v, turn) (R9 at the
@@ -486,21 +536,29 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     (void)st;
     for (k = 0; k < a->s->suspect_count; k++) {
         int leg = a->s->suspects[k], ok_j[RBF_NUM_LEGS];
-        double vf, dx;
+        double vl, kl, vf, dx;
         LaState nxt;
-        /* py: vf = min(v_d, speed_limit(grp[-1].v_d if grp else 1.0, turn)) */
-        vf = py_min(v_d, speed_limit(bank->group_size[leg] > 0 ? group_top(bank, failure_group(bank, leg)) : 1.0, turn));
+        /* py: vl, kl = _limit(leg, turn) if leg in for_failure else (speed_limit(1.0, turn), turn) */
+        if (bank->group_size[leg] > 0) {
+            vl = limit_for(bank, leg, turn, &kl);
+        } else {
+            vl = speed_limit(1.0, turn);
+            kl = turn;
+        }
+        vf = py_min(v_d, vl);
         leg_ok_for(leg, ok_j);
-        /* py: this step at the speed commanded now; then, that leg believed, at its speed */
-        (void)la_model_step(st0, c, v, ok_j, turn, &dx, &nxt);
-        if (!recoverable(bank, &nxt, vf, vf, leg, ok_j, turn)) return 0;
+        /* py: this step at the speed and turn commanded now; then, that leg believed, at its
+         * speed and turn (T2) */
+        (void)la_model_step(st0, c, v, ok_j, a->turn_cmd, &dx, &nxt);
+        if (!recoverable(bank, &nxt, vf, vf, leg, ok_j, kl)) return 0;
     }
     return 1;
 }
 
-/* py: _look_ahead(v_d, v, group, candidates, turn) */
-static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, double turn, int pick, const int *cand_rank,
-                       const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
+/* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
+ * turn_cmd; R9 and R10 at the turn asked for */
+static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, double turn, double turn_cmd, int pick,
+                       const int *cand_rank, const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
     LaSearch search;
     ProposeCtx ctx;
     int ok[RBF_NUM_LEGS], stance[RBF_NUM_LEGS], stack_cands[64], *cands, k, found, how = LA_PLAN, failed = s->failed_leg;
@@ -508,8 +566,8 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     ctx.pick = &bank->networks[pick];
     ctx.failed_leg = failed;
     for (k = 0; k < RBF_NUM_LEGS; k++) ctx.ok[k] = ok[k];
-    /* the plant walks at v (v_cmd), turn (turn_cmd) */
-    la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v, v, ok, propose, &ctx, turn);
+    /* the plant walks at v (v_cmd), turn_cmd */
+    la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v, v, ok, propose, &ctx, turn_cmd);
     cands = ncand <= 64 ? stack_cands : (int *)malloc(sizeof(int) * (size_t)ncand);
     if (!cands) ncand = 0; /* cannot happen with any real bank */
     for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
@@ -519,9 +577,9 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         int leg, any = 0, steady;
         double top = 0.0;
         for (leg = 1; leg <= RBF_NUM_LEGS; leg++) {
-            double vf;
+            double vf, kf;
             if (bank->group_size[leg] == 0) continue;
-            vf = speed_limit(group_top(bank, failure_group(bank, leg)), turn);
+            vf = limit_for(bank, leg, turn, &kf); /* py: max(self._limit(leg, turn)[0] for leg in for_failure) */
             if (!any || vf > top) top = vf; /* py: max() keeps the first of equals: same value */
             any = 1;
         }
@@ -530,6 +588,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         actx.v_d = v_d;
         actx.v = v;
         actx.turn = turn;
+        actx.turn_cmd = turn_cmd;
         /* py: steady = self._last is None or (v_d == self._last_v and turn == self._last_turn) */
         steady = !s->has_last || (v_d == s->last_v && turn == s->last_turn);
         if (failed == 0 && steady && any && v <= top)
@@ -562,7 +621,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         for (k = 0; k < 64; k++) {
             double dx;
             LaState nxt;
-            if (la_model_step(&s->model_state, LA_COMMANDS[k], v_d, ok, turn, &dx, &nxt)) {
+            if (la_model_step(&s->model_state, LA_COMMANDS[k], v_d, ok, turn_cmd, &dx, &nxt)) {
                 cmd = LA_COMMANDS[k];
                 break;
             }
@@ -587,6 +646,7 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, dou
                             double dx, PolicyDecision *d) {
     int lookahead = bank->policy == BANK_POLICY_LOOKAHEAD;
     int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, n = 0, i, nc = 0, explained = 0, is_cell;
+    double turn_cmd;
     Group group;
     int *ranked_nets, *cand_rank, *cand_net, *cand_cmd, *heap = NULL;
     int stack[4 * 64];
@@ -628,8 +688,8 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, dou
         set_decision(d, unload, 0, SOURCE_BRACE, -1, s->failed_leg, 0);
         return;
     }
-    /* py: group, v = _group(v_d, turn): a failure's group or T1's cell, v capped (T2) */
-    group = group_for(bank, s, v_d, turn, &v, &is_cell);
+    /* py: group, v, turn_cmd = _group(v_d, turn): a failure's group or T1's cell, T2's v and turn */
+    group = group_for(bank, s, v_d, turn, &v, &turn_cmd, &is_cell);
     if (bank->count <= 64) {
         ranked_nets = stack;
     } else {
@@ -643,9 +703,9 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, dou
     cand_rank = ranked_nets + (bank->count <= 64 ? 64 : bank->count);
     cand_net = cand_rank + (bank->count <= 64 ? 64 : bank->count);
     cand_cmd = cand_net + (bank->count <= 64 ? 64 : bank->count);
-    /* py: _candidates: R1's order (the group, then T1's cell), without R4-R6's */
+    /* py: _candidates: R1's order (the group, then T1's cell of turn_cmd), without R4-R6's */
     n = ranked(bank, group, v, ranked_nets, 0);
-    if (!is_cell) n = ranked(bank, cell_for(bank, turn), v, ranked_nets, n);
+    if (!is_cell) n = ranked(bank, cell_for(bank, turn_cmd), v, ranked_nets, n);
     for (i = 0; i < n; i++) {
         const RbfNetwork *e = &bank->networks[ranked_nets[i]];
         int stance[RBF_NUM_LEGS];
@@ -664,7 +724,7 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, dou
         }
     }
     if (lookahead) { /* py: _look_ahead(v_d, v, group, candidates); pick = _ranked(group, v)[0] */
-        look_ahead(bank, s, v_d, v, turn, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, d);
+        look_ahead(bank, s, v_d, v, turn, turn_cmd, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, d);
         free(heap);
         return;
     }
@@ -682,30 +742,32 @@ void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double 
     int j;
     if (bank->policy == BANK_POLICY_NEAREST) decide_nearest(bank, v_d, turn, x, d);
     else decide_adaptive(bank, s, v_d, turn, x, stable != 0, dx, d);
-    /* py: v_cmd = v_d for nearest; min(v_d, speed_limit(1, turn)) for a probe (six legs' cap);
-     * else _group(v_d, turn)[1] (T2's cap of the group that decides); turn_cmd = turn (T3) */
+    /* py: (v_cmd, turn_cmd) = (v_d, turn) for nearest; (min(v_d, speed_limit(1, turn)), turn) for
+     * a probe (six legs' cap); else _group(v_d, turn)[1:] (T2 of the group that decides) */
     if (bank->policy == BANK_POLICY_NEAREST) {
         d->v_cmd = v_d;
+        d->turn_cmd = turn;
     } else if (d->source == SOURCE_PROBE) {
         d->v_cmd = py_min(v_d, speed_limit(1.0, turn));
+        d->turn_cmd = turn;
     } else {
         int is_cell;
-        (void)group_for(bank, s, v_d, turn, &d->v_cmd, &is_cell);
+        (void)group_for(bank, s, v_d, turn, &d->v_cmd, &d->turn_cmd, &is_cell);
     }
-    d->turn_cmd = turn;
     if (bank->policy == BANK_POLICY_LOOKAHEAD) {
         /* py: predict the state this command leads to (R7) */
         int ok[RBF_NUM_LEGS];
         double pdx;
         int hypothesis = d->source == SOURCE_PROBE ? 0 : s->failed_leg;
         leg_ok_for(hypothesis, ok);
-        s->pred_stable = la_model_step(&s->model_state, to_mask(d->stance), d->v_cmd, ok, turn, &pdx, &s->pred);
+        s->pred_stable = la_model_step(&s->model_state, to_mask(d->stance), d->v_cmd, ok, d->turn_cmd, &pdx, &s->pred);
         s->pred_failed = hypothesis;
         s->has_pred = 1;
         s->last_v = v_d;
         s->last_v_cmd = d->v_cmd;
     }
     s->last_turn = turn;
+    s->last_turn_cmd = d->turn_cmd;
     /* py: self._last = (x, d.stance); counts; _n += 1 */
     s->has_last = 1;
     for (j = 0; j < RBF_NUM_LEGS; j++) {

@@ -4,8 +4,9 @@
  *   nearest   the network trained nearest to v_d decides (ties: the slower); v_d = 0 stands still.
  * With a turn kappa (the controller's turn input) the six-legged networks are those trained at
  * the turn nearest to kappa (T1), the speed is capped so that the faster side's stride can be held
- * (T2, speed_limit), the plant is commanded the turn asked for (T3) and the look-ahead's model
- * steps at it; kappa = 0 is every straight decision, operation for operation.
+ * (T2, speed_limit; with a failed leg the bank's turn_limits, and the turn itself is capped where
+ * no speed holds it), the plant is commanded that turn and the look-ahead's model steps at it
+ * (T3, T4); kappa = 0 is every straight decision, operation for operation.
  *   adaptive  rules R1-R6 of policy.py: speed pick (R1), failed-leg inference from the inputs (R2),
  *             brace after a fall (R3), no known fall or standstill twice (R4), no output where
  *             nothing was learnt (R5), never a side without support (R6).
@@ -63,7 +64,8 @@ typedef struct {
     int pred_stable;
     double last_v;
     double last_v_cmd;                   /* _last_v_cmd: the speed that decision commanded (the plant walked at) */
-    double last_turn;                    /* _last_turn: the turn the last decision commanded (every policy) */
+    double last_turn;                    /* _last_turn: the turn asked for at the last decision (every policy) */
+    double last_turn_cmd;                /* _last_turn_cmd: the turn it commanded (T2; what the plant walked at) */
     int pred_failed;                     /* _pred_failed: the belief the prediction was made under, 0 = none */
     long long last_probe;                /* _last_probe: decision number of the last R10 probe */
     int evidence[RBF_NUM_LEGS];          /* _evidence: -1 last seen failing, 1 bearing load, 0 not seen */

@@ -60,6 +60,11 @@ typedef struct {
      * allocation (one free). */
     int cell_count, cell_straight;
     int *cells, *cell_start, *cell_size;
+    /* T2's table (py: GaitPolicy.turn_limits, the bank's "turn_limits"): per failed leg L the
+     * (turn, v_max) points limit_turn/limit_v[limit_start[L] .. + limit_size[L]), by turn; NULL
+     * and 0 without a table.  Read by bank_json.c, freed by rbf_bank_free. */
+    double *limit_turn, *limit_v;
+    int limit_start[RBF_NUM_LEGS + 1], limit_size[RBF_NUM_LEGS + 1];
     /* lookahead policy: the search's failure-memo table (lookahead.h LaWork), one per instance
      * (the bank is loaded per instance), reused by every decision; NULL for the other policies. */
     struct LaWork *lookahead_work;

@@ -213,23 +213,19 @@ def test_refusal_texts_name_cause_and_fix(refusal_texts):
     )
 
 
-NATIVE_TURN_REFUSAL = (
-    "GaitController: turn = 0.5 refused: turning is not implemented yet, this GaitController walks straight only (turn must be 0)"
-)
-
-
-def test_the_pythonfmu_controller_turns_the_native_one_still_refuses(fmus, native):  # noqa: F811
-    """The pythonfmu controller plays a turn (policy rules T1-T4) and commands it as turn_cmd; the
-    native controller refuses a non-zero turn until the C twin of the turning policy is in native/
-    (then both builds play it and this test compares their decisions instead)."""
-    assert _refusals(fmus, "GaitController", {}, [{"turn": 0.5}]) == []
-    assert _refusals(native, "GaitController", {}, [{"turn": 0.5}]) == [NATIVE_TURN_REFUSAL]
-    with FmuInstance(fmus["GaitController"], CONTROLLER) as c:
-        c.initialize({}, {"v_d": 0.9, "turn": 0.5})
-        c.do_step(0.0, 1.0)
-        out = c.get(["turn_cmd", "v_cmd"])
+def test_both_controllers_play_a_turn_and_command_it(fmus, native):  # noqa: F811
+    """Both builds play a turn (policy rules T1-T4; the native one is native/gait_policy.c) and
+    command it as turn_cmd: nothing refused, the same first decision."""
+    out = {}
+    for build, paths in (("pythonfmu", fmus), ("native", native)):
+        assert _refusals(paths, "GaitController", {}, [{"turn": 0.5}]) == [], build
+        with FmuInstance(paths["GaitController"], CONTROLLER) as c:
+            c.initialize({}, {"v_d": 0.9, "turn": 0.5})
+            c.do_step(0.0, 1.0)
+            out[build] = c.get(["turn_cmd", "v_cmd", "decided_by"] + [f"p_{i}" for i in range(1, 7)])
     # six legs at turn 0.5: the speed is capped at 1 / (1 + 0.5), the turn is the one asked for
-    assert out["turn_cmd"] == 0.5 and out["v_cmd"] == 1.0 / 1.5
+    assert out["pythonfmu"]["turn_cmd"] == 0.5 and out["pythonfmu"]["v_cmd"] == 1.0 / 1.5
+    assert out["native"] == out["pythonfmu"]
 
 
 def test_readme_variable_tables_are_generated_from_the_slave_tables():
