@@ -2,12 +2,13 @@
 and native/lookahead.c against gait_controller/policy.py and lookahead.py, decision for decision,
 with a turn.
 
-The bank: the default (lookahead) bank of `hexgait build` (straight networks, networks for failed
-legs) plus six-legged networks trained at turns -0.5, 0.25 and 0.5 (training.train(..., turn=K),
-a few hundred steps each, converged or not: the policy plays whatever the bank holds), so that
-T1's choice of the nearest trained turn, T2's speed caps and the model stepping the turning plant
-all decide something.  The same networks with ``"policy": "adaptive"`` and, without the failed-leg
-networks, ``"nearest"``, give the other two policies.
+The bank: the default (lookahead) bank of `hexgait build`: straight networks, networks for failed
+legs, six-legged networks trained at turns (+-0.5 and +-1 in the build this was written on: no seed
+learnt +-0.25) and the ``turn_limits`` table of
+how fast a failed leg can turn, so that T1's choice of the nearest trained turn, T2's speed and
+turn caps (the table's ``_limit`` included) and the model stepping the turning plant all decide
+something.  The same networks with ``"policy": "adaptive"`` and, without the failed-leg networks,
+``"nearest"``, give the other two policies.
 
 Compared at every gait boundary: strokes, rule_count, v_cmd and turn_cmd (bit for bit) and
 decided_by, over (v_d, kappa) profiles with changes of turn and of speed, kappa = +-1, turns
@@ -25,51 +26,56 @@ from pathlib import Path
 import pytest
 from test_native_policy import _knife_edge_inputs, _python_refusal, _random_inputs
 
-from gait_controller.bank import NetworkRecord, bank_from_dict
+from gait_controller.bank import bank_from_dict
 from gait_controller.bankbuild_adapt import build_adaptive_bank
 from gait_controller.lookahead import KinematicModel
 from gait_controller.nativebuild import CONTROLLER, build_native, build_native_fmu
 from gait_controller.policy import DECIDED_BY, GaitPolicy
-from gait_controller.training import train
 from plant_models.hexapod import HexapodPlant, transition
 from scenarios.master import FmuCallError, FmuInstance
 
 LEGS = range(1, 7)
-TRAINED_TURNS = (-0.5, 0.25, 0.5)
-TURN_SPEEDS = (0.2, 0.4)
-TRAIN_STEPS = 300
 POLICIES = ("lookahead", "adaptive", "nearest")
+
+
+def _records(path):
+    bank = bank_from_dict(json.loads(Path(path).read_text(encoding="utf-8")), str(path))
+    return sorted(bank, key=lambda r: r.v_d), bank.turn_limits
 
 
 @pytest.fixture(scope="module")
 def banks(tmp_path_factory):
-    """Per policy: the bank file (the default bank plus the turning networks) and its records."""
+    """Per policy: the bank file, its records (sorted by v_d, as the controller sorts them) and
+    turn_limits; "straight": the default bank without its turning networks and table (a bank from
+    before turning)."""
     from conftest_fmu import adaptive_bank_cache
 
     d = tmp_path_factory.mktemp("turning_policy")
     base = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
     data = json.loads(Path(base.path).read_text(encoding="utf-8"))
-    params = bank_from_dict(data, "default bank")[0].params
-    turning = []
-    for k, kappa in enumerate(TRAINED_TURNS):
-        for v in TURN_SPEEDS:
-            r = train(v, k, params, max_steps=TRAIN_STEPS, turn=kappa)
-            turning.append(NetworkRecord(r.network, v, k, r.steps, r.converged, r.params, None, None, kappa).to_dict())
-    assert all(n["turn"] in TRAINED_TURNS for n in turning)
-    out = {"base_path": Path(base.path)}
-    for policy in POLICIES:
-        nets = data["networks"] + turning
-        if policy == "nearest":
-            nets = [n for n in nets if not n.get("failed_leg")]
-        path = d / f"bank-{policy}.json"
-        path.write_text(json.dumps({**data, "networks": nets, "policy": policy}), encoding="utf-8")
-        out[policy] = {"path": path, "records": sorted(bank_from_dict(json.loads(path.read_text()), str(path)), key=lambda r: r.v_d)}
+    assert data["policy"] == "lookahead" and data.get("turn_limits")
+    turns = {n.get("turn", 0.0) for n in data["networks"]}
+    assert 0.0 in turns and len(turns) >= 3 and any(k < 0 for k in turns) and any(k > 0 for k in turns), turns
+    out = {}
+    variants = {
+        "lookahead": data,
+        "adaptive": {**data, "policy": "adaptive"},
+        "nearest": {**data, "policy": "nearest", "networks": [n for n in data["networks"] if not n.get("failed_leg")]},
+        "straight": {k: v for k, v in data.items() if k != "turn_limits"} | {"networks": [n for n in data["networks"] if not n.get("turn")]},
+    }
+    for name, variant in variants.items():
+        path = d / f"bank-{name}.json"
+        path.write_text(json.dumps(variant), encoding="utf-8")
+        records, limits = _records(path)
+        out[name] = {"path": path, "records": records, "turn_limits": limits}
     return out
 
 
-def _policy(banks, name: str) -> GaitPolicy:
-    """The Python policy as the pythonfmu controller loads it (records sorted by v_d)."""
-    return GaitPolicy(banks[name]["records"], name, KinematicModel(transition) if name == "lookahead" else None)
+def _policy(banks, name: str, cls=GaitPolicy) -> GaitPolicy:
+    """The Python policy as the pythonfmu controller loads it (records sorted by v_d, the table)."""
+    policy = "lookahead" if name == "straight" else name
+    b = banks[name]
+    return cls(b["records"], policy, KinematicModel(transition) if policy == "lookahead" else None, b["turn_limits"])
 
 
 class _Driven(GaitPolicy):
@@ -146,7 +152,7 @@ def _profile_inputs(policy: _Driven, profile, stats: dict):
 @pytest.mark.parametrize("profile", sorted(PROFILES))
 def test_native_equals_python_on_turning_profiles(banks, tmp_path, policy_name, profile):
     path = build_native_fmu(CONTROLLER, tmp_path, banks[policy_name]["path"])
-    policy = _Driven(banks[policy_name]["records"], policy_name, KinematicModel(transition) if policy_name == "lookahead" else None)
+    policy = _policy(banks, policy_name, _Driven)
     stats = {"falls": 0}
     seen = _compare(path, policy, _profile_inputs(policy, PROFILES[profile], stats))
     assert seen["boundaries"] == sum(s for s, *_ in PROFILES[profile])
@@ -190,16 +196,15 @@ def test_native_equals_python_on_random_turning_inputs(banks, tmp_path, policy_n
 
 
 def test_straight_walks_ignore_the_turning_networks(banks, tmp_path):
-    """kappa = 0 plays the straight cell only: with the turning networks in the bank a straight
-    walk (a leg failing and repaired) is decided exactly as with the default bank, native and
-    Python alike."""
+    """kappa = 0 plays the straight cell only: with the turning networks and the table in the bank
+    a straight walk (a leg failing and repaired) is decided exactly as with the bank from before
+    turning, native and Python alike."""
     straight = [(s, v, 0.0, leg) for s, v, _, leg in PROFILES["leg-failure-while-turning"]]
     runs = []
-    for name, path in (("turning", banks["lookahead"]["path"]), ("default", banks["base_path"])):
-        records = sorted(bank_from_dict(json.loads(Path(path).read_text(encoding="utf-8")), name), key=lambda r: r.v_d)
-        policy = _Driven(records, "lookahead", KinematicModel(transition))
-        stats = {"falls": 0}
-        seen = _compare(build_native_fmu(CONTROLLER, tmp_path / name, path), policy, _profile_inputs(policy, straight, stats))
+    for name in ("lookahead", "straight"):
+        policy = _policy(banks, name, _Driven)
+        seen = _compare(build_native_fmu(CONTROLLER, tmp_path / name, banks[name]["path"]), policy,
+                        _profile_inputs(policy, straight, {"falls": 0}))
         runs.append(seen["decisions"])
     assert runs[0] == runs[1]
     assert len({d[-1] for d in runs[0]}) > 1  # not only the networks decided (the failure)
@@ -217,14 +222,26 @@ def test_straight_walks_ignore_the_turning_networks(banks, tmp_path):
         (lambda d: d["networks"][0].__setitem__("turn", None), "turn must be a number in [-1, 1], got None"),
         (lambda d: [n.__setitem__("turn", 0.25) for n in d["networks"] if not n.get("failed_leg")],
          "the bank holds no network for six working legs walking straight (turn 0)"),
+        (lambda d: d.__setitem__("turn_limits", {"a": 1}), "'turn_limits' must be a list"),
+        (lambda d: d["turn_limits"].__setitem__(2, [1, 0.5, 0.3]), "turn_limits[2]: expected a JSON object"),
+        (lambda d: d["turn_limits"][0].__setitem__("failed_leg", 7), "turn_limits[0]: failed_leg must be a leg number 1..6, got 7"),
+        (lambda d: d["turn_limits"][1].pop("failed_leg"), "turn_limits[1]: failed_leg must be a leg number 1..6, got None"),
+        (lambda d: d["turn_limits"][3].__setitem__("turn", "x"), "turn_limits[3]: turn must be a number, got 'x'"),
+        (lambda d: d["turn_limits"][3].pop("v_max"), "turn_limits[3]: v_max must be a number, got None"),
+        (lambda d: d["turn_limits"][4].__setitem__("turn", 1.25), "turn_limits[4]: turn must lie in [-1, 1], got 1.25"),
+        (lambda d: d["turn_limits"][5].__setitem__("v_max", 2), "turn_limits[5]: v_max must lie in [0, 1], got 2"),
+        (lambda d: d["turn_limits"].append(dict(d["turn_limits"][0])), "turn_limits names a (failed_leg, turn) twice"),
     ],
-    ids=["failed-leg-at-a-turn", "turn-too-big", "turn-int-too-small", "turn-a-string", "turn-a-bool", "turn-null", "no-straight-cell"],
+    ids=["failed-leg-at-a-turn", "turn-too-big", "turn-int-too-small", "turn-a-string", "turn-a-bool", "turn-null", "no-straight-cell",
+         "limits-not-a-list", "limit-not-an-object", "limit-leg-7", "limit-leg-missing", "limit-turn-a-string", "limit-v-missing",
+         "limit-turn-too-big", "limit-v-too-big", "limit-twice"],
 )
-def test_a_turning_bank_the_native_policy_cannot_play_is_refused_as_python_refuses_it(banks, tmp_path, change, text):
+def test_a_turning_bank_the_native_policy_cannot_play_is_refused_as_python_refuses_it(banks, native_controller, tmp_path, change, text):
+    """fmi2ExitInitializationMode fails naming the bad value in the words of the Python side (the
+    pythonfmu controller's load: bank.py, then GaitPolicy)."""
     data = json.loads(banks["lookahead"]["path"].read_text(encoding="utf-8"))
     change(data)
-    (tmp_path / "bank.json").write_text(json.dumps(data), encoding="utf-8")
-    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json"), "c") as fmu:
+    with FmuInstance(_with_bank(native_controller, data, tmp_path / "GaitController.fmu"), "c") as fmu:
         with pytest.raises(FmuCallError) as e:
             fmu.initialize({}, {"v_d": 0.5})
     msg = str(e.value)
@@ -232,11 +249,29 @@ def test_a_turning_bank_the_native_policy_cannot_play_is_refused_as_python_refus
     assert _python_refusal(data) in msg, msg
 
 
+@pytest.fixture(scope="module")
+def native_controller(banks, tmp_path_factory) -> Path:
+    return build_native_fmu(CONTROLLER, tmp_path_factory.mktemp("turning_controller"), banks["lookahead"]["path"])
+
+
+def _with_bank(fmu: Path, data: dict, dest: Path) -> Path:
+    """A copy of the native controller FMU whose bank resource is ``data`` (one build serves the
+    refusal cases: the binary reads the resource at instantiation)."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as out:
+        for item in src.infolist():
+            body = json.dumps(data).encode() if item.filename == "resources/gait_bank.json" else src.read(item.filename)
+            out.writestr(item, body)
+    return dest
+
+
 def test_a_bank_from_before_turning_still_loads(banks, tmp_path):
-    """No network has a turn key: the straight cell is the whole bank (test above: same walk)."""
-    data = json.loads(banks["base_path"].read_text(encoding="utf-8"))
-    assert not any("turn" in n for n in data["networks"])
-    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, banks["base_path"]), "c") as fmu:
+    """No network has a turn key, no table: the straight cell is the whole bank (test above: the
+    same straight walk), and a turn is still played."""
+    data = json.loads(banks["straight"]["path"].read_text(encoding="utf-8"))
+    assert not any("turn" in n for n in data["networks"]) and "turn_limits" not in data
+    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, banks["straight"]["path"]), "c") as fmu:
         fmu.initialize({}, {"v_d": 0.5, "turn": 0.5})
         fmu.do_step(0.0, 1.0)
         got = fmu.get(["turn_cmd", "v_cmd", "decided_by"])
@@ -322,7 +357,7 @@ def test_fmu_state_carries_the_turn_of_the_last_decision(banks, tmp_path):
     decision's turn), the controller's state restored, and deserialised into a fresh instance,
     decides on as the uninterrupted controller does, and as the Python policy does."""
     path = build_native_fmu(CONTROLLER, tmp_path, banks["lookahead"]["path"])
-    policy = _Driven(banks["lookahead"]["records"], "lookahead", KinematicModel(transition))
+    policy = _policy(banks, "lookahead", _Driven)
     stats = {"falls": 0}
     inputs = []
     for v_d, turn, x, stable, dx in _profile_inputs(policy, PROFILES["leg-failure-while-turning"], stats):
