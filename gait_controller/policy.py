@@ -125,6 +125,14 @@ above operation for operation, so every straight decision is what it was before 
        R10 run at a steady (v_d, κ) asked for.  R2's evidence (a stance leg at full travel after a
        furthering step did not bear load) is read only from the sides whose legs pushed: at
        turn_cmd = 1 the left stance legs do not move, at -1 the right ones.
+    T5 *hold the turn* (with a leg believed failed only): where the turn to command changes and
+       R7-R8 find neither a good step to a walk of the horizon nor a recovery at the new
+       (v_cmd, turn_cmd), but they do at the last commanded ones (of the last decision that was
+       not an R10 probe; and that v_cmd <= v_d), the decision walks those instead (source "plan",
+       or "recover"; its v_cmd and turn_cmd those); the next decision tries the new turn again.  A new turn is thus started from a
+       state it can be reached from, or not at all: with a rear leg lost the robot may keep
+       walking straight rather than be steered into a trap.  It never acts while the turn stays
+       the same, so straight walking is unchanged.
     T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
        ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
        (:mod:`gait_controller.lookahead` has the per-side travel a good step needs and the
@@ -277,6 +285,8 @@ class GaitPolicy:
         self._last_v_cmd = 0.0  # and the speed it commanded (what the plant walked at)
         self._last_turn = 0.0  # the turn asked for at the last decision (R9: a steady turn)
         self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
+        self._hold = None  # T5: (v_cmd, turn_cmd) kept by this decision (not state: set and used in decide)
+        self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
@@ -298,9 +308,14 @@ class GaitPolicy:
             v_cmd, turn_cmd = v_d, turn
         elif d.source == "probe":
             v_cmd, turn_cmd = min(v_d, speed_limit(1.0, turn)), turn
+        elif self._hold is not None:
+            v_cmd, turn_cmd = self._hold  # T5
         else:
             _, v_cmd, turn_cmd = self._group(v_d, turn)
+        self._hold = None
         d = replace(d, v_cmd=v_cmd, turn_cmd=turn_cmd)
+        if d.source != "probe":
+            self._last_walk = (v_cmd, turn_cmd)  # T5: what the plant was last told to walk
         if self.name == "lookahead":  # predict the state this command leads to (R7)
             hypothesis = None if d.source == "probe" else self.failed_leg
             self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn_cmd)
@@ -553,6 +568,16 @@ class GaitPolicy:
                         return False
                 return True
         found = search.choose(state, cands, accept)
+        hv, hk = self._last_walk
+        if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
+            # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
+            # one) can be reached at from here is not started: the last commanded speed and turn
+            # are kept while they walk, and the new turn is tried again at the next decision.
+            held = Search(self.model, hv, hv, ok, propose, hk).choose(state, cands)
+            if held is not None:
+                self._hold = (hv, hk)
+                cmd, how = held
+                return Decision(self._reveal(cmd), 0, how if how != "network" else "plan", None, failed)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
                 # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
@@ -649,6 +674,7 @@ class GaitPolicy:
             "decisions": self._n,
             "turn": self._last_turn,
             "turn_cmd": self._last_turn_cmd,
+            "last_walk": list(self._last_walk),
             "model": None if self._state is None else {
                 "state": _state_json(self._state),
                 "predicted": None if self._pred is None else _state_json(self._pred),
@@ -672,6 +698,7 @@ class GaitPolicy:
         self._n = int(state["decisions"])
         self._last_turn = float(state.get("turn", 0.0))  # states from before turning walked straight
         self._last_turn_cmd = float(state.get("turn_cmd", 0.0))
+        self._last_walk = tuple(float(v) for v in state.get("last_walk", (0.0, 0.0)))
         model = state.get("model")
         self._state = None if model is None else _state_from_json(model["state"])
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])

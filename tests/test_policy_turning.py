@@ -284,6 +284,31 @@ def test_turn_steps_with_a_leg_lost_reach_the_strides_within_three_steps_without
         assert settle is not None and settle <= 3, (leg, v_cmd, turn_cmd, settle)
 
 
+def test_straight_decisions_do_not_see_the_turning_networks(default_policy):
+    """T1: with the turn at 0 the policy decides exactly as on the same bank without its turning
+    networks and turn table (speed changes, and a leg lost)."""
+    from gait_controller.bank import Bank
+
+    bank, pol = default_policy
+    straight = GaitPolicy(Bank([r for r in bank if r.turn == 0.0], bank.policy), bank.policy, KinematicModel(transition))
+    assert len(straight.turns) == 1 and len(pol.turns) > 1
+    for leg in (None, 2):
+        segs = [(25, v, 0.0) for v in (0.9, 0.4, 0.1, 0.7, 0.5)]
+        runs = []
+        for policy in (pol, straight):
+            policy.reset()
+            p, last, out = HexapodPlant(), (True, 0.0), []
+            for k in range(sum(n for n, _v, _k in segs)):
+                v = segs[min(k // 25, len(segs) - 1)][1]
+                p.leg_ok = [not (leg is not None and k >= 60 and j + 1 == leg) for j in range(6)]
+                d = policy.decide(v, p.leglim, *last)
+                res = p.step(d.stance, d.v_cmd, d.turn_cmd)
+                last = (res.stable, res.dx)
+                out.append((d.stance, d.source, d.v_cmd, d.turn_cmd, res.dx))
+            runs.append(out)
+        assert runs[0] == runs[1]
+
+
 def test_policy_state_round_trip_keeps_the_turn(default_policy):
     _bank, pol = default_policy
     walk(pol, [(10, 0.5, 0.5)])
