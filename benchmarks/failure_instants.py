@@ -14,7 +14,7 @@ import argparse
 import json
 import sys
 
-from gait_controller.optimal import best_walkable_speed
+from gait_controller.policy.optimal import best_walkable_speed
 
 RECOVERY = 10
 PHASES = 12
@@ -54,10 +54,10 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200, help="steps walked after the failure (default 200)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    from gait_controller.bank import load_bank
+    from gait_controller.core.bank import load_bank
     from scenarios.runner import default_bank
 
-    from gait_controller.buildpath import build_dir_arg
+    from fmu_src.build_dir import build_dir_arg
 
     bank = load_bank(default_bank(build_dir_arg(a.build_dir), progress=True).path)
     res = sweep(bank, a.steps)

@@ -6,7 +6,7 @@ Measured here, in one process, on the same (v_d, seed) jobs, speed by speed in t
 the fast path) so that the load of a shared machine falls on both alike:
 
 - ``learner_numpy_baseline``: the numpy loop, one seed after the other;
-- ``learner_sweep_fast``: the sweep's learner, ``gait_controller.sweep.run_batch`` (the C kernel,
+- ``learner_sweep_fast``: the sweep's learner, ``gait_controller.analysis.sweep.run_batch`` (the C kernel,
   several seeds in lockstep) on the same jobs in sweep-sized batches, in this one process (it is
   run once after each speed's numpy block, so it covers the same stretch of machine load);
 - ``learner_python_core``: ``training.train``, the reference the fast path equals bit for bit
@@ -46,10 +46,10 @@ def _record(name: str, steps: int, wall: float, cpu: float, **extra) -> dict:
 def bench_fast(seeds: int = 4, speeds: tuple[float, ...] = SPEEDS, sweep_seeds: int | None = None,
                core: bool = True) -> list[dict]:
     """The records listed in the module docstring (``hexgait bench`` format: list of dicts)."""
-    from gait_controller import fastpath
-    from gait_controller.learner import PAPER
-    from gait_controller.sweep import default_batch_size, make_batches, make_jobs, run_batch, run_sweep
-    from gait_controller.training import train
+    from gait_controller.training import fastpath
+    from gait_controller.core.learner import PAPER
+    from gait_controller.analysis.sweep import default_batch_size, make_batches, make_jobs, run_batch, run_sweep
+    from gait_controller.training.loop import train
 
     try:
         from .numpy_baseline import numpy_train

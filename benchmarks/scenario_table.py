@@ -28,7 +28,7 @@ GROUP_ABOVE = 3  # more constant segments than this are summarised per gait
 
 def run_library(build_dir: str | Path, native: bool = True) -> list[tuple[object, object]]:
     """(scenario, RunResult) for every library scenario, in name order, without logs."""
-    from gait_controller.nativebuild import ensure_native
+    from fmu_src.native_build import ensure_native
     from scenarios.runner import FmuCoSimulation, default_bank, ensure_fmus, run_scenario
     from scenarios.scenario import library_dir, load_scenario
 
@@ -47,7 +47,7 @@ def run_library(build_dir: str | Path, native: bool = True) -> list[tuple[object
 
 
 def _segment_rows(sc, steps) -> list[dict]:
-    from gait_controller.metrics import legs_down_bound
+    from gait_controller.core.metrics import legs_down_bound
     from scenarios.runner import segment_stats
 
     rows = []
@@ -90,7 +90,7 @@ def segments_text(rows: list[dict]) -> str:
 
 
 def table_rows(runs) -> list[dict]:
-    from gait_controller.training import good_step
+    from gait_controller.training.loop import good_step
 
     out = []
     for sc, result in runs:
@@ -137,8 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", metavar="PAGE", help="compare with the table in this file; exit 1 if it differs")
     ap.add_argument("--write", metavar="PAGE", help="replace the table in this file")
     a = ap.parse_args(argv)
-    from gait_controller.buildpath import build_dir_arg
-    from gait_controller.nativebuild import NativeBuildError
+    from fmu_src.build_dir import build_dir_arg
+    from fmu_src.native_build import NativeBuildError
 
     build = build_dir_arg(a.build_dir)
     try:

@@ -15,7 +15,7 @@ k-1 (and at boundary 0, no step yet), else the master delivered the command a ma
 the step is refused naming the cause and the fix.  A non-zero ``turn`` is refused (turning is not
 implemented yet), and so is a ``hip_spacing``/``max_leglim`` other than the bank's geometry.
 
-- ``learning = false`` (default): the bank's policy (``gait_controller/policy.py``) picks the
+- ``learning = false`` (default): the bank's policy (``gait_controller/policy/gait_policy.py``) picks the
   network that decides from v_d, leglim and the stable/dx of the last step: ``nearest`` (banks
   without a policy: the network trained nearest to v_d, ties to the slower), ``adaptive`` (rules
   R1-R6 for speed changes and failed legs) or ``lookahead`` (the bank ``hexgait build`` makes:
@@ -35,9 +35,9 @@ import os
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
 
-from hexgait_gc_runtime.bank import TRAINED_HIP_SPACING as BANK_HIP_SPACING
-from hexgait_gc_runtime.bank import TRAINED_MAX_LEGLIM as BANK_MAX_LEGLIM
-from hexgait_gc_runtime.bank import BankError, bank_from_dict, bank_policy
+from hexgait_gc_runtime.core.bank import TRAINED_HIP_SPACING as BANK_HIP_SPACING
+from hexgait_gc_runtime.core.bank import TRAINED_MAX_LEGLIM as BANK_MAX_LEGLIM
+from hexgait_gc_runtime.core.bank import BankError, bank_from_dict, bank_policy
 from hexgait_gc_runtime.fmu_support import (
     GuardedSlave,
     STEPPING,
@@ -48,12 +48,12 @@ from hexgait_gc_runtime.fmu_support import (
     deep_copy_json,
 )
 from hexgait_gc_runtime.hexapod import transition
-from hexgait_gc_runtime.learner import GaitLearner, LearnerParams
-from hexgait_gc_runtime.lookahead import KinematicModel
-from hexgait_gc_runtime.network import RBFNetwork
-from hexgait_gc_runtime.policy import DECIDED_BY, GaitPolicy, PolicyError
-from hexgait_gc_runtime.reward import reward
-from hexgait_gc_runtime.rng import SeededRandom
+from hexgait_gc_runtime.core.learner import GaitLearner, LearnerParams
+from hexgait_gc_runtime.policy.lookahead import KinematicModel
+from hexgait_gc_runtime.core.network import RBFNetwork
+from hexgait_gc_runtime.policy.gait_policy import DECIDED_BY, GaitPolicy, PolicyError
+from hexgait_gc_runtime.core.reward import reward
+from hexgait_gc_runtime.core.rng import SeededRandom
 
 LEGS = range(1, 7)
 BANK_RESOURCE = "gait_bank.json"

@@ -7,10 +7,11 @@ trained networks as the JSON resource ``gait_bank.json``:
 =====================  ==========================  ==============================================
 FMU                    script (module name)         runtime package
 =====================  ==========================  ==============================================
-GaitController.fmu     hexgait_controller_fmu       hexgait_gc_runtime: rng, network, reward,
-                                                    learner, bank, lookahead, policy (from
-                                                    gait_controller/), hexapod (plant_models/: the
-                                                    look-ahead's model of the plant)
+GaitController.fmu     hexgait_controller_fmu       hexgait_gc_runtime: core/ (rng, network,
+                                                    reward, learner, bank), policy/ (lookahead,
+                                                    gait_policy), as in gait_controller/, hexapod
+                                                    (plant_models/: the look-ahead's model of the
+                                                    plant)
 HexapodPlant.fmu       hexgait_plant_fmu            hexgait_plant_runtime: hexapod (plant_models/)
 =====================  ==========================  ==============================================
 
@@ -53,7 +54,8 @@ CONTROLLER = FmuRecipe(
     "GaitController",
     "hexgait_controller_fmu.py",
     "hexgait_gc_runtime",
-    tuple(f"gait_controller/{m}.py" for m in ("rng", "network", "reward", "learner", "bank", "lookahead", "policy"))
+    tuple(f"gait_controller/core/{m}.py" for m in ("rng", "network", "reward", "learner", "bank"))
+    + tuple(f"gait_controller/policy/{m}.py" for m in ("lookahead", "gait_policy"))
     + ("plant_models/hexapod.py",),
     True,
 )
@@ -86,7 +88,16 @@ def stage_runtime(recipe: FmuRecipe, stage: Path) -> Path:
         encoding="utf-8",
     )
     for rel in recipe.modules + ("fmu_src/fmu_support.py",):
-        shutil.copy2(ROOT / rel, pkg / Path(rel).name)
+        # gait_controller/core/bank.py -> <package>/core/bank.py: the subpackages keep their names, so
+        # the copies' relative imports (policy's ``from ..core.network``) resolve inside the runtime.
+        dest = pkg.joinpath(*Path(rel).parts[1:])
+        for folder in reversed(dest.relative_to(pkg).parents[:-1]):
+            init = pkg / folder / "__init__.py"
+            if not init.exists():
+                init.parent.mkdir(exist_ok=True)
+                init.write_text(f'"""{folder.as_posix()} of the {recipe.model}.fmu runtime (copied by hexgait build)."""\n',
+                                encoding="utf-8")
+        shutil.copy2(ROOT / rel, dest)
     return pkg
 
 

@@ -4,7 +4,7 @@ The review reads ``/hexapod/step`` and ``/log`` back, cuts the run into segments
 scenario's expectations do (:func:`scenarios.scenario.find_segments`: constant v_d and leg_ok
 stretches, ramps between them) and reports per segment the mean dx against v_d, the mean legs in
 power stroke against the bound 6k/(k+1) (DESIGN 3), the falls and the gait's name
-(:func:`gait_controller.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
+(:func:`gait_controller.core.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
 The first ``transient`` steps of every segment are left out of the figures (the settling after a
 change; the run's own setting, stored in the log's metadata, default 5).
 """
@@ -38,7 +38,7 @@ def load_steps(path: str | Path) -> dict:
 
 def review(path: str | Path, transient: int | None = None) -> dict:
     """The review of one log as a JSON-ready dict (see the module docstring)."""
-    from gait_controller.metrics import legs_down_bound
+    from gait_controller.core.metrics import legs_down_bound
 
     from .runner import segment_stats
 
@@ -121,7 +121,7 @@ def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) 
     start of every segment and a red x at every fall; longer runs as one panel per segment (its
     last 28 steps, titled with the segment and its gait), as thousands of steps would be unreadable.
     """
-    from gait_controller.figures import gait_diagram_png
+    from gait_controller.analysis.figures import gait_diagram_png
 
     log = load_steps(path_log)
     steps: list[GaitStep] = log["steps"]
@@ -133,7 +133,7 @@ def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) 
         marks = [(s["first"], _short_label(s)) for s in report["segments"]]
         return gait_diagram_png([s.stance for s in steps], png, title, first_step=steps[0].step, segments=marks,
                                 falls=[s.step for s in steps if not s.stable])
-    from gait_controller.figures import save_png
+    from gait_controller.analysis.figures import save_png
 
     return save_png(segment_panels_figure(steps, report, title), png)
 
@@ -152,7 +152,7 @@ def segment_panels_figure(steps: list[GaitStep], report: dict, title: str):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gait_controller.figures import add_legend, draw_strokes
+    from gait_controller.analysis.figures import add_legend, draw_strokes
 
     by_step = {s.step: s for s in steps}
     segs = report["segments"]

@@ -128,7 +128,7 @@ def plant_model(policy: str):
     """The controller's model of the plant for the ``lookahead`` policy (None for the others)."""
     if policy != "lookahead":
         return None
-    from gait_controller.lookahead import KinematicModel
+    from gait_controller.policy.lookahead import KinematicModel
     from plant_models.hexapod import transition
 
     return KinematicModel(transition)
@@ -137,19 +137,19 @@ def plant_model(policy: str):
 class InProcessCoSimulation:
     """Plant and controller as Python objects: the FMUs' behaviour, without FMI.
 
-    The controller's bank policy (:mod:`gait_controller.policy`, the very code the controller FMU
+    The controller's bank policy (:mod:`gait_controller.policy.gait_policy`, the very code the controller FMU
     runs) picks the network per step: ``policy`` names it, by default the one the bank file names
-    (``networks.policy`` of a loaded :class:`gait_controller.bank.Bank`, else "nearest").  Like
+    (``networks.policy`` of a loaded :class:`gait_controller.core.bank.Bank`, else "nearest").  Like
     the FMU, the policy sees only v_d, leglim and the last step's stable/dx (never leg_ok).
     With ``learning`` it learns from scratch (two random rules) like ``hexgait train``, crediting
     each step's Eq. 13 reward to the decision that produced it.
     """
 
     def __init__(self, networks: list | None = None, learning: bool = False, seed: int = 0, policy: str | None = None):
-        from gait_controller.learner import PAPER, GaitLearner
-        from gait_controller.rng import SeededRandom
+        from gait_controller.core.learner import PAPER, GaitLearner
+        from gait_controller.core.rng import SeededRandom
 
-        from gait_controller.policy import GaitPolicy
+        from gait_controller.policy.gait_policy import GaitPolicy
 
         self.networks = sorted(networks or [], key=lambda r: r.v_d)
         if not learning and not self.networks:
@@ -176,8 +176,8 @@ class InProcessCoSimulation:
             on_step(self.gait_step(v_d, leg_ok))
 
     def gait_step(self, v_d: float, leg_ok: tuple[bool, ...]) -> StepOutputs:
-        from gait_controller.policy import DECIDED_BY
-        from gait_controller.reward import reward
+        from gait_controller.policy.gait_policy import DECIDED_BY
+        from gait_controller.core.reward import reward
 
         plant = self.plant
         plant.leg_ok = list(leg_ok)
@@ -333,8 +333,8 @@ def fmus_stale(build_dir: str | Path, bank_path: Path | None = None) -> list[str
 
 def default_bank(build_dir: str | Path, progress: bool = True):
     """The bank ``hexgait build --out BUILD_DIR`` packs by default (the adaptive bank of
-    :mod:`gait_controller.bankbuild_adapt`), trained or read from ``BUILD_DIR/cache``."""
-    from gait_controller.bankbuild_adapt import build_adaptive_bank
+    :mod:`gait_controller.training.bankbuild_adapt`), trained or read from ``BUILD_DIR/cache``."""
+    from gait_controller.training.bankbuild_adapt import build_adaptive_bank
 
     return build_adaptive_bank(None, Path(build_dir) / "cache", progress=progress)
 
@@ -347,7 +347,7 @@ def ensure_fmus(build_dir: str | Path, progress: bool = True, announce: bool = F
     """
     from fmu_src.packaging import build_fmus
 
-    from gait_controller.bankbuild_adapt import AdaptConfig
+    from gait_controller.training.bankbuild_adapt import AdaptConfig
 
     build_dir = Path(build_dir)
     reasons = fmus_stale(build_dir)
@@ -394,17 +394,17 @@ def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | P
     """``hexgait run``: build the FMUs if needed, run the scenario through the fmpy master, log it.
 
     ``native=True`` (``hexgait run --native``) runs the Python-free C FMUs of ``BUILD_DIR/native``
-    instead, built from the same bank if missing or stale (gait_controller/nativebuild.py).
+    instead, built from the same bank if missing or stale (fmu_src/native_build.py).
     """
     from fmu_src.packaging import PackagingError
-    from gait_controller.bankbuild import BankBuildError
+    from gait_controller.training.bankbuild import BankBuildError
 
     try:
         ensure_fmus(build_dir, progress=progress, announce=announce)
     except (PackagingError, BankBuildError, OSError) as e:
         raise SetupError(f"cannot build the FMUs in {build_dir}: {e}") from e
     if native:
-        from gait_controller.nativebuild import NativeBuildError, ensure_native
+        from fmu_src.native_build import NativeBuildError, ensure_native
 
         build_dir = Path(build_dir) / "native"
         try:
@@ -658,7 +658,7 @@ def _interrupted(result: RunResult, n: int, obs: list, t_ns: int) -> RunInterrup
 
 def segment_stats(steps: list[GaitStep], seg: Segment, transient: int) -> dict | None:
     """Mean dx, legs down, falls and the gait name over a segment's evaluated steps (None if empty)."""
-    from gait_controller.metrics import name_gait
+    from gait_controller.core.metrics import name_gait
 
     window = [s for s in steps if seg.first + transient <= s.step <= seg.last]
     if not window:
@@ -680,7 +680,7 @@ def settle_times(scenario: Scenario, steps: list[GaitStep]) -> list[tuple[int, i
     step up to the next change is good (stable, |dx - v_d| <= 1e-9); None when the stretch ends
     bad.  Steps not run count as bad.
     """
-    from gait_controller.training import good_step
+    from gait_controller.training.loop import good_step
 
     v = [scenario.v_d_at(n) for n in range(1, scenario.steps + 1)]
     changes = [n for n in range(2, scenario.steps + 1) if v[n - 1] != v[n - 2]]
@@ -790,7 +790,7 @@ def bench_scenario(seeds: int = 4, build_dir: str | Path = "build", scenario: st
     """
     import tempfile
 
-    from gait_controller.bank import load_bank
+    from gait_controller.core.bank import load_bank
 
     from .scenario import load_scenario, resolve_scenario_path
 

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
-from gait_controller.reward import reward as eq13_reward
+from gait_controller.core.reward import reward as eq13_reward
 
 NUM_LEGS = 6
 NS_PER_S = 1_000_000_000

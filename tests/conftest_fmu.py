@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from gait_controller.bankbuild import BankConfig, build_bank
+from gait_controller.training.bankbuild import BankConfig, build_bank
 from scenarios.master import CONNECTIONS, CONTROLLER, PLANT, FmuInstance
 
 TEST_SPEEDS = (0.1, 0.4, 0.9)

@@ -3,7 +3,7 @@ run on GaitController.fmu + HexapodPlant.fmu built as `hexgait build` builds the
 bank played by the lookahead policy), pass their expectations (the issue's goals: no fall and
 dx = v_d within 3 steps of a speed change; after a leg failure no fall after a bounded recovery at
 the best walkable speed), and equal the in-process stand-in step for step; the leg-failure
-scenarios run at the best walkable speed of their failure (gait_controller.optimal); the new
+scenarios run at the best walkable speed of their failure (gait_controller.policy.optimal); the new
 ``expect.settle_within`` expectation is validated and evaluated.
 
 One build (default bank + failed-leg networks, about a minute on two cores) serves the module.
@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import pytest
 
-from gait_controller.bank import load_bank
-from gait_controller.bankbuild_adapt import MIRROR
-from gait_controller.optimal import best_walkable_speed
+from gait_controller.core.bank import load_bank
+from gait_controller.training.bankbuild_adapt import MIRROR
+from gait_controller.policy.optimal import best_walkable_speed
 from scenarios.runner import (FmuCoSimulation, InProcessCoSimulation, default_bank, ensure_fmus, evaluate, run_scenario,
                               settle_times)
 from scenarios.scenario import ScenarioError, library_dir, load_scenario, loads_scenario

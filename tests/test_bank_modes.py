@@ -2,8 +2,8 @@
 
 import pytest
 
-from gait_controller.bankbuild import BankBuildError, BankConfig
-from gait_controller.cli import main
+from gait_controller.training.bankbuild import BankBuildError, BankConfig
+from hexgait.cli import main
 
 
 def test_improved_mode_bank_is_refused_with_the_reason():

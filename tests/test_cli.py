@@ -6,12 +6,12 @@ import sys
 
 import pytest
 
-from gait_controller.bank import load_network
-from gait_controller.cli import CliError, main, parse_speeds
+from gait_controller.core.bank import load_network
+from hexgait.cli import CliError, main, parse_speeds
 
 
 def hexgait(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "gait_controller.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "hexgait.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def test_train_saves_network_prints_patterns_and_draws_png(tmp_path):
@@ -60,8 +60,8 @@ def test_reproduce_json_has_the_documented_shape():
 
 
 def test_reproduce_table_and_seed_results_match_train():
-    from gait_controller.reproduce import run_seed
-    from gait_controller.training import train
+    from gait_controller.analysis.reproduce import run_seed
+    from gait_controller.training.loop import train
 
     r = run_seed(0.4, 7)
     t = train(0.4, 7)

@@ -3,7 +3,7 @@
 Every relative link of README.md and docs/*.md points at a file of the repository, and at a
 heading of that file where the link has an anchor (GitHub's anchor rule); every repository path
 (`native/...`, `tests/test_x.py`, globs included) and every module path (`scenarios.master`,
-`gait_controller.learner.LearnerParams`) written in backticks exists; nothing points outside the
+`gait_controller.core.learner.LearnerParams`) written in backticks exists; nothing points outside the
 repository; the README stays short.
 """
 
@@ -108,7 +108,7 @@ def test_the_path_check_can_fail():
     words = named_paths("see `native/no_such_file.c`, `gait_controller.no_such_module.f` and `tests/test_docs.py`")
     assert words == ["native/no_such_file.c", "gait_controller.no_such_module.f", "tests/test_docs.py"]
     assert [exists(w) for w in words] == [False, False, True]
-    assert exists("tests/test_native_*.py") and exists("gait_controller.learner.LearnerParams")
+    assert exists("tests/test_native_*.py") and exists("gait_controller.core.learner.LearnerParams")
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())

@@ -1,4 +1,4 @@
-"""The failure networks' C loops (gait_controller/_fastbank.c) against bankbuild_adapt's Python, bit for bit.
+"""The failure networks' C loops (gait_controller/training/_fastbank.c) against bankbuild_adapt's Python, bit for bit.
 
 Every loop the adaptive bank build runs in C is compared with the Python function it replaces,
 on the real six-legged bank and the real failure speeds: the networks (weights and centres by
@@ -13,13 +13,13 @@ import random
 
 import pytest
 
-from gait_controller import bankbuild_adapt as ba
-from gait_controller import fastbank, fastpath
-from gait_controller.bank import NetworkRecord
-from gait_controller.bankbuild import BankConfig, build_bank, train_speed
-from gait_controller.modes import params_for
-from gait_controller.optimal import best_walkable_speed
-from gait_controller.rng import SeededRandom
+from gait_controller.training import bankbuild_adapt as ba
+from gait_controller.training import fastbank, fastpath
+from gait_controller.core.bank import NetworkRecord
+from gait_controller.training.bankbuild import BankConfig, build_bank, train_speed
+from gait_controller.core.modes import params_for
+from gait_controller.policy.optimal import best_walkable_speed
+from gait_controller.core.rng import SeededRandom
 from plant_models import HexapodPlant
 
 # Skipped only where there is no C compiler at all: with one, a kernel that fails to build or load
@@ -60,8 +60,8 @@ def failure_start(leg):
 
 
 def test_the_guard_passes_on_the_real_bank(healthy):
-    assert fastbank._compare(healthy, PAPER) is None
-    assert fastbank.verified(healthy, PAPER)
+    assert ba._fastbank_differs(healthy, PAPER) is None
+    assert fastbank.verified(healthy, PAPER, compare=ba._fastbank_differs)
 
 
 @pytest.mark.parametrize("leg,seed", [(1, 0), (1, 1), (3, 4), (2, 2)])
@@ -169,7 +169,7 @@ def test_a_c_run_that_cannot_finish_falls_back_to_python(healthy, monkeypatch):
 
 def test_a_guard_mismatch_or_the_switch_runs_python_with_one_line(healthy, monkeypatch, capsys):
     fastbank.reset()
-    monkeypatch.setattr(fastbank, "_compare", lambda h, p: "failure_score differs")
+    monkeypatch.setattr(ba, "_fastbank_differs", lambda h, p: "failure_score differs")
     assert ba._kernel(healthy, PAPER) is None
     assert ba._kernel(healthy, PAPER) is None
     err = capsys.readouterr().err

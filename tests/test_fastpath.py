@@ -1,4 +1,4 @@
-"""The C fast path (gait_controller/_fastlearn.c) against the Python learner core, bit for bit.
+"""The C fast path (gait_controller/training/_fastlearn.c) against the Python learner core, bit for bit.
 
 Issue 5 point 6: "the fast path gives the same decisions as the learner core for the same random
 draws".  Checked three ways: the kernel's own Mersenne Twister against random.Random; the
@@ -16,13 +16,13 @@ from pathlib import Path
 
 import pytest
 
-from gait_controller import fastpath
-from gait_controller.improved import IMPROVED
-from gait_controller.learner import PAPER, GaitLearner, LearnerParams
-from gait_controller.modes import MODES
-from gait_controller.network import largest_singular_value
-from gait_controller.rng import RecordingSource, SeededRandom
-from gait_controller.training import TrainingError, train
+from gait_controller.training import fastpath
+from gait_controller.core.improved import IMPROVED
+from gait_controller.core.learner import PAPER, GaitLearner, LearnerParams
+from gait_controller.core.modes import MODES
+from gait_controller.core.network import largest_singular_value
+from gait_controller.core.rng import RecordingSource, SeededRandom
+from gait_controller.training.loop import TrainingError, train
 
 pytestmark = pytest.mark.skipif(not fastpath.available(), reason=f"no fast path: {fastpath.status()['reason']}")
 
@@ -207,7 +207,7 @@ def test_improved_mode_parameters_equal_core(name):
                                               history=True))
 
 
-# -- the improved mode itself (gait_controller.improved.IMPROVED), change 6 "leg_level" included ------
+# -- the improved mode itself (gait_controller.core.improved.IMPROVED), change 6 "leg_level" included ------
 IMPROVED_SPEEDS = (0.05, 0.1, 0.25, 0.4, 0.65, 0.9)
 
 
@@ -300,7 +300,7 @@ def test_every_registered_mode_is_fast_and_equal_or_cleanly_unsupported(mode):
 def test_build_from_scratch_into_the_cache_and_fallback_without_compiler(tmp_path):
     """A fresh process: builds into $HEXGAIT_CACHE_DIR; with no compiler, status says why."""
     code = (
-        "from gait_controller import fastpath, sweep\n"
+        "from gait_controller.training import fastpath\nfrom gait_controller.analysis import sweep\n"
         "print(fastpath.status())\n"
         "print(sweep.run_batch([(0.9, 0, 'paper')])['learner'])\n"
     )
@@ -338,7 +338,7 @@ if str(REPO) not in sys.path:
 
 def test_numpy_baseline_learns_the_paper_gaits():
     from benchmarks.numpy_baseline import numpy_train
-    from gait_controller.metrics import legs_down_bound
+    from gait_controller.core.metrics import legs_down_bound
 
     for v_d in (0.9, 0.4, 0.1):
         runs = [numpy_train(v_d, s) for s in range(4)]

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from conftest_fmu import TEST_SPEEDS, Pair, fmus  # noqa: F401 - fmus is a fixture
 
-from gait_controller.bank import load_bank
-from gait_controller.bankbuild import BankConfig, build_bank, good_tail_from_start
+from gait_controller.core.bank import load_bank
+from gait_controller.training.bankbuild import BankConfig, build_bank, good_tail_from_start
 
 # DESIGN section 4, verbatim: name -> (causality, type).
 DESIGN_CONTROLLER = {
@@ -172,7 +172,7 @@ def test_bank_records_replaced_seeds_and_every_network_walks_from_the_start(fmus
     assert any(r.extra["failed_seeds"] for r in records)  # the fallback is exercised, not only declared
 
 
-CLI = "import sys; from gait_controller.cli import main; sys.exit(main(sys.argv[1:]))"
+CLI = "import sys; from hexgait.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
 def test_hexgait_build_cli_writes_both_fmus_and_reuses_the_bank(tmp_path, fmus):

@@ -221,10 +221,10 @@ def test_readme_variable_tables_are_generated_from_the_slave_tables():
     """One source: the variable tables of docs/fmus.md are what the VarSpec tables of fmu_src/ generate."""
     from pathlib import Path
 
-    from gait_controller.nativebuild import readme_tables
+    from fmu_src.native_build import readme_tables
 
     readme = (Path(__file__).resolve().parent.parent / "docs" / "fmus.md").read_text(encoding="utf-8")
     for model, table in readme_tables().items():
         assert f"## {model}.fmu variables\n\n{table}\n" in readme, (
-            f"docs/fmus.md's {model} table is stale: regenerate it with python -m gait_controller.nativebuild --readme-tables"
+            f"docs/fmus.md's {model} table is stale: regenerate it with python -m fmu_src.native_build --readme-tables"
         )

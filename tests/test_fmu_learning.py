@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
 
-from gait_controller.reward import reward
-from gait_controller.training import train
+from gait_controller.core.reward import reward
+from gait_controller.training.loop import train
 
 
 @pytest.mark.parametrize("seed", [4, 0])

@@ -1,4 +1,4 @@
-"""Improved learner mode (gait_controller.improved) and the guarantee that paper mode is unchanged."""
+"""Improved learner mode (gait_controller.core.improved) and the guarantee that paper mode is unchanged."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ from dataclasses import fields, replace
 
 import pytest
 
-from gait_controller.cli import main
-from gait_controller.improved import IMPROVED
-from gait_controller.learner import PAPER, GaitLearner, LearnerError, LearnerParams
-from gait_controller.modes import params_for
-from gait_controller.optimal import optimal_gait
-from gait_controller.reward import reward
-from gait_controller.rng import SeededRandom
-from gait_controller.training import train
+from hexgait.cli import main
+from gait_controller.core.improved import IMPROVED
+from gait_controller.core.learner import PAPER, GaitLearner, LearnerError, LearnerParams
+from gait_controller.core.modes import params_for
+from gait_controller.policy.optimal import optimal_gait
+from gait_controller.core.reward import reward
+from gait_controller.core.rng import SeededRandom
+from gait_controller.training.loop import train
 
 # sha256 of a run's full history + final network, computed with the foundation commit 87c5b54
 # (before any improved-mode code existed), so paper mode must reproduce them bit for bit.
@@ -169,7 +169,7 @@ def test_act_needs_a_speed_for_quantised_input():
 
 def test_leg_level_new_rule_learns_from_rules_with_the_same_leg_travel():
     """A new rule's weight for leg j = mean weight of leg j over rules that see leg j at the same level."""
-    from gait_controller.network import RBFNetwork
+    from gait_controller.core.network import RBFNetwork
 
     params = IMPROVED.for_speed(0.5)  # k = 2: levels 0, 0.5, 1
     net = RBFNetwork([[0.0, 1.0, 0.5, 0.5, 1.0, 0.0], [0.0, 0.5, 0.5, 1.0, 1.0, 1.0]],

@@ -7,12 +7,12 @@ import random
 import numpy as np
 import pytest
 
-from gait_controller.bank import BankError, NetworkRecord, load_network, save_network
-from gait_controller.learner import PAPER, GaitLearner, LearnerError
-from gait_controller.network import RBFNetwork, largest_singular_value
-from gait_controller.reward import reward
-from gait_controller.rng import RecordingSource, ReplaySource, SeededRandom
-from gait_controller.training import train
+from gait_controller.core.bank import BankError, NetworkRecord, load_network, save_network
+from gait_controller.core.learner import PAPER, GaitLearner, LearnerError
+from gait_controller.core.network import RBFNetwork, largest_singular_value
+from gait_controller.core.reward import reward
+from gait_controller.core.rng import RecordingSource, ReplaySource, SeededRandom
+from gait_controller.training.loop import train
 
 
 # -- Eq. 10 ---------------------------------------------------------------------------------

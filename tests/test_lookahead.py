@@ -1,4 +1,4 @@
-"""The lookahead policy (gait_controller/lookahead.py, policy rules R7-R10): the controller's model of
+"""The lookahead policy (gait_controller/policy/lookahead.py, policy rules R7-R10): the controller's model of
 the plant is the plant's own transition function, its search turns bad proposals into good steps,
 R2 explains surprises as leg failures, R9 keeps a rear-leg failure recoverable, and the policy's
 memory survives a JSON state round trip.
@@ -14,11 +14,11 @@ import random
 
 import pytest
 
-from gait_controller.bank import NetworkRecord
-from gait_controller.learner import PAPER
-from gait_controller.lookahead import COMMANDS, KinematicModel, Search, horizon
-from gait_controller.network import RBFNetwork
-from gait_controller.policy import GaitPolicy, PolicyError
+from gait_controller.core.bank import NetworkRecord
+from gait_controller.core.learner import PAPER
+from gait_controller.policy.lookahead import COMMANDS, KinematicModel, Search, horizon
+from gait_controller.core.network import RBFNetwork
+from gait_controller.policy.gait_policy import GaitPolicy, PolicyError
 from plant_models import HexapodPlant
 from plant_models.hexapod import transition
 

@@ -3,13 +3,13 @@ them, and with them warm from an earlier run, a policy makes the very same decis
 
 import random
 
-import gait_controller.lookahead as la
-import gait_controller.policy as pol
-from gait_controller.bank import NetworkRecord
-from gait_controller.learner import PAPER
-from gait_controller.lookahead import KinematicModel
-from gait_controller.network import RBFNetwork
-from gait_controller.policy import GaitPolicy
+import gait_controller.policy.lookahead as la
+import gait_controller.policy.gait_policy as pol
+from gait_controller.core.bank import NetworkRecord
+from gait_controller.core.learner import PAPER
+from gait_controller.policy.lookahead import KinematicModel
+from gait_controller.core.network import RBFNetwork
+from gait_controller.policy.gait_policy import GaitPolicy
 from plant_models import HexapodPlant
 from plant_models.hexapod import transition
 

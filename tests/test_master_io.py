@@ -96,6 +96,6 @@ def test_a_refused_prepared_call_raises_fmu_call_error_with_the_fmus_own_lines(n
 def test_the_minimal_loop_of_the_benchmark_runs_the_same_coupling(native):  # noqa: F811
     """`hexgait bench --only native` compares the master with this loop: it must drive the pair
     over CONNECTIONS as the master does (a late or missing command would be refused)."""
-    from gait_controller.nativebuild import _fmpy_lean_us
+    from benchmarks.native_pair import _fmpy_lean_us
 
     assert _fmpy_lean_us(native, 10, 2, 0.9) > 0.0

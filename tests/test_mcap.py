@@ -9,10 +9,10 @@ import jsonschema
 import pytest
 from mcap.reader import make_reader
 
-from gait_controller.bank import NetworkRecord
-from gait_controller.learner import PAPER
-from gait_controller.reward import reward
-from gait_controller.training import train
+from gait_controller.core.bank import NetworkRecord
+from gait_controller.core.learner import PAPER
+from gait_controller.core.reward import reward
+from gait_controller.training.loop import train
 from scenarios.mcaplog import (
     HIP_X,
     LAYOUT_PATH,

@@ -8,14 +8,14 @@ from importlib.metadata import version
 
 import pytest
 
-from gait_controller.bank import NetworkRecord
-from gait_controller.cli import main
-from gait_controller.network import RBFNetwork
+from gait_controller.core.bank import NetworkRecord
+from hexgait.cli import main
+from gait_controller.core.network import RBFNetwork
 from scenarios.scenario import ScenarioError, library_names, resolve_scenario_path
 
 
 def hexgait(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "gait_controller.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "hexgait.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def test_optimal_prints_the_exact_mean_only_where_it_is_a_fraction(capsys):
@@ -80,7 +80,7 @@ def _record(leg, extra, rules=5):
 
 
 def test_build_summary_says_which_network_serves_a_failed_leg():
-    from gait_controller.commands.build import serving_text
+    from hexgait.commands.build import serving_text
 
     scores = {"learnt with the leg failed": {"falls": 147, "good_steps": 0},
               "six-legged network of v_d 0.4": {"falls": 128, "good_steps": 0}}

@@ -69,7 +69,7 @@ def test_binary_needs_no_python(native, tmp_path, model):  # noqa: F811
 
 
 def test_build_is_deterministic(fmus, tmp_path):  # noqa: F811
-    from gait_controller.nativebuild import build_native
+    from fmu_src.native_build import build_native
 
     a = build_native(tmp_path / "a", fmus["bank"])
     b = build_native(tmp_path / "b", fmus["bank"])
@@ -84,7 +84,7 @@ def test_hexgait_build_native(fmus, tmp_path):  # noqa: F811
     import sys
 
     proc = subprocess.run(
-        [sys.executable, "-m", "gait_controller.cli", "build", "--native", "--bank", str(fmus["bank"]), "--out", str(tmp_path), "--json"],
+        [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(fmus["bank"]), "--out", str(tmp_path), "--json"],
         capture_output=True, text=True,
     )
     assert proc.returncode == 0, proc.stderr
@@ -100,7 +100,7 @@ def test_hexgait_build_native(fmus, tmp_path):  # noqa: F811
 
 
 def test_clear_errors_without_compiler_or_bank(fmus, tmp_path, monkeypatch):  # noqa: F811
-    from gait_controller import nativebuild
+    from fmu_src import native_build as nativebuild
 
     with pytest.raises(nativebuild.NativeBuildError, match="no C compiler: 'no-such-cc' not found on PATH"):
         nativebuild.build_native(tmp_path, fmus["bank"], cc="no-such-cc")

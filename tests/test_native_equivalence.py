@@ -19,10 +19,10 @@ import random
 import pytest
 from conftest_fmu import TEST_SPEEDS, fmus  # noqa: F401 - fmus is a fixture
 
-from gait_controller.bank import NetworkRecord, load_bank, save_bank
-from gait_controller.learner import PAPER
-from gait_controller.network import RBFNetwork
-from gait_controller.reward import reward
+from gait_controller.core.bank import NetworkRecord, load_bank, save_bank
+from gait_controller.core.learner import PAPER
+from gait_controller.core.network import RBFNetwork
+from gait_controller.core.reward import reward
 from plant_models import HexapodPlant
 from scenarios.master import CoupledSimulation, FmuInstance
 
@@ -31,7 +31,7 @@ LEGS = range(1, 7)
 
 @pytest.fixture(scope="session")
 def native(fmus, tmp_path_factory):  # noqa: F811 - pytest fixture injection
-    from gait_controller.nativebuild import build_native
+    from fmu_src.native_build import build_native
 
     return build_native(tmp_path_factory.mktemp("native"), fmus["bank"])
 
@@ -176,7 +176,7 @@ def drive_controller(path, inputs, h_per_gait: int = 1):
 
 @pytest.fixture(scope="module")
 def random_bank_fmu(tmp_path_factory):
-    from gait_controller.nativebuild import CONTROLLER, build_native_fmu
+    from fmu_src.native_build import CONTROLLER, build_native_fmu
 
     d = tmp_path_factory.mktemp("random_bank")
     records = random_bank(d / "bank.json", random.Random(7))
@@ -308,7 +308,7 @@ def knife_edge_bank(path, rng: random.Random, cases: int = 600):
 
 def test_native_controller_on_knife_edges(tmp_path):
     """Eq. 10 to the last bit: strokes equal where one ulp of an activation decides them."""
-    from gait_controller.nativebuild import CONTROLLER, build_native_fmu
+    from fmu_src.native_build import CONTROLLER, build_native_fmu
 
     records, inputs = knife_edge_bank(tmp_path / "bank.json", random.Random(5))
     path = build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json")

@@ -14,7 +14,7 @@ import pytest
 from conftest_fmu import LIBCOSIM_SCRIPT, fmus  # noqa: F401 - fmus is a fixture
 from test_native_equivalence import native  # noqa: F401 - fixture
 
-from gait_controller.bank import load_bank
+from gait_controller.core.bank import load_bank
 from plant_models import HexapodPlant
 
 NATIVE_DIR = Path(__file__).resolve().parent.parent / "native"

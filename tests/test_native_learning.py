@@ -14,7 +14,7 @@ from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
 from test_native_behaviour import refused
 from test_native_equivalence import native  # noqa: F401 - fixture
 
-from gait_controller.training import train
+from gait_controller.training.loop import train
 
 LEGS = range(1, 7)
 
@@ -77,7 +77,7 @@ def test_learning_state_round_trip(native):  # noqa: F811
 def test_native_learning_refuses_learner_constants_it_does_not_implement(fmus, tmp_path):  # noqa: F811
     """A bank trained with a learner choice the C learner lacks still plays natively, but
     learning = true is refused at initialisation with the reason."""
-    from gait_controller.nativebuild import CONTROLLER, build_native_fmu
+    from fmu_src.native_build import CONTROLLER, build_native_fmu
     from scenarios.master import FmuCallError, FmuInstance
 
     bank = json.loads(fmus["bank"].read_text())

@@ -1,13 +1,13 @@
 """The native GaitController plays the bank's policy as the pythonfmu controller does (issue 5 bank
-through the issue 6 build): native/gait_policy.c is the twin of gait_controller/policy.py (modes
+through the issue 6 build): native/gait_policy.c is the twin of gait_controller/policy/gait_policy.py (modes
 ``nearest``, ``adaptive`` and ``lookahead``: rules R1-R10, failed-leg inference, fall memory, the
-look-ahead's model state; DESIGN 4-5), native/lookahead.c the twin of gait_controller/lookahead.py
+look-ahead's model state; DESIGN 4-5), native/lookahead.c the twin of gait_controller/policy/lookahead.py
 (its model: hexapod_plant.c's hex_transition, the plant's own step), reads the bank's ``policy``
 and per-network ``failed_leg`` fields, keeps the policy's memory in the FMU state, and refuses a
 policy it does not know.
 
 One training of the default (lookahead) bank serves the module: the cached one of
-gait_controller.bankbuild_adapt (conftest_fmu.adaptive_bank_cache); the same networks with
+gait_controller.training.bankbuild_adapt (conftest_fmu.adaptive_bank_cache); the same networks with
 ``"policy": "adaptive"`` give the adaptive bank, so the module costs four FMU builds and the runs,
 not a training.
 """
@@ -23,12 +23,12 @@ import pytest
 from conftest_fmu import state_roundtrip_after_leg_failure
 
 from fmu_src.packaging import build_fmus
-from gait_controller import lookahead
-from gait_controller.bank import BankError, bank_from_dict, bank_policy, load_bank
-from gait_controller.bankbuild_adapt import build_adaptive_bank
-from gait_controller.lookahead import KinematicModel
-from gait_controller.nativebuild import CONTROLLER, build_native, build_native_fmu
-from gait_controller.policy import DECIDED_BY, GaitPolicy, PolicyError
+from gait_controller.policy import lookahead
+from gait_controller.core.bank import BankError, bank_from_dict, bank_policy, load_bank
+from gait_controller.training.bankbuild_adapt import build_adaptive_bank
+from gait_controller.policy.lookahead import KinematicModel
+from fmu_src.native_build import CONTROLLER, build_native, build_native_fmu
+from gait_controller.policy.gait_policy import DECIDED_BY, GaitPolicy, PolicyError
 from plant_models.hexapod import HexapodPlant, transition
 from scenarios.master import FmuCallError, FmuInstance
 from scenarios.runner import FmuCoSimulation, run_scenario

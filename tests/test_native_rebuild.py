@@ -23,7 +23,7 @@ import pytest
 from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
 from test_native_equivalence import native  # noqa: F401 - fixture
 
-from gait_controller import nativebuild
+from fmu_src import native_build as nativebuild
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = {m.model: m for m in nativebuild.MODELS}
@@ -70,7 +70,7 @@ def recipe_commands(text: str) -> dict[str, list[str]]:
 
 def test_readme_shows_the_recipe_of_every_native_fmu():
     """docs/fmus.md's rebuild block is nativebuild.readme_rebuild_block(): each model's rebuild.txt
-    (refresh it with `python -m gait_controller.nativebuild --rebuild-recipes`)."""
+    (refresh it with `python -m fmu_src.native_build --rebuild-recipes`)."""
     readme = (ROOT / "docs" / "fmus.md").read_text(encoding="utf-8")
     for model in nativebuild.MODELS:
         block = f"```text\n{nativebuild.rebuild_recipe(model)}```"

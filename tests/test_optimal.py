@@ -1,4 +1,4 @@
-"""The exact best-gait search (gait_controller.optimal): DESIGN 2 plant rules, DESIGN 3 stance bound."""
+"""The exact best-gait search (gait_controller.policy.optimal): DESIGN 2 plant rules, DESIGN 3 stance bound."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from fractions import Fraction
 
 import pytest
 
-from gait_controller import optimal as opt
-from gait_controller.cli import main
-from gait_controller.metrics import legs_down_bound
+from gait_controller.policy import optimal as opt
+from hexgait.cli import main
+from gait_controller.core.metrics import legs_down_bound
 from plant_models import HexapodPlant
 
 TRIPODS = {(True, False, True, False, True, False), (False, True, False, True, False, True)}

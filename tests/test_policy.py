@@ -1,4 +1,4 @@
-"""The bank policy (gait_controller/policy.py): rules R1-R4, the 'nearest' policy of the foundation,
+"""The bank policy (gait_controller/policy/gait_policy.py): rules R1-R4, the 'nearest' policy of the foundation,
 state round trip, the bank's optional fields, and that the FMU packs the module.
 
 No trained bank is needed: small hand-made networks whose output is known make every rule visible.
@@ -11,11 +11,11 @@ import random
 
 import pytest
 
-from gait_controller.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict
-from gait_controller.bankbuild_adapt import MIRROR, mirror_network
-from gait_controller.learner import PAPER
-from gait_controller.network import RBFNetwork
-from gait_controller.policy import ALL_DOWN, GaitPolicy, PolicyError
+from gait_controller.core.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict
+from gait_controller.training.bankbuild_adapt import MIRROR, mirror_network
+from gait_controller.core.learner import PAPER
+from gait_controller.core.network import RBFNetwork
+from gait_controller.policy.gait_policy import ALL_DOWN, GaitPolicy, PolicyError
 from plant_models import HexapodPlant
 
 TRI_A = (True, False, True, False, True, False)
@@ -162,13 +162,14 @@ def test_policy_module_is_stdlib_only_and_packed_into_the_controller_fmu():
 
     from fmu_src.packaging import CONTROLLER
 
-    assert "gait_controller/policy.py" in CONTROLLER.modules
-    src = Path(__file__).resolve().parent.parent / "gait_controller" / "policy.py"
+    assert "gait_controller/policy/gait_policy.py" in CONTROLLER.modules
+    src = Path(__file__).resolve().parent.parent / "gait_controller" / "policy" / "gait_policy.py"
     for node in ast.walk(ast.parse(src.read_text())):
         if isinstance(node, ast.ImportFrom):
-            assert node.level == 1 or node.module in ("__future__", "dataclasses"), node.module
-            if node.level == 1:
-                assert node.module + ".py" in {Path(m).name for m in CONTROLLER.modules}
+            assert node.level >= 1 or node.module in ("__future__", "dataclasses"), node.module
+            if node.level >= 1:  # a sibling (.lookahead) or the core (..core.network), packed beside it
+                target = Path("gait_controller/policy").parents[node.level - 2] if node.level > 1 else Path("gait_controller/policy")
+                assert (target / (node.module.replace(".", "/") + ".py")).as_posix() in CONTROLLER.modules
         elif isinstance(node, ast.Import):
             pytest.fail(f"policy.py imports {[a.name for a in node.names]}")
 
@@ -195,7 +196,7 @@ def test_r6_a_command_without_a_leg_down_on_one_side_is_never_sent():
 
 
 def test_r4_a_standstill_is_not_repeated_the_exhausted_legs_are_lifted_and_memory_expires():
-    from gait_controller.policy import FORGET_AFTER
+    from gait_controller.policy.gait_policy import FORGET_AFTER
 
     x = (0.5, 0.0, 0.5, 0.5, 0.5, 0.5)  # leg 2 has no travel: any stance with it stands still
     pol = GaitPolicy([rec(ALL_DOWN, 0.4)], "adaptive")

@@ -4,11 +4,11 @@ import json
 
 import pytest
 
-from gait_controller.bank import NetworkRecord
-from gait_controller.cli import main
-from gait_controller.learner import PAPER
-from gait_controller.metrics import legs_down_bound, name_gait
-from gait_controller.training import train
+from gait_controller.core.bank import NetworkRecord
+from hexgait.cli import main
+from gait_controller.core.learner import PAPER
+from gait_controller.core.metrics import legs_down_bound, name_gait
+from gait_controller.training.loop import train
 from scenarios.review import ReviewError, format_review, gait_png, review
 from scenarios.runner import InProcessCoSimulation, run_scenario
 from scenarios.scenario import loads_scenario
@@ -90,7 +90,7 @@ def test_short_run_is_drawn_whole_wrapped_into_rows_with_a_legend(run_log, tmp_p
     """Issue 11 point 7: 120 steps in rows of 40 (it was one row, some 3900 px wide) and a key."""
     import matplotlib.pyplot as plt
 
-    from gait_controller.figures import ROW_STEPS, gait_diagram_figure
+    from gait_controller.analysis.figures import ROW_STEPS, gait_diagram_figure
     from scenarios.review import load_steps
 
     path, result = run_log

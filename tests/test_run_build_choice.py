@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from gait_controller.cli import main
+from hexgait.cli import main
 from scenarios.mcaplog import read_log
 from scenarios.runner import choose_build
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from gait_controller.bank import load_bank
-from gait_controller.cli import main
+from gait_controller.core.bank import load_bank
+from hexgait.cli import main
 from scenarios.mcaplog import read_log, schemas
 from scenarios.runner import (
     FmuCoSimulation,
@@ -202,7 +202,7 @@ def test_sigint_to_a_real_run_exits_130_with_a_complete_log_ending_interrupted(b
         assert main(["run", "tripod-0.9", "--native", "--build-dir", str(build), "--out", str(tmp_path / "t.mcap"),
                      "--no-progress", "--json"]) == 0
     which = ["--native"] if native else (["--pythonfmu"] if _run_has_option("--pythonfmu") else [])
-    cmd = [sys.executable, "-m", "gait_controller.cli", "run", str(sc), "--build-dir", str(build), "--out", str(out),
+    cmd = [sys.executable, "-m", "hexgait.cli", "run", str(sc), "--build-dir", str(build), "--out", str(out),
            "--no-progress"] + which
     # A shell's background job ignores SIGINT and the child inherits that; a terminal's does not.
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -235,7 +235,7 @@ def _run_has_option(option: str) -> bool:
     """Whether `hexgait run` has an option (the choice of build may default to native)."""
     import argparse
 
-    from gait_controller.commands import run as command
+    from hexgait.commands import run as command
 
     p = argparse.ArgumentParser()
     command.add_arguments(p)
@@ -268,7 +268,7 @@ def test_ctrl_c_in_process_stops_between_gait_steps(build, tmp_path):
 
 def test_the_default_build_folder_is_found_from_anywhere(tmp_path):
     """Issue 11 point 3: one build per installation, not ./build of the working folder."""
-    from gait_controller.buildpath import PACKAGE_ROOT, default_build_dir
+    from fmu_src.build_dir import PACKAGE_ROOT, default_build_dir
 
     clone = tmp_path / "clone"
     (clone / "native").mkdir(parents=True)
@@ -289,7 +289,7 @@ def test_a_run_from_another_folder_reuses_the_build(build, tmp_path, monkeypatch
     """Through the CLI from a temporary working folder, with the package in a (stand-in) clone
     whose build/ is the module's built folder: nothing is trained or built, nothing lands in the
     working folder, the log goes to the build's runs/."""
-    import gait_controller.buildpath as buildpath
+    import fmu_src.build_dir as buildpath
 
     clone = tmp_path / "clone"
     (clone / "native").mkdir(parents=True)
@@ -345,7 +345,7 @@ def test_a_run_from_a_temporary_folder_through_the_installed_command(build, tmp_
     import sys
 
     env = dict(os.environ, HEXGAIT_BUILD_DIR=str(build))
-    r = subprocess.run([sys.executable, "-m", "gait_controller.cli", "run", "tripod-0.9", "--no-progress"],
+    r = subprocess.run([sys.executable, "-m", "hexgait.cli", "run", "tripod-0.9", "--no-progress"],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "building" not in r.stderr and "bank" not in r.stderr, r.stderr
@@ -377,7 +377,7 @@ def test_the_readme_scenario_table_is_what_the_runs_give(build):
     change of the code, the bank or a scenario that moves a figure fails here until the table is
     renewed with `python -m benchmarks.scenario_table --write docs/scenarios.md`."""
     from benchmarks import scenario_table as st
-    from gait_controller.nativebuild import NativeBuildError
+    from fmu_src.native_build import NativeBuildError
 
     try:
         runs = st.run_library(build, native=True)

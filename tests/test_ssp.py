@@ -309,7 +309,7 @@ def test_run_on_the_ssp_refuses_a_foreign_package_or_clock(ssps, tmp_path):
 
 
 def test_hexgait_run_ssp_command_line(ssps, tmp_path, capsys):
-    from gait_controller.cli import main
+    from hexgait.cli import main
 
     scenario = tmp_path / "short.toml"
     scenario.write_text('name = "short"\nsteps = 20\n[speed]\nconstant = 0.9\n[expect]\nmax_falls = 0\n', encoding="utf-8")

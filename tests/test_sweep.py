@@ -12,8 +12,9 @@ import time
 
 import pytest
 
-from gait_controller import cli, sweep
-from gait_controller.reproduce import reproduce
+from gait_controller.analysis import sweep
+from hexgait import cli
+from gait_controller.analysis.reproduce import reproduce
 
 SPEEDS = [0.5, 0.25]  # speeds where paper mode converges quickly: the core reference stays cheap
 SEEDS = 3
@@ -129,7 +130,7 @@ def test_cli_json_files_and_plot(tmp_path, capsys, local_result):
     summary = list(csv.DictReader(open(out / "summary.csv")))
     assert [float(r["v_d"]) for r in summary] == SPEEDS
     assert float(summary[0]["legs_down_bound"]) == 4.0 and summary[0]["paper_steps"] == ""
-    assert float(summary[1]["legs_down_optimal"]) == pytest.approx(4.8)  # gait_controller.optimal at 0.25
+    assert float(summary[1]["legs_down_optimal"]) == pytest.approx(4.8)  # gait_controller.policy.optimal at 0.25
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

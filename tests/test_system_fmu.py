@@ -90,8 +90,8 @@ def lookahead(tmp_path_factory) -> dict:
     """The native FMUs built from the default bank (trained once per test process, shared)."""
     from conftest_fmu import adaptive_bank_cache
 
-    from gait_controller.bankbuild_adapt import build_adaptive_bank
-    from gait_controller.nativebuild import build_native
+    from gait_controller.training.bankbuild_adapt import build_adaptive_bank
+    from fmu_src.native_build import build_native
 
     bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
     return build_native(tmp_path_factory.mktemp("walk_lookahead"), bank.path)
@@ -301,7 +301,7 @@ def test_carried_sources_rebuild_it(native, tmp_path):  # noqa: F811
     the compile command rebuilds it, the library exports only the FMI API, and it walks the same."""
     from fmpy.model_description import read_build_description
 
-    from gait_controller.nativebuild import SYSTEM, compile_command
+    from fmu_src.native_build import SYSTEM, compile_command
 
     root = tmp_path / "walk"
     with zipfile.ZipFile(native["HexapodWalk"]) as z:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pytest
 
-from gait_controller import nativebuild
+from fmu_src import native_build as nativebuild
 from scenarios.scenario import load_scenario, resolve_scenario_path
 
 MODELS = tuple(m.model for m in nativebuild.MODELS)  # HexapodWalk too
@@ -69,7 +69,7 @@ def native_default(tmp_path_factory) -> dict[str, Path]:
     """The native FMUs of `hexgait build --native` (default adaptive bank, lookahead policy)."""
     from conftest_fmu import adaptive_bank_cache
 
-    from gait_controller.bankbuild_adapt import build_adaptive_bank
+    from gait_controller.training.bankbuild_adapt import build_adaptive_bank
 
     require(MINGW, "x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64")
     bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
@@ -257,7 +257,7 @@ def test_build_without_cross_compiler_builds_linux64_and_says_so(tmp_path):
     bank = build_test_fmus(tmp_path / "fmus")["bank"]
     env = dict(os.environ, CC_WIN64="no-such-mingw-gcc")
     proc = subprocess.run(
-        [sys.executable, "-m", "gait_controller.cli", "build", "--native", "--bank", str(bank), "--out", str(tmp_path / "out")],
+        [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(bank), "--out", str(tmp_path / "out")],
         capture_output=True, text=True, env=env,
     )
     assert proc.returncode == 0, proc.stderr
@@ -277,7 +277,7 @@ def test_build_says_which_platforms_it_built(tmp_path):
     require(MINGW, "x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64")
     bank = build_test_fmus(tmp_path / "fmus")["bank"]
     proc = subprocess.run(
-        [sys.executable, "-m", "gait_controller.cli", "build", "--native", "--bank", str(bank), "--out", str(tmp_path / "out")],
+        [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(bank), "--out", str(tmp_path / "out")],
         capture_output=True, text=True,
     )
     assert proc.returncode == 0, proc.stderr

@@ -5,14 +5,14 @@ The controller FMU (``learning = false``) and the runner's in-process stand-in b
 ``stable``/``dx`` of the step just walked) and command what it returns.  Standard library only:
 this module travels inside ``GaitController.fmu``.
 
-Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_controller.bank`):
+Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_controller.core.bank`):
 
 ``nearest`` (banks without the key; the paper-mode bank of the foundation)
     The network trained nearest to ``v_d`` decides (ties: the slower one); ``v_d = 0`` stands still
     with all legs down.  Stateless.  This is what every controller did before issue 5, and what the
     native C controller implements.
 
-``adaptive`` (banks built by :mod:`gait_controller.bankbuild_adapt` before the look-ahead)
+``adaptive`` (banks built by :mod:`gait_controller.training.bankbuild_adapt` before the look-ahead)
     The networks decide; four named rules (R1-R4) say which network, and when no network may:
 
     R1 *speed pick*: the slowest network trained at a speed >= v_d decides (the fastest one above
@@ -53,8 +53,8 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
     ``alternative`` counts the network decisions where R4-R6 passed over R1's pick) so that the
     share of rule-made decisions can be reported.
 
-``lookahead`` (the default bank of ``hexgait build``, :mod:`gait_controller.bankbuild_adapt`)
-    ``adaptive`` plus a model of the plant (:mod:`gait_controller.lookahead`: the plant's own
+``lookahead`` (the default bank of ``hexgait build``, :mod:`gait_controller.training.bankbuild_adapt`)
+    ``adaptive`` plus a model of the plant (:mod:`gait_controller.policy.lookahead`: the plant's own
     transition function, packed into the controller FMU), which it steps before it commands:
 
     R7 *vet*: the networks' commands (R1's order, without those R4-R6 rule out) are tried on the
@@ -100,7 +100,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from .lookahead import COMMANDS, KinematicModel, Search
-from .network import NUM_LEGS, RBFNetwork
+from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
 ALL_DOWN = (True,) * NUM_LEGS
@@ -328,7 +328,7 @@ class GaitPolicy:
                 out.append((i, e, stance))
         return group, v, out
 
-    # -- lookahead (R7, R8; gait_controller.lookahead) ------------------------------------------
+    # -- lookahead (R7, R8; gait_controller.policy.lookahead) ------------------------------------------
     def _leg_ok(self, failed: int | None = -1):
         """The legs the model lets bear load: all but the failed one (by default the believed one)."""
         failed = self.failed_leg if failed == -1 else failed

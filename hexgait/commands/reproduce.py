@@ -42,8 +42,8 @@ def format_table(report: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..cli import CliError, parse_speeds
-    from ..modes import params_for
-    from ..reproduce import reproduce
+    from gait_controller.core.modes import params_for
+    from gait_controller.analysis.reproduce import reproduce
 
     if args.seeds < 1:
         raise CliError(f"--seeds must be positive, got {args.seeds}")

@@ -32,7 +32,7 @@ periodic gait is the cycle of maximum mean weight in the good-transition graph. 
 
 1. **Bound check.**  A leg stays down at most ``k`` steps and then needs at least one step in the
    air, so the mean is at most ``n k / (k + 1)`` for ``n`` working legs (``6k/(k+1)``, DESIGN 3,
-   :func:`gait_controller.metrics.legs_down_bound`).  A cycle reaches this only if every leg
+   :func:`gait_controller.core.metrics.legs_down_bound`).  A cycle reaches this only if every leg
    repeats "``k`` steps down, one step up", i.e. the gait has period ``k + 1`` and is fixed by the
    legs' phase offsets.  All ``(k+1)^(n-1)`` offset vectors (leg 1's phase fixed by time shift) are
    checked at once with numpy; any stable one is optimal, certified by the bound.
@@ -63,8 +63,8 @@ import numpy as np
 from plant_models import HexapodPlant
 from plant_models.hexapod import LEFT_LEGS, NUM_LEGS, RIGHT_LEGS
 
-from .metrics import legs_down_bound
-from .training import DX_TOLERANCE
+from ..core.metrics import legs_down_bound
+from ..core.reward import DX_TOLERANCE
 
 MAX_GENERAL_STATES = 3_000_000
 BOUND_CHUNK = 50_000

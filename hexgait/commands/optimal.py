@@ -18,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _describe(g) -> str:
-    from ..metrics import name_gait, stroke_diagram
+    from gait_controller.core.metrics import name_gait, stroke_diagram
 
     who = f"v_d = {g.v_d:g}" + (f", leg {g.failed_leg} failed" if g.failed_leg else "")
     if not g.walkable:
@@ -43,7 +43,7 @@ def _describe(g) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..cli import CliError
-    from ..optimal import OptimalError, best_walkable_speed, optimal_gait
+    from gait_controller.policy.optimal import OptimalError, best_walkable_speed, optimal_gait
 
     # The options by their own names (optimal_gait's errors name its parameters).
     if not 0.0 < args.vd <= 1.0:
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.failed_leg is not None:
         out["best_walkable_speed"] = None
     if args.png and g.walkable:
-        from ..figures import gait_diagram_png
+        from gait_controller.analysis.figures import gait_diagram_png
 
         title = f"best gait at v_d = {g.v_d:g}" + (f", leg {g.failed_leg} failed" if g.failed_leg else "") + (
             f": {g.legs_down_mean:.3g} legs down (bound {g.bound:.3g})")

@@ -16,11 +16,11 @@ HELP = "throughput benchmarks, measured side by side in one run"
 
 # name -> "module:function"; run in this order.
 BENCHMARKS = {
-    "learner": "gait_controller.commands.bench:bench_learner",
+    "learner": "hexgait.commands.bench:bench_learner",
     "fast": "benchmarks.learner_speed:bench_fast",
-    "cosim": "gait_controller.commands.bench:bench_cosim_pair",
+    "cosim": "hexgait.commands.bench:bench_cosim_pair",
     "scenario": "scenarios.runner:bench_scenario",
-    "native": "gait_controller.nativebuild:bench_native",
+    "native": "benchmarks.native_pair:bench_native",
 }
 
 
@@ -32,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def bench_learner(seeds: int = 4) -> list[dict]:
     """In-process training (paper mode, one core): learner + plant + reward steps per second."""
-    from ..training import train
+    from gait_controller.training.loop import train
 
     steps = 0
     t0 = time.perf_counter()

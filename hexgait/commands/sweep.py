@@ -50,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ..cli import CliError, parse_speeds
-    from ..modes import params_for
-    from ..sweep import RunLog, SweepError, optimum_legs_down, run_sweep, sweep_png, write_speed_csv
+    from gait_controller.core.modes import params_for
+    from gait_controller.analysis.sweep import RunLog, SweepError, optimum_legs_down, run_sweep, sweep_png, write_speed_csv
     from .reproduce import format_table
 
     if args.seeds < 1:

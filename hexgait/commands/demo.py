@@ -21,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.runner import RunError, SetupError, run_with_fmus
     from scenarios.scenario import ScenarioError, load_scenario, resolve_scenario_path
 
-    from ..buildpath import build_dir_arg
+    from fmu_src.build_dir import build_dir_arg
     from ..cli import CliError
     from .run import format_result
 

@@ -21,16 +21,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--retrain", action="store_true", help="train the bank even if a cached one matches")
     p.add_argument("--plain-bank", action="store_true",
                    help="one network per speed played by the 'nearest' policy (the foundation's bank), "
-                        "without the failed-leg networks and the adaptive policy (gait_controller/policy.py)")
+                        "without the failed-leg networks and the adaptive policy (gait_controller/policy/gait_policy.py)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--native", action="store_true", help="also build the Python-free C FMUs (and their HexapodWalk.ssp) into OUT/native/ (needs a C compiler; see gait_controller/nativebuild.py)")
+    p.add_argument("--native", action="store_true", help="also build the Python-free C FMUs (and their HexapodWalk.ssp) into OUT/native/ (needs a C compiler; see fmu_src/native_build.py)")
 
 
 def serving_text(r) -> str:
     """Which network serves a failed leg, and why.
 
-    gait_controller.bankbuild_adapt learns a network with each of legs 1-3 failed, gives legs 4-6
+    gait_controller.training.bankbuild_adapt learns a network with each of legs 1-3 failed, gives legs 4-6
     the mirror images of those, and then lets each failed leg be served by whichever candidate
     does best in a trial on the five-legged plant: that learnt (or mirrored) network, or a
     six-legged network trained at a speed near the failure's.
@@ -56,9 +56,9 @@ def run(args: argparse.Namespace) -> int:
     from fmu_src.packaging import PackagingError, build_fmus
     from fmu_src.ssp import SSP_FILE, SspError, write_ssp
 
-    from ..bank import BankError, load_bank
-    from ..bankbuild import DEFAULT_MAX_TRIES, DEFAULT_MODE, DEFAULT_SPEEDS, BankBuildError, BankConfig, build_bank
-    from ..buildpath import build_dir_arg
+    from gait_controller.core.bank import BankError, load_bank
+    from gait_controller.training.bankbuild import DEFAULT_MAX_TRIES, DEFAULT_MODE, DEFAULT_SPEEDS, BankBuildError, BankConfig, build_bank
+    from fmu_src.build_dir import build_dir_arg
     from ..cli import CliError, parse_speeds
 
     out = build_dir_arg(args.out)
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
             if args.plain_bank:
                 built = build_bank(config, out / "cache", force=args.retrain, progress=not args.quiet)
             else:
-                from ..bankbuild_adapt import AdaptBuildError, AdaptConfig, build_adaptive_bank
+                from gait_controller.training.bankbuild_adapt import AdaptBuildError, AdaptConfig, build_adaptive_bank
 
                 try:
                     built = build_adaptive_bank(AdaptConfig(base=config), out / "cache", force=args.retrain, progress=not args.quiet)
@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
 
     summary["ssp"] = pack_ssp(fmus, out)
     if args.native:
-        from ..nativebuild import NativeBuildError, build_native, fmu_platforms, platform_plan, platforms_line
+        from fmu_src.native_build import NativeBuildError, build_native, fmu_platforms, platform_plan, platforms_line
 
         try:
             native = build_native(out / "native", bank_path)

@@ -1,10 +1,10 @@
-"""The failure networks' loops (:mod:`gait_controller.bankbuild_adapt`) in C, with identical results.
+"""The failure networks' loops (:mod:`gait_controller.training.bankbuild_adapt`) in C, with identical results.
 
 ``hexgait build`` spends most of a first build in four loops of bankbuild_adapt: learning a
-gait on five legs (:func:`~gait_controller.bankbuild_adapt.learn_failure_gait`), adapting it from
+gait on five legs (:func:`~gait_controller.training.bankbuild_adapt.learn_failure_gait`), adapting it from
 the states where the policy infers the failure (``adapt_network``), collecting those states
 (``detection_states``) and scoring which network serves a failed leg (``failure_score``).
-``gait_controller/_fastbank.c`` runs the same loops on the C twins the native FMUs are built from
+``gait_controller/training/_fastbank.c`` runs the same loops on the C twins the native FMUs are built from
 (``native/``: plant, learner with CPython's Mersenne Twister, network, adaptive policy), operation
 for operation, so the bank comes out the same weight for weight; it is only faster (about 40x).
 
@@ -12,7 +12,7 @@ Before first use in a process :func:`verified` runs a short case of every loop b
 compares them bit for bit (networks, step counts, states, scores); any difference, a missing
 compiler or missing ``native/`` sources makes :func:`usable` return False with the reason, and
 the caller runs the Python loops.  The library is compiled at first use into the fast path's
-cache directory (:func:`gait_controller.fastpath.cache_dir`), named by a hash of its sources and
+cache directory (:func:`gait_controller.training.fastpath.cache_dir`), named by a hash of its sources and
 flags.  ``HEXGAIT_FASTPATH=0`` switches it off with the learner's fast path.
 
 Standard library only (ctypes).
@@ -27,16 +27,16 @@ import sys
 import threading
 from pathlib import Path
 
-from . import reward as _reward
-from .learner import LearnerParams
-from .network import NUM_LEGS, RBFNetwork
+from ..core import reward as _reward
+from ..core.learner import LearnerParams
+from ..core.network import NUM_LEGS, RBFNetwork
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SOURCE = Path(__file__).with_name("_fastbank.c")
 NATIVE_DIR = ROOT / "native"
 NATIVE_SOURCES = ("hexapod_plant.c", "rbf_learner.c", "pyrandom.c", "gait_reward.c", "rbf_network.c", "gait_policy.c", "lookahead.c")
 NATIVE_HEADERS = ("hexapod_plant.h", "rbf_learner.h", "pyrandom.h", "gait_reward.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "fmu_libm.h")
-# As the native FMUs (gait_controller/nativebuild.py): no fused multiply-add, IEEE semantics.
+# As the native FMUs (fmu_src/native_build.py): no fused multiply-add, IEEE semantics.
 # FMU_LIBM_LINKED: the maths functions of native/fmu_libm.h straight from the -lm linked below
 # (the FMUs look them up at instantiation instead, which this library has no part in).
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-DFMU_LIBM_LINKED"]
@@ -324,46 +324,12 @@ def failure_score(records, v_d: float, leg: int, phases: int, steady: int, lead:
 
 
 # -- the guard ----------------------------------------------------------------------------------------
-def _compare(healthy, params: LearnerParams) -> str | None:
-    """None when a short case of every loop agrees with bankbuild_adapt's Python bit for bit."""
-    from plant_models import HexapodPlant
-
-    from . import bankbuild_adapt as ba
-    from .bank import NetworkRecord
-    from .rng import SeededRandom
-
-    leg, v = 2, 0.5
-    leg_ok = tuple(j != leg - 1 for j in range(NUM_LEGS))
-    p = HexapodPlant()
-    p.leg_ok = list(leg_ok)
-    start = p.get_state()
-    py = ba.learn_failure_gait(v, leg, start, params, 0, budget=300)
-    c = learn_failure_gait(v, leg_ok, start, params, 0, 300, ba.CONVERGENCE_WINDOW, ba.STUCK_STEPS)
-    if (py[0].centres, py[0].weights, py[1:]) != (c[0].centres, c[0].weights, c[1:]):
-        return "learn_failure_gait differs"
-    det_py = ba.detection_states(ba.GaitPolicy(healthy, "adaptive"), v, leg, phases=2)
-    det_c = detection_states(healthy, v, leg, 2, ba.STEADY_STEPS, ba.DETECT_LIMIT)
-    if det_py != det_c:
-        return "detection_states differs"
-    cases = [(start, v)] + [(s, v) for s in det_py]
-    a_py = ba.adapt_network(py[0], params, SeededRandom(0), cases, leg_ok, 2, budget=120)
-    a_c = adapt_network(py[0], params, 0, cases, leg_ok, 2, ba.CHECK_STEPS, ba.SETTLE, 120)
-    if (a_py[0].centres, a_py[0].weights, a_py[1]) != (a_c[0].centres, a_c[0].weights, a_c[1]):
-        return "adapt_network differs"
-    for net in (a_py[0], healthy[-1].network):
-        if ba.check_switch(net, start, v, leg_ok) != check_switch(net, start, v, leg_ok, ba.CHECK_STEPS, ba.SETTLE):
-            return "check_switch differs"
-    cand = healthy + [NetworkRecord(a_py[0], v, 0, 0, True, params, None, leg)]
-    if ba.failure_score(healthy, a_py[0], v, leg, phases=1) != failure_score(cand, v, leg, 1, ba.STEADY_STEPS, 50, ba.SCORE_STEPS):
-        return "failure_score differs"
-    return None
-
-
-def verified(healthy, params: LearnerParams, warn: bool = True) -> bool:
+def verified(healthy, params: LearnerParams, warn: bool = True, *, compare) -> bool:
     """True when the C loops may replace the Python ones for ``params`` in this process.
 
-    Builds the library and compares a short case of each loop with the Python (about 0.3 s of
-    Python, once per process).  On a failure prints one line on stderr (if ``warn``) and returns
+    Builds the library and has ``compare(healthy, params)`` (bankbuild_adapt's, which owns the Python
+    loops; None when they agree) run a short case of each loop both ways (about 0.3 s of Python,
+    once per process).  On a failure prints one line on stderr (if ``warn``) and returns
     False: the caller then runs the Python loops, which give the same bank, only slower.
     """
     with _lock:
@@ -373,7 +339,7 @@ def verified(healthy, params: LearnerParams, warn: bool = True) -> bool:
         if ok:
             try:
                 _load()
-                why = _compare(healthy, params)
+                why = compare(healthy, params)
             except FastBankError as e:
                 why = str(e)
         _verified[params] = why

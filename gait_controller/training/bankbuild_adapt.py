@@ -1,14 +1,14 @@
 """The adaptive bank ``hexgait build`` makes: the default bank plus networks for a failed leg.
 
-The foundation's bank (:mod:`gait_controller.bankbuild`) holds one network per speed, each learnt
-from the plant's start state on six legs.  Played by :mod:`gait_controller.policy`'s ``adaptive``
+The foundation's bank (:mod:`gait_controller.training.bankbuild`) holds one network per speed, each learnt
+from the plant's start state on six legs.  Played by :mod:`gait_controller.policy.gait_policy`'s ``adaptive``
 policy (rules R1-R4), it walks through speed changes; for a failed leg it needs networks that
 learnt to walk on five legs.  This module adds them, with the paper's learner (the same core,
 Eq. 10-13, the same constants):
 
 1. *Base networks*: the default bank (its cache, under ``<cache_dir>/base/``, is reused).
 2. *Failure networks* for legs 1, 2, 3, each at the best walkable speed of that failure
-   (:func:`gait_controller.optimal.best_walkable_speed`: 0.33, 0.5, 0.25): learnt from two random
+   (:func:`gait_controller.policy.optimal.best_walkable_speed`: 0.33, 0.5, 0.25): learnt from two random
    rules with ``leg_ok = false``, from the start state of the optimal gait, in episodes that
    restart there after :data:`STUCK_STEPS` steps without a good step (the five-legged plant has
    trap states in which a learner learns nothing; from the plant's own start state the paper
@@ -34,9 +34,9 @@ speed-steps run fell 9 times instead of 2 with the policy of then, and not one s
 0.1 or 0.2 passed afterwards.
 
 Speed: the loops of steps 2 and 4 (learning, adaptation, the detection states, the trials) run in
-C (:mod:`gait_controller.fastbank`, on the native FMUs' twins of the plant, learner and policy),
+C (:mod:`gait_controller.training.fastbank`, on the native FMUs' twins of the plant, learner and policy),
 operation for operation as the Python functions here, which stay the reference and the fallback;
-the six-legged networks train on the learner's fast path (:mod:`gait_controller.fastpath`).  A
+the six-legged networks train on the learner's fast path (:mod:`gait_controller.training.fastpath`).  A
 first build then takes seconds instead of a minute, with the same bank weight for weight.
 
 Everything is seeded: rebuilding gives the same weights bit for bit.  The result is cached as
@@ -54,15 +54,15 @@ from pathlib import Path
 
 from plant_models import HexapodPlant
 
-from .bank import NetworkRecord, load_bank, save_bank
+from ..core.bank import NetworkRecord, load_bank, save_bank
 from .bankbuild import BankConfig, build_bank, fastpath_needs_compiling
-from .learner import GaitLearner, LearnerParams
-from .modes import params_for
-from .network import NUM_LEGS, RBFNetwork
-from .policy import GaitPolicy
-from .reward import reward
-from .rng import SeededRandom
-from .training import CONVERGENCE_WINDOW, good_step
+from ..core.learner import GaitLearner, LearnerParams
+from ..core.modes import params_for
+from ..core.network import NUM_LEGS, RBFNetwork
+from ..policy.gait_policy import GaitPolicy
+from ..core.reward import reward
+from ..core.rng import SeededRandom
+from .loop import CONVERGENCE_WINDOW, good_step
 
 FAILURE_LEGS = (1, 2, 3)  # 6, 5, 4 by mirror symmetry
 MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
@@ -80,9 +80,9 @@ SCORE_STEPS = 100  # steps counted per failure instant when choosing the network
 SCORE_LEAD = 50  # steps after the failure before they count
 
 _FINGERPRINT_FILES = (
-    "gait_controller/bankbuild_adapt.py",
-    "gait_controller/policy.py",
-    "gait_controller/optimal.py",
+    "gait_controller/training/bankbuild_adapt.py",
+    "gait_controller/policy/gait_policy.py",
+    "gait_controller/policy/optimal.py",
 )
 
 
@@ -99,7 +99,7 @@ class AdaptConfig:
     seed: int = 0
     rounds: int = ROUNDS
     failure_seeds: int = FAILURE_SEEDS
-    policy: str = "lookahead"  # what the controller plays the bank with (gait_controller.policy)
+    policy: str = "lookahead"  # what the controller plays the bank with (gait_controller.policy.gait_policy)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -108,7 +108,7 @@ class AdaptConfig:
         return d
 
     def key(self) -> str:
-        root = Path(__file__).resolve().parent.parent
+        root = Path(__file__).resolve().parents[2]
         h = hashlib.sha256()
         h.update(self.base.key().encode())
         h.update(json.dumps(self.to_dict(), sort_keys=True).encode())
@@ -251,11 +251,42 @@ def _say(progress: bool, line: str) -> None:
         print(f"hexgait: {line}", file=sys.stderr, flush=True)
 
 
+def _fastbank_differs(healthy, params: LearnerParams) -> str | None:
+    """None when a short case of every loop of :mod:`.fastbank` agrees with the Python here bit for bit."""
+    from . import fastbank as fb
+
+    leg, v = 2, 0.5
+    leg_ok = tuple(j != leg - 1 for j in range(NUM_LEGS))
+    p = HexapodPlant()
+    p.leg_ok = list(leg_ok)
+    start = p.get_state()
+    py = learn_failure_gait(v, leg, start, params, 0, budget=300)
+    c = fb.learn_failure_gait(v, leg_ok, start, params, 0, 300, CONVERGENCE_WINDOW, STUCK_STEPS)
+    if (py[0].centres, py[0].weights, py[1:]) != (c[0].centres, c[0].weights, c[1:]):
+        return "learn_failure_gait differs"
+    det_py = detection_states(GaitPolicy(healthy, "adaptive"), v, leg, phases=2)
+    det_c = fb.detection_states(healthy, v, leg, 2, STEADY_STEPS, DETECT_LIMIT)
+    if det_py != det_c:
+        return "detection_states differs"
+    cases = [(start, v)] + [(s, v) for s in det_py]
+    a_py = adapt_network(py[0], params, SeededRandom(0), cases, leg_ok, 2, budget=120)
+    a_c = fb.adapt_network(py[0], params, 0, cases, leg_ok, 2, CHECK_STEPS, SETTLE, 120)
+    if (a_py[0].centres, a_py[0].weights, a_py[1]) != (a_c[0].centres, a_c[0].weights, a_c[1]):
+        return "adapt_network differs"
+    for net in (a_py[0], healthy[-1].network):
+        if check_switch(net, start, v, leg_ok) != fb.check_switch(net, start, v, leg_ok, CHECK_STEPS, SETTLE):
+            return "check_switch differs"
+    cand = healthy + [NetworkRecord(a_py[0], v, 0, 0, True, params, None, leg)]
+    if failure_score(healthy, a_py[0], v, leg, phases=1) != fb.failure_score(cand, v, leg, 1, STEADY_STEPS, 50, SCORE_STEPS):
+        return "failure_score differs"
+    return None
+
+
 def _kernel(healthy: list[NetworkRecord], params: LearnerParams):
-    """:mod:`gait_controller.fastbank` when its C loops may run for params (verified once), else None."""
+    """:mod:`gait_controller.training.fastbank` when its C loops may run for params (verified once), else None."""
     from . import fastbank
 
-    return fastbank if fastbank.verified(healthy, params) else None
+    return fastbank if fastbank.verified(healthy, params, compare=_fastbank_differs) else None
 
 
 def learn_failure_gait(v_d: float, leg: int, start: dict, params: LearnerParams, seed: int,
@@ -287,11 +318,11 @@ def train_failure_network(leg: int, healthy: list[NetworkRecord], params: Learne
                           fast=None) -> NetworkRecord:
     """Step 2 for one leg: the first seed whose network, after adaptation, passes the most cases.
 
-    ``fast``: :mod:`gait_controller.fastbank` to run the loops in C (the same network bit for bit;
+    ``fast``: :mod:`gait_controller.training.fastbank` to run the loops in C (the same network bit for bit;
     a C run that cannot finish, e.g. more rules than the C learner holds, falls back to Python).
     """
     from .fastbank import FastBankError
-    from .optimal import best_walkable_speed
+    from ..policy.optimal import best_walkable_speed
 
     best = best_walkable_speed(leg)
     if best is None:
@@ -394,7 +425,7 @@ def choose_failure_network(leg: int, trained: NetworkRecord, healthy: list[Netwo
     Candidates (:func:`failure_candidates`): the network learnt on five legs (or its mirror image)
     and the six-legged networks trained at the failure speed up to 0.21 above it (with a middle
     leg out, the six-legged 0.5 gait may keep walking on five legs).  ``fast``: score in C
-    (:mod:`gait_controller.fastbank`, the same scores); ``bar``: advanced once per candidate.
+    (:mod:`gait_controller.training.fastbank`, the same scores); ``bar``: advanced once per candidate.
     """
     from .fastbank import FastBankError
 
@@ -437,7 +468,7 @@ def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool =
     if loops_kernel is not None:
         loops_kernel.join()
     fast = _kernel(healthy, params)
-    how = "in C (gait_controller/fastbank.py)" if fast is not None else "in Python"
+    how = "in C (gait_controller/training/fastbank.py)" if fast is not None else "in Python"
     legs = config.failure_legs
     _say(progress, f"failure networks: for legs {', '.join(map(str, legs))} a gait learnt on five legs, adapted to the "
                    f"states where the policy notices the failure ({how}); legs {', '.join(str(7 - l) for l in legs)} "
@@ -480,7 +511,7 @@ class AdaptBuild:
 
     @property
     def replaced_seeds(self) -> dict[float, list[int]]:
-        """Six-legged speeds whose first seeds failed (as :class:`gait_controller.bankbuild.BankBuild`)."""
+        """Six-legged speeds whose first seeds failed (as :class:`gait_controller.training.bankbuild.BankBuild`)."""
         return {r.v_d: list((r.extra or {}).get("failed_seeds", [])) for r in self.records
                 if r.failed_leg is None and (r.extra or {}).get("failed_seeds")}
 

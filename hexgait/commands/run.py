@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.runner import RunError, SetupError, choose_build, run_with_fmus, run_with_ssp
     from scenarios.scenario import ScenarioError, load_scenario, resolve_scenario_path
 
-    from ..buildpath import build_dir_arg
+    from fmu_src.build_dir import build_dir_arg
     from ..cli import CliError
     from scenarios.runner import RunInterrupted
 
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         scenario = load_scenario(resolve_scenario_path(args.scenario))
     except ScenarioError as e:
         raise CliError(str(e)) from None
-    args.build_dir = str(build_dir_arg(args.build_dir))  # one build per installation (gait_controller/buildpath.py)
+    args.build_dir = str(build_dir_arg(args.build_dir))  # one build per installation (fmu_src/build_dir.py)
     out = Path(args.out) if args.out else Path(args.build_dir) / "runs" / f"{scenario.name}.mcap"
     try:
         if args.ssp:

@@ -1,7 +1,7 @@
 """Speed sweeps: many seeds at many speeds, on local processes or on Dask distributed.
 
 ``run_sweep(speeds, seeds, mode)`` trains seeds ``0..seeds-1`` at every speed and returns the
-report of ``hexgait reproduce --json`` (:func:`gait_controller.reproduce.summarize` per speed)
+report of ``hexgait reproduce --json`` (:func:`gait_controller.analysis.reproduce.summarize` per speed)
 together with every single run.  Where the work runs:
 
 - ``engine="processes"`` (default): a pool of local processes, one per core (``workers``);
@@ -12,7 +12,7 @@ together with every single run.  Where the work runs:
 
 Each task is a *batch* of seeds (a few dozen with the fast path), because one seed takes only
 milliseconds in C and a task per seed would spend more time in scheduling than in learning.
-Inside a batch every seed runs on the C fast path (:mod:`gait_controller.fastpath`) when its mode
+Inside a batch every seed runs on the C fast path (:mod:`gait_controller.training.fastpath`) when its mode
 is supported and verified, else on the Python core (``training.train``); the two give identical
 results, so the report does not depend on the engine, the batching or the workers.
 
@@ -32,10 +32,10 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .modes import params_for
-from .reproduce import run_seed, summarize
+from ..core.modes import params_for
+from .seeds import run_seed, summarize
 
-Job = tuple[float, int, str]  # (v_d, seed, mode), as in gait_controller.reproduce
+Job = tuple[float, int, str]  # (v_d, seed, mode), as in gait_controller.analysis.reproduce
 RUN_FIELDS = ("v_d", "seed", "mode", "converged", "steps", "rules", "legs_down")
 SPEED_FIELDS = (
     "v_d", "seeds", "converged", "converged_share", "steps_q1", "steps_median", "steps_q3",
@@ -63,7 +63,7 @@ def run_batch(batch: list[Job], fast: bool = True) -> dict:
     kernel runs every job whose mode it supports and has verified against the core in this
     process; the rest, and everything with ``fast=False``, runs on the Python core.
     """
-    from . import fastpath
+    from ..training import fastpath
 
     out: list[dict | None] = [None] * len(batch)
     used: dict[str, str] = {}
@@ -94,7 +94,7 @@ def run_batch(batch: list[Job], fast: bool = True) -> dict:
 
 def engine_info(mode: str, fast: bool = True) -> str:
     """Why this process would not use the fast path for ``mode`` ("" when it would)."""
-    from . import fastpath
+    from ..training import fastpath
 
     if not fast:
         return "fast path switched off"
@@ -319,9 +319,9 @@ def run_sweep(
 
 # -- files ----------------------------------------------------------------------------------------
 def optimum_legs_down(speeds: list[float]) -> dict[float, float | None]:
-    """The best periodic gait's mean legs down per speed (gait_controller.optimal), where it exists."""
+    """The best periodic gait's mean legs down per speed (gait_controller.policy.optimal), where it exists."""
     try:
-        from .optimal import optimal_gait
+        from ..policy.optimal import optimal_gait
     except ImportError:
         return {v: None for v in speeds}
     out: dict[float, float | None] = {}
@@ -413,7 +413,7 @@ def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, titl
     if ld:
         ax.plot(*zip(*ld), "o-", color="tab:green", label="learned (mean over converged seeds)")
     # the bound is a step function of v_d (k = floor(1/v_d)): drawn on a fine grid, not between samples
-    from .metrics import legs_down_bound
+    from ..core.metrics import legs_down_bound
 
     lo, hi = min(v), max(v)
     grid = [lo + (hi - lo) * i / 400 for i in range(401)] if hi > lo else [lo]

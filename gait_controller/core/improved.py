@@ -1,13 +1,13 @@
 """Improved learner mode (``--mode improved``): the paper's learner with its weak points fixed.
 
-Same core as paper mode (:class:`gait_controller.learner.GaitLearner`, RBF rules, the sign update of
+Same core as paper mode (:class:`gait_controller.core.learner.GaitLearner`, RBF rules, the sign update of
 Eq. 11-12, standard library only, JSON state), same plant, same 3000-step limit and 50-step
 convergence window.  Every departure from the paper is one field of
-:class:`~gait_controller.learner.LearnerParams` whose default is the paper's behaviour; this module
+:class:`~gait_controller.core.learner.LearnerParams` whose default is the paper's behaviour; this module
 only chooses values.  The learner still learns from the plant's answer (stable, dx) to what it
 tried: nothing tells it which stance patterns are stable or what the best gait is.  The stopping
 rule uses the plant-independent bound 6k/(k+1) (DESIGN 3), not the optimum of
-:mod:`gait_controller.optimal`.
+:mod:`gait_controller.policy.optimal`.
 
 The changes, each with the reason.  Numbers are measurements over seeds 0-99 (each
 ablation below reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all changes:

@@ -20,7 +20,7 @@ without them read as before):
 
 - network ``"failed_leg": L`` (1..6): trained with leg L unable to bear load (absent: six legs);
 - bank ``"policy"``: how the controller picks a network per step, ``"nearest"`` (the default
-  when absent), ``"adaptive"`` or ``"lookahead"`` (see :mod:`gait_controller.policy`).
+  when absent), ``"adaptive"`` or ``"lookahead"`` (see :mod:`gait_controller.policy.gait_policy`).
 """
 
 from __future__ import annotations

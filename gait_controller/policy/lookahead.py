@@ -2,7 +2,7 @@
 
 The networks learnt each gait at one steady speed on the plant's own states; after a change of
 speed, or with a leg lost, they meet leg positions they never saw and may command a step that
-falls or stalls.  The ``lookahead`` policy (:mod:`gait_controller.policy`, rules R7-R8) therefore
+falls or stalls.  The ``lookahead`` policy (:mod:`gait_controller.policy.gait_policy`, rules R7-R8) therefore
 steps a *model* of the plant before it commands: the plant's own transition function
 (:func:`plant_models.hexapod.transition`, injected, so this module imports nothing from
 ``plant_models`` and the controller FMU carries a copy of the plant module as its model), with
@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-from .reward import DX_TOLERANCE
+from ..core.reward import DX_TOLERANCE
 
 NUM_LEGS = 6
 MAX_HORIZON = 12

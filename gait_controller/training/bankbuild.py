@@ -11,7 +11,7 @@ seed (``base_seed + 1``, ...) is tried, up to ``max_tries`` seeds.  Each bank
 entry records the seed that converged and the seeds that failed before it (``extra``), so a bank is
 fixed by its :class:`BankConfig` and rebuilding it gives the same weights, bit for bit.
 
-Speed: each seed trains on the C fast path (:mod:`gait_controller.fastpath`, the same network bit
+Speed: each seed trains on the C fast path (:mod:`gait_controller.training.fastpath`, the same network bit
 for bit) when it is verified for the mode, else on the Python core.
 
 Caching: a trained bank is written to ``<cache_dir>/bank-<key>.json``, where the key hashes the
@@ -28,15 +28,15 @@ import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .bank import NetworkRecord, load_bank, save_bank
-from .modes import params_for
-from .network import RBFNetwork
-from .training import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
+from ..core.bank import NetworkRecord, load_bank, save_bank
+from ..core.modes import params_for
+from ..core.network import RBFNetwork
+from .loop import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
 
 # The grid: every tenth plus the two ends' halves and full speed, so the nearest network to any
 # v_d in (0, 1] is at most 0.05 away.
 DEFAULT_SPEEDS: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 1.0)
-# The learner mode of the bank.  Switch to "improved" here once gait_controller/modes.py has it.
+# The learner mode of the bank.  Switch to "improved" here once gait_controller/core/modes.py has it.
 DEFAULT_MODE = "paper"
 DEFAULT_MAX_TRIES = 20
 # Steps a frozen network must walk from the start state (the last CONVERGENCE_WINDOW all good).
@@ -44,13 +44,13 @@ REPLAY_STEPS = 200
 
 # Source files whose change must invalidate a cached bank.
 _FINGERPRINT_FILES = (
-    "gait_controller/rng.py",
-    "gait_controller/network.py",
-    "gait_controller/reward.py",
-    "gait_controller/learner.py",
-    "gait_controller/training.py",
+    "gait_controller/core/rng.py",
+    "gait_controller/core/network.py",
+    "gait_controller/core/reward.py",
+    "gait_controller/core/learner.py",
+    "gait_controller/training/loop.py",
     "plant_models/hexapod.py",
-    "gait_controller/bankbuild.py",
+    "gait_controller/training/bankbuild.py",
 )
 
 
@@ -93,7 +93,7 @@ class BankConfig:
 
     def key(self) -> str:
         """Cache key: config + learner constants + source of learner and plant."""
-        root = Path(__file__).resolve().parent.parent
+        root = Path(__file__).resolve().parents[2]
         h = hashlib.sha256()
         h.update(json.dumps({"config": self.to_dict(), "params": params_for(self.mode).to_dict()}, sort_keys=True).encode())
         for rel in _FINGERPRINT_FILES:
@@ -124,7 +124,7 @@ def good_tail_from_start(network: RBFNetwork, v_d: float, steps: int = REPLAY_ST
 
 def _train(v_d: float, seed: int, params, max_steps: int, fast: bool):
     """``train(v_d, seed, params, max_steps)``: on the C fast path when ``fast`` (the same network,
-    steps and convergence bit for bit, :mod:`gait_controller.fastpath`), else the Python core."""
+    steps and convergence bit for bit, :mod:`gait_controller.training.fastpath`), else the Python core."""
     if fast:
         from . import fastpath
 
@@ -138,7 +138,7 @@ def _train(v_d: float, seed: int, params, max_steps: int, fast: bool):
 def train_speed(v_d: float, config: BankConfig, fast: bool = False) -> NetworkRecord:
     """The first succeeding seed from base_seed on, with the failed seeds and why recorded.
 
-    ``fast``: train on the C fast path (callers check :func:`gait_controller.fastpath.verified`)."""
+    ``fast``: train on the C fast path (callers check :func:`gait_controller.training.fastpath.verified`)."""
     params = params_for(config.mode)
     failed: list[int] = []
     why: dict[str, str] = {}
@@ -162,7 +162,7 @@ def train_speed(v_d: float, config: BankConfig, fast: bool = False) -> NetworkRe
 
 
 def fastpath_needs_compiling() -> bool:
-    """True when the learner's fast path (gait_controller.fastpath) will compile at first use."""
+    """True when the learner's fast path (gait_controller.training.fastpath) will compile at first use."""
     from . import fastpath
 
     off = os.environ.get("HEXGAIT_FASTPATH", "1").strip().lower() in ("0", "no", "off", "false")
@@ -205,7 +205,7 @@ def train_bank(config: BankConfig, progress: bool = True) -> list[NetworkRecord]
               file=sys.stderr, flush=True)
     fast = fastpath.verified(params_for(config.mode))
     if progress:
-        how = "in C (gait_controller/fastpath.py)" if fast else "in Python"
+        how = "in C (gait_controller/training/fastpath.py)" if fast else "in Python"
         print(f"hexgait: six-legged networks: one learnt per speed of the grid ({len(speeds)} speeds, the first seed "
               f"that converges and walks from the start state, {how})", file=sys.stderr, flush=True)
     bar = None

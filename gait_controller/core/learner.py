@@ -1,6 +1,6 @@
 """The reinforcement learner of paper section 4 (rule growth, Eq. 11-12), one core for every user.
 
-In-process training (:mod:`gait_controller.training`) and the controller FMU both drive this class:
+In-process training (:mod:`gait_controller.training.loop`) and the controller FMU both drive this class:
 ``decide(x)`` picks the next configuration (growing a rule when ``x`` is new), and
 ``reinforce(r)`` credits the reward of that decision.  The plant sits outside: in training it is a
 Python object, in the FMU it is on the other side of the FMI connection.
@@ -55,7 +55,7 @@ class LearnerParams:
     # Eq. 11 adds the exploration noise to every weight w_ij, active rule or not (as printed).
     noise_on_inactive_rules: bool = True
 
-    # -- beyond the paper (gait_controller.improved argues each one); defaults = paper behaviour --
+    # -- beyond the paper (gait_controller.core.improved argues each one); defaults = paper behaviour --
     # Reward fed to Eq. 11: "paper" = Eq. 13, one number for all legs; "per_leg" = Eq. 13's terms
     # credited leg by leg (see GaitLearner.outcome_reward).
     reward: str = "paper"
@@ -239,9 +239,9 @@ class GaitLearner:
     def outcome_reward(self, stable: bool, dx: float, v_d: float) -> float | list[float]:
         """The mode's reward for the pending decision, from the plant's answer (stable, dx) at v_d.
 
-        Paper mode: Eq. 13, one float (exactly :func:`gait_controller.reward.reward`).
+        Paper mode: Eq. 13, one float (exactly :func:`gait_controller.core.reward.reward`).
         ``reward = "per_leg"``: six floats, Eq. 13's terms credited leg by leg
-        (:mod:`gait_controller.improved` explains why):
+        (:mod:`gait_controller.core.improved` explains why):
 
         - fall: Eq. 13's penalty for legs that were lifted, ``fall_blame_down`` times it for legs
           that were down (putting a leg down never breaks stability: the polygon only grows);

@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 
 from plant_models import HexapodPlant
 
-from .learner import PAPER, GaitLearner, LearnerParams
-from .metrics import legs_down_bound
-from .network import RBFNetwork
-from .reward import DX_TOLERANCE, reward
-from .rng import RandomSource, SeededRandom
+from ..core.learner import PAPER, GaitLearner, LearnerParams
+from ..core.metrics import legs_down_bound
+from ..core.network import RBFNetwork
+from ..core.reward import DX_TOLERANCE, reward
+from ..core.rng import RandomSource, SeededRandom
 
 CONVERGENCE_WINDOW = 50
 MAX_STEPS = 3000

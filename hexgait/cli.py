@@ -10,13 +10,13 @@ import argparse
 import importlib
 import sys
 
-# Order of `hexgait --help`; any other module in gait_controller/commands/ with a HELP string and
+# Order of `hexgait --help`; any other module in hexgait/commands/ with a HELP string and
 # add_arguments/run is picked up after these, so a new subcommand is one new file.
 ORDER = ["demo", "train", "reproduce", "optimal", "sweep", "build", "run", "review", "bench"]
 
 
 def discover_commands() -> dict[str, tuple[str, str]]:
-    """name -> (module, one-line help) for every module in gait_controller/commands/."""
+    """name -> (module, one-line help) for every module in hexgait/commands/."""
     from pathlib import Path
 
     here = Path(__file__).parent / "commands"
@@ -24,7 +24,7 @@ def discover_commands() -> dict[str, tuple[str, str]]:
     names.sort(key=lambda n: ORDER.index(n) if n in ORDER else len(ORDER))
     out = {}
     for n in names:
-        module = f"gait_controller.commands.{n}"
+        module = f"hexgait.commands.{n}"
         out[n.replace("_", "-")] = (module, importlib.import_module(module).HELP)
     return out
 
@@ -33,7 +33,7 @@ def version_text() -> str:
     """``hexgait --version``: the installed version, where the code is, which build it uses."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from .buildpath import PACKAGE_ROOT, default_build_dir
+    from fmu_src.build_dir import PACKAGE_ROOT, default_build_dir
 
     try:
         v = version("hexgait")
@@ -120,8 +120,8 @@ def parse_speeds(text: str) -> list[float]:
 
 
 if __name__ == "__main__":
-    # Run as `python -m gait_controller.cli`: dispatch through the package module, so that the
+    # Run as `python -m hexgait.cli`: dispatch through the package module, so that the
     # CliError the subcommands raise is the class main() catches (not a second __main__ copy).
-    from gait_controller.cli import main as _main
+    from hexgait.cli import main as _main
 
     sys.exit(_main())

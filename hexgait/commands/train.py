@@ -20,11 +20,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..bank import NetworkRecord, save_network
+    from gait_controller.core.bank import NetworkRecord, save_network
     from ..cli import CliError
-    from ..metrics import legs_down_bound, name_gait, stroke_diagram
-    from ..modes import params_for
-    from ..training import CONVERGENCE_WINDOW, TrainingError, good_step, train
+    from gait_controller.core.metrics import legs_down_bound, name_gait, stroke_diagram
+    from gait_controller.core.modes import params_for
+    from gait_controller.training.loop import CONVERGENCE_WINDOW, TrainingError, good_step, train
 
     if not 0.0 < args.vd <= 1.0:
         raise CliError(f"--vd must lie in (0, 1], got {args.vd!r}")
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         "last_patterns": [[int(s) for s in p] for p in tail],
     }
     if args.png:
-        from ..figures import gait_diagram_png
+        from gait_controller.analysis.figures import gait_diagram_png
 
         first = res.steps - len(tail) + 1
         title = f"v_d = {res.v_d:g}, seed {res.seed}, {params.mode} mode: " + (

@@ -1,6 +1,6 @@
-"""The fast path: :func:`gait_controller.training.train` for one seed, in C, with identical results.
+"""The fast path: :func:`gait_controller.training.loop.train` for one seed, in C, with identical results.
 
-``gait_controller/_fastlearn.c`` runs the whole training loop (plant, reward Eq. 13, rule growth,
+``gait_controller/training/_fastlearn.c`` runs the whole training loop (plant, reward Eq. 13, rule growth,
 update Eq. 11-12, the cyclic-Jacobi singular value, and Python's own Mersenne Twister with its
 ``random()``, ``uniform()`` and Box-Muller ``gauss()``) operation for operation as the Python core
 does.  So for a seed it gives the very same decisions, rule counts, weights and step counts, bit
@@ -12,7 +12,7 @@ source's header).
 How it is used:
 
 - :func:`train_fast` mirrors ``train(v_d, seed, params)`` and returns a :class:`FastResult`.
-- :func:`supports` says whether a :class:`~gait_controller.learner.LearnerParams` can run here.
+- :func:`supports` says whether a :class:`~gait_controller.core.learner.LearnerParams` can run here.
   The kernel knows the paper-mode fields (floor, new-rule threshold, noise levels, gamma factor,
   clip, initial rules, new-rule weights, noise on inactive rules) and the improved mode's
   (per-leg reward with stance bonus, fall blame share and limiter and short-step penalties, fixed
@@ -55,15 +55,15 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import reward as _reward
-from .learner import PAPER, LearnerParams
-from .network import NUM_LEGS, RBFNetwork
-from .training import CONVERGENCE_WINDOW, DX_TOLERANCE, MAX_STEPS, TrainingError, check_speed
+from ..core import reward as _reward
+from ..core.learner import PAPER, LearnerParams
+from ..core.network import NUM_LEGS, RBFNetwork
+from .loop import CONVERGENCE_WINDOW, DX_TOLERANCE, MAX_STEPS, TrainingError, check_speed
 
 SOURCE = Path(__file__).with_name("_fastlearn.c")
 # The C core the native FMUs are built from; _fastlearn.c #includes the .c files (one translation
 # unit, so that their small functions inline into its loops) and adds only the batch glue.
-NATIVE_DIR = Path(__file__).resolve().parent.parent / "native"
+NATIVE_DIR = Path(__file__).resolve().parents[2] / "native"
 NATIVE_FILES = ("pyrandom.c", "pyrandom.h", "hexapod_plant.c", "hexapod_plant.h", "gait_reward.c", "gait_reward.h", "rbf_learner.c",
                 "rbf_learner.h", "rbf_network.h", "fmu_libm.h")
 # FMU_LIBM_LINKED: native/fmu_libm.h's maths functions straight from the -lm linked here;
@@ -471,7 +471,7 @@ def train_fast(
     """``train(v_d, seed, params, max_steps, window)`` in C.
 
     ``draws``: replay these random draws (in the order the core makes them, as recorded by
-    :class:`gait_controller.rng.RecordingSource`) instead of the seed's Mersenne Twister.
+    :class:`gait_controller.core.rng.RecordingSource`) instead of the seed's Mersenne Twister.
     ``network``: also return the final centres and weights; ``history``: the per-step decisions,
     rule counts, stability, dx and rewards.  Raises FastPathError when the kernel is missing or the
     parameters are not supported (see :func:`supports`).
@@ -582,7 +582,7 @@ VERIFY_RUNS = ((0.4, 0, 250), (0.1, 1, 150))  # (v_d, seed, max_steps): a few ru
 
 def _compare_with_core(params: LearnerParams) -> str | None:
     """None when a short run agrees bit for bit with the Python core, else what differed."""
-    from .training import train
+    from .loop import train
 
     for v_d, seed, steps in VERIFY_RUNS:
         core = train(v_d, seed, params, max_steps=steps)

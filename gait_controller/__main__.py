@@ -1,7 +1,0 @@
-"""`python -m gait_controller` is `hexgait`."""
-
-import sys
-
-from gait_controller.cli import main
-
-sys.exit(main())

@@ -1,0 +1,1 @@
+"""Many-seed experiments and figures: :mod:`.reproduce`, :mod:`.sweep`, :mod:`.figures`."""
