@@ -201,7 +201,7 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
     ``leglim`` (units) and ``stance_now`` are the configuration before the step, ``command`` the
     commanded strokes; ``v_d`` is not checked here (:meth:`HexapodPlant.step` does).  After a fall
     the returned leglim is the given one, unchanged.  :meth:`HexapodPlant.step` is this function
-    plus its counters; the controller's look-ahead (:mod:`gait_controller.policy`) calls it too, so
+    plus its counters; the controller's look-ahead (:mod:`gait_controller.policy.gait_policy`) calls it too, so
     the plant and the controller's model of it are one code.
     """
     new = [bool(s) and ok for s, ok in zip(command, leg_ok)]
