@@ -1,7 +1,7 @@
-"""Recompute the failed-leg turning table of gait_controller/turn_limits.py with the exact search.
+"""Recompute the failed-leg turning table of gait_controller/policy/turn_limits.py with the exact search.
 
-For legs 1-3 and every turn of :data:`gait_controller.turn_limits.TURNS` it runs
-:func:`gait_controller.turn_limits.exact_limit` (:func:`gait_controller.optimal.best_walkable_speed`
+For legs 1-3 and every turn of :data:`gait_controller.policy.turn_limits.TURNS` it runs
+:func:`gait_controller.policy.turn_limits.exact_limit` (:func:`gait_controller.policy.optimal.best_walkable_speed`
 with the turn; from under a second to about five minutes per cell, ten minutes in all) and
 compares with, or writes, the table between the ``turn-limits:begin``/``end`` lines.
 
@@ -17,12 +17,12 @@ import sys
 import time
 from pathlib import Path
 
-MODULE = Path(__file__).resolve().parent.parent / "gait_controller" / "turn_limits.py"
+MODULE = Path(__file__).resolve().parent.parent / "gait_controller" / "policy" / "turn_limits.py"
 BEGIN, END = "# turn-limits:begin\n", "# turn-limits:end\n"
 
 
 def table_text(limits: dict) -> str:
-    from gait_controller.turn_limits import LEARNT_LEGS, TURNS
+    from gait_controller.policy.turn_limits import LEARNT_LEGS, TURNS
 
     rows = []
     for leg in LEARNT_LEGS:
@@ -31,7 +31,7 @@ def table_text(limits: dict) -> str:
 
 
 def compute(progress: bool = True) -> dict:
-    from gait_controller.turn_limits import LEARNT_LEGS, TURNS, exact_limit
+    from gait_controller.policy.turn_limits import LEARNT_LEGS, TURNS, exact_limit
 
     out = {}
     for leg in LEARNT_LEGS:

@@ -1,0 +1,148 @@
+"""Training: the small loop that couples the learner core with the plant (paper section 4).
+
+Per gait step n: the network reads the leg positions, commands a configuration, the plant applies
+it, the reward of Eq. 13 is credited to that decision.  Learning stops when the last 50 steps were
+all stable and furthered the body by v_d (to 1e-9); it gives up after 3000 steps.
+
+Hooks for other modes (paper mode takes none of them, bit for bit the paper loop): parameters are
+resolved for the speed (``LearnerParams.for_speed``); a ``reward="per_leg"`` learner gets its
+per-leg credit from ``GaitLearner.outcome_reward`` (the history still records Eq. 13); and
+``converge_legs_fraction`` also demands that many legs down (a share of 6k/(k+1)) over the window.
+
+Turning (``turn`` = kappa, the plant's differential strides): the task is the pair (v_d, kappa),
+as v_d alone is when going straight.  The network input stays the six leg travels (the paper's
+network, unchanged; a network is trained for one (v_d, kappa), as for one v_d); the plant steps
+with the turn, the per-leg credit counts each leg's travel in its side's stride, and the stopping
+rule is the same: the last 50 steps stable with dx = v_d (to 1e-9).  With a turn dx = sigma v_d, so
+that means sigma = 1: both commanded strides reached.  kappa = 0 is the straight loop, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from plant_models import HexapodPlant
+
+from ..core.learner import PAPER, GaitLearner, LearnerParams
+from ..core.metrics import legs_down_bound, turning_legs_down_bound
+from ..core.network import RBFNetwork
+from ..core.reward import DX_TOLERANCE, reward
+from ..core.rng import RandomSource, SeededRandom
+
+CONVERGENCE_WINDOW = 50
+MAX_STEPS = 3000
+
+
+class TrainingError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    x: tuple[float, ...]  # network input before the step
+    stance: tuple[bool, ...]  # configuration commanded
+    stable: bool
+    dx: float
+    reward: float
+    rules: int
+
+
+@dataclass
+class TrainResult:
+    v_d: float
+    seed: int
+    params: LearnerParams
+    network: RBFNetwork
+    converged: bool
+    steps: int
+    history: list[StepRecord] = field(default_factory=list)
+    turn: float = 0.0
+
+    @property
+    def rules(self) -> int:
+        return self.network.rule_count
+
+    def last(self, n: int) -> list[StepRecord]:
+        return self.history[-n:]
+
+    def legs_down_mean(self, n: int = CONVERGENCE_WINDOW) -> float:
+        tail = self.last(n)
+        return sum(sum(r.stance) for r in tail) / len(tail) if tail else 0.0
+
+
+def check_speed(v_d: float) -> float:
+    v = float(v_d)
+    if not math.isfinite(v) or not 0.0 <= v <= 1.0:
+        raise TrainingError(f"v_d must be a finite value in [0, 1], got {v_d!r}")
+    return v
+
+
+def check_turn(turn: float) -> float:
+    try:
+        k = float(turn)
+    except (TypeError, ValueError):
+        raise TrainingError(f"turn must be a number in [-1, 1], got {turn!r}") from None
+    if not math.isfinite(k) or not -1.0 <= k <= 1.0:
+        raise TrainingError(f"turn must be a finite value in [-1, 1] (0 = straight, > 0 = left), got {turn!r}")
+    return k
+
+
+def good_step(stable: bool, dx: float, v_d: float) -> bool:
+    """A step that counts towards convergence: stable and dx equal to v_d."""
+    return stable and abs(dx - v_d) <= DX_TOLERANCE
+
+
+def train(
+    v_d: float,
+    seed: int,
+    params: LearnerParams = PAPER,
+    max_steps: int = MAX_STEPS,
+    window: int = CONVERGENCE_WINDOW,
+    rng: RandomSource | None = None,
+    plant: HexapodPlant | None = None,
+    turn: float = 0.0,
+) -> TrainResult:
+    """Learn a gait for speed v_d and turn kappa from two random rules; deterministic for a given seed."""
+    v_d = check_speed(v_d)
+    turn = check_turn(turn)
+    if v_d == 0.0:
+        raise TrainingError("v_d = 0 is standing still: there is no gait to learn (the controller keeps all legs down)")
+    rng = rng if rng is not None else SeededRandom(seed)
+    params = params.for_speed(v_d, turn)  # paper mode: the same object
+    learner = GaitLearner(params, rng)
+    plant = plant if plant is not None else HexapodPlant()
+    history: list[StepRecord] = []
+    run = 0
+    converged = False
+    paper_reward = params.reward == "paper"
+    # Optional stricter stopping rule (improved mode): the window must also hold a good gait, at
+    # least this many legs down on average (a share of the plant-independent bound 6k/(k+1)).
+    # Turning: the bound counts each side's stride (turning_legs_down_bound).
+    bound = legs_down_bound(v_d) if turn == 0.0 else turning_legs_down_bound(v_d, turn)
+    legs_needed = params.converge_legs_fraction * bound * window if params.converge_legs_fraction else 0.0
+    down_in_window = 0
+    for _n in range(max_steps):
+        x = plant.leglim
+        stance = learner.decide(x)
+        res = plant.step(stance, v_d) if turn == 0.0 else plant.step(stance, v_d, turn)
+        if paper_reward:
+            r = reward(res.stable, res.dx, v_d, stance)
+            learner.reinforce(r)
+        else:
+            credit = learner.outcome_reward(res.stable, res.dx, v_d, turn)
+            learner.reinforce(credit)
+            r = reward(res.stable, res.dx, v_d, stance)  # the record keeps Eq. 13 for comparison
+        history.append(StepRecord(x, stance, res.stable, res.dx, r, learner.network.rule_count))
+        run = run + 1 if good_step(res.stable, res.dx, v_d) else 0
+        if legs_needed:
+            down_in_window += sum(stance)
+            if len(history) > window:
+                down_in_window -= sum(history[-window - 1].stance)
+            if run >= window and down_in_window >= legs_needed - 1e-9:
+                converged = True
+                break
+        elif run >= window:
+            converged = True
+            break
+    return TrainResult(v_d, seed, params, learner.network, converged, len(history), history, turn)
