@@ -1,4 +1,4 @@
-"""Turning in the bank and the policy (gait_controller/policy.py rules T1-T4, lookahead at a turn).
+"""Turning in the bank and the policy (gait_controller/policy/gait_policy.py rules T1-T5, lookahead at a turn).
 
 Format: ``turn`` on networks and ``turn_limits`` on banks, old files loading as straight.  Rules:
 the nearest trained turn, the caps (six legs exact, a failed leg by the table, the turn capped
@@ -14,13 +14,13 @@ import random
 
 import pytest
 
-from gait_controller.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict, load_bank
-from gait_controller.bankbuild_turn import MIRROR, cell_speeds, mirror_network
-from gait_controller.learner import PAPER
-from gait_controller.lookahead import KinematicModel, Search, horizon
-from gait_controller.network import RBFNetwork
-from gait_controller.policy import GaitPolicy, PolicyError, nearest_turn, speed_limit
-from gait_controller.turn_limits import FAILURE_TURN_LIMITS, turn_limits
+from gait_controller.core.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict, load_bank
+from gait_controller.training.bankbuild_turn import MIRROR, cell_speeds, mirror_network
+from gait_controller.core.learner import PAPER
+from gait_controller.policy.lookahead import KinematicModel, Search, horizon
+from gait_controller.core.network import RBFNetwork
+from gait_controller.policy.gait_policy import GaitPolicy, PolicyError, nearest_turn, speed_limit
+from gait_controller.policy.turn_limits import FAILURE_TURN_LIMITS, turn_limits
 from plant_models import HexapodPlant
 from plant_models.hexapod import transition
 
@@ -137,7 +137,7 @@ def test_t2_a_failed_leg_is_capped_by_the_table_and_turns_less_only_where_no_spe
 
 
 def test_the_table_is_mirror_symmetric_and_matches_the_exact_search_where_it_is_quick():
-    from gait_controller.turn_limits import exact_limit
+    from gait_controller.policy.turn_limits import exact_limit
 
     lim = {(leg, k): v for leg, k, v in turn_limits()}
     for (leg, k), v in lim.items():
@@ -212,7 +212,7 @@ def test_the_grid_cells_are_where_the_strides_can_be_held():
 def default_policy(tmp_path_factory):
     from conftest_fmu import adaptive_bank_cache
 
-    from gait_controller.bankbuild_adapt import AdaptConfig
+    from gait_controller.training.bankbuild_adapt import AdaptConfig
 
     bank = load_bank(adaptive_bank_cache(tmp_path_factory) / f"bank-{AdaptConfig().key()}.json")
     return bank, GaitPolicy(bank, bank.policy, KinematicModel(transition))
@@ -247,7 +247,13 @@ STEPS = [(0.0, 0.5, -0.5, 1.0, 0.0, -1.0, 0.25, -0.25, 0.0)]
 def test_the_default_bank_holds_turning_networks_and_the_turn_limits(default_policy):
     bank, pol = default_policy
     turns = sorted({r.turn for r in bank if r.failed_leg is None})
-    assert turns == [-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0]
+    # every trained cell has its mirror image; cells no seed learnt are left out (named in the build)
+    assert 0.0 in turns and len(turns) >= 3 and turns == sorted(-k for k in turns)
+    assert set(turns) <= {-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0}
+    for r in bank:
+        if r.turn < 0:
+            twin = [t for t in bank if t.turn == -r.turn and t.v_d == r.v_d and t.failed_leg is None]
+            assert len(twin) == 1 and mirror_network(twin[0].network).centres == r.network.centres
     assert {(leg, k) for leg, k, _ in bank.turn_limits} == {(leg, k) for leg in range(1, 7) for k in (-1.0, -0.5, -0.25, 0.25, 0.5, 1.0)}
     assert pol.turns == tuple(turns)
 
@@ -282,6 +288,31 @@ def test_turn_steps_with_a_leg_lost_reach_the_strides_within_three_steps_without
     for v_cmd, turn_cmd, falls, settle in res[2:]:
         assert falls == 0, (leg, turn_cmd)
         assert settle is not None and settle <= 3, (leg, v_cmd, turn_cmd, settle)
+
+
+def test_straight_decisions_do_not_see_the_turning_networks(default_policy):
+    """T1: with the turn at 0 the policy decides exactly as on the same bank without its turning
+    networks and turn table (speed changes, and a leg lost)."""
+    from gait_controller.core.bank import Bank
+
+    bank, pol = default_policy
+    straight = GaitPolicy(Bank([r for r in bank if r.turn == 0.0], bank.policy), bank.policy, KinematicModel(transition))
+    assert len(straight.turns) == 1 and len(pol.turns) > 1
+    for leg in (None, 2):
+        segs = [(25, v, 0.0) for v in (0.9, 0.4, 0.1, 0.7, 0.5)]
+        runs = []
+        for policy in (pol, straight):
+            policy.reset()
+            p, last, out = HexapodPlant(), (True, 0.0), []
+            for k in range(sum(n for n, _v, _k in segs)):
+                v = segs[min(k // 25, len(segs) - 1)][1]
+                p.leg_ok = [not (leg is not None and k >= 60 and j + 1 == leg) for j in range(6)]
+                d = policy.decide(v, p.leglim, *last)
+                res = p.step(d.stance, d.v_cmd, d.turn_cmd)
+                last = (res.stable, res.dx)
+                out.append((d.stance, d.source, d.v_cmd, d.turn_cmd, res.dx))
+            runs.append(out)
+        assert runs[0] == runs[1]
 
 
 def test_policy_state_round_trip_keeps_the_turn(default_policy):

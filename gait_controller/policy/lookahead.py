@@ -1,0 +1,278 @@
+"""Look-ahead for the ``lookahead`` bank policy: the controller vets each decision on a model of the plant.
+
+The networks learnt each gait at one steady speed on the plant's own states; after a change of
+speed, or with a leg lost, they meet leg positions they never saw and may command a step that
+falls or stalls.  The ``lookahead`` policy (:mod:`gait_controller.policy.gait_policy`, rules R7-R8) therefore
+steps a *model* of the plant before it commands: the plant's own transition function
+(:func:`plant_models.hexapod.transition`, injected, so this module imports nothing from
+``plant_models`` and the controller FMU carries a copy of the plant module as its model), with
+the plant geometry the bank was trained against.
+
+Definitions (``v`` = the speed the step should reach; the model steps the plant at ``v_d``, the
+speed the controller commands, its ``v_cmd``: the decision's search has ``v_d = v``; ``κ`` =
+``turn``, the turn the model steps at, the controller's ``turn_cmd``; κ = 0 is the straight plant,
+operation for operation, so every straight decision is what it was before turning):
+
+- a *good* step is stable with ``dx >= v - DX_TOLERANCE`` (the scenarios' and the learner's
+  good step).  With turn the plant's ``dx = σ v_d`` (σ its stride scale), so at ``v_d = v`` a good
+  step is one with σ = 1 (to the tolerance): the left stance legs pushed ``d_L = v (1 - κ)``, the
+  right ones ``d_R = v (1 + κ)``, the strides commanded;
+- a state *can walk* ``n`` steps when some command makes a good step to a state that can walk
+  ``n - 1`` (every state can walk 0).  The search is depth first; its children are the network's
+  own command first, then every other command that can be good (legs with less travel than a good
+  step takes from their side stay up, each side keeps a working leg down), most legs down first,
+  among those the ones lifting the legs with least travel first.  The travel a good step takes, in
+  units, is per side ``need_L = v a_L m - DX_TOLERANCE a_L m`` with ``a_L = 1 - κ`` and ``need_R``
+  likewise with ``a_R = 1 + κ`` (``m`` = max_leglim; evaluated left to right, so at κ = 0 both are
+  the straight ``v m - DX_TOLERANCE m`` bit for bit; at κ = 1 the left side needs 0: every working
+  left leg may stay down).  A failed search is remembered per state and depth;
+  the search stops after :data:`NODE_BUDGET` model steps per decision (then: cannot walk), so a
+  decision's cost is bounded;
+- the *horizon* at speed ``v`` and turn κ is :func:`horizon` of the slower side's stride
+  ``s = v (1 - |κ|)``: ``min(floor(1/s) + 2, MAX_HORIZON)`` steps, ``MAX_HORIZON`` for ``s = 0``
+  (κ = ±1).  A leg put down lasts at most ``floor(1/s)`` good steps on the slower side (fewer on
+  the faster one), so within the horizon every leg has had to be lifted and put down again at
+  least once; a state that can walk that far has come through a whole cycle of its legs.
+
+``choose`` returns the first command, in the order (1) the network's candidates, (2) the other
+commands, that makes a good step to a state that can walk the horizon; else (3) *recovery*: the
+stable command (furthest first, then most legs down) that starts the shortest sequence of at most
+:data:`RECOVERY_DEPTH` stable steps after which (1)-(2) would succeed; else None (the policy then
+braces).
+
+Everything is deterministic and in a fixed order, so the C controller (native/gait_policy.c)
+makes the same choices.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+from ..core.reward import DX_TOLERANCE
+
+NUM_LEGS = 6
+MAX_HORIZON = 12
+NODE_BUDGET = 20000  # model steps per decision
+RECOVERY_DEPTH = 2
+# Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
+# successive decisions, and R9's checks from neighbouring states, step the same states with the
+# same commands again and again: one speed-steps run makes 1.4 million model steps, 0.23 million
+# of them distinct.
+STEP_MEMO = 1 << 16  # about 40 MB when full; a bigger memo measured no faster
+
+# The 64 commands, most legs down first, then by the bit pattern (leg 1 = lowest bit).
+COMMANDS = tuple(
+    sorted(
+        (tuple(bool(c >> j & 1) for j in range(NUM_LEGS)) for c in range(64)),
+        key=lambda s: (-sum(s), sum(1 << j for j in range(NUM_LEGS) if s[j])),
+    )
+)
+
+
+def _lifted_travel(c, lift, ok) -> float:
+    """Travel of the working legs command c lifts, summed leg 1 to 6."""
+    t = 0.0
+    for j in range(NUM_LEGS):
+        if not c[j] and ok[j]:
+            t += lift[j]
+    return t
+
+
+def _supported_subsets(able: int) -> tuple:
+    """Commands (in COMMANDS order) with legs down only among ``able`` and a leg down each side."""
+    out = []
+    for c in COMMANDS:
+        bits = sum(1 << j for j in range(NUM_LEGS) if c[j])
+        if bits & ~able or not any(c[:3]) or not any(c[3:]):
+            continue
+        out.append(c)
+    return tuple(out)
+
+
+_SUPPORTED_SUBSETS = tuple(_supported_subsets(a) for a in range(64))
+
+
+@lru_cache(maxsize=1 << 16)
+def _good_commands(leglim: tuple, need_left: float, need_right: float, leg_ok: tuple) -> tuple:
+    """:meth:`Search.good_commands` for leg positions ``leglim`` (units) and the travel a good step
+    takes from a left (legs 1-3) and a right (legs 4-6) stance leg; a pure function, memoised
+    (the searches ask for the same states often)."""
+    able = 0
+    for j in range(NUM_LEGS):
+        if leg_ok[j] and leglim[j] >= (need_left if j < 3 else need_right):
+            able |= 1 << j
+    out = list(_SUPPORTED_SUBSETS[able])
+    # Same number of legs down: lift the legs with least travel first (stable sort).
+    lift = [leglim[j] if leg_ok[j] else 0.0 for j in range(NUM_LEGS)]
+    out.sort(key=lambda c: (-sum(c), _lifted_travel(c, lift, leg_ok)))
+    return tuple(out)
+
+
+class KinematicModel:
+    """The plant's transition function with its geometry: what the controller predicts with.
+
+    ``transition`` is :func:`plant_models.hexapod.transition` (or the FMU's copy of it).  States
+    are ``(leglim in units, stance)`` tuples exactly as the plant keeps them.
+
+    :meth:`step` is a pure function of its arguments (given the transition and the geometry), so
+    its results are memoised: a remembered step returns the very tuple computed the first time.
+    (Keys compare floats with ``==``, so 0.0 and -0.0 share an entry; the plant never makes -0.0
+    and the searches only compare the values, so no choice can differ.)
+    """
+
+    def __init__(self, transition, hip_spacing: float = 12.0, max_leglim: float = 10.0):
+        self.transition = transition
+        self.hip_spacing = float(hip_spacing)
+        self.max_leglim = float(max_leglim)
+        h = self.hip_spacing
+        self.hip_x = (h, 0.0, -h, -h, 0.0, h)
+        self._memo: dict = {}
+
+    def step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
+        """(stable, dx, next state) of the plant stepped at speed ``v_d`` and turn ``turn``; after
+        a fall the state is unchanged."""
+        key = (state, tuple(command), v_d, tuple(leg_ok), turn)
+        memo = self._memo
+        out = memo.get(key)
+        if out is None:
+            if len(memo) >= STEP_MEMO:
+                memo.clear()
+            out = memo[key] = self._step(state, command, v_d, leg_ok, turn)
+        return out
+
+    def _step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
+        leglim, stance = state
+        res, after = self.transition(self.hip_x, self.max_leglim, leglim, stance, leg_ok, command, v_d, turn)
+        if not res.stable:
+            return False, 0.0, state
+        return True, res.dx, (tuple(after), res.stance)
+
+    def from_inputs(self, x, stance) -> tuple:
+        """A state from the controller's inputs (normalised leglim) and the stance it believes."""
+        m = self.max_leglim
+        return (tuple(v * m for v in x), tuple(bool(s) for s in stance))
+
+
+def horizon(v: float, turn: float = 0.0) -> int:
+    """Steps a good walk must last at speed v and turn κ: with ``s = v (1 - |κ|)`` (the slower
+    side's stride; ``s = v`` bit for bit at κ = 0), floor(1/s) + 2, at most MAX_HORIZON (also for
+    s so small that 1/s overflows, and for s = 0)."""
+    s = v * (1.0 - abs(turn))
+    if s <= 0.0:
+        return MAX_HORIZON
+    k = 1.0 / s
+    if k >= MAX_HORIZON - 2:
+        return MAX_HORIZON
+    return min(int(math.floor(k)) + 2, MAX_HORIZON)
+
+
+class Search:
+    """One decision's look-ahead (fresh per decision: its memory and budget are per decision)."""
+
+    def __init__(self, model: KinematicModel, v_d: float, v: float, leg_ok, propose=None, turn: float = 0.0):
+        self.model = model
+        self.v_d = v_d
+        self.v = v
+        self.turn = turn  # the model steps at this turn (the decision's turn_cmd)
+        self.leg_ok = tuple(leg_ok)
+        self.propose = propose  # state -> the network's command there (or None)
+        self.budget = NODE_BUDGET
+        self.failed: dict = {}  # state -> largest depth it was shown unable to walk
+        self.m = model.max_leglim
+
+    def _step(self, state, command):
+        self.budget -= 1
+        return self.model.step(state, command, self.v_d, self.leg_ok, self.turn)
+
+    def good_commands(self, state) -> list:
+        """Commands that can make a good step from ``state`` (a necessary condition), in order."""
+        a_left, a_right = 1.0 - self.turn, 1.0 + self.turn
+        need_left = self.v * a_left * self.m - DX_TOLERANCE * a_left * self.m
+        need_right = self.v * a_right * self.m - DX_TOLERANCE * a_right * self.m
+        return list(_good_commands(tuple(state[0]), need_left, need_right, self.leg_ok))
+
+    def good(self, state, command):
+        """The next state if ``command`` makes a good step, else None."""
+        stable, dx, nxt = self._step(state, command)
+        if stable and dx >= self.v - DX_TOLERANCE:
+            return nxt
+        return None
+
+    def can_walk(self, state, n: int) -> bool:
+        if n <= 0:
+            return True
+        if self.failed.get(state, 0) >= n:
+            return False
+        first = self.propose(state) if self.propose is not None else None
+        order = self.good_commands(state)
+        if first is not None and first in order:
+            order.remove(first)
+            order.insert(0, first)
+        for c in order:
+            if self.budget <= 0:
+                return False
+            nxt = self.good(state, c)
+            if nxt is not None and self.can_walk(nxt, n - 1):
+                return True
+        if self.budget > 0:  # a search cut by the budget proves nothing
+            self.failed[state] = max(self.failed.get(state, 0), n)
+        return False
+
+    def walk_from(self, state, candidates=(), accept=None):
+        """(command, "network" | "plan") of the first good step to a state that can walk the
+        horizon (and that ``accept(state, command, next state)`` accepts, if given)."""
+        h = horizon(self.v, self.turn) - 1
+        tried = set()
+        for c in candidates:
+            tried.add(c)
+            nxt = self.good(state, c)
+            if nxt is not None and self.can_walk(nxt, h) and (accept is None or accept(state, c, nxt)):
+                return c, "network"
+        for c in self.good_commands(state):
+            if c in tried or self.budget <= 0:
+                continue
+            nxt = self.good(state, c)
+            if nxt is not None and self.can_walk(nxt, h) and (accept is None or accept(state, c, nxt)):
+                return c, "plan"
+        return None
+
+    def reaches(self, state, depth: int = RECOVERY_DEPTH) -> bool:
+        """A good walk of the horizon starts from ``state`` within ``depth`` stable steps."""
+        return self._reaches(state, depth)
+
+    def choose(self, state, candidates=(), accept=None):
+        """The command to give now and who chose it ("network", "plan", "recover"), or None.
+        With ``accept``, a good step it accepts is looked for first."""
+        if accept is not None:
+            found = self.walk_from(state, candidates, accept)
+            if found is not None:
+                return found
+        found = self.walk_from(state, candidates)
+        if found is not None:
+            return found
+        for depth in range(1, RECOVERY_DEPTH + 1):  # shortest recovery first
+            for c, nxt in self._stable_moves(state):
+                if self._reaches(nxt, depth - 1):
+                    return c, "recover"
+        return None
+
+    def _stable_moves(self, state) -> list:
+        """(command, next state) of the stable steps that change the state, furthest first."""
+        out = []
+        for c in COMMANDS:
+            if not any(c[:3]) or not any(c[3:]) or self.budget <= 0:
+                continue
+            stable, dx, nxt = self._step(state, c)
+            if stable and nxt != state:
+                out.append((-dx, len(out), c, nxt))
+        out.sort()
+        return [(c, nxt) for _, _, c, nxt in out]
+
+    def _reaches(self, state, depth: int) -> bool:
+        """A good walk of the horizon starts from ``state`` after at most ``depth`` stable steps."""
+        if self.walk_from(state) is not None:
+            return True
+        if depth <= 0 or self.budget <= 0:
+            return False
+        return any(self._reaches(nxt, depth - 1) for _, nxt in self._stable_moves(state))
