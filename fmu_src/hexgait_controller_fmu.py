@@ -111,13 +111,6 @@ def geometry_refusal(hip_spacing: float, max_leglim: float) -> str | None:
     )
 
 
-def turn_refusal(turn: float) -> str:
-    return (
-        f"turn = {turn!r} refused: turning is not implemented yet, this GaitController walks straight only "
-        f"(turn must be 0)"
-    )
-
-
 def late_command_refusal(k: int, applied: int, expected: int) -> str:
     """The handshake of DESIGN 5: the plant reported a decision other than the last one made."""
     fix = "use h <= T/2 with Jacobi, or Gauss-Seidel with the controller stepped first"

@@ -306,6 +306,7 @@ static void set_decision(PolicyDecision *d, const int stance[RBF_NUM_LEGS], int 
     d->network = network;
     d->failed_leg = failed_leg;
     d->alternative = alternative;
+    d->held = 0;
 }
 
 static const int ALL_DOWN[RBF_NUM_LEGS] = {1, 1, 1, 1, 1, 1};
@@ -598,6 +599,26 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         else
             found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }
+    if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
+        /* T5 hold the turn: with a leg lost, a new turn that no good walk (nor a recovery to one)
+         * can be reached at from here is not started: the last commanded speed and turn are kept
+         * while they walk, and the new turn is tried again at the next decision. */
+        LaSearch held;
+        int hhow = LA_PLAN, hc;
+        double hv = s->last_walk_v, hk = s->last_walk_turn;
+        la_search_init(&held, la_work_memo(bank->lookahead_work, 0), hv, hv, ok, propose, &ctx, hk);
+        hc = la_choose(&held, &s->model_state, cands, ncand, NULL, NULL, &hhow);
+        if (hc >= 0) {
+            from_mask(reveal(failed, hc), stance);
+            /* py: how if how != "network" else "plan" */
+            set_decision(d, stance, 0, hhow == LA_RECOVER ? SOURCE_RECOVER : SOURCE_PLAN, -1, failed, 0);
+            d->held = 1;
+            d->v_cmd = hv;
+            d->turn_cmd = hk;
+            if (cands != stack_cands) free(cands);
+            return;
+        }
+    }
     if (found < 0 && failed != 0 && s->decisions - s->last_probe >= POLICY_PROBE_EVERY) {
         /* R10 probe: stuck with a leg believed failed; if the leg were repaired a good walk would
          * start: try it (a fall tells the leg is still out, R2 explains it). */
@@ -750,6 +771,8 @@ void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double 
     } else if (d->source == SOURCE_PROBE) {
         d->v_cmd = py_min(v_d, speed_limit(1.0, turn));
         d->turn_cmd = turn;
+    } else if (d->held) {
+        /* T5: v_cmd and turn_cmd are the held ones, set by look_ahead */
     } else {
         int is_cell;
         (void)group_for(bank, s, v_d, turn, &d->v_cmd, &d->turn_cmd, &is_cell);
@@ -765,6 +788,10 @@ void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double 
         s->has_pred = 1;
         s->last_v = v_d;
         s->last_v_cmd = d->v_cmd;
+    }
+    if (d->source != SOURCE_PROBE) { /* T5: what the plant was last told to walk */
+        s->last_walk_v = d->v_cmd;
+        s->last_walk_turn = d->turn_cmd;
     }
     s->last_turn = turn;
     s->last_turn_cmd = d->turn_cmd;

@@ -66,6 +66,7 @@ typedef struct {
     double last_v_cmd;                   /* _last_v_cmd: the speed that decision commanded (the plant walked at) */
     double last_turn;                    /* _last_turn: the turn asked for at the last decision (every policy) */
     double last_turn_cmd;                /* _last_turn_cmd: the turn it commanded (T2; what the plant walked at) */
+    double last_walk_v, last_walk_turn;  /* _last_walk: (v_cmd, turn_cmd) of the last decision not a probe (T5) */
     int pred_failed;                     /* _pred_failed: the belief the prediction was made under, 0 = none */
     long long last_probe;                /* _last_probe: decision number of the last R10 probe */
     int evidence[RBF_NUM_LEGS];          /* _evidence: -1 last seen failing, 1 bearing load, 0 not seen */
@@ -82,6 +83,7 @@ typedef struct {
     int alternative;  /* a network other than R1's pick decided */
     double v_cmd;     /* the speed the plant is to walk this step at (py: Decision.v_cmd, T2's cap) */
     double turn_cmd;  /* the turn the plant is to walk this step at (py: Decision.turn_cmd, T3) */
+    int held;         /* T5 kept the last (v_cmd, turn_cmd), set in v_cmd and turn_cmd (py: GaitPolicy._hold) */
 } PolicyDecision;
 
 /* Check the bank can be played with its policy and group its networks (six legs by trained turn:

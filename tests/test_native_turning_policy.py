@@ -1,5 +1,5 @@
 """The native controller turns as the Python policy does (issue 13 point 4): native/gait_policy.c
-and native/lookahead.c against gait_controller/policy.py and lookahead.py, decision for decision,
+and native/lookahead.c against gait_controller/policy/gait_policy.py and lookahead.py, decision for decision,
 with a turn.
 
 The bank: the default (lookahead) bank of `hexgait build`: straight networks, networks for failed
@@ -26,11 +26,11 @@ from pathlib import Path
 import pytest
 from test_native_policy import _knife_edge_inputs, _python_refusal, _random_inputs
 
-from gait_controller.bank import bank_from_dict
-from gait_controller.bankbuild_adapt import build_adaptive_bank
-from gait_controller.lookahead import KinematicModel
-from gait_controller.nativebuild import CONTROLLER, build_native, build_native_fmu
-from gait_controller.policy import DECIDED_BY, GaitPolicy
+from fmu_src.native_build import CONTROLLER, build_native, build_native_fmu
+from gait_controller.core.bank import bank_from_dict
+from gait_controller.policy.gait_policy import DECIDED_BY, GaitPolicy
+from gait_controller.policy.lookahead import KinematicModel
+from gait_controller.training.bankbuild_adapt import build_adaptive_bank
 from plant_models.hexapod import HexapodPlant, transition
 from scenarios.master import FmuCallError, FmuInstance
 
