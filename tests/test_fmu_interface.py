@@ -214,8 +214,8 @@ def test_refusal_texts_name_cause_and_fix(refusal_texts):
 
 
 def test_both_controllers_play_a_turn_and_command_it(fmus, native):  # noqa: F811
-    """Both builds play a turn (policy rules T1-T4; the native one is native/gait_policy.c) and
-    command it as turn_cmd: nothing refused, the same first decision."""
+    """Both builds play a turn (the native policy is native/gait_policy.c) and command it as
+    turn_cmd: nothing refused, the same first decision."""
     out = {}
     for build, paths in (("pythonfmu", fmus), ("native", native)):
         assert _refusals(paths, "GaitController", {}, [{"turn": 0.5}]) == [], build
@@ -223,8 +223,9 @@ def test_both_controllers_play_a_turn_and_command_it(fmus, native):  # noqa: F81
             c.initialize({}, {"v_d": 0.9, "turn": 0.5})
             c.do_step(0.0, 1.0)
             out[build] = c.get(["turn_cmd", "v_cmd", "decided_by"] + [f"p_{i}" for i in range(1, 7)])
-    # six legs at turn 0.5: the speed is capped at 1 / (1 + 0.5), the turn is the one asked for
-    assert out["pythonfmu"]["turn_cmd"] == 0.5 and out["pythonfmu"]["v_cmd"] == 1.0 / 1.5
+    # the test bank plays "nearest": the turn asked for and v_d itself are commanded (the policies
+    # that cap the speed at a turn, T2, are compared in tests/test_native_turning_policy.py)
+    assert out["pythonfmu"]["turn_cmd"] == 0.5 and out["pythonfmu"]["v_cmd"] == 0.9
     assert out["native"] == out["pythonfmu"]
 
 
