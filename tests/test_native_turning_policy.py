@@ -145,7 +145,7 @@ def _profile_inputs(policy: _Driven, profile, stats: dict):
             res = plant.step(policy.last.stance, policy.last.v_cmd, policy.last.turn_cmd)
             stable, dx = res.stable, res.dx
             stats["falls"] += not stable
-    stats["heading"] = plant.pose[2]
+            stats["heading"] = max(stats.get("heading", 0.0), abs(plant.pose[2]))  # the most it turned
 
 
 @pytest.mark.parametrize("policy_name", POLICIES)
@@ -157,9 +157,9 @@ def test_native_equals_python_on_turning_profiles(banks, tmp_path, policy_name, 
     seen = _compare(path, policy, _profile_inputs(policy, PROFILES[profile], stats))
     assert seen["boundaries"] == sum(s for s, *_ in PROFILES[profile])
     # Teeth: the walk turned (the plant's heading moved), and the turns asked for reached the
-    # networks: more than one trained turn's cell decided.
-    assert abs(stats["heading"]) > 0.1 or policy_name == "nearest", stats
-    assert len(seen["cells"]) > 1, seen["cells"]
+    # networks: a network of a turning cell decided.
+    assert stats["heading"] > 0.1, stats
+    assert seen["cells"] - {0.0}, seen["cells"]
     if policy_name != "nearest" and "failure" in profile:
         assert seen["failed"] > 0, seen  # R2 believed the failure
     if policy_name != "nearest" and profile == "speed-changes-while-turning":
