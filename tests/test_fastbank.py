@@ -220,8 +220,10 @@ def test_a_first_build_announces_each_stage_with_its_reason(tmp_path, capsys, mo
     lines = [ln for ln in err.replace("\r", "\n").splitlines() if ln.startswith("hexgait: ")]
     assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == [
         "compiling the C training kernels", "six-legged networks", "failure networks",
-        "choosing which network serves each failed leg"]
-    assert all("in C (" in ln for ln in lines[1:])
-    for bar in ("training bank (paper)", "failure networks", "failed-leg trials: 100%"):
+        "choosing which network serves each failed leg", "turning networks"]
+    assert all("in C (" in ln for ln in lines[1:-1])
+    assert "in Python" in lines[-1]  # the turning networks: the C fast path walks straight only
+    for bar in ("training bank (paper)", "failure networks", "failed-leg trials: 100%", "turning networks: 100%"):
         assert bar in err
-    assert not build.reused and len(build.records) == 12 + 6
+    turning = [r for r in build.records if r.turn != 0.0]
+    assert not build.reused and len(build.records) == 12 + 6 + len(turning) and turning
