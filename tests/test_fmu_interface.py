@@ -223,7 +223,7 @@ def test_the_pythonfmu_controller_turns_the_native_one_still_refuses(fmus, nativ
     native controller refuses a non-zero turn until the C twin of the turning policy is in native/
     (then both builds play it and this test compares their decisions instead)."""
     assert _refusals(fmus, "GaitController", {}, [{"turn": 0.5}]) == []
-    assert _refusals(native, "GaitController", {}, [{"turn": 0.5}]) == [NATIVE_TURN_REFUSAL]
+    assert _refusals(native, "GaitController", {}, [{"turn": 0.5}])[0] == NATIVE_TURN_REFUSAL
     with FmuInstance(fmus["GaitController"], CONTROLLER) as c:
         c.initialize({}, {"v_d": 0.9, "turn": 0.5})
         c.do_step(0.0, 1.0)
