@@ -228,8 +228,9 @@ def test_the_pythonfmu_controller_turns_the_native_one_still_refuses(fmus, nativ
         c.initialize({}, {"v_d": 0.9, "turn": 0.5})
         c.do_step(0.0, 1.0)
         out = c.get(["turn_cmd", "v_cmd"])
-    # six legs at turn 0.5: the speed is capped at 1 / (1 + 0.5), the turn is the one asked for
-    assert out["turn_cmd"] == 0.5 and out["v_cmd"] == 1.0 / 1.5
+    # the test bank is played by 'nearest', which commands v_d and the turn as asked (the look-ahead
+    # policy's caps are tested in tests/test_policy_turning.py)
+    assert out["turn_cmd"] == 0.5 and out["v_cmd"] == 0.9
 
 
 def test_readme_variable_tables_are_generated_from_the_slave_tables():
