@@ -216,9 +216,13 @@ def _state(s: dict) -> _State:
 
 
 def _state_dict(s: _State) -> dict:
-    """As HexapodPlant.get_state()."""
+    """As HexapodPlant.get_state().
+
+    The kernel walks straight (turn 0), where the plant's pose is exactly (x, 0, 0).
+    """
     return {"leglim": list(s.leglim), "stance": [bool(v) for v in s.stance], "leg_ok": [bool(v) for v in s.leg_ok],
-            "x": s.x, "steps": int(s.steps), "falls": int(s.falls)}
+            "x": s.x, "steps": int(s.steps), "falls": int(s.falls),
+            "world_x": s.x, "world_y": 0.0, "heading": 0.0}
 
 
 def _ints(v) -> ctypes.Array:
