@@ -47,12 +47,6 @@ typedef struct {
     double dx_tolerance;
 } FbReward;
 
-/* The learner constants (LearnerParams, paper mode: the fields rbf_learner.c implements). */
-typedef struct {
-    double activation_floor, new_rule_below, centre_noise_sd, weight_noise_sd, gamma_factor, weight_clip;
-    int initial_rules, noise_on_inactive_rules;
-} FbParams;
-
 enum { FB_OK = 0, FB_TOO_MANY_RULES = 1, FB_OUT_OF_MEMORY = 2, FB_BAD_BANK = 3 };
 
 /* ---- small twins ------------------------------------------------------------------------------ */
@@ -87,18 +81,6 @@ static void fb_plant(HexPlant *p, const FbState *s, const int leg_ok[NL]) {
 static void fb_input(const HexPlant *p, double x[NL]) {
     int i;
     for (i = 0; i < NL; i++) x[i] = hex_plant_leglim_normalised(p, i); /* py: v / m */
-}
-
-static void fb_learner_params(const FbParams *P, RbfLearnerParams *lp) {
-    memset(lp, 0, sizeof *lp);
-    lp->activation_floor = P->activation_floor;
-    lp->new_rule_below = P->new_rule_below;
-    lp->centre_noise_sd = P->centre_noise_sd;
-    lp->weight_noise_sd = P->weight_noise_sd;
-    lp->gamma_factor = P->gamma_factor;
-    lp->weight_clip = P->weight_clip;
-    lp->initial_rules = P->initial_rules;
-    lp->noise_on_inactive_rules = P->noise_on_inactive_rules;
 }
 
 /* The learnt network into the caller's arrays (room for `cap` rules), or FB_TOO_MANY_RULES. */
@@ -163,17 +145,15 @@ int fb_check_switch(const double *centres, const double *weights, int rules, dou
 
 /* ---- learn_failure_gait ---------------------------------------------------------------------- */
 
-int fb_learn_failure_gait(const FbParams *P, long long seed, double v_d, const FbState *start, const int leg_ok[NL], int budget,
+int fb_learn_failure_gait(const RbfLearnerParams *P, long long seed, double v_d, const FbState *start, const int leg_ok[NL], int budget,
                           int window, int stuck, const FbReward *R, double *centres, double *weights, int cap, int *rules,
                           int *converged, int *steps) {
-    RbfLearnerParams lp;
     RbfLearner *l = (RbfLearner *)malloc(sizeof(RbfLearner));
     HexPlant p;
     HexStepResult res;
     int n, run = 0, idle = 0, rc = FB_OK;
     if (!l) return FB_OUT_OF_MEMORY;
-    fb_learner_params(P, &lp);
-    learner_init(l, &lp, seed); /* py: GaitLearner(params, SeededRandom(seed)) */
+    learner_init(l, P, seed); /* py: GaitLearner(params, SeededRandom(seed)) */
     fb_plant(&p, start, leg_ok);
     *converged = 0;
     *steps = budget;
@@ -234,11 +214,10 @@ static void learner_net(const RbfLearner *l, RbfNetwork *net) {
 }
 
 /* report[0] rounds, report[1] training steps, report[2] failing cases at the end. */
-int fb_adapt_network(const FbParams *P, long long seed, const double *centres_in, const double *weights_in, int rules_in,
+int fb_adapt_network(const RbfLearnerParams *P, long long seed, const double *centres_in, const double *weights_in, int rules_in,
                      const FbState *cases, const double *case_v, int ncases, const int leg_ok[NL], int rounds, int check_steps,
                      int settle, int episode_budget, const FbReward *R, double *centres, double *weights, int cap, int *rules,
                      long long report[3]) {
-    RbfLearnerParams lp;
     RbfLearner *l;
     RbfNetwork net;
     int *failing, r, k, i, j, nfail = -1, completed = 0, rc = FB_OK;
@@ -252,8 +231,7 @@ int fb_adapt_network(const FbParams *P, long long seed, const double *centres_in
     }
     /* py: GaitLearner(params, SeededRandom(seed), network=net.copy()): no initial rules drawn */
     memset(l, 0, sizeof *l);
-    fb_learner_params(P, &lp);
-    l->params = lp;
+    l->params = *P;
     pyrandom_seed(&l->rng, seed);
     for (i = 0; i < rules_in; i++)
         for (j = 0; j < NL; j++) {

@@ -28,14 +28,15 @@ import threading
 from pathlib import Path
 
 from . import reward as _reward
+from .fastpath import LearnerParamsC, c_learner_params
 from .learner import LearnerParams
 from .network import NUM_LEGS, RBFNetwork
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE = Path(__file__).with_name("_fastbank.c")
 NATIVE_DIR = ROOT / "native"
-NATIVE_SOURCES = ("hexapod_plant.c", "rbf_learner.c", "pyrandom.c", "gait_reward.c", "rbf_network.c", "gait_policy.c", "lookahead.c")
-NATIVE_HEADERS = ("hexapod_plant.h", "rbf_learner.h", "pyrandom.h", "gait_reward.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "fmu_libm.h")
+NATIVE_SOURCES = ("hexapod_plant.c", "rbf_learner.c", "singular_value.c", "pyrandom.c", "gait_reward.c", "rbf_network.c", "gait_policy.c", "lookahead.c")
+NATIVE_HEADERS = ("hexapod_plant.h", "rbf_learner.h", "singular_value.h", "pyrandom.h", "gait_reward.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "fmu_libm.h")
 # As the native FMUs (gait_controller/nativebuild.py): no fused multiply-add, IEEE semantics.
 # FMU_LIBM_LINKED: the maths functions of native/fmu_libm.h straight from the -lm linked below
 # (the FMUs look them up at instantiation instead, which this library has no part in).
@@ -62,10 +63,7 @@ class _Reward(ctypes.Structure):
                                                 "gauss_offset", "gauss_denominator", "per_leg_down", "dx_tolerance")]
 
 
-class _Params(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_double) for n in ("activation_floor", "new_rule_below", "centre_noise_sd",
-                                                "weight_noise_sd", "gamma_factor", "weight_clip")] + \
-               [("initial_rules", ctypes.c_int), ("noise_on_inactive_rules", ctypes.c_int)]
+_Params = LearnerParamsC  # RbfLearnerParams of native/rbf_network.h: the one mirror, in fastpath
 
 
 _D = ctypes.c_double
@@ -206,8 +204,7 @@ def _params(p: LearnerParams) -> _Params:
     ok, why = supports(p)
     if not ok:
         raise FastBankError(why)
-    return _Params(p.activation_floor, p.new_rule_below, p.centre_noise_sd, p.weight_noise_sd, p.gamma_factor,
-                   p.weight_clip, p.initial_rules, 1 if p.noise_on_inactive_rules else 0)
+    return c_learner_params(p)
 
 
 def _state(s: dict) -> _State:

@@ -65,7 +65,7 @@ SOURCE = Path(__file__).with_name("_fastlearn.c")
 # unit, so that their small functions inline into its loops) and adds only the batch glue.
 NATIVE_DIR = Path(__file__).resolve().parent.parent / "native"
 NATIVE_FILES = ("pyrandom.c", "pyrandom.h", "hexapod_plant.c", "hexapod_plant.h", "gait_reward.c", "gait_reward.h", "rbf_learner.c",
-                "rbf_learner.h", "rbf_network.h", "fmu_libm.h")
+                "rbf_learner.h", "rbf_network.h", "singular_value.c", "singular_value.h", "fmu_libm.h")
 # FMU_LIBM_LINKED: native/fmu_libm.h's maths functions straight from the -lm linked here;
 # PYRANDOM_LIBM_DIRECT: pyrandom.c calls cos/sin plainly, so that each pair becomes one sincos().
 CFLAGS = ["-O3", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-fno-strict-aliasing",
@@ -110,7 +110,10 @@ class FastPathError(RuntimeError):
 
 
 # -- ctypes mirrors of the C structures -------------------------------------------------------
-class _Params(ctypes.Structure):
+class LearnerParamsC(ctypes.Structure):
+    """RbfLearnerParams of native/rbf_network.h: the C learner's parameters (the fast path's and the
+    fast bank kernel's one mirror of them)."""
+
     _fields_ = [
         ("activation_floor", ctypes.c_double),
         ("new_rule_below", ctypes.c_double),
@@ -120,6 +123,25 @@ class _Params(ctypes.Structure):
         ("weight_clip", ctypes.c_double),
         ("initial_rules", ctypes.c_int),
         ("noise_on_inactive_rules", ctypes.c_int),
+        ("reward_per_leg", ctypes.c_int),
+        ("stance_bonus", ctypes.c_double),
+        ("fall_blame_down", ctypes.c_double),
+        ("limiter_penalty", ctypes.c_double),
+        ("gamma_fixed", ctypes.c_double),
+        ("new_rule_kind", ctypes.c_int),
+        ("new_rule_weight", ctypes.c_double),
+        ("fall_blame_share", ctypes.c_double),
+        ("short_step_penalty", ctypes.c_double),
+        ("winner_take_all", ctypes.c_int),
+        ("quantise_input", ctypes.c_int),
+        ("input_speed", ctypes.c_double),
+        ("unsupported", ctypes.c_char * 160),
+    ]
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [
+        ("learner", LearnerParamsC),
         ("hip_spacing", ctypes.c_double),
         ("max_leglim", ctypes.c_double),
         ("no_side_support", ctypes.c_double),
@@ -133,19 +155,7 @@ class _Params(ctypes.Structure):
         ("max_steps", ctypes.c_int),
         ("window", ctypes.c_int),
         ("twopi", ctypes.c_double),
-        ("reward_per_leg", ctypes.c_int),
-        ("stance_bonus", ctypes.c_double),
-        ("fall_blame_down", ctypes.c_double),
-        ("limiter_penalty", ctypes.c_double),
-        ("gamma_fixed", ctypes.c_double),
-        ("new_rule_kind", ctypes.c_int),
-        ("new_rule_weight", ctypes.c_double),
         ("converge_legs_fraction", ctypes.c_double),
-        ("fall_blame_share", ctypes.c_double),
-        ("short_step_penalty", ctypes.c_double),
-        ("winner_take_all", ctypes.c_int),
-        ("quantise_input", ctypes.c_int),
-        ("input_speed", ctypes.c_double),
     ]
 
 
@@ -332,8 +342,10 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
     return True, None
 
 
-def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
-    return _Params(
+def c_learner_params(params: LearnerParams) -> LearnerParamsC:
+    """The C learner's parameters (RbfLearnerParams) for ``params``; the improved mode's fields are
+    read with getattr, so that a LearnerParams without them yet gives the paper's learner."""
+    return LearnerParamsC(
         activation_floor=params.activation_floor,
         new_rule_below=params.new_rule_below,
         centre_noise_sd=params.centre_noise_sd,
@@ -342,6 +354,24 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         weight_clip=params.weight_clip,
         initial_rules=params.initial_rules,
         noise_on_inactive_rules=1 if params.noise_on_inactive_rules else 0,
+        reward_per_leg=REWARDS[getattr(params, "reward", "paper")],
+        stance_bonus=getattr(params, "stance_bonus", 0.0),
+        fall_blame_down=getattr(params, "fall_blame_down", 1.0),
+        limiter_penalty=getattr(params, "limiter_penalty", -2.5),
+        gamma_fixed=getattr(params, "gamma_fixed", 0.0),
+        new_rule_kind=NEW_RULE_KINDS[params.new_rule_weights],
+        new_rule_weight=getattr(params, "new_rule_weight", 0.0),
+        fall_blame_share=getattr(params, "fall_blame_share", 1.0),
+        short_step_penalty=getattr(params, "short_step_penalty", 0.0),
+        winner_take_all=1 if getattr(params, "winner_take_all", False) else 0,
+        quantise_input=1 if getattr(params, "quantise_input", False) else 0,
+        input_speed=getattr(params, "input_speed", 0.0),
+    )
+
+
+def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
+    return _Params(
+        learner=c_learner_params(params),
         hip_spacing=12.0,
         max_leglim=10.0,
         no_side_support=_reward.NO_SIDE_SUPPORT,
@@ -356,19 +386,7 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         max_steps=max_steps,
         window=window,
         twopi=random.TWOPI,
-        reward_per_leg=REWARDS[getattr(params, "reward", "paper")],
-        stance_bonus=getattr(params, "stance_bonus", 0.0),
-        fall_blame_down=getattr(params, "fall_blame_down", 1.0),
-        limiter_penalty=getattr(params, "limiter_penalty", -2.5),
-        gamma_fixed=getattr(params, "gamma_fixed", 0.0),
-        new_rule_kind=NEW_RULE_KINDS[params.new_rule_weights],
-        new_rule_weight=getattr(params, "new_rule_weight", 0.0),
         converge_legs_fraction=getattr(params, "converge_legs_fraction", 0.0),
-        fall_blame_share=getattr(params, "fall_blame_share", 1.0),
-        short_step_penalty=getattr(params, "short_step_penalty", 0.0),
-        winner_take_all=1 if getattr(params, "winner_take_all", False) else 0,
-        quantise_input=1 if getattr(params, "quantise_input", False) else 0,
-        input_speed=getattr(params, "input_speed", 0.0),
     )
 
 

@@ -152,8 +152,8 @@ CONTROLLER = NativeModel(
     "hexgait_gc_runtime",
     # lookahead.c steps the plant's own transition (hexapod_plant.c): one plant code for both FMUs
     ("fmu_common.c", "gait_controller_hooks.c", "gait_controller_fmu.c", "rbf_network.c", "gait_policy.c", "lookahead.c",
-     "hexapod_plant.c", "rbf_learner.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
-    ("gait_controller_fmu.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h", "rbf_learner.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
+     "hexapod_plant.c", "rbf_learner.c", "singular_value.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
+    ("gait_controller_fmu.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h", "rbf_learner.h", "singular_value.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
     True,
     "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): "
     "RBF network bank and online RL, native C build (no Python needed)",
@@ -181,9 +181,9 @@ SYSTEM = NativeModel(
     "",
     "",
     ("fmu_common.c", "hexapod_walk_fmu.c", "gait_controller_fmu.c", "hexapod_plant_fmu.c", "rbf_network.c", "gait_policy.c",
-     "lookahead.c", "hexapod_plant.c", "rbf_learner.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
+     "lookahead.c", "hexapod_plant.c", "rbf_learner.c", "singular_value.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
     ("gait_controller_fmu.h", "hexapod_plant_fmu.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h",
-     "rbf_learner.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
+     "rbf_learner.h", "singular_value.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
     True,
     "The hexapod walking under its learned gait generator (IFAC 2005): GaitController and HexapodPlant coupled inside "
     "one native FMU; feed v_d (and leg_ok_1..6), any h = T/n",
@@ -543,6 +543,8 @@ SOURCE_ROLES = {
     "lookahead.h": "its interface",
     "rbf_learner.c": "online reinforcement learning (Eq. 11-12)",
     "rbf_learner.h": "its interface",
+    "singular_value.c": "the largest singular value of the weights (the learning rate of Eq. 12): cyclic Jacobi, several networks at once",
+    "singular_value.h": "its interface",
     "pyrandom.c": "CPython's random.Random: the Mersenne Twister, random(), uniform(), gauss()",
     "pyrandom.h": "its interface",
     "gait_reward.c": "the reinforcement signal of Eq. 13",

@@ -228,63 +228,6 @@ void learner_reinforce_rows(const RbfLearnerParams *p, PyRandom *rng, double *w,
     }
 }
 
-/* py: network._jacobi_eigenvalues (cyclic Jacobi on a symmetric 6 x 6 matrix, a is overwritten) */
-static double largest_eigenvalue(double a[NL][NL]) {
-    const int n = NL;
-    int sweep, p, q, k;
-    double best;
-    for (sweep = 0; sweep < 50; sweep++) {
-        double off = 0.0, scale = 0.0;
-        for (p = 0; p < n; p++)
-            for (q = p + 1; q < n; q++) off += a[p][q] * a[p][q];
-        for (p = 0; p < n; p++) scale += a[p][p] * a[p][p];
-        if (off <= 1e-30 * scale || off == 0.0) break;
-        for (p = 0; p < n - 1; p++) {
-            for (q = p + 1; q < n; q++) {
-                double apq = a[p][q], theta, t, c, s;
-                if (apq == 0.0) continue;
-                theta = (a[q][q] - a[p][p]) / (2.0 * apq);
-                t = copysign(1.0, theta) / (fabs(theta) + fmu_sqrt(theta * theta + 1.0));
-                c = 1.0 / fmu_sqrt(t * t + 1.0);
-                s = t * c;
-                for (k = 0; k < n; k++) {
-                    double akp = a[k][p], akq = a[k][q];
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
-                }
-                for (k = 0; k < n; k++) {
-                    double apk = a[p][k], aqk = a[q][k];
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
-                }
-            }
-        }
-    }
-    /* py: max(eigenvalues): the first of the largest */
-    best = a[0][0];
-    for (k = 1; k < n; k++)
-        if (a[k][k] > best) best = a[k][k];
-    return best;
-}
-
-/* py: network.largest_singular_value(weights) = sqrt(max eigenvalue of W^T W) */
-double learner_largest_sv(const double *w, int n) {
-    double g[NL][NL];
-    int i, p, q;
-    memset(g, 0, sizeof g);
-    for (i = 0; i < n; i++) {
-        const double *r = w + (long)i * NL;
-        for (p = 0; p < NL; p++) {
-            double rp = r[p];
-            if (rp != 0.0)
-                for (q = p; q < NL; q++) g[p][q] += rp * r[q];
-        }
-    }
-    for (p = 0; p < NL; p++)
-        for (q = 0; q < p; q++) g[p][q] = g[q][p];
-    return fmu_sqrt(largest_eigenvalue(g));
-}
-
 /* ---- the native GaitController's learner: the rows in fixed arrays ----------------------------- */
 
 void learner_init(RbfLearner *l, const RbfLearnerParams *params, long long seed) {
@@ -317,7 +260,7 @@ void learner_reinforce(RbfLearner *l, double r) {
     double sv;
     if (!l->has_pending) return;
     l->has_pending = 0;
-    sv = learner_needs_sv(&l->params) ? learner_largest_sv(&l->weights[0][0], l->rule_count) : 0.0;
+    sv = learner_needs_sv(&l->params) ? sv_largest(&l->weights[0][0], l->rule_count) : 0.0;
     learner_reinforce_rows(&l->params, &l->rng, &l->weights[0][0], l->rule_count, l->pending_acts, l->pending_stance, r,
                            NULL, sv, NULL);
 }

@@ -16,6 +16,7 @@
 #include "gait_reward.h"
 #include "pyrandom.h"
 #include "rbf_network.h"
+#include "singular_value.h"
 
 #define LEARNER_MAX_RULES 1024
 
@@ -53,10 +54,8 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
                             double out[RBF_NUM_LEGS]);
 /* Does the update use norm(W)?  (The per-leg update with gamma_fixed > 0 does not.) */
 int learner_needs_sv(const RbfLearnerParams *p);
-/* py: network.largest_singular_value(weights) = sqrt(max eigenvalue of W^T W). */
-double learner_largest_sv(const double *w, int n);
 /* py: GaitLearner.reinforce of a decision (acts, stance) with reward r (per leg: rleg) and
- * gamma = gamma_factor * sv, sv = learner_largest_sv of the weights (ignored when
+ * gamma = gamma_factor * sv, sv = sv_largest of the weights (singular_value.h) (ignored when
  * !learner_needs_sv).  noise: NULL, or room for 6 n values: the draws are then made all at once
  * first (the same values in the same order; faster from a buffered PyRandom). */
 void learner_reinforce_rows(const RbfLearnerParams *p, PyRandom *rng, double *w, int n, const double *acts,
