@@ -1,7 +1,7 @@
 """Building the Python-free native FMUs: ``build/native/GaitController.fmu`` and ``HexapodPlant.fmu``,
 and ``HexapodWalk.fmu``, the two coupled inside one FMU (its table: ``gait_controller/nativesystem.py``).
 
-The native FMUs are FMI 2.0 co-simulation FMUs written in C (``native/``): the same variables,
+The native FMUs are FMI 2.0 co-simulation FMUs written in C (the core ``native/``, the FMI glue ``fmu_src/native/``): the same variables,
 defaults, timing protocol (DESIGN 5) and refusals as the pythonfmu FMUs of ``fmu_src/``, for hosts
 that have no Python (fmusim, the FMU Compliance Checker, OMSimulator, Simulink, Dymola, libcosim).
 
@@ -31,7 +31,7 @@ The platforms are data (:data:`PLATFORMS`): every model in :data:`MODELS` is com
 Both binaries come from the same sources with the same modelDescription.xml and GUID.
 
 The bank travels as the very JSON file the pythonfmu controller reads; the C side parses it with a
-small purpose-built reader (``native/bank_json.c``), so there is one weights file, not two.
+small purpose-built reader (``fmu_src/native/bank_json.c``), so there is one weights file, not two.
 
 Online learning (``learning = true``) is native too: ``native/rbf_learner.c`` repeats the learner
 core of ``gait_controller/learner.py`` with CPython's own Mersenne Twister, so a native run that
@@ -77,7 +77,14 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 ROOT = Path(__file__).resolve().parent.parent
-NATIVE_DIR = ROOT / "native"
+NATIVE_DIR = ROOT / "native"  # the C core (shared with the fast path)
+GLUE_DIR = ROOT / "fmu_src" / "native"  # the FMI glue: fmu_common, the models behind FMI, bank_json, fmi2/, host/
+
+
+def native_file(rel: str) -> Path:
+    """Where a file an FMU carries lives: the FMI glue (fmu_src/native/) or the core (native/)."""
+    glue = GLUE_DIR / rel
+    return glue if glue.is_file() else native_file(rel)
 BANK_RESOURCE = "gait_bank.json"
 GENERATION_TOOL = "hexgait nativebuild"
 
@@ -136,7 +143,7 @@ class NativeModel:
     slave_module: str
     table_name: str
     runtime_package: str  # the slave's runtime package (staged so its table can be imported)
-    sources: tuple[str, ...]  # C files compiled (relative to native/)
+    sources: tuple[str, ...]  # C files compiled (relative to native/ or fmu_src/native/)
     headers: tuple[str, ...]
     needs_bank: bool
     description: str
@@ -172,7 +179,7 @@ PLANT = NativeModel(
     needs_libm=False,
 )
 # The closed loop as one FMU (DESIGN 7): the two models' own code (without their *_hooks.c),
-# coupled inside it by native/hexapod_walk_fmu.c; its table is derived from theirs
+# coupled inside it by fmu_src/native/hexapod_walk_fmu.c; its table is derived from theirs
 # (gait_controller/nativesystem.py).
 SYSTEM = NativeModel(
     "HexapodWalk",
@@ -596,7 +603,7 @@ def _guid(model: NativeModel, table: list[dict], bank_bytes: bytes | None) -> st
     h.update(json.dumps(table, sort_keys=True).encode())
     for rel in sorted(set(model.sources + model.headers + COMMON_FILES)):
         h.update(rel.encode())
-        h.update((NATIVE_DIR / rel).read_bytes())
+        h.update((native_file(rel)).read_bytes())
     if bank_bytes is not None:
         h.update(bank_bytes)
         h.update(learner_defaults_header().encode())
@@ -646,9 +653,9 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plan, _notes = platform_plan(cc)
-    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not (NATIVE_DIR / rel).is_file()]
+    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not (native_file(rel)).is_file()]
     if missing:
-        raise NativeBuildError(f"the C sources are not where hexgait expects them ({NATIVE_DIR}): missing {', '.join(missing)}; "
+        raise NativeBuildError(f"the C sources are not where hexgait expects them ({NATIVE_DIR}, {GLUE_DIR}): missing {', '.join(missing)}; "
                                "build from a source checkout of hexgait")
     bank_bytes = None
     if model.needs_bank:
@@ -672,7 +679,7 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
         src = root / "sources"
         (src / "fmi2").mkdir(parents=True)
         for rel in model.sources + model.headers + COMMON_FILES:
-            shutil.copy2(NATIVE_DIR / rel, src / rel)
+            shutil.copy2(native_file(rel), src / rel)
         (src / f"{model.model}_variables.h").write_text(variables_header(model, table, guid), encoding="utf-8")
         for name, text in generated.items():
             (src / name).write_text(text, encoding="utf-8")
@@ -717,12 +724,12 @@ def platforms_line(cc: str | None = None) -> str:
 
 
 def build_pair_host(dest: str | Path, cc: str | None = None, platform: Platform = LINUX64) -> Path:
-    """Compile ``native/host/pair_host.c``: a plain C master for the two FMUs (no Python); for
+    """Compile ``fmu_src/native/host/pair_host.c``: a plain C master for the two FMUs (no Python); for
     ``WIN64`` an .exe (cross-compiled with mingw-w64) that loads binaries/win64/<Model>.dll."""
     dest = Path(dest)
     cc = cc or os.environ.get(platform.cc_env) or platform.cc
     libs = ["-ldl"] if platform is LINUX64 else ["-static-libgcc"]
-    cmd = [cc, "-std=c99", "-O2", f"-I{NATIVE_DIR}", "-o", str(dest), str(NATIVE_DIR / "host" / "pair_host.c"), *libs]
+    cmd = [cc, "-std=c99", "-O2", f"-I{GLUE_DIR}", "-o", str(dest), str(GLUE_DIR / "host" / "pair_host.c"), *libs]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except FileNotFoundError:
@@ -911,7 +918,7 @@ def native_fmus_stale(native_dir: str | Path, bank_path: str | Path | None = Non
         if not fmu.is_file():
             reasons.append(f"{fmu} is missing")
             continue
-        sources = [NATIVE_DIR / rel for rel in m.sources + m.headers + COMMON_FILES]
+        sources = [native_file(rel) for rel in m.sources + m.headers + COMMON_FILES]
         sources += [ROOT / "fmu_src" / p.slave_script for p in (m.parts or (m,))]
         sources += [ROOT / "fmu_src" / "fmu_support.py", Path(__file__)]
         if m.parts:

@@ -15,7 +15,7 @@ not written down anywhere a second time; they follow from the pair:
 Each system variable carries its *routes*: the (part, part variable) it is copied to (inputs and
 parameters) or from (outputs).  The *links* are the wiring inside: part output -> part input.
 :func:`coupling_header` writes both as C tables (``HexapodWalk_coupling.h``) with the parts' value
-references, which ``native/hexapod_walk_fmu.c`` walks every communication step.
+references, which ``fmu_src/native/hexapod_walk_fmu.c`` walks every communication step.
 """
 
 from __future__ import annotations

@@ -107,5 +107,6 @@ def test_clear_errors_without_compiler_or_bank(fmus, tmp_path, monkeypatch):  # 
     with pytest.raises(nativebuild.NativeBuildError, match="needs a bank of trained networks"):
         nativebuild.build_native_fmu(nativebuild.CONTROLLER, tmp_path, None)
     monkeypatch.setattr(nativebuild, "NATIVE_DIR", tmp_path / "nowhere")
+    monkeypatch.setattr(nativebuild, "GLUE_DIR", tmp_path / "nowhere")
     with pytest.raises(nativebuild.NativeBuildError, match="missing fmu_common.c"):
         nativebuild.build_native(tmp_path, fmus["bank"])

@@ -17,7 +17,7 @@ from test_native_equivalence import native  # noqa: F401 - fixture
 from gait_controller.bank import load_bank
 from plant_models import HexapodPlant
 
-NATIVE_DIR = Path(__file__).resolve().parent.parent / "native"
+GLUE_DIR = Path(__file__).resolve().parent.parent / "fmu_src" / "native"  # the FMI glue: fmi2/, host/
 CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C"}
 
 
@@ -106,7 +106,7 @@ def test_libcosim_clean_environment(native, fmus, v_d, per_gait):  # noqa: F811
 @pytest.fixture(scope="module")
 def pair_host(tmp_path_factory) -> Path:
     exe = tmp_path_factory.mktemp("host") / "pair_host"
-    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", f"-I{NATIVE_DIR}", "-o", str(exe), str(NATIVE_DIR / "host" / "pair_host.c"), "-ldl"], check=True)
+    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", f"-I{GLUE_DIR}", "-o", str(exe), str(GLUE_DIR / "host" / "pair_host.c"), "-ldl"], check=True)
     return exe
 
 

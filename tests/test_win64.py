@@ -5,7 +5,7 @@ same sources with the same twin flags, next to ``binaries/linux64``.  Here:
 
 - the DLLs are x86-64 PE files (PE32+) exporting the FMI 2.0 functions and importing only Windows
   system DLLs (KERNEL32, msvcrt), with the GUID of the one modelDescription.xml;
-- the C master ``native/host/pair_host.c``, built for Windows, runs the win64 FMUs under wine and
+- the C master ``fmu_src/native/host/pair_host.c``, built for Windows, runs the win64 FMUs under wine and
   gives the linux64 trajectory line for line (strokes, leglim, dx, x, stable, falls, rule_count
   and the reward, as printed with %.17g: exact round trips) on tripod-0.9, speed-steps and
   leg-failure, with the default bank (the lookahead policy and the failed-leg networks);
