@@ -84,7 +84,9 @@ GLUE_DIR = ROOT / "fmu_src" / "native"  # the FMI glue: fmu_common, the models b
 def native_file(rel: str) -> Path:
     """Where a file an FMU carries lives: the FMI glue (fmu_src/native/) or the core (native/)."""
     glue = GLUE_DIR / rel
-    return glue if glue.is_file() else native_file(rel)
+    return glue if glue.is_file() else NATIVE_DIR / rel
+
+
 BANK_RESOURCE = "gait_bank.json"
 GENERATION_TOOL = "hexgait nativebuild"
 
@@ -603,7 +605,7 @@ def _guid(model: NativeModel, table: list[dict], bank_bytes: bytes | None) -> st
     h.update(json.dumps(table, sort_keys=True).encode())
     for rel in sorted(set(model.sources + model.headers + COMMON_FILES)):
         h.update(rel.encode())
-        h.update((native_file(rel)).read_bytes())
+        h.update(native_file(rel).read_bytes())
     if bank_bytes is not None:
         h.update(bank_bytes)
         h.update(learner_defaults_header().encode())
@@ -653,7 +655,7 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plan, _notes = platform_plan(cc)
-    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not (native_file(rel)).is_file()]
+    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not native_file(rel).is_file()]
     if missing:
         raise NativeBuildError(f"the C sources are not where hexgait expects them ({NATIVE_DIR}, {GLUE_DIR}): missing {', '.join(missing)}; "
                                "build from a source checkout of hexgait")
