@@ -69,7 +69,7 @@ NATIVE_FILES = ("pyrandom.c", "pyrandom.h", "hexapod_plant.c", "hexapod_plant.h"
 # FMU_LIBM_LINKED: native/fmu_libm.h's maths functions straight from the -lm linked here;
 # PYRANDOM_LIBM_DIRECT: pyrandom.c calls cos/sin plainly, so that each pair becomes one sincos().
 CFLAGS = ["-O3", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-fno-strict-aliasing",
-          "-DFMU_LIBM_LINKED", "-DPYRANDOM_LIBM_DIRECT"]
+          "-fno-semantic-interposition", "-DFMU_LIBM_LINKED", "-DPYRANDOM_LIBM_DIRECT"]
 COMPILE_TIMEOUT_S = 120
 
 # LearnerParams fields the kernel implements.  Every other field must be at its default.
