@@ -1,9 +1,9 @@
-/* The largest singular value of a network's weights, twin of gait_controller/network.py
+/* The largest singular value of a network's weights, twin of gait_controller/core/network.py
  * (largest_singular_value: sqrt of the largest eigenvalue of W^T W by cyclic Jacobi,
  * _jacobi_eigenvalues), for several networks at once.
  *
  * The one implementation of the C code: the learner (rbf_learner.c, a batch of one) and the fast
- * path's lanes (gait_controller/_fastlearn.c, up to SV_MAX_LANES seeds in lockstep) both call it.
+ * path's lanes (gait_controller/training/_fastlearn.c, up to SV_MAX_LANES seeds in lockstep) both call it.
  * Same operations in the same order as Python, lane by lane: bit for bit equal results
  * (tests/test_fastpath.py, tests/test_native_learning.py).
  */

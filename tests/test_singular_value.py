@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from gait_controller.network import largest_singular_value
+from gait_controller.core.network import largest_singular_value
 
 NATIVE = Path(__file__).resolve().parent.parent / "native"
 FLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-DFMU_LIBM_LINKED", "-Wall", "-Werror"]
