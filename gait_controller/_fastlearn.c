@@ -7,7 +7,7 @@
  * the .c files of native/: one translation unit so that the core's small functions inline into the loops):
  *
  *   native/pyrandom.c       random.Random(seed): CPython's MT19937, random(), uniform(), gauss()
- *   native/hexapod_plant.c  plant_models.hexapod.HexapodPlant.step
+ *   native/hexapod_plant.c  plant_models.hexapod.HexapodPlant.step (with its turn)
  *   native/gait_reward.c    gait_controller.reward.reward (Eq. 13)
  *   native/rbf_learner.c    GaitLearner.decide / outcome_reward / reinforce
  *
@@ -107,6 +107,7 @@ typedef struct {
     int winner_take_all;           /* only the most active rule decides and learns */
     int quantise_input;            /* the rules see whole steps of travel at input_speed */
     double input_speed;            /* LearnerParams.for_speed(v_d) sets it to v_d */
+    double input_turn;             /* LearnerParams.for_speed(v_d, turn) sets it to turn */
 } fl_params;
 
 typedef struct {
@@ -291,6 +292,7 @@ typedef struct {
     int *win;
     int win_cap;
     double v_d;
+    double turn;          /* kappa of the turning plant, 0 = straight */
     int n, run, wsum, converged, err;
     int st[NLEGS], down, bits, stable;
     double dx, r;
@@ -321,7 +323,7 @@ static void lane_free(lane_t *L) {
 }
 
 /* A fresh train(): seed the stream, two random rules (six centre values, then six weights). */
-static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp, double v_d, const uint32_t *key, int nkey,
+static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp, double v_d, double turn, const uint32_t *key, int nkey,
                       const double *draws, long ndraws, fl_result *res, const fl_outputs *out) {
     rng_seed(&L->rng, key, nkey, P->twopi);
     L->rng.buffered = 1;
@@ -332,10 +334,18 @@ static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp,
     L->net.n = 0;
     L->lp = lp;
     L->v_d = v_d;
+    L->turn = turn;
     L->legs_needed = 0.0;
-    if (P->converge_legs_fraction != 0.0) { /* metrics.legs_down_bound */
+    if (P->converge_legs_fraction != 0.0 && turn == 0.0) { /* metrics.legs_down_bound */
         double k = floor(1.0 / v_d + 1e-9);
         L->legs_needed = P->converge_legs_fraction * (6.0 * k / (k + 1.0)) * (double)P->window;
+    } else if (P->converge_legs_fraction != 0.0) { /* metrics.turning_legs_down_bound: per side */
+        double sides[2] = {v_d * (1.0 - turn), v_d * (1.0 + turn)}, total = 0.0;
+        for (int i = 0; i < 2; i++) {
+            double k = floor(1.0 / sides[i] + 1e-9);
+            total += sides[i] <= 0.0 ? 3.0 : 3.0 * k / (k + 1.0);
+        }
+        L->legs_needed = P->converge_legs_fraction * total * (double)P->window;
     }
     L->n = L->run = L->wsum = L->converged = L->err = 0;
     L->res = res;
@@ -370,12 +380,12 @@ static int lane_decide(lane_t *L, const fl_params *P) {
         L->bits |= L->st[j] << j;
     }
     HexStepResult step;
-    hex_plant_step(&L->pl, L->st, L->v_d, &step);
+    hex_plant_step_turn(&L->pl, L->st, L->v_d, L->turn, &step);
     L->stable = step.stable;
     L->dx = step.dx;
     L->r = reward_eq13(&P->reward, L->stable, L->dx, L->v_d, L->st);
     if (L->lp->reward_per_leg)
-        learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->st, L->x, L->rleg);
+        learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->turn, L->st, L->x, L->rleg);
     return 0;
 }
 
@@ -458,15 +468,17 @@ static void fl_learner_params(const fl_params *P, RbfLearnerParams *lp) {
     lp->winner_take_all = P->winner_take_all;
     lp->quantise_input = P->quantise_input;
     lp->input_speed = P->input_speed;
+    lp->input_turn = P->input_turn;
 }
 
 /*
- * n train() runs, `lanes` of them in lockstep (1..MAX_LANES).  Seed i's key words are
+ * n train() runs, `lanes` of them in lockstep (1..MAX_LANES), run i at speed v_d[i] and turn
+ * turn[i] (NULL: all straight).  Seed i's key words are
  * keys[key_off[i] .. key_off[i] + nkey[i]); draws (replay, NULL = the seed's stream) and out
  * (NULL = none) are per seed or NULL.  Results go to res[i]; the return value is the number of
  * seeds that failed (res[i].error != 0).
  */
-int fl_train_batch(const fl_params *P, int n, const double *v_d, const uint32_t *keys, const int *key_off,
+int fl_train_batch(const fl_params *P, int n, const double *v_d, const double *turn, const uint32_t *keys, const int *key_off,
                    const int *nkey, const double *const *draws, const long *ndraws, fl_result *res,
                    const fl_outputs *out, int lanes) {
     if (P->max_steps < 1 || P->window < 1) return n;
@@ -484,7 +496,7 @@ int fl_train_batch(const fl_params *P, int n, const double *v_d, const uint32_t 
         for (int l = 0; l < lanes; l++) {
             while (slot_seed[l] < 0 && next < n) {
                 int i = next++;
-                if (lane_start(&L[l], P, &lp, v_d[i], keys + key_off[i], nkey[i], draws ? draws[i] : NULL,
+                if (lane_start(&L[l], P, &lp, v_d[i], turn ? turn[i] : 0.0, keys + key_off[i], nkey[i], draws ? draws[i] : NULL,
                                ndraws ? ndraws[i] : 0, &res[i], out ? &out[i] : NULL)) {
                     lane_finish(&L[l], P);
                     failed++;

@@ -11,7 +11,8 @@ source's header).
 
 How it is used:
 
-- :func:`train_fast` mirrors ``train(v_d, seed, params)`` and returns a :class:`FastResult`.
+- :func:`train_fast` mirrors ``train(v_d, seed, params, turn=K)`` and returns a :class:`FastResult`;
+  every lane has its own (v_d, turn), the turning plant's kappa (0 = straight).
 - :func:`supports` says whether a :class:`~gait_controller.learner.LearnerParams` can run here.
   The kernel knows the paper-mode fields (floor, new-rule threshold, noise levels, gamma factor,
   clip, initial rules, new-rule weights, noise on inactive rules) and the improved mode's
@@ -58,7 +59,7 @@ from pathlib import Path
 from . import reward as _reward
 from .learner import PAPER, LearnerParams
 from .network import NUM_LEGS, RBFNetwork
-from .training import CONVERGENCE_WINDOW, DX_TOLERANCE, MAX_STEPS, TrainingError, check_speed
+from .training import CONVERGENCE_WINDOW, DX_TOLERANCE, MAX_STEPS, TrainingError, check_speed, check_turn
 
 SOURCE = Path(__file__).with_name("_fastlearn.c")
 # The C core the native FMUs are built from; _fastlearn.c #includes the .c files (one translation
@@ -99,6 +100,7 @@ KERNEL_FIELDS = frozenset(
         "winner_take_all",
         "quantise_input",
         "input_speed",
+        "input_turn",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -146,6 +148,7 @@ class _Params(ctypes.Structure):
         ("winner_take_all", ctypes.c_int),
         ("quantise_input", ctypes.c_int),
         ("input_speed", ctypes.c_double),
+        ("input_turn", ctypes.c_double),
     ]
 
 
@@ -274,7 +277,7 @@ def _load() -> ctypes.CDLL:
             raise FastPathError(_lib_error) from None
         lib.fl_train_batch.restype = ctypes.c_int
         lib.fl_train_batch.argtypes = [
-            ctypes.POINTER(_Params), ctypes.c_int, _DP, _UP, _IP, _IP, ctypes.POINTER(_DP),
+            ctypes.POINTER(_Params), ctypes.c_int, _DP, _DP, _UP, _IP, _IP, ctypes.POINTER(_DP),
             ctypes.POINTER(ctypes.c_long), ctypes.POINTER(_Result), ctypes.POINTER(_Outputs), ctypes.c_int,
         ]
         lib.fl_rng_stream.restype = ctypes.c_int
@@ -369,6 +372,7 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         winner_take_all=1 if getattr(params, "winner_take_all", False) else 0,
         quantise_input=1 if getattr(params, "quantise_input", False) else 0,
         input_speed=getattr(params, "input_speed", 0.0),
+        input_turn=getattr(params, "input_turn", 0.0),
     )
 
 
@@ -404,6 +408,7 @@ class FastResult:
     dx: list[float] | None = None
     rewards: list[float] | None = None
     extra: dict = field(default_factory=dict)
+    turn: float = 0.0
 
     def legs_down_mean(self) -> float:
         """Mean legs in power stroke over the last window of steps (TrainResult.legs_down_mean)."""
@@ -424,9 +429,12 @@ _ERRORS = {
 }
 
 
-def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams) -> tuple[float, LearnerParams]:
-    """(v_d, the parameters a run at v_d uses): train()'s checks and its params.for_speed(v_d)."""
+def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams,
+               turn: float = 0.0) -> tuple[float, LearnerParams, float]:
+    """(v_d, the parameters a run at (v_d, turn) uses, turn): train()'s checks and its
+    params.for_speed(v_d, turn)."""
     v_d = check_speed(v_d)
+    turn = check_turn(turn)
     if v_d == 0.0:
         raise TrainingError("v_d = 0 is standing still: there is no gait to learn (the controller keeps all legs down)")
     if max_steps < 1 or window < 1:
@@ -434,10 +442,10 @@ def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams) -
     ok, why = supports(params)
     if not ok:
         raise FastPathError(why)
-    run = params.for_speed(v_d) if hasattr(params, "for_speed") else params
+    run = params.for_speed(v_d, turn) if hasattr(params, "for_speed") else params
     if getattr(run, "quantise_input", False) and not getattr(run, "input_speed", 0.0) > 0.0:
         raise FastPathError("quantise_input needs input_speed > 0 (LearnerParams.for_speed sets it)")
-    return v_d, run
+    return v_d, run, turn
 
 
 def _keys(seeds: list[int]):
@@ -467,8 +475,9 @@ def train_fast(
     draws: list[float] | None = None,
     network: bool = False,
     history: bool = False,
+    turn: float = 0.0,
 ) -> FastResult:
-    """``train(v_d, seed, params, max_steps, window)`` in C.
+    """``train(v_d, seed, params, max_steps, window, turn=turn)`` in C.
 
     ``draws``: replay these random draws (in the order the core makes them, as recorded by
     :class:`gait_controller.rng.RecordingSource`) instead of the seed's Mersenne Twister.
@@ -476,7 +485,7 @@ def train_fast(
     rule counts, stability, dx and rewards.  Raises FastPathError when the kernel is missing or the
     parameters are not supported (see :func:`supports`).
     """
-    v_d, params = _check_run(v_d, max_steps, window, params)
+    v_d, params, turn = _check_run(v_d, max_steps, window, params, turn)
     lib = _load()
     P = _c_params(params, max_steps, window)
     karr, koff, klen = _keys([seed])
@@ -497,12 +506,13 @@ def train_fast(
         o.stance, o.rules, o.stable = (ctypes.cast(a, _IP) for a in (h_st, h_ru, h_sb))
         o.dx, o.reward = ctypes.cast(h_dx, _DP), ctypes.cast(h_rw, _DP)
     vd = (ctypes.c_double * 1)(v_d)
-    lib.fl_train_batch(ctypes.byref(P), 1, vd, karr, koff, klen, dptr, ndr, res, (_Outputs * 1)(o), 1)
+    kappa = (ctypes.c_double * 1)(turn)
+    lib.fl_train_batch(ctypes.byref(P), 1, vd, kappa, karr, koff, klen, dptr, ndr, res, (_Outputs * 1)(o), 1)
     r = res[0]
     if r.error:
         _raise_error(r, v_d, seed)
     out = FastResult(v_d, seed, params, bool(r.converged), r.steps, r.rules, r.window_legs_down, r.window_len,
-                     r.draws_used)
+                     r.draws_used, turn=turn)
     if network:
         n = r.rules
         out.centres = [list(cen[i * NUM_LEGS:(i + 1) * NUM_LEGS]) for i in range(n)]
@@ -518,39 +528,41 @@ def train_fast(
 
 
 def train_many(
-    runs: list[tuple[float, int]],
+    runs: list[tuple[float, int]] | list[tuple[float, int, float]],
     params: LearnerParams = PAPER,
     max_steps: int = MAX_STEPS,
     window: int = CONVERGENCE_WINDOW,
     lanes: int = LANES,
 ) -> list[FastResult]:
-    """Many (v_d, seed) trainings in one call, ``lanes`` seeds in lockstep; results in input order.
+    """Many (v_d, seed) or (v_d, seed, turn) trainings in one call, ``lanes`` seeds in lockstep;
+    results in input order.
 
     Each run gives exactly what :func:`train_fast` (and so ``train``) gives for it.
     """
     if not runs:
         return []
-    checked = [_check_run(v, max_steps, window, params) for v, _ in runs]
+    checked = [_check_run(r[0], max_steps, window, params, r[2] if len(r) > 2 else 0.0) for r in runs]
     lib = _load()
     # One kernel call per distinct per-speed parameter set (paper mode: a single call).
     groups: dict[LearnerParams, list[int]] = {}
-    for i, (_v, run_params) in enumerate(checked):
+    for i, (_v, run_params, _k) in enumerate(checked):
         groups.setdefault(run_params, []).append(i)
     out: list[FastResult | None] = [None] * len(runs)
     for run_params, idx in groups.items():
         P = _c_params(run_params, max_steps, window)
         n = len(idx)
         speeds = [checked[i][0] for i in idx]
+        turns = [checked[i][2] for i in idx]
         seeds = [runs[i][1] for i in idx]
         karr, koff, klen = _keys(seeds)
         res = (_Result * n)()
-        lib.fl_train_batch(ctypes.byref(P), n, (ctypes.c_double * n)(*speeds), karr, koff, klen, None, None, res,
-                           None, lanes)
-        for i, v, s, r in zip(idx, speeds, seeds, res):
+        lib.fl_train_batch(ctypes.byref(P), n, (ctypes.c_double * n)(*speeds), (ctypes.c_double * n)(*turns), karr,
+                           koff, klen, None, None, res, None, lanes)
+        for i, v, k, s, r in zip(idx, speeds, turns, seeds, res):
             if r.error:
                 _raise_error(r, v, s)
             out[i] = FastResult(v, s, run_params, bool(r.converged), r.steps, r.rules, r.window_legs_down,
-                                r.window_len, r.draws_used)
+                                r.window_len, r.draws_used, turn=k)
     return out  # type: ignore[return-value]
 
 
@@ -578,15 +590,16 @@ def largest_singular_value_fast(rows: list[list[float]]) -> float:
 
 # -- the guard against drifting apart ----------------------------------------------------------------
 VERIFY_RUNS = ((0.4, 0, 250), (0.1, 1, 150))  # (v_d, seed, max_steps): a few rules grow in each
+VERIFY_TURNING = ((0.3, 2, 150, 0.5),)  # (v_d, seed, max_steps, turn): the turning plant and strides
 
 
 def _compare_with_core(params: LearnerParams) -> str | None:
     """None when a short run agrees bit for bit with the Python core, else what differed."""
     from .training import train
 
-    for v_d, seed, steps in VERIFY_RUNS:
-        core = train(v_d, seed, params, max_steps=steps)
-        fast = train_fast(v_d, seed, params, max_steps=steps, network=True, history=True)
+    for v_d, seed, steps, turn in [(*r, 0.0) for r in VERIFY_RUNS] + list(VERIFY_TURNING):
+        core = train(v_d, seed, params, max_steps=steps, turn=turn)
+        fast = train_fast(v_d, seed, params, max_steps=steps, network=True, history=True, turn=turn)
         if [r.stance for r in core.history] != fast.stances:
             return f"decisions differ at v_d = {v_d}, seed {seed}"
         if (core.steps, core.converged, core.rules) != (fast.steps, fast.converged, fast.rules):

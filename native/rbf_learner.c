@@ -24,6 +24,16 @@ static double raw_activation(const double *c, const double *x) {
 
 /* ---- the learner on the caller's rows ---------------------------------------------------------- */
 
+void learner_strides(double v_d, double turn, double s[NL]) {
+    int j;
+    if (turn == 0.0) {
+        for (j = 0; j < NL; j++) s[j] = v_d;
+    } else { /* py: v_d * (1.0 - turn) left (legs 1-3), v_d * (1.0 + turn) right (legs 4-6) */
+        double left = v_d * (1.0 - turn), right = v_d * (1.0 + turn);
+        for (j = 0; j < NL; j++) s[j] = j < 3 ? left : right;
+    }
+}
+
 int learner_initial_rows(const RbfLearnerParams *p, PyRandom *rng, double *c, double *w, int max) {
     int i, j;
     for (i = 0; i < p->initial_rules && i < max; i++) {
@@ -39,11 +49,25 @@ void learner_network_input(const RbfLearnerParams *p, const double x[NL], double
         for (i = 0; i < NL; i++) z[i] = x[i];
         return;
     }
-    { /* py: min(floor(x / v + 1e-9), k) / k with k = floor(1 / v + 1e-9) */
+    if (p->input_turn == 0.0) { /* py: min(floor(x / v + 1e-9), k) / k with k = floor(1 / v + 1e-9) */
         double v = p->input_speed;
         double k = floor(1.0 / v + 1e-9);
         for (i = 0; i < NL; i++) {
             double f = floor(x[i] / v + 1e-9);
+            z[i] = (k < f ? k : f) / k;
+        }
+    } else { /* py: the same in each side's stride s (stride_per_leg); k at least 1; s == 0: 1 */
+        double s_side[NL];
+        learner_strides(p->input_speed, p->input_turn, s_side);
+        for (i = 0; i < NL; i++) {
+            double s = s_side[i], k, f;
+            if (s == 0.0) {
+                z[i] = 1.0;
+                continue;
+            }
+            k = floor(1.0 / s + 1e-9);
+            if (k < 1.0) k = 1.0;
+            f = floor(x[i] / s + 1e-9);
             z[i] = (k < f ? k : f) / k;
         }
     }
@@ -151,14 +175,17 @@ static void share(PyRandom *rng, int legs[NL], double q) {
 }
 
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
-                            double v_d, const int st[NL], const double x[NL], double out[NL]) {
+                            double v_d, double turn, const int st[NL], const double x[NL], double out[NL]) {
     double main = reward_main_term(t, stable, dx, v_d, st);
     const double tol = 1e-9;
+    double need[NL], done[NL]; /* py: stride_per_leg(v_d, turn), stride_per_leg(dx, turn) */
     int j;
+    learner_strides(v_d, turn, need);
+    learner_strides(dx, turn, done);
     if (!stable) {
         int could[NL], any = 0;
         for (j = 0; j < NL; j++) {
-            could[j] = !st[j] && x[j] >= v_d - tol;
+            could[j] = !st[j] && x[j] >= need[j] - tol;
             any |= could[j];
         }
         if (!any) {
@@ -169,9 +196,9 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
     } else {
         int limited = 0;
         if (dx < v_d - tol)
-            for (j = 0; j < NL; j++) limited |= st[j] && x[j] <= dx + tol;
+            for (j = 0; j < NL; j++) limited |= st[j] && x[j] <= done[j] + tol;
         if (limited) {
-            for (j = 0; j < NL; j++) out[j] = (st[j] && x[j] <= dx + tol) ? p->limiter_penalty : 0.0;
+            for (j = 0; j < NL; j++) out[j] = (st[j] && x[j] <= done[j] + tol) ? p->limiter_penalty : 0.0;
         } else if (dx < v_d - tol && p->short_step_penalty < 0.0) {
             double v = learner_py_min(main, p->short_step_penalty);
             for (j = 0; j < NL; j++) out[j] = v;
@@ -180,7 +207,7 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
         }
     }
     for (j = 0; j < NL; j++)
-        if (x[j] >= v_d - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
+        if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
 }
 
 int learner_needs_sv(const RbfLearnerParams *p) { return !(p->reward_per_leg && p->gamma_fixed > 0.0); }

@@ -38,7 +38,11 @@ typedef struct {
 /* py: GaitLearner.initial_network: initial_rules rows (at most max), each six centre values
  * uniform in [0, 1] then six weights; returns the count. */
 int learner_initial_rows(const RbfLearnerParams *p, PyRandom *rng, double *c, double *w, int max);
-/* py: GaitLearner.network_input: x, or with quantise_input whole steps of travel at input_speed. */
+/* py: stride_per_leg(v_d, turn): each leg's side's stride, v_d (1 - turn) left, v_d (1 + turn)
+ * right (turn == 0: v_d for every leg). */
+void learner_strides(double v_d, double turn, double s[RBF_NUM_LEGS]);
+/* py: GaitLearner.network_input: x, or with quantise_input whole steps of travel at input_speed
+ * (counted in each side's stride at input_turn). */
 void learner_network_input(const RbfLearnerParams *p, const double x[RBF_NUM_LEGS], double z[RBF_NUM_LEGS]);
 /* Would deciding for input z add a rule?  (max(raw) < new_rule_below, or no rules.) */
 int learner_rows_need_rule(const RbfLearnerParams *p, const double *c, int n, const double z[RBF_NUM_LEGS]);
@@ -47,9 +51,9 @@ int learner_rows_need_rule(const RbfLearnerParams *p, const double *c, int n, co
 void learner_decide_rows(const RbfLearnerParams *p, PyRandom *rng, double *c, double *w, int *n,
                          const double z[RBF_NUM_LEGS], double *acts, int stance[RBF_NUM_LEGS]);
 /* py: GaitLearner.outcome_reward with reward = "per_leg" (Eq. 13's terms credited leg by leg; x is
- * the unquantised travel); the six values go to out. */
+ * the unquantised travel; turn = kappa, 0 straight); the six values go to out. */
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
-                            double v_d, const int stance[RBF_NUM_LEGS], const double x[RBF_NUM_LEGS],
+                            double v_d, double turn, const int stance[RBF_NUM_LEGS], const double x[RBF_NUM_LEGS],
                             double out[RBF_NUM_LEGS]);
 /* Does the update use norm(W)?  (The per-leg update with gamma_fixed > 0 does not.) */
 int learner_needs_sv(const RbfLearnerParams *p);

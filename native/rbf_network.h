@@ -30,6 +30,7 @@ typedef struct {
     int winner_take_all;       /* only the most active rule decides and learns */
     int quantise_input;        /* the rules see whole steps of travel at input_speed */
     double input_speed;
+    double input_turn;         /* the turn whole steps are counted at (each side's stride); 0 straight */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

@@ -358,3 +358,54 @@ def test_bench_fast_records():
     assert base["steps"] > 0 and fast["steps"] > 0
     assert ratio["ratio"] == pytest.approx(fast["steps_per_second"] / base["steps_per_second"])
     assert ratio["met"] == (min(ratio["ratio"], ratio["ratio_cpu"]) >= 10.0)
+
+
+# -- turning (kappa != 0): the turning plant, each side's stride, the per-side stopping bound ----------
+TURNING_RUNS = [(0.3, 2, 0.5), (0.5, 1, -0.25), (0.2, 3, 1.0), (0.4, 0, -1.0), (0.9, 0, 0.5), (0.6, 4, 0.25),
+                (0.1, 5, -0.5), (0.45, 6, 0.25)]
+
+
+@pytest.mark.parametrize("mode", ["paper", "improved"])
+@pytest.mark.parametrize("v_d,seed,turn", TURNING_RUNS)
+def test_turning_runs_equal_core(mode, v_d, seed, turn):
+    """Python <-> C at kappa != 0, bit for bit: every step and the final network (700 steps at most)."""
+    params = MODES[mode]
+    core = train(v_d, seed, params, max_steps=700, turn=turn)
+    fast = fastpath.train_fast(v_d, seed, params, max_steps=700, network=True, history=True, turn=turn)
+    assert_same_run(core, fast)
+    assert fast.turn == turn and fast.params == core.params
+    if mode == "improved":
+        assert fast.params.input_turn == turn
+
+
+def test_turning_converges_the_same_in_both():
+    """Converged improved runs at kappa != 0 (the stopping rule's per-side bound in C) match."""
+    conv = 0
+    for v_d, turn in [(0.1, 0.5), (0.3, 1.0), (0.7, 0.25), (0.2, -0.5), (0.4, -0.25)]:
+        core = train(v_d, 0, IMPROVED, turn=turn)
+        fast = fastpath.train_fast(v_d, 0, IMPROVED, network=True, history=True, turn=turn)
+        assert_same_run(core, fast)
+        conv += core.converged
+    assert conv >= 4
+
+
+def test_turning_lockstep_batch_equals_single_runs():
+    """train_many with a turn per job (several turns and speeds in one call, both modes)."""
+    jobs = [(v, s, k) for v in (0.2, 0.5) for k in (0.0, 0.25, -1.0) for s in range(3)]
+    for params in (PAPER, IMPROVED):
+        many = fastpath.train_many(jobs, params, max_steps=400)
+        for (v, s, k), m in zip(jobs, many):
+            one = fastpath.train_fast(v, s, params, max_steps=400, turn=k)
+            assert (m.v_d, m.turn, m.seed, m.steps, m.converged, m.rules, m.window_legs_down, m.draws_used) == (
+                one.v_d, one.turn, one.seed, one.steps, one.converged, one.rules, one.window_legs_down, one.draws_used)
+        # turn 0 in a mixed batch is the straight run (the old two-field jobs)
+        straight = fastpath.train_many([(v, s) for v, s, k in jobs if k == 0.0], params, max_steps=400)
+        assert [(r.steps, r.rules) for r in straight] == [(m.steps, m.rules) for (_v, _s, k), m in zip(jobs, many)
+                                                         if k == 0.0]
+
+
+def test_bad_turns_are_refused():
+    with pytest.raises(TrainingError, match="turn must be .*1.5"):
+        fastpath.train_fast(0.5, 0, turn=1.5)
+    with pytest.raises(TrainingError, match="turn must be .*nan"):
+        fastpath.train_many([(0.5, 0, 0.0), (0.5, 1, float("nan"))])
