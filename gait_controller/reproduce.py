@@ -13,10 +13,13 @@ from .modes import params_for
 from .training import CONVERGENCE_WINDOW, train
 
 
-def run_seed(v_d: float, seed: int, mode: str = "paper") -> dict:
-    """Train one seed and keep only what the summary needs (plain JSON types)."""
-    res = train(v_d, seed, params_for(mode))
-    return {
+def run_seed(v_d: float, seed: int, mode: str = "paper", turn: float | None = None) -> dict:
+    """Train one seed and keep only what the summary needs (plain JSON types).
+
+    ``turn``: train at that turn and record it (``"turn"``); None: straight, no ``"turn"`` key.
+    """
+    res = train(v_d, seed, params_for(mode), turn=turn or 0.0)
+    out = {
         "v_d": v_d,
         "seed": seed,
         "mode": mode,
@@ -25,6 +28,9 @@ def run_seed(v_d: float, seed: int, mode: str = "paper") -> dict:
         "rules": res.rules,
         "legs_down": res.legs_down_mean(CONVERGENCE_WINDOW),
     }
+    if turn is not None:
+        out["turn"] = turn
+    return out
 
 
 def _run_job(job: tuple[float, int, str]) -> dict:

@@ -16,6 +16,13 @@ Inside a batch every seed runs on the C fast path (:mod:`gait_controller.fastpat
 is supported and verified, else on the Python core (``training.train``); the two give identical
 results, so the report does not depend on the engine, the batching or the workers.
 
+Turning: ``run_sweep(..., turns=[kappa, ...])`` trains every (v_d, kappa) cell (a network per
+cell; the learner's input stays the six leg travels).  Each report row then carries ``turn``,
+``legs_down_optimum`` (the exact optimum of :func:`gait_controller.optimal.optimal_gait` at that
+cell, None where no gait holds sigma = 1) and ``reachable``; a cell where sigma = 1 cannot be held
+is not trained (converging there is impossible, the exact search proves it) and is reported as
+unreachable, not as a failure.  Without ``turns`` the report is exactly the straight one.
+
 Nothing is lost when a sweep stops early: ``on_result`` is called for every finished batch (the
 CLI appends them to ``runs.csv`` at once), and an error names the batch that failed.
 """
@@ -35,12 +42,17 @@ from pathlib import Path
 from .modes import params_for
 from .reproduce import run_seed, summarize
 
-Job = tuple[float, int, str]  # (v_d, seed, mode), as in gait_controller.reproduce
+Job = tuple  # (v_d, seed, mode) as in gait_controller.reproduce, or (v_d, seed, mode, turn)
 RUN_FIELDS = ("v_d", "seed", "mode", "converged", "steps", "rules", "legs_down")
+TURN_RUN_FIELDS = ("v_d", "turn", "seed", "mode", "converged", "steps", "rules", "legs_down")
 SPEED_FIELDS = (
     "v_d", "seeds", "converged", "converged_share", "steps_q1", "steps_median", "steps_q3",
     "rules_median", "legs_down_mean", "legs_down_bound", "legs_down_optimal",
     "paper_steps", "paper_rules",
+)
+TURN_FIELDS = (
+    "v_d", "turn", "reachable", "seeds", "converged", "converged_share", "steps_q1", "steps_median", "steps_q3",
+    "rules_median", "legs_down_mean", "legs_down_bound", "legs_down_optimum", "optimum_ratio",
 )
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
 
@@ -50,9 +62,14 @@ class SweepError(RuntimeError):
 
 
 # -- the work ---------------------------------------------------------------------------------
-def make_jobs(speeds: list[float], seeds: int, mode: str) -> list[Job]:
-    """Seeds 0..seeds-1 at every speed, speed-major (the order of the report)."""
-    return [(v, s, mode) for v in speeds for s in range(seeds)]
+def make_jobs(speeds: list[float], seeds: int, mode: str, turns: list[float] | None = None,
+              skip: set | None = None) -> list[Job]:
+    """Seeds 0..seeds-1 at every speed, speed-major (the order of the report); with ``turns``,
+    turn-major, then speed, leaving out the (v_d, turn) cells in ``skip``."""
+    if turns is None:
+        return [(v, s, mode) for v in speeds for s in range(seeds)]
+    skip = skip or set()
+    return [(v, s, mode, k) for k in turns for v in speeds if (v, k) not in skip for s in range(seeds)]
 
 
 def run_batch(batch: list[Job], fast: bool = True) -> dict:
@@ -68,13 +85,13 @@ def run_batch(batch: list[Job], fast: bool = True) -> dict:
     out: list[dict | None] = [None] * len(batch)
     used: dict[str, str] = {}
     by_mode: dict[str, list[int]] = {}
-    for i, (_v, _s, mode) in enumerate(batch):
-        by_mode.setdefault(mode, []).append(i)
+    for i, job in enumerate(batch):
+        by_mode.setdefault(job[2], []).append(i)
     for mode, idx in by_mode.items():
         params = params_for(mode)
         if fast and fastpath.verified(params):
             used[mode] = "fast"
-            results = fastpath.train_many([(batch[i][0], batch[i][1]) for i in idx], params)
+            results = fastpath.train_many([(batch[i][0], batch[i][1], _turn(batch[i])) for i in idx], params)
             for i, r in zip(idx, results):
                 out[i] = {
                     "v_d": batch[i][0],
@@ -85,11 +102,17 @@ def run_batch(batch: list[Job], fast: bool = True) -> dict:
                     "rules": r.rules,
                     "legs_down": r.legs_down_mean(),
                 }
+                if len(batch[i]) > 3:
+                    out[i]["turn"] = batch[i][3]
         else:
             used[mode] = "Python core (" + engine_info(mode, fast) + ")"
             for i in idx:
                 out[i] = run_seed(*batch[i])
     return {"runs": out, "learner": used}
+
+
+def _turn(job: Job) -> float:
+    return job[3] if len(job) > 3 else 0.0
 
 
 def engine_info(mode: str, fast: bool = True) -> str:
@@ -176,8 +199,11 @@ def _dask_client(addr: str, workers: int | None, timeout: float):
 
 def _batch_failed(i: int, batches: list[list[Job]], where: str, e: BaseException) -> SweepError:
     b = batches[i]
-    return SweepError(f"batch {i + 1} of {len(batches)} (v_d = {b[0][0]}, seed {b[0][1]} to v_d = {b[-1][0]}, "
-                      f"seed {b[-1][1]}) failed {where}: {type(e).__name__}: {e}")
+    def cell(j):
+        return f"v_d = {j[0]}, turn {j[3]}, seed {j[1]}" if len(j) > 3 else f"v_d = {j[0]}, seed {j[1]}"
+
+    return SweepError(f"batch {i + 1} of {len(batches)} ({cell(b[0])} to {cell(b[-1])}) failed {where}: "
+                      f"{type(e).__name__}: {e}")
 
 
 def _iter_processes(batches: list[list[Job]], fast: bool, workers: int) -> Iterable[tuple[int, dict]]:
@@ -252,12 +278,14 @@ def run_sweep(
     batch_size: int | None = None,
     on_result: Callable[[list[dict]], None] | None = None,
     connect_timeout: float = DEFAULT_CONNECT_TIMEOUT_S,
+    turns: list[float] | None = None,
 ) -> SweepResult:
     """Train seeds 0..seeds-1 at every speed and summarise (see the module docstring).
 
     ``dask``: None (local processes), ``"local"`` (a LocalCluster here) or a scheduler address.
     ``workers``: local processes, or LocalCluster workers (default: all cores).
     ``on_result(runs)`` is called with each finished batch, as it arrives.
+    ``turns``: also sweep these turns (every (v_d, kappa) cell; see the module docstring).
     """
     from tqdm import tqdm
 
@@ -269,7 +297,13 @@ def run_sweep(
     if workers is not None and workers < 1:
         raise SweepError(f"workers must be positive, got {workers}")
     addr = check_dask_address(dask) if dask is not None else None
-    jobs = make_jobs(speeds, seeds, mode)
+    optimum: dict = {}
+    if turns is not None:
+        if not turns:
+            raise SweepError("no turns to sweep")
+        optimum = {(v, k): legs_down_optimum(v, k) for k in turns for v in speeds}
+    unreachable = {c for c, o in optimum.items() if o is UNREACHABLE}
+    jobs = make_jobs(speeds, seeds, mode, turns, unreachable)
     client = cluster = None
     if addr is None:
         n_workers = workers or os.cpu_count() or 1
@@ -304,10 +338,17 @@ def run_sweep(
             cluster.close()
     elapsed = time.perf_counter() - t0
     runs = [r for b in got for r in b]  # type: ignore[union-attr]
-    by_speed: dict[float, list[dict]] = {v: [] for v in speeds}
-    for r in runs:
-        by_speed[r["v_d"]].append(r)
-    report = {"mode": mode, "speeds": [summarize(v, by_speed[v], mode) for v in speeds]}
+    if turns is None:
+        by_speed: dict[float, list[dict]] = {v: [] for v in speeds}
+        for r in runs:
+            by_speed[r["v_d"]].append(r)
+        report = {"mode": mode, "speeds": [summarize(v, by_speed[v], mode) for v in speeds]}
+    else:
+        by_cell: dict[tuple[float, float], list[dict]] = {(v, k): [] for k in turns for v in speeds}
+        for r in runs:
+            by_cell[(r["v_d"], r["turn"])].append(r)
+        rows = [turning_row(v, k, by_cell[(v, k)], mode, optimum[(v, k)]) for k in turns for v in speeds]
+        report = {"mode": mode, "turns": list(turns), "speeds": rows}
     if learners == {"fast"}:
         learner = "C fast path (bit-identical to the Python core)"
     elif "fast" in learners:
@@ -315,6 +356,50 @@ def run_sweep(
     else:
         learner = "; ".join(sorted(learners)) or "none"
     return SweepResult(report, runs, engine, learner, elapsed, len(batches))
+
+
+# -- turning cells --------------------------------------------------------------------------------
+UNREACHABLE = "unreachable"  # legs_down_optimum's answer where no gait holds sigma = 1
+
+
+def legs_down_optimum(v_d: float, turn: float):
+    """The exact optimum's mean legs down at (v_d, turn); UNREACHABLE where sigma = 1 cannot be held;
+    None where the search is not available (numpy missing) or failed (then the cell is trained)."""
+    try:
+        from .optimal import optimal_gait
+    except ImportError:
+        return None
+    try:
+        g = optimal_gait(v_d, turn=turn)
+    except Exception:  # the optimum annotates the report: never lose a sweep over it
+        return None
+    return g.legs_down_mean if g.walkable else UNREACHABLE
+
+
+def turning_row(v_d: float, turn: float, runs: list[dict], mode: str, optimum) -> dict:
+    """One (v_d, turn) cell of a turning sweep: the straight summary plus turn, the per-side bound,
+    the exact optimum, reachable and the ratio of the learnt legs down to the optimum."""
+    from .metrics import turning_legs_down_bound
+
+    row = summarize(v_d, runs, mode)
+    row["paper"] = row["paper"] if turn == 0.0 else None  # the paper's runs walked straight
+    row["turn"] = turn
+    row["legs_down_bound"] = turning_legs_down_bound(v_d, turn)
+    row["reachable"] = optimum is not UNREACHABLE
+    row["legs_down_optimum"] = None if optimum is UNREACHABLE else optimum
+    ld = row["legs_down_mean"]
+    row["optimum_ratio"] = ld / optimum if ld is not None and isinstance(optimum, float) and optimum > 0 else None
+    return row
+
+
+def write_turn_csv(rows: list[dict], path: Path) -> Path:
+    """One row per (v_d, turn) cell (TURN_FIELDS); empty fields where a value does not exist."""
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=TURN_FIELDS)
+        w.writeheader()
+        for s in rows:
+            w.writerow({k: ("" if s.get(k) is None else s.get(k)) for k in TURN_FIELDS})
+    return path
 
 
 # -- files ----------------------------------------------------------------------------------------
@@ -337,17 +422,18 @@ def optimum_legs_down(speeds: list[float]) -> dict[float, float | None]:
 class RunLog:
     """``runs.csv`` written as batches arrive (so an interrupted sweep keeps what it finished)."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, turning: bool = False):
         self.path = path
+        self.fields = TURN_RUN_FIELDS if turning else RUN_FIELDS
         path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(path, "w", newline="")
-        self._w = csv.DictWriter(self._f, fieldnames=RUN_FIELDS)
+        self._w = csv.DictWriter(self._f, fieldnames=self.fields)
         self._w.writeheader()
         self.count = 0
 
     def __call__(self, runs: list[dict]) -> None:
         for r in runs:
-            self._w.writerow({k: r[k] for k in RUN_FIELDS})
+            self._w.writerow({k: r[k] for k in self.fields})
         self._f.flush()
         self.count += len(runs)
 
@@ -359,10 +445,10 @@ class RunLog:
         self.close()
         tmp = self.path.with_suffix(".csv.tmp")
         with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=RUN_FIELDS)
+            w = csv.DictWriter(f, fieldnames=self.fields)
             w.writeheader()
             for r in runs:
-                w.writerow({k: r[k] for k in RUN_FIELDS})
+                w.writerow({k: r[k] for k in self.fields})
         os.replace(tmp, self.path)
 
 
@@ -379,7 +465,8 @@ def write_speed_csv(report: dict, optimum: dict[float, float | None], path: Path
     return path
 
 
-def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, title: str = "") -> Path:
+def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, title: str = "",
+              bound: Callable[[float], float] | None = None, bound_label: str = "bound 6k/(k+1)") -> Path:
     """Three panels against v_d: share converged, steps to converge (median, quartiles), legs down."""
     import matplotlib
 
@@ -415,9 +502,10 @@ def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, titl
     # the bound is a step function of v_d (k = floor(1/v_d)): drawn on a fine grid, not between samples
     from .metrics import legs_down_bound
 
+    bound = bound or legs_down_bound
     lo, hi = min(v), max(v)
     grid = [lo + (hi - lo) * i / 400 for i in range(401)] if hi > lo else [lo]
-    ax.plot(grid, [legs_down_bound(x) for x in grid], "--", color="grey", linewidth=1, label="bound 6k/(k+1)")
+    ax.plot(grid, [bound(x) for x in grid], "--", color="grey", linewidth=1, label=bound_label)
     opt = [(x, optimum.get(x)) for x in v if optimum.get(x) is not None]
     if opt:
         ax.plot(*zip(*opt), "s", markerfacecolor="none", color="tab:red", label="optimal gait")
