@@ -144,3 +144,98 @@ def test_params_with_a_turn_round_trip_and_old_records_load():
     del old["input_turn"]  # a network file written before turning existed
     assert LearnerParams.from_dict(old) == PAPER
     assert PAPER.for_speed(0.3, 0.5) is PAPER  # paper mode has no per-task parameters
+
+
+# -- the command line ------------------------------------------------------------------------------
+def test_sweep_cli_turning_cells_files_and_unreachable(tmp_path, capsys):
+    import csv
+    import json
+
+    from gait_controller import cli
+    from gait_controller.optimal import optimal_gait
+
+    out = tmp_path / "sw"
+    rc = cli.main(["sweep", "--mode", "improved", "--vd", "0.1,0.9", "--turn=-0.25,1", "--seeds", "2", "--workers", "1",
+                   "--out", str(out), "--json"])
+    cap = capsys.readouterr()
+    assert rc == 0
+    report = json.loads(cap.out)
+    assert report["turns"] == [-0.25, 1.0]
+    cells = {(s["v_d"], s["turn"]): s for s in report["speeds"]}
+    assert list(cells) == [(0.1, -0.25), (0.9, -0.25), (0.1, 1.0), (0.9, 1.0)]
+    for (v, k), s in cells.items():
+        g = optimal_gait(v, turn=k)
+        assert s["reachable"] == g.walkable
+        assert s["legs_down_optimum"] == (g.legs_down_mean if g.walkable else None)
+        assert s["legs_down_bound"] == turning_legs_down_bound(v, k)
+    # v_d 0.9: the fast side's stride 0.9 (1 + |kappa|) > 1, no gait holds sigma = 1: reported, not trained
+    for k in (-0.25, 1.0):
+        s = cells[(0.9, k)]
+        assert not s["reachable"] and s["seeds"] == 0 and s["legs_down_optimum"] is None
+    s = cells[(0.1, 1.0)]
+    assert s["seeds"] == 2 and s["converged"] == 2
+    assert s["optimum_ratio"] == pytest.approx(s["legs_down_mean"] / s["legs_down_optimum"])
+    runs = list(csv.DictReader(open(out / "runs.csv")))
+    assert [(r["v_d"], r["turn"]) for r in runs] == [("0.1", "-0.25")] * 2 + [("0.1", "1.0")] * 2
+    for tag in ("turn-0.25", "turn+1"):
+        rows = list(csv.DictReader(open(out / f"summary-{tag}.csv")))
+        assert len(rows) == 2 and rows[1]["reachable"] == "False" and rows[1]["legs_down_optimum"] == ""
+        assert (out / f"sweep-{tag}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((out / "sweep.json").read_text()) == report
+
+
+def test_sweep_cli_turn_grid_and_table(tmp_path, capsys):
+    from gait_controller import cli
+
+    rc = cli.main(["sweep", "--vd", "0.1", "--turn=-1:1:1", "--seeds", "1", "--workers", "1", "--out", str(tmp_path)])
+    text = capsys.readouterr().out
+    assert rc == 0 and text.startswith("hexgait sweep, paper mode, turning")
+    assert [line.split()[0] for line in text.splitlines()[2:5]] == ["-1", "0", "1"]
+
+
+@pytest.mark.parametrize("turn,msg", [
+    ("1.5", "turns must lie in [-1, 1]"),
+    ("nan", "turns must lie in [-1, 1]"),
+    ("left", "cannot read turns 'left'"),
+    ("-1:1:0.3", "not start plus a whole number of steps"),
+    ("1:0:0.5", "below start"),
+    ("0:1:0", "step must be positive"),
+    ("0.5,0.5", "names a turn twice"),
+    ("0:1", "give start:stop:step"),
+])
+def test_sweep_cli_refuses_bad_turns(turn, msg, tmp_path, capsys):
+    from gait_controller import cli
+
+    rc = cli.main(["sweep", "--seeds", "1", "--vd", "0.5", "--out", str(tmp_path), f"--turn={turn}"])
+    err = capsys.readouterr().err
+    assert rc == 2 and msg in err and "Traceback" not in err
+
+
+def test_train_cli_turn(tmp_path, capsys):
+    import json
+
+    from gait_controller import cli
+    from gait_controller.bank import load_network
+
+    path = tmp_path / "n.json"
+    rc = cli.main(["train", "--vd", "0.3", "--turn", "1", "--mode", "improved", "--out", str(path), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["converged"] and out["turn"] == 1.0
+    assert out["legs_down_bound"] == turning_legs_down_bound(0.3, 1.0)
+    rec = load_network(path)
+    assert rec.params.input_turn == 1.0 and rec.params.input_speed == 0.3
+    assert getattr(rec, "turn", None) == 1.0 or (rec.extra or {}).get("turn") == 1.0
+    # the saved network plays the converged gait at (v_d, turn)
+    r = train(0.3, 0, IMPROVED, turn=1.0)
+    learner = GaitLearner(rec.params, SeededRandom(0), rec.network)
+    assert [learner.act(h.x) for h in r.last(50)] == [h.stance for h in r.last(50)]
+
+
+@pytest.mark.parametrize("turn,msg", [("1.5", "--turn must lie in [-1, 1]"), ("-2", "--turn must lie in [-1, 1]"),
+                                      ("inf", "--turn must lie in [-1, 1]"), ("left", "--turn must be a number")])
+def test_train_cli_refuses_bad_turns(turn, msg, tmp_path, capsys):
+    from gait_controller import cli
+
+    rc = cli.main(["train", "--vd", "0.3", f"--turn={turn}", "--out", str(tmp_path / "n.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and msg in err and repr(turn) in err and "Traceback" not in err
