@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from gait_controller.improved import IMPROVED
-from gait_controller.learner import PAPER, GaitLearner, LearnerParams, stride_per_leg
-from gait_controller.metrics import legs_down_bound, turning_legs_down_bound
-from gait_controller.rng import SeededRandom
-from gait_controller.training import TrainingError, good_step, train
+from gait_controller.core.improved import IMPROVED
+from gait_controller.core.learner import PAPER, GaitLearner, LearnerParams, stride_per_leg
+from gait_controller.core.metrics import legs_down_bound, turning_legs_down_bound
+from gait_controller.core.rng import SeededRandom
+from gait_controller.training.loop import TrainingError, good_step, train
 from plant_models import HexapodPlant
 
 
@@ -151,8 +151,8 @@ def test_sweep_cli_turning_cells_files_and_unreachable(tmp_path, capsys):
     import csv
     import json
 
-    from gait_controller import cli
-    from gait_controller.optimal import optimal_gait
+    from hexgait import cli
+    from gait_controller.policy.optimal import optimal_gait
 
     out = tmp_path / "sw"
     rc = cli.main(["sweep", "--mode", "improved", "--vd", "0.1,0.9", "--turn=-0.25,1", "--seeds", "2", "--workers", "1",
@@ -185,7 +185,7 @@ def test_sweep_cli_turning_cells_files_and_unreachable(tmp_path, capsys):
 
 
 def test_sweep_cli_turn_grid_and_table(tmp_path, capsys):
-    from gait_controller import cli
+    from hexgait import cli
 
     rc = cli.main(["sweep", "--vd", "0.1", "--turn=-1:1:1", "--seeds", "1", "--workers", "1", "--out", str(tmp_path)])
     text = capsys.readouterr().out
@@ -204,7 +204,7 @@ def test_sweep_cli_turn_grid_and_table(tmp_path, capsys):
     ("0:1", "give start:stop:step"),
 ])
 def test_sweep_cli_refuses_bad_turns(turn, msg, tmp_path, capsys):
-    from gait_controller import cli
+    from hexgait import cli
 
     rc = cli.main(["sweep", "--seeds", "1", "--vd", "0.5", "--out", str(tmp_path), f"--turn={turn}"])
     err = capsys.readouterr().err
@@ -214,8 +214,8 @@ def test_sweep_cli_refuses_bad_turns(turn, msg, tmp_path, capsys):
 def test_train_cli_turn(tmp_path, capsys):
     import json
 
-    from gait_controller import cli
-    from gait_controller.bank import load_network
+    from hexgait import cli
+    from gait_controller.core.bank import load_network
 
     path = tmp_path / "n.json"
     rc = cli.main(["train", "--vd", "0.3", "--turn", "1", "--mode", "improved", "--out", str(path), "--json"])
@@ -234,7 +234,7 @@ def test_train_cli_turn(tmp_path, capsys):
 @pytest.mark.parametrize("turn,msg", [("1.5", "--turn must lie in [-1, 1]"), ("-2", "--turn must lie in [-1, 1]"),
                                       ("inf", "--turn must lie in [-1, 1]"), ("left", "--turn must be a number")])
 def test_train_cli_refuses_bad_turns(turn, msg, tmp_path, capsys):
-    from gait_controller import cli
+    from hexgait import cli
 
     rc = cli.main(["train", "--vd", "0.3", f"--turn={turn}", "--out", str(tmp_path / "n.json")])
     err = capsys.readouterr().err

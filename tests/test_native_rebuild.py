@@ -24,7 +24,8 @@ import pytest
 from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
 from test_native_equivalence import native  # noqa: F401 - fixture
 
-from gait_controller import nativebuild
+from fmu_src import native_build as nativebuild
+from scenarios.master import FmuInstance
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = {m.model: m for m in nativebuild.MODELS}
@@ -71,7 +72,7 @@ def recipe_commands(text: str) -> dict[str, list[str]]:
 
 def test_readme_shows_the_recipe_of_every_native_fmu():
     """docs/fmus.md's rebuild block is nativebuild.readme_rebuild_block(): each model's rebuild.txt
-    (refresh it with `python -m gait_controller.nativebuild --rebuild-recipes`)."""
+    (refresh it with `python -m fmu_src.native_build --rebuild-recipes`)."""
     readme = (ROOT / "docs" / "fmus.md").read_text(encoding="utf-8")
     for model in nativebuild.MODELS:
         block = f"```text\n{nativebuild.rebuild_recipe(model)}```"
@@ -204,3 +205,21 @@ def test_fmpy_compiled_controller_learns_the_same(native, fmpy_compiled):  # noq
     finally:
         a.close()
         b.close()
+
+
+def test_fmpy_compiled_plant_turns_the_same(native, fmpy_compiled):  # noqa: F811
+    """Turning calls cos and sin (found at run time): the fmpy-compiled plant's pose is the shipped
+    one's, bit for bit, over 600 random gait steps with random turn."""
+    import random
+
+    from test_fmu_plant import _drive
+    from test_native_equivalence import random_commands
+
+    commands = list(random_commands(random.Random(21), 600, turning=True))
+    runs = []
+    for build, name in ((native, "p1"), (fmpy_compiled, "p2")):
+        with FmuInstance(build["HexapodPlant"], name) as fmu:
+            fmu.initialize({})
+            runs.append(_drive(fmu, commands, 0, 1))
+    assert runs[0] == runs[1]
+    assert float.fromhex(runs[0][-1]["heading"]) != 0.0 and float.fromhex(runs[0][-1]["world_y"]) != 0.0
