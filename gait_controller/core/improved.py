@@ -77,10 +77,18 @@ look-ahead value credit, rule resolution scaled with v_d on the raw input (super
 random share of the blame among several lim_l limiters, a penalty for many legs running out of
 travel in the same step.
 
-Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d)`` and pass the result to
+Turning (kappa = ``turn``, the plant's differential strides): the task is (v_d, kappa), a network
+per cell, the input still the six leg travels.  What changes is only what "a step of travel" means:
+leg j's side pushes ``s_j = v_d (1 - kappa)`` (left) or ``v_d (1 + kappa)`` (right), so the whole-step
+input counts each leg's travel in its side's stride (``input_turn``; a side with stride 0 sees 1,
+always a step left), the per-leg credit asks ``x_j >= s_j`` for "had travel for the step" and
+``x_j <= d_j`` (the side's realised stride) for "limited the step", and the stopping rule's bound is
+the per-side ``3k_L/(k_L+1) + 3k_R/(k_R+1)``.  kappa = 0 is every straight number above, bit for bit.
+
+Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
-``params.for_speed(v_d)`` (it stores the speed the input is quantised with), and play a trained
-improved network with ``learner.act(x)``, not ``network.output(x)``.
+``params.for_speed(v_d, turn)`` (it stores the speed and turn the input is quantised with), and play
+a trained improved network with ``learner.act(x)``, not ``network.output(x)``.
 """
 
 from __future__ import annotations
