@@ -493,7 +493,8 @@ def sweep_png(report: dict, optimum: dict[float, float | None], path: Path, titl
     if paper:
         ax.plot(*zip(*paper), "k*", markersize=10, label="paper's single runs")
     ax.set_ylabel("steps to converge")
-    ax.legend(loc="upper left", fontsize=8)
+    if pts or paper:  # a sweep where no seed converged has nothing to label here
+        ax.legend(loc="upper left", fontsize=8)
 
     ax = axes[2]
     ld = [(s["v_d"], s["legs_down_mean"]) for s in rows if s["legs_down_mean"] is not None]
