@@ -21,6 +21,21 @@ step ``n`` runs from ``t = (n-1) T`` to ``t = n T``)::
                                    #   equal neighbouring values give a constant stretch
                                    # every v_d lies in [0, 1] (0 = stand still); steps ascend, <= steps
 
+    [turn]                         # the controller's turn input kappa, like [speed] (one of three keys):
+    constant = 0.25                #   kappa for the whole run; > 0 turns left (counter-clockwise); at
+    steps = [[1, 0.0], [51, 0.3]]  #   full stride the path is a circle of radius 6 / kappa units
+    ramp = [[1, 0.0], [40, -0.5]]  #   every turn lies in [-1, 1]; without [turn] (or [path]) turn = 0
+
+    [path]                         # instead of [turn]: waypoints the runner follows (scenarios.pursuit)
+    waypoints = [[0, 0], [60, 0], [60, 60]]
+                                   #   [X, Y] in plant units, world frame; the robot starts at [0, 0]
+                                   #   facing +X; >= 2 points (>= 3 when closed), neighbours differ
+    speed = 0.5                    #   v_d for the whole run (or a [speed] table, not both)
+    lookahead = 12.0               #   pure-pursuit lookahead distance L_d in units (default 12)
+    closed = false                 #   true: a loop back to the first point (do not repeat it)
+    tolerance = 5.0                #   the run ends when the pose comes this close (units) to the last
+                                   #   waypoint (the first one again when closed), else after `steps`
+
     faults = [[150, 3, false]]     # [step, leg, ok]: from gait step `step` on, the plant's leg_ok_<leg>
                                    # is `ok`; leg 1..6 (1-3 left front to rear, 4-6 right rear to front).
                                    # A top-level key: it must come before the first [table] header
@@ -39,6 +54,9 @@ step ``n`` runs from ``t = (n-1) T`` to ``t = n T``)::
     settle_within = 3              # after every change of v_d (at step c, not the start), every
                                    # step from c + settle_within - 1 until the next change is good:
                                    # stable with |dx - v_d| <= 1e-9 ("dx = v_d again within 3 steps")
+    max_path_error = 3.0           # [path] only: the pose after every gait step within this distance
+                                   # (units) of the path's polyline
+    returns_within = 2.0           # the final pose within this distance (units) of the start (0, 0)
 
     [[expect.segment]]             # expectations for one constant stretch ("segment")
     at = 100                       # required: the segment that contains gait step 100
@@ -48,6 +66,9 @@ step ``n`` runs from ``t = (n-1) T`` to ``t = n T``)::
     legs_down = 3.0                # mean legs in power stroke (borne by the plant) expected ...
     legs_down_tolerance = 0.25     # ... to within this (default 0.25)
     max_falls = 0                  # falls inside the segment at most this
+
+A [path] scenario's ``steps`` is the most it may take: the run ends early when the goal is
+reached, and not reaching it within ``steps`` is a failed expectation (``path_end``).
 
 Segments are the stretches where v_d and every leg_ok stay constant (at least two steps); the
 changing part of a ramp forms one "ramp" segment.  Expectations on a segment skip its first
@@ -70,6 +91,8 @@ ALGORITHMS = ("gauss-seidel", "jacobi")
 GAIT_NAMES = ("tripod", "tetrapod-like", "wave-like", "standing", "irregular")
 DEFAULT_TRANSIENT = 5
 DEFAULT_LEGS_DOWN_TOLERANCE = 0.25
+DEFAULT_LOOKAHEAD = 12.0  # [path] lookahead L_d, plant units
+DEFAULT_GOAL_TOLERANCE = 5.0  # [path] tolerance: the run ends this close to the last waypoint
 # T/h must be an integer; allow for the rounding of decimal step sizes such as 0.1.
 _RATIO_TOLERANCE = 1e-9
 
@@ -101,6 +124,20 @@ class Expectations:
     min_dx_ratio: float | None = None
     segments: tuple[SegmentExpectation, ...] = ()
     settle_within: int | None = None
+    max_path_error: float | None = None  # units: the walked pose never farther from the path
+    returns_within: float | None = None  # units: the final pose this close to the start (0, 0)
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """The ``[path]`` table: waypoints (X, Y) in plant units, world frame (the robot starts at the
+    origin facing +X), the pursuit's lookahead distance, a closed loop or not, and how close to
+    the last waypoint (the first one again for a closed path) the run ends."""
+
+    waypoints: tuple[tuple[float, float], ...]
+    lookahead: float = DEFAULT_LOOKAHEAD
+    closed: bool = False
+    tolerance: float = DEFAULT_GOAL_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -144,6 +181,9 @@ class Scenario:
     step_size: float = 1.0
     speed_kind: str = "constant"  # constant | steps | ramp
     speed_points: tuple[tuple[int, float], ...] = ((1, 0.0),)
+    turn_kind: str = "constant"  # constant | steps | ramp ([turn]; constant 0 without one)
+    turn_points: tuple[tuple[int, float], ...] = ((1, 0.0),)
+    path: PathSpec | None = None  # [path]: the runner sets turn each gait step (scenarios.pursuit)
     faults: tuple[tuple[int, int, bool], ...] = ()
     learning: bool = False
     seed: int = 0
@@ -155,25 +195,22 @@ class Scenario:
     # -- the profile ---------------------------------------------------------------------------
     def v_d_at(self, step: int) -> float:
         """Desired furthering during gait step ``step`` (1-based)."""
-        pts = self.speed_points
-        if self.speed_kind == "constant":
-            return pts[0][1]
-        if step <= pts[0][0]:
-            return pts[0][1]
-        if self.speed_kind == "steps":
-            value = pts[0][1]
-            for s, v in pts:
-                if s <= step:
-                    value = v
-            return value
-        for (s0, v0), (s1, v1) in zip(pts, pts[1:]):
-            if s0 <= step <= s1:
-                if step == s1 or v0 == v1:
-                    return v1 if step == s1 else v0
-                # Interpolate in step counts (integers) so that the value does not depend on how
-                # floating point accumulates; round to 12 digits so 0.1 -> 0.9 hits 0.5 exactly.
-                return round(v0 + (v1 - v0) * (step - s0) / (s1 - s0), 12)
-        return pts[-1][1]
+        return profile_value(self.speed_kind, self.speed_points, step)
+
+    def turn_at(self, step: int) -> float:
+        """The ``[turn]`` profile's turn during gait step ``step`` (0 without one; a [path]
+        scenario's turn comes from the pursuit at run time, :mod:`scenarios.pursuit`)."""
+        return profile_value(self.turn_kind, self.turn_points, step)
+
+    @property
+    def path_waypoints(self) -> tuple[tuple[float, float], ...]:
+        """The [path]'s waypoints (X, Y) in plant units, world frame; () without a path.  For a
+        closed path the first point is not repeated at the end (the loop closes itself)."""
+        return self.path.waypoints if self.path is not None else ()
+
+    @property
+    def path_closed(self) -> bool:
+        return self.path is not None and self.path.closed
 
     def leg_ok_at(self, step: int) -> tuple[bool, ...]:
         ok = [True] * NUM_LEGS
@@ -193,6 +230,28 @@ class Scenario:
     @property
     def sim_time(self) -> float:
         return self.steps * self.gait_period
+
+
+def profile_value(kind: str, pts: tuple[tuple[int, float], ...], step: int) -> float:
+    """The value of a ``[speed]``/``[turn]`` profile during gait step ``step`` (1-based)."""
+    if kind == "constant":
+        return pts[0][1]
+    if step <= pts[0][0]:
+        return pts[0][1]
+    if kind == "steps":
+        value = pts[0][1]
+        for s, v in pts:
+            if s <= step:
+                value = v
+        return value
+    for (s0, v0), (s1, v1) in zip(pts, pts[1:]):
+        if s0 <= step <= s1:
+            if step == s1 or v0 == v1:
+                return v1 if step == s1 else v0
+            # Interpolate in step counts (integers) so that the value does not depend on how
+            # floating point accumulates; round to 12 digits so 0.1 -> 0.9 hits 0.5 exactly.
+            return round(v0 + (v1 - v0) * (step - s0) / (s1 - s0), 12)
+    return pts[-1][1]
 
 
 def find_segments(v_d: list[float], leg_ok: list[tuple[bool, ...]], first_step: int = 1) -> list[Segment]:
@@ -236,12 +295,14 @@ def find_segments(v_d: list[float], leg_ok: list[tuple[bool, ...]], first_step: 
 
 # -- loading and validation --------------------------------------------------------------------
 
-TOP_KEYS = ("name", "description", "gait_period", "steps", "master", "speed", "faults", "controller", "log", "expect")
+TOP_KEYS = ("name", "description", "gait_period", "steps", "master", "speed", "turn", "path", "faults", "controller",
+            "log", "expect")
 MASTER_KEYS = ("algorithm", "step_size")
 SPEED_KEYS = ("constant", "steps", "ramp")
+PATH_KEYS = ("waypoints", "speed", "lookahead", "closed", "tolerance")
 CONTROLLER_KEYS = ("learning", "seed")
 LOG_KEYS = ("scene",)
-EXPECT_KEYS = ("max_falls", "transient", "min_dx_ratio", "settle_within", "segment")
+EXPECT_KEYS = ("max_falls", "transient", "min_dx_ratio", "settle_within", "max_path_error", "returns_within", "segment")
 SEGMENT_KEYS = ("at", "gait", "min_mean_dx", "legs_down", "legs_down_tolerance", "max_falls")
 
 
@@ -281,7 +342,12 @@ class _Checker:
             self.add(key, f"must be positive, got {value!r}")
             return None
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            self.add(key, f"must lie in [{lo:g}, {hi:g}], got {value!r}")
+            if hi is None:
+                self.add(key, f"must be at least {lo:g}, got {value!r}")
+            elif lo is None:
+                self.add(key, f"must be at most {hi:g}, got {value!r}")
+            else:
+                self.add(key, f"must lie in [{lo:g}, {hi:g}], got {value!r}")
             return None
         return value
 
@@ -316,38 +382,42 @@ class _Checker:
         return value
 
 
-def _speed(c: _Checker, raw: Any, steps: int | None) -> tuple[str, tuple[tuple[int, float], ...]] | None:
-    speed = c.table("speed", raw)
-    if not speed and isinstance(raw, dict):
-        c.add("speed", "needs one of constant, steps, ramp")
+def _profile(c: _Checker, raw: Any, steps: int | None, table: str, value: str, lo: float, hi: float,
+             what: str) -> tuple[str, tuple[tuple[int, float], ...]] | None:
+    """A ``[speed]``-like table (``[speed]``, ``[turn]``): exactly one of constant, steps, ramp.
+
+    ``value`` names the quantity in messages (v_d, turn), every value must lie in [lo, hi]."""
+    prof = c.table(table, raw)
+    if not prof and isinstance(raw, dict):
+        c.add(table, "needs one of constant, steps, ramp")
         return None
-    c.unknown(speed, SPEED_KEYS, "speed.")
-    given = [k for k in SPEED_KEYS if k in speed]
+    c.unknown(prof, SPEED_KEYS, f"{table}.")
+    given = [k for k in SPEED_KEYS if k in prof]
     if len(given) > 1:
-        c.add("speed", f"give exactly one of constant, steps, ramp (got {', '.join(given)})")
+        c.add(table, f"give exactly one of constant, steps, ramp (got {', '.join(given)})")
         return None
     if not given:
-        if speed:
-            c.add("speed", "needs one of constant, steps, ramp")
+        if prof:
+            c.add(table, "needs one of constant, steps, ramp")
         return None
     kind = given[0]
     if kind == "constant":
-        v = c.number("speed.constant", speed["constant"], 0.0, 1.0)
+        v = c.number(f"{table}.constant", prof["constant"], lo, hi)
         return None if v is None else ("constant", ((1, v),))
-    pts = speed[kind]
+    pts = prof[kind]
     if not isinstance(pts, list) or not pts:
-        c.add(f"speed.{kind}", f"must be a non-empty list of [step, v_d] pairs, got {pts!r}")
+        c.add(f"{table}.{kind}", f"must be a non-empty list of [step, {value}] pairs, got {pts!r}")
         return None
     out: list[tuple[int, float]] = []
     ok = True
     for i, p in enumerate(pts):
-        key = f"speed.{kind}[{i}]"
+        key = f"{table}.{kind}[{i}]"
         if not isinstance(p, list) or len(p) != 2:
-            c.add(key, f"must be a [step, v_d] pair, got {p!r}")
+            c.add(key, f"must be a [step, {value}] pair, got {p!r}")
             ok = False
             continue
         s = c.integer(f"{key} step", p[0], 1, steps)
-        v = c.number(f"{key} v_d", p[1], 0.0, 1.0)
+        v = c.number(f"{key} {value}", p[1], lo, hi)
         if s is None or v is None:
             ok = False
             continue
@@ -358,9 +428,66 @@ def _speed(c: _Checker, raw: Any, steps: int | None) -> tuple[str, tuple[tuple[i
     if not ok:
         return None
     if kind == "steps" and out[0][0] != 1:
-        c.add(f"speed.steps[0] step", f"the first entry must be at step 1 (v_d from the start), got {out[0][0]}")
+        c.add(f"{table}.steps[0] step", f"the first entry must be at step 1 ({what} from the start), got {out[0][0]}")
         return None
     return kind, tuple(out)
+
+
+def _speed(c: _Checker, raw: Any, steps: int | None) -> tuple[str, tuple[tuple[int, float], ...]] | None:
+    return _profile(c, raw, steps, "speed", "v_d", 0.0, 1.0, "v_d")
+
+
+def _turn(c: _Checker, raw: Any, steps: int | None) -> tuple[str, tuple[tuple[int, float], ...]] | None:
+    return _profile(c, raw, steps, "turn", "turn", -1.0, 1.0, "turn")
+
+
+def _path(c: _Checker, raw: Any) -> tuple["PathSpec | None", float | None]:
+    """The ``[path]`` table: (the path, its ``speed`` if given)."""
+    t = c.table("path", raw)
+    c.unknown(t, PATH_KEYS, "path.")
+    speed = c.number("path.speed", t["speed"], 0.0, 1.0) if "speed" in t else None
+    lookahead = DEFAULT_LOOKAHEAD
+    if "lookahead" in t:
+        lookahead = c.number("path.lookahead", t["lookahead"], positive=True)
+    tolerance = DEFAULT_GOAL_TOLERANCE
+    if "tolerance" in t:
+        tolerance = c.number("path.tolerance", t["tolerance"], positive=True)
+    closed = c.boolean("path.closed", t.get("closed", False))
+    if "waypoints" not in t:
+        if isinstance(raw, dict):
+            c.add("path.waypoints", "missing (a list of [X, Y] points in plant units, the robot starts at [0, 0] facing +X)")
+        return None, speed
+    raw_pts = t["waypoints"]
+    if not isinstance(raw_pts, list):
+        c.add("path.waypoints", f"must be a list of [X, Y] points, got {_type_name(raw_pts)}")
+        return None, speed
+    pts: list[tuple[float, float]] = []
+    ok = True
+    for i, p in enumerate(raw_pts):
+        key = f"path.waypoints[{i}]"
+        if not isinstance(p, list) or len(p) != 2:
+            c.add(key, f"must be an [X, Y] point, got {p!r}")
+            ok = False
+            continue
+        x = c.number(f"{key} X", p[0])
+        y = c.number(f"{key} Y", p[1])
+        if x is None or y is None:
+            ok = False
+            continue
+        if pts and (x, y) == pts[-1]:
+            c.add(key, f"repeats the point before it ({x:g}, {y:g}); neighbouring waypoints must differ")
+            ok = False
+        pts.append((x, y))
+    need = 3 if closed else 2
+    if ok and len(pts) < need:
+        c.add("path.waypoints", f"needs at least {need} points{' for a closed path' if closed else ''}, got {len(pts)}")
+        ok = False
+    if ok and closed and pts[0] == pts[-1]:
+        c.add("path.waypoints", "with closed = true leave out the repeated first point at the end (the path closes itself)")
+        ok = False
+    if not ok or lookahead is None or tolerance is None or closed is None:
+        return None, speed
+    return PathSpec(tuple(pts), lookahead, bool(closed), tolerance), speed
 
 
 def _faults(c: _Checker, raw: Any, steps: int | None) -> tuple[tuple[int, int, bool], ...]:
@@ -395,6 +522,8 @@ def _expect(c: _Checker, raw: Any, steps: int | None) -> tuple[Expectations, lis
         transient = t if t is not None else DEFAULT_TRANSIENT
     ratio = c.number("expect.min_dx_ratio", e["min_dx_ratio"], 0.0, 1.0) if "min_dx_ratio" in e else None
     settle = c.integer("expect.settle_within", e["settle_within"], 1) if "settle_within" in e else None
+    path_error = c.number("expect.max_path_error", e["max_path_error"], 0.0) if "max_path_error" in e else None
+    returns = c.number("expect.returns_within", e["returns_within"], 0.0) if "returns_within" in e else None
     segs: list[SegmentExpectation] = []
     ats: list[tuple[str, int]] = []
     raw_segs = e.get("segment", [])
@@ -427,7 +556,7 @@ def _expect(c: _Checker, raw: Any, steps: int | None) -> tuple[Expectations, lis
         if at is not None:
             segs.append(SegmentExpectation(at, gait, mdx, ld, tol, mf))
             ats.append((f"{key}.at", at))
-    return Expectations(max_falls, transient, ratio, tuple(segs), settle), ats
+    return Expectations(max_falls, transient, ratio, tuple(segs), settle, path_error, returns), ats
 
 
 def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Scenario:
@@ -464,11 +593,24 @@ def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Sc
     elif period is not None:
         step_size = period / 2.0 if algorithm == "jacobi" else period
 
+    path, path_speed = (None, None)
+    if "path" in data:
+        path, path_speed = _path(c, data["path"])
+        if "turn" in data:
+            c.add("path", "give [turn] or [path], not both: with a [path] the runner sets turn every gait step")
     speed = None
     if "speed" in data:
+        if "path" in data and isinstance(data["path"], dict) and "speed" in data["path"]:
+            c.add("path.speed", "give the speed in [path] speed or in a [speed] table, not both")
         speed = _speed(c, data["speed"], steps)
-    else:
-        c.add("speed", "missing (the v_d profile: [speed] with constant, steps or ramp)")
+    elif path_speed is not None:
+        speed = ("constant", ((1, path_speed),))
+    elif not ("path" in data and isinstance(data["path"], dict) and "speed" in data["path"]):
+        c.add("speed", "missing (the v_d profile: [speed] with constant, steps or ramp"
+                       + (", or [path] speed)" if "path" in data else ")"))
+    turn = ("constant", ((1, 0.0),))
+    if "turn" in data:
+        turn = _turn(c, data["turn"], steps)
     faults = _faults(c, data.get("faults", []), steps)
 
     ctl = c.table("controller", data.get("controller", {}))
@@ -481,6 +623,8 @@ def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Sc
     scene = c.boolean("log.scene", log.get("scene", True))
 
     expect, ats = _expect(c, data.get("expect", {}), steps)
+    if expect.max_path_error is not None and "path" not in data:
+        c.add("expect.max_path_error", "needs a [path] (the distance is measured from the path's polyline)")
 
     if steps is not None and speed is not None:
         # Checks that need the whole profile: each expected segment must exist and be long enough.
@@ -497,7 +641,8 @@ def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Sc
         raise ScenarioError(source, c.problems)
     return Scenario(
         name=name, steps=steps, description=description, gait_period=period, algorithm=algorithm,
-        step_size=step_size, speed_kind=speed[0], speed_points=speed[1], faults=faults,
+        step_size=step_size, speed_kind=speed[0], speed_points=speed[1], turn_kind=turn[0], turn_points=turn[1],
+        path=path, faults=faults,
         learning=learning, seed=seed, log_scene=scene, expect=expect, source=source, text=text,
     )
 
