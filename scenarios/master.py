@@ -331,6 +331,10 @@ class GaitStepRecord:
     v_cmd: float = 0.0  # the speed the plant walked this step at (the controller's v_cmd)
     decided_by: int = 0  # who made the decision the plant applied (controller decided_by)
     applied: int = -1  # the decision number the plant applied (its applied output)
+    turn_cmd: float | None = None  # the turn the plant walked this step (controller turn_cmd)
+    world_x: float | None = None  # the plant's pose after the step (None: an FMU without it)
+    world_y: float | None = None
+    heading: float | None = None
 
     @staticmethod
     def from_values(k: int, t_ns: int, v_d: float, values: Mapping[str, Any]) -> "GaitStepRecord":
@@ -350,6 +354,7 @@ class GaitStepRecord:
             values[v_cmd],
             values[decided_by],
             values[applied],
+            *(values.get(key) for key in _POSE_KEYS),
         )
 
 
@@ -362,6 +367,7 @@ _RECORD_KEYS = (
     f"{CONTROLLER}.decided_by",
     f"{PLANT}.applied",
 )
+_POSE_KEYS = (f"{CONTROLLER}.turn_cmd", f"{PLANT}.world_x", f"{PLANT}.world_y", f"{PLANT}.heading")
 
 
 class Observer:
@@ -483,6 +489,12 @@ class CoupledSimulation:
         self.h = self.gait_period / self.steps_per_gait
         self.period_ns = round(self.gait_period * 1e9)
         self.log: list[LogLine] = []
+        self._stop = False
+
+    def request_stop(self) -> None:
+        """End the run at the gait boundary now being reported (an observer's call from
+        ``gait_step_complete``: e.g. the end of a path is reached)."""
+        self._stop = True
 
     def t_ns(self, n: int) -> int:
         """Integer nanoseconds of communication point n (exact at gait boundaries)."""
@@ -512,6 +524,7 @@ class CoupledSimulation:
             raise MasterError(f"gait_steps must be a non-negative integer, got {gait_steps!r}")
         records: list[GaitStepRecord] = []
         self.log = []
+        self._stop = False
         n = 0
         error: BaseException | None = None
         fmus: dict[str, FmuInstance] = {}
@@ -577,7 +590,9 @@ class CoupledSimulation:
                     records.append(rec)
                     for o in gait_observers:
                         o.gait_step_complete(self, rec)
-            n = total
+                    if self._stop:
+                        break
+            n = n + 1 if self._stop else total  # communication steps done
         except BaseException as e:
             error = e
             raise

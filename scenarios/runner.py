@@ -2,9 +2,11 @@
 
 ``hexgait run`` calls :func:`run_scenario` with an :class:`FmuCoSimulation`, which drives the two
 FMUs through the fmpy master of :mod:`scenarios.master`; the runner itself holds no model logic.
-Per gait step it sets the scenario's inputs (v_d for the controller, leg_ok_1..6 for the plant; the
-plant's v_d is the controller's v_cmd),
-advances the co-simulation by one gait period and hands the outputs to the observers.
+Per gait step it sets the scenario's inputs (v_d and turn for the controller, leg_ok_1..6 for the
+plant; the plant's v_d and turn are the controller's v_cmd and turn_cmd), advances the
+co-simulation by one gait period and hands the outputs to the observers.  A ``[path]`` scenario's
+turn is set before every gait step from the plant's pose after the last one, by the pure-pursuit
+law of :mod:`scenarios.pursuit`, and the run ends when the path's end is reached.
 
 :class:`InProcessCoSimulation` is the same loop with the Python plant and a network bank in
 process (no FMUs): the reference the benchmark compares the FMUs against, and the stand-in
@@ -13,12 +15,13 @@ that lets the logger and the review be tested fast.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from collections.abc import Callable
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from .scenario import Scenario, Segment
 from .steps import NUM_LEGS, GaitStep, RunObserver, RunStart, make_step, time_ns
@@ -103,6 +106,23 @@ class StepOutputs:
     v_cmd: float | None = None  # the speed the plant walked at (controller v_cmd)
     decided_by: int | None = None  # who decided (controller decided_by)
     applied: int | None = None  # the decision number the plant carried out (plant applied)
+    turn_cmd: float | None = None  # the turn the plant walked (controller turn_cmd)
+    world_x: float | None = None  # the plant's pose after the step (DESIGN 2b), units ...
+    world_y: float | None = None
+    heading: float | None = None  # ... and radians, counter-clockwise, not wrapped
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(X, Y, heading); a co-simulation without pose outputs walks along X."""
+        return (self.x if self.world_x is None else self.world_x, self.world_y or 0.0, self.heading or 0.0)
+
+
+class StepInputs(NamedTuple):
+    """The external inputs of one gait step: the controller's v_d and turn, the plant's leg_ok."""
+
+    v_d: float
+    leg_ok: tuple[bool, ...]
+    turn: float = 0.0
 
 
 class CoSimulation(Protocol):
@@ -110,16 +130,18 @@ class CoSimulation(Protocol):
 
     The co-simulation owns the stepping loop (the fmpy master has its own): :meth:`run` calls
     ``on_start(leglim, x)`` once initialised, then ``on_step(outputs)`` after every gait step; it
-    asks ``inputs(k)`` for the external inputs of gait step k (1-based): ``(v_d, leg_ok)``.
+    asks ``inputs(k)`` for the external inputs of gait step k (1-based), a :class:`StepInputs`,
+    only after gait step k - 1 has been handed to ``on_step`` (a path's turn depends on the pose).
+    When ``on_step`` returns True the run ends after that step (a path's end is reached).
     Exceptions raised by the callbacks (and Ctrl-C) propagate out of :meth:`run`, after the
     co-simulation has freed its FMUs.
     """
 
     metadata: dict[str, str]
 
-    def run(self, steps: int, inputs: Callable[[int], tuple[float, tuple[bool, ...]]],
-            on_start: Callable[[tuple[float, ...], float], None], on_step: Callable[[StepOutputs], None]) -> None:
-        """Run ``steps`` gait steps."""
+    def run(self, steps: int, inputs: Callable[[int], StepInputs],
+            on_start: Callable[[tuple[float, ...], float], None], on_step: Callable[[StepOutputs], bool | None]) -> None:
+        """Run ``steps`` gait steps (fewer when ``on_step`` asks to stop)."""
 
 
 # -- in-process stand-in ---------------------------------------------------------------------------
@@ -156,6 +178,10 @@ class InProcessCoSimulation:
             raise ValueError("InProcessCoSimulation needs networks unless learning is on")
         name = policy or getattr(networks, "policy", "nearest")
         self.policy = GaitPolicy(self.networks, name, plant_model(name)) if self.networks else None
+        # A policy whose decide() takes no turn plays straight and the plant walks the turn asked.
+        import inspect
+
+        self._policy_turns = self.policy is not None and "turn" in inspect.signature(self.policy.decide).parameters
         self.learner = GaitLearner(PAPER, SeededRandom(seed)) if learning else None
         self.metadata = {"cosimulation": "in-process (no FMUs)"}
         self.plant = None
@@ -172,10 +198,11 @@ class InProcessCoSimulation:
             self.policy.reset()
         on_start(self.plant.leglim, self.plant.x)
         for k in range(1, steps + 1):
-            v_d, leg_ok = inputs(k)
-            on_step(self.gait_step(v_d, leg_ok))
+            v_d, leg_ok, turn = inputs(k)
+            if on_step(self.gait_step(v_d, leg_ok, turn) if turn else self.gait_step(v_d, leg_ok)):
+                break
 
-    def gait_step(self, v_d: float, leg_ok: tuple[bool, ...]) -> StepOutputs:
+    def gait_step(self, v_d: float, leg_ok: tuple[bool, ...], turn: float = 0.0) -> StepOutputs:
         from gait_controller.policy import DECIDED_BY
         from gait_controller.reward import reward
 
@@ -189,19 +216,22 @@ class InProcessCoSimulation:
             p = (True,) * NUM_LEGS
             rules = self.learner.network.rule_count
         else:  # the bank's policy also stands still at v_d = 0
-            d = self.policy.decide(v_d, x, *self._last)
+            d = self.policy.decide(v_d, x, *self._last, **({"turn": turn} if turn and self._policy_turns else {}))
             p, rules, v_cmd, source = d.stance, d.rule_count, d.v_cmd, d.source
+        turn_cmd = getattr(d, "turn_cmd", turn) if self.learner is None else turn
         if self.learner is not None:
             v_cmd, source = v_d, "network" if v_d > 0.0 else "stand"
-        res = plant.step(p, v_cmd)  # the plant's v_d is the controller's v_cmd (DESIGN 4 wiring)
+        # The plant's v_d and turn are the controller's v_cmd and turn_cmd (DESIGN 4 wiring).
+        res = plant.step(p, v_cmd, turn_cmd) if turn_cmd else plant.step(p, v_cmd)
         self._last = (res.stable, res.dx)
         if self.learner is not None and self.learner.has_pending_decision:
             self.learner.reinforce(reward(res.stable, res.dx, v_d, p))
         # legs_down as the plant FMU reports it: legs in power stroke after the step (after a fall,
         # the configuration the robot stayed in).
         self._decisions += 1
+        wx, wy, heading = plant.pose
         return StepOutputs(tuple(p), plant.leglim, plant.x, res.dx, res.stable, plant.falls, rules, sum(plant.stance),
-                           v_cmd, DECIDED_BY[source], self._decisions)
+                           v_cmd, DECIDED_BY[source], self._decisions, turn_cmd, wx, wy, heading)
 
 
 # -- the FMUs through the fmpy master ----------------------------------------------------------------
@@ -281,8 +311,10 @@ class FmuCoSimulation:
                 on_start(tuple(values[f"plant.leglim_{i}"] for i in range(1, NUM_LEGS + 1)), values["plant.x"])
 
             def gait_step_complete(self, sim, rec):
-                on_step(StepOutputs(tuple(rec.p), tuple(rec.leglim), rec.x, rec.dx, rec.stable, rec.falls,
-                                    rec.rule_count, rec.legs_down, rec.v_cmd, rec.decided_by, rec.applied))
+                if on_step(StepOutputs(tuple(rec.p), tuple(rec.leglim), rec.x, rec.dx, rec.stable, rec.falls,
+                                       rec.rule_count, rec.legs_down, rec.v_cmd, rec.decided_by, rec.applied,
+                                       rec.turn_cmd, rec.world_x, rec.world_y, rec.heading)):
+                    sim.request_stop()
 
             def log_message(self, sim, line):
                 if adapter.on_fmu_log is not None and line.status >= 1:  # warning and worse
@@ -293,8 +325,8 @@ class FmuCoSimulation:
             # Inputs change only at gait boundaries; send only what changed (fewer FMI calls).
             if n % spg:
                 return {}
-            v_d, leg_ok = inputs(n // spg + 1) if n // spg < steps else inputs(steps)
-            want = {"v_d": v_d, **{f"leg_ok_{i + 1}": ok for i, ok in enumerate(leg_ok)}}
+            v_d, leg_ok, turn = inputs(n // spg + 1) if n // spg < steps else inputs(steps)
+            want = {"v_d": v_d, "turn": turn, **{f"leg_ok_{i + 1}": ok for i, ok in enumerate(leg_ok)}}
             changed = {k: v for k, v in want.items() if last.get(k) != v}
             last.update(want)
             return changed
@@ -305,6 +337,79 @@ class FmuCoSimulation:
             plant_parameters=dict(self.parameters.get("plant", {})), observers=[Forward()],
         )
         sim.run(steps, inputs=fmi_inputs)
+
+
+SYSTEM_FMU = "HexapodWalk.fmu"
+_SYSTEM_OUTPUTS = ([f"p_{i}" for i in range(1, NUM_LEGS + 1)] + [f"leglim_{i}" for i in range(1, NUM_LEGS + 1)]
+                   + ["x", "dx", "stable", "falls", "rule_count", "legs_down", "v_cmd", "decided_by", "applied",
+                      "turn_cmd", "world_x", "world_y", "heading"])
+
+
+class SystemFmuCoSimulation:
+    """``HexapodWalk.fmu`` (controller and plant coupled inside one native FMU, ``hexgait build
+    --native``) driven through fmpy: its inputs v_d, turn and leg_ok_i set at every gait boundary,
+    h = T / steps_per_gait (any, the coupling inside is the pair's Gauss-Seidel order), the same
+    outputs as the pair's at every gait boundary.
+    """
+
+    def __init__(self, fmu: str | Path, gait_period: float = 1.0, step_size: float | None = None,
+                 learning: bool = False, seed: int = 0, on_fmu_log: Callable[[str, str], None] | None = None):
+        from fmpy import read_model_description
+
+        self.path = Path(fmu)
+        if self.path.is_dir():
+            self.path = self.path / SYSTEM_FMU
+        if not self.path.is_file():
+            raise FileNotFoundError(f"FMU not found: {self.path} (build it with `hexgait build --native`)")
+        self.gait_period = gait_period
+        h = step_size if step_size is not None else gait_period
+        self.steps_per_gait = max(1, round(gait_period / h))
+        self.learning, self.seed, self.on_fmu_log = learning, seed, on_fmu_log
+        md = read_model_description(str(self.path))
+        self.metadata = {"cosimulation": f"fmpy, one FMU ({self.path.name})", "system_fmu": self.path.name,
+                         "system_guid": md.guid, "system_sha256": _sha256(self.path),
+                         "system_generation_tool": md.generationTool or "", "system_fmi_version": md.fmiVersion}
+
+    def run(self, steps, inputs, on_start, on_step) -> None:
+        from .master import FmuInstance
+
+        adapter = self
+
+        def on_log(line) -> None:
+            if adapter.on_fmu_log is not None and line.status >= 1:
+                adapter.on_fmu_log("warning" if line.status == 1 else "error", f"{line.instance} FMU: {line.message}")
+
+        def external(k: int) -> dict:
+            v_d, leg_ok, turn = inputs(k)
+            return {"v_d": v_d, "turn": turn, **{f"leg_ok_{i + 1}": ok for i, ok in enumerate(leg_ok)}}
+
+        spg, period = self.steps_per_gait, self.gait_period
+        h = period / spg
+        walk = FmuInstance(self.path, "walk", on_log)
+        try:
+            last = external(1)
+            walk.initialize({"gait_period": period, "learning": self.learning, "seed": self.seed}, last)
+            start = walk.get([f"leglim_{i}" for i in range(1, NUM_LEGS + 1)] + ["x"])
+            on_start(tuple(start[f"leglim_{i}"] for i in range(1, NUM_LEGS + 1)), start["x"])
+            io = walk.prepare(_SYSTEM_OUTPUTS)
+            for k in range(steps):
+                if k:
+                    want = external(k + 1)
+                    changed = {n: v for n, v in want.items() if last.get(n) != v}
+                    if changed:
+                        walk.set(changed, k * period)
+                    last = want
+                for j in range(spg):
+                    walk.do_step((k * spg + j) * h, h)
+                o = dict(zip(io.names, io.get()))
+                if on_step(StepOutputs(
+                        tuple(bool(o[f"p_{i}"]) for i in range(1, NUM_LEGS + 1)),
+                        tuple(o[f"leglim_{i}"] for i in range(1, NUM_LEGS + 1)), o["x"], o["dx"], bool(o["stable"]),
+                        o["falls"], o["rule_count"], o["legs_down"], o["v_cmd"], o["decided_by"], o["applied"],
+                        o["turn_cmd"], o["world_x"], o["world_y"], o["heading"])):
+                    break
+        finally:
+            walk.close()
 
 
 def fmus_stale(build_dir: str | Path, bank_path: Path | None = None) -> list[str]:
@@ -421,6 +526,28 @@ def run_with_fmus(scenario: Scenario, out: str | Path | None, build_dir: str | P
     return run_scenario(scenario, cosim, out=out, progress=progress)
 
 
+def run_with_system(scenario: Scenario, out: str | Path | None, build_dir: str | Path = "build",
+                    progress: bool = True, announce: bool = True) -> RunResult:
+    """``hexgait run --system``: the scenario on ``BUILD_DIR/native/HexapodWalk.fmu`` (one FMU,
+    controller and plant coupled inside it), built with the native pair if missing or stale."""
+    from fmu_src.packaging import PackagingError
+    from gait_controller.bankbuild import BankBuildError
+    from gait_controller.nativebuild import NativeBuildError, ensure_native
+
+    try:
+        ensure_fmus(build_dir, progress=progress, announce=announce)
+        native_dir = Path(build_dir) / "native"
+        ensure_native(native_dir, default_bank(build_dir, progress).path)
+    except (PackagingError, BankBuildError, NativeBuildError, OSError) as e:
+        raise SetupError(f"cannot build HexapodWalk.fmu in {Path(build_dir) / 'native'}: {e}") from e
+    try:
+        cosim = SystemFmuCoSimulation(native_dir, scenario.gait_period, scenario.step_size, scenario.learning, scenario.seed)
+    except Exception as e:  # a damaged FMU file
+        raise SetupError(f"cannot read {native_dir / SYSTEM_FMU} ({type(e).__name__}: {e}); "
+                         f"delete it and run again to rebuild") from e
+    return run_scenario(scenario, cosim, out=out, progress=progress)
+
+
 def run_with_ssp(scenario: Scenario, out: str | Path | None, ssp: str | Path, progress: bool = True) -> RunResult:
     """``hexgait run --ssp FILE``: the scenario on the two FMUs of an SSP package, with its
     parameter set (fmu_src/ssp.py).
@@ -490,10 +617,11 @@ class RunResult:
     error: str | None = None
     seconds: float = 0.0
     interrupted: bool = False  # Ctrl-C stopped it (error says after which gait step)
+    reached: bool | None = None  # a [path] scenario: the path's end was reached (None: no path)
 
     @property
     def completed(self) -> bool:
-        return self.error is None and len(self.steps) == self.scenario.steps
+        return self.error is None and (len(self.steps) == self.scenario.steps or bool(self.reached))
 
     @property
     def ok(self) -> bool:
@@ -506,7 +634,7 @@ class RunResult:
     def summary(self) -> dict:
         st = self.steps
         falls = sum(1 for s in st if not s.stable)
-        return {
+        out = {
             "scenario": self.scenario.name,
             "steps": len(st),
             "falls": falls,
@@ -514,6 +642,15 @@ class RunResult:
             "mean_dx": sum(s.dx for s in st) / len(st) if st else 0.0,
             "rules": st[-1].rule_count if st else 0,
         }
+        pose = st[-1].pose if st else None
+        if pose is not None:
+            out.update(world_x=pose[0], world_y=pose[1], heading=pose[2], from_start=math.hypot(pose[0], pose[1]))
+        if self.scenario.path is not None:
+            out["path_reached"] = bool(self.reached)
+            errors = path_errors(self.scenario, st)
+            if errors:
+                out["max_path_error"] = max(errors)
+        return out
 
 
 class _Progress:
@@ -586,8 +723,17 @@ def run_scenario(
 
             cosim.on_fmu_log = on_fmu_log
 
-        def inputs(k: int) -> tuple[float, tuple[bool, ...]]:
-            return profile[k - 1]
+        follower = path_follower(scenario)
+        pose = (0.0, 0.0, 0.0)  # DESIGN 2b: the plant starts at the origin facing +X
+        turns: dict[int, float] = {}
+
+        def inputs(k: int) -> StepInputs:
+            v_d, leg_ok = profile[k - 1]
+            # [path]: the pursuit's turn from the pose after step k - 1 (asked once per step).
+            turn = turns.get(k)
+            if turn is None:
+                turn = turns[k] = follower.turn(pose) if follower is not None else scenario.turn_at(k)
+            return StepInputs(v_d, leg_ok, turn)
 
         def on_start(leglim, x) -> None:
             nonlocal started
@@ -597,22 +743,31 @@ def run_scenario(
             for o in obs:
                 o.simulation_initialized(start)
 
-        def on_step(o_: StepOutputs) -> None:
-            nonlocal n, t_ns
+        def on_step(o_: StepOutputs) -> bool:
+            nonlocal n, t_ns, pose
             n += 1
             t_ns = time_ns(n - 1, scenario.gait_period)
             v_d, leg_ok = profile[n - 1]
+            turn = turns.get(n, scenario.turn_at(n))
+            pose = o_.pose
             step = make_step(n, scenario.gait_period, v_d, o_.p, o_.leglim, o_.x, o_.dx, o_.stable, o_.falls,
-                             o_.rule_count, leg_ok, o_.legs_down, o_.v_cmd, o_.decided_by, o_.applied)
+                             o_.rule_count, leg_ok, o_.legs_down, o_.v_cmd, o_.decided_by, o_.applied,
+                             turn, o_.turn_cmd, o_.world_x, o_.world_y, o_.heading)
             t_ns = step.t_ns
             result.steps.append(step)
             for o in obs:
                 o.step_complete(step)
             guard.check()  # a Ctrl-C stops here, between two gait steps
+            if follower is not None and follower.reached(pose):
+                result.reached = True
+                return True
+            return False
 
+        if follower is not None:
+            result.reached = False
         cosim.run(scenario.steps, inputs, on_start, on_step)
         guard.check()
-        result.checks = evaluate(scenario, result.steps)
+        result.checks = evaluate(scenario, result.steps, result.reached)
         summary = result.summary()
         summary["expectations"] = "hold" if result.ok else "FAILED: " + "; ".join(c.name for c in result.failed_checks)
         for c in result.failed_checks:
@@ -628,7 +783,7 @@ def run_scenario(
         result.error = f"co-simulation failed at {where}: {type(e).__name__}: {e}"
         for o in obs:
             o.simulation_failed(t_ns, result.error)
-        result.checks = evaluate(scenario, result.steps)
+        result.checks = evaluate(scenario, result.steps, result.reached)
         raise RunError(result.error, result) from e
     except KeyboardInterrupt as e:
         raise _interrupted(result, n, obs, t_ns) from e
@@ -712,13 +867,70 @@ def settle_check(scenario: Scenario, steps: list[GaitStep], within: int) -> Chec
     return Check("settle_within", not late, detail)
 
 
-def evaluate(scenario: Scenario, steps: list[GaitStep]) -> list[Check]:
-    """Every expectation of the scenario against the steps run (missing steps fail their checks)."""
+def path_follower(scenario: Scenario):
+    """The pursuit of a [path] scenario (:class:`scenarios.pursuit.PathFollower`), None without one."""
+    from .pursuit import PathFollower
+
+    p = scenario.path
+    return None if p is None else PathFollower(p.waypoints, p.lookahead, p.closed, p.tolerance)
+
+
+def path_errors(scenario: Scenario, steps: list[GaitStep]) -> list[float]:
+    """Per step with a pose: its distance (units) from the [path]'s polyline ([] without a path)."""
+    from .pursuit import Polyline
+
+    if scenario.path is None:
+        return []
+    line = Polyline(scenario.path.waypoints, scenario.path.closed)
+    return [line.distance(s.world_x, s.world_y) for s in steps if s.pose is not None]
+
+
+def pose_checks(scenario: Scenario, steps: list[GaitStep], reached: bool | None) -> list[Check]:
+    """``path_end`` (a [path] scenario reaches its end), ``max_path_error`` and ``returns_within``."""
+    ex = scenario.expect
+    checks: list[Check] = []
+    posed = [s for s in steps if s.pose is not None]
+    if scenario.path is not None:
+        end = scenario.path.waypoints[0] if scenario.path.closed else scenario.path.waypoints[-1]
+        if reached:
+            checks.append(Check("path_end", True, f"within {scenario.path.tolerance:g} units of the path's end "
+                                                  f"({end[0]:g}, {end[1]:g}) after {len(steps)} gait steps"))
+        else:
+            last = f"; last pose ({posed[-1].world_x:.1f}, {posed[-1].world_y:.1f})" if posed else ""
+            checks.append(Check("path_end", False, f"the path's end ({end[0]:g}, {end[1]:g}) not reached within "
+                                                   f"{scenario.path.tolerance:g} units in {len(steps)} gait steps{last}"))
+    if ex.max_path_error is not None:
+        errors = path_errors(scenario, steps)
+        if not errors:
+            checks.append(Check("max_path_error", False, "no pose outputs (world_x, world_y, heading) to measure"))
+        else:
+            worst = max(range(len(errors)), key=errors.__getitem__)
+            checks.append(Check("max_path_error", errors[worst] <= ex.max_path_error + 1e-12,
+                                f"max distance from the path {errors[worst]:.2f} units at gait step {posed[worst].step} "
+                                f"(allowed: {ex.max_path_error:g})"))
+    if ex.returns_within is not None:
+        if not posed:
+            checks.append(Check("returns_within", False, "no pose outputs (world_x, world_y, heading) to measure"))
+        else:
+            last = posed[-1]
+            d = math.hypot(last.world_x, last.world_y)
+            checks.append(Check("returns_within", d <= ex.returns_within + 1e-12,
+                                f"final pose ({last.world_x:.2f}, {last.world_y:.2f}) after gait step {last.step}: "
+                                f"{d:.2f} units from the start (allowed: {ex.returns_within:g})"))
+    return checks
+
+
+def evaluate(scenario: Scenario, steps: list[GaitStep], reached: bool | None = None) -> list[Check]:
+    """Every expectation of the scenario against the steps run (missing steps fail their checks).
+
+    ``reached``: a [path] run ended at the path's end (then fewer steps than ``steps`` are complete).
+    """
     ex = scenario.expect
     checks: list[Check] = []
     ran = len(steps)
-    if ran < scenario.steps:
+    if ran < scenario.steps and not reached and scenario.path is None:
         checks.append(Check("complete", False, f"the run stopped after {ran} of {scenario.steps} gait steps"))
+    checks.extend(pose_checks(scenario, steps, reached))
     falls = sum(1 for s in steps if not s.stable)
     if ex.max_falls is not None:
         checks.append(Check("max_falls", falls <= ex.max_falls, f"{falls} falls (allowed: {ex.max_falls})"))

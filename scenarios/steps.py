@@ -37,7 +37,10 @@ class GaitStep:
     of it the plant could try (a failed leg stays in the air); ``legs_down`` is the plant's count
     of legs in power stroke after the step (after a fall: of the configuration it stayed in);
     ``leglim``, ``x`` and ``falls`` are the plant's state after the step; ``reward`` is Eq. 13 for
-    the step (with the commanded configuration, as the learner credits it).
+    the step (with the commanded configuration, as the learner credits it).  ``turn`` is the
+    controller's turn input for the step (the [turn] profile's, or the path pursuit's),
+    ``turn_cmd`` the turn the plant walked, ``world_x``, ``world_y``, ``heading`` the plant's pose
+    after the step (DESIGN 2b); each None where the co-simulation does not show it.
     """
 
     step: int
@@ -56,6 +59,18 @@ class GaitStep:
     v_cmd: float | None = None  # the speed the plant walked at (the controller's v_cmd), if known
     decided_by: int | None = None  # who made the decision (the controller's decided_by code), if known
     applied: int | None = None  # the decision number the plant carried out (its applied output), if known
+    turn: float | None = None  # the controller's turn input during the step
+    turn_cmd: float | None = None  # the turn the plant walked (the controller's turn_cmd)
+    world_x: float | None = None  # pose after the step: units, world frame ...
+    world_y: float | None = None
+    heading: float | None = None  # ... radians, counter-clockwise from +X, not wrapped
+
+    @property
+    def pose(self) -> tuple[float, float, float] | None:
+        """(X, Y, heading) after the step, or None without pose outputs."""
+        if self.world_x is None or self.world_y is None or self.heading is None:
+            return None
+        return (self.world_x, self.world_y, self.heading)
 
     @property
     def t(self) -> float:
@@ -78,7 +93,7 @@ class GaitStep:
         for i in range(NUM_LEGS):
             m[f"leg_ok_{i + 1}"] = self.leg_ok[i]
         m["failed_legs"] = sum(1 for ok in self.leg_ok if not ok)
-        for key in ("v_cmd", "decided_by", "applied"):
+        for key in OPTIONAL_STEP_FIELDS:
             if getattr(self, key) is not None:
                 m[key] = getattr(self, key)
         return m
@@ -95,6 +110,7 @@ class GaitStep:
             v_cmd=float(m["v_cmd"]) if "v_cmd" in m else None,
             decided_by=int(m["decided_by"]) if "decided_by" in m else None,
             applied=int(m["applied"]) if "applied" in m else None,
+            **{k: float(m[k]) for k in ("turn", "turn_cmd", "world_x", "world_y", "heading") if k in m},
         )
 
 
@@ -102,12 +118,16 @@ def make_step(
     step: int, gait_period: float, v_d: float, p, leglim, x: float, dx: float, stable: bool,
     falls: int, rule_count: int, leg_ok, legs_down: int | None = None,
     v_cmd: float | None = None, decided_by: int | None = None, applied: int | None = None,
+    turn: float | None = None, turn_cmd: float | None = None, world_x: float | None = None,
+    world_y: float | None = None, heading: float | None = None,
 ) -> GaitStep:
     """Assemble a record from co-simulation outputs; refuses NaN/inf so no log ever holds one."""
     p = tuple(bool(v) for v in p)
     leg_ok = tuple(bool(v) for v in leg_ok)
     leglim = tuple(float(v) for v in leglim)
-    values = {"v_d": v_d, "x": x, "dx": dx, **{f"leglim_{i + 1}": v for i, v in enumerate(leglim)}}
+    pose = {"turn": turn, "turn_cmd": turn_cmd, "world_x": world_x, "world_y": world_y, "heading": heading}
+    pose = {k: float(v) for k, v in pose.items() if v is not None}
+    values = {"v_d": v_d, "x": x, "dx": dx, **{f"leglim_{i + 1}": v for i, v in enumerate(leglim)}, **pose}
     bad = [f"{k} = {v!r}" for k, v in values.items() if not math.isfinite(float(v))]
     if bad:
         raise ValueError(f"gait step {step}: non-finite output(s) from the co-simulation: {', '.join(bad)}")
@@ -117,7 +137,7 @@ def make_step(
     return GaitStep(step, time_ns(step, gait_period), float(v_d), p, leglim, float(x), float(dx), bool(stable),
                     int(falls), int(legs_down), int(rule_count), r, leg_ok,
                     None if v_cmd is None else float(v_cmd), None if decided_by is None else int(decided_by),
-                    None if applied is None else int(applied))
+                    None if applied is None else int(applied), **pose)
 
 
 @dataclass(frozen=True)
@@ -166,8 +186,14 @@ STEP_SCHEMA: dict = {
         "v_cmd": {"type": "number", "minimum": 0, "maximum": 1, "description": "speed the plant walked this step at (the controller's v_cmd: v_d, or a failed leg's capped speed)"},
         "decided_by": {"type": "integer", "minimum": 0, "maximum": 5, "description": "who made the decision: 0 stand, 1 network, 2 plan, 3 recover, 4 brace, 5 probe"},
         "applied": {"type": "integer", "minimum": -1, "description": "decision number the plant carried out (its applied output)"},
+        # turning and the pose (DESIGN 2b); left out where the co-simulation does not show them
+        "turn": {"type": "number", "minimum": -1, "maximum": 1, "description": "turn kappa asked of the controller this step ([turn] profile or path pursuit); > 0 turns left"},
+        "turn_cmd": {"type": "number", "minimum": -1, "maximum": 1, "description": "turn kappa the plant walked this step (the controller's turn_cmd)"},
+        "world_x": {"type": "number", "description": "body position X in the world after the step, plant units (start 0)"},
+        "world_y": {"type": "number", "description": "body position Y in the world after the step, plant units (start 0)"},
+        "heading": {"type": "number", "description": "heading after the step, radians counter-clockwise from +X, accumulated (not wrapped)"},
     },
     "additionalProperties": False,
 }
-OPTIONAL_STEP_FIELDS = ("v_cmd", "decided_by", "applied")
+OPTIONAL_STEP_FIELDS = ("v_cmd", "decided_by", "applied", "turn", "turn_cmd", "world_x", "world_y", "heading")
 STEP_SCHEMA["required"] = [k for k in STEP_SCHEMA["properties"] if k not in OPTIONAL_STEP_FIELDS]

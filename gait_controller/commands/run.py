@@ -21,6 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                             "the default where a C compiler is found")
     which.add_argument("--pythonfmu", dest="native", action="store_false", default=None,
                        help="use the pythonfmu FMUs in BUILD_DIR (the default where no C compiler is found)")
+    which.add_argument("--system", action="store_true",
+                       help="use BUILD_DIR/native/HexapodWalk.fmu: controller and plant coupled inside one native FMU")
     which.add_argument("--ssp", default=None, metavar="FILE",
                        help="use the FMUs and parameter set of an SSP package (HexapodWalk.ssp, written by hexgait build) instead of BUILD_DIR")
 
@@ -45,6 +47,12 @@ def format_result(result) -> str:
         f"scenario {s['scenario']!r}: {s['steps']} of {result.scenario.steps} gait steps in {result.seconds:.1f} s, "
         f"{s['falls']} falls, x {s['x']:.1f} units, mean dx {s['mean_dx']:.3f}, {s['rules']} rules",
     ]
+    sc = result.scenario
+    turns = sc.path is not None or any(v != 0.0 for _s, v in sc.turn_points)
+    if turns and "world_x" in s:
+        path = f", max path error {s['max_path_error']:.2f} units" if "max_path_error" in s else ""
+        lines.append(f"  pose ({s['world_x']:.1f}, {s['world_y']:.1f}) heading {s['heading']:.3f} rad, "
+                     f"{s['from_start']:.2f} units from the start{path}")
     interrupted = result.interrupted
     if result.error and not interrupted:
         lines.append(f"RUN FAILED: {result.error}")
@@ -70,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
 
     import sys
 
-    from scenarios.runner import RunError, SetupError, choose_build, run_with_fmus, run_with_ssp
+    from scenarios.runner import RunError, SetupError, choose_build, run_with_fmus, run_with_ssp, run_with_system
     from scenarios.scenario import ScenarioError, load_scenario, resolve_scenario_path
 
     from ..buildpath import build_dir_arg
@@ -86,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.ssp:
             result = run_with_ssp(scenario, out, args.ssp, progress=not args.no_progress)
+        elif args.system:
+            print("hexgait run: HexapodWalk.fmu (native, controller and plant in one FMU)", file=sys.stderr, flush=True)
+            result = run_with_system(scenario, out, Path(args.build_dir), progress=not args.no_progress)
         else:
             native, which = choose_build(args.native)
             print(f"hexgait run: {which}", file=sys.stderr, flush=True)
