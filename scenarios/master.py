@@ -331,6 +331,7 @@ class GaitStepRecord:
     v_cmd: float = 0.0  # the speed the plant walked this step at (the controller's v_cmd)
     decided_by: int = 0  # who made the decision the plant applied (controller decided_by)
     applied: int = -1  # the decision number the plant applied (its applied output)
+    pose: tuple[float, float, float] | None = None  # plant world_x, world_y, heading (None: no such outputs)
 
     @staticmethod
     def from_values(k: int, t_ns: int, v_d: float, values: Mapping[str, Any]) -> "GaitStepRecord":
@@ -350,6 +351,7 @@ class GaitStepRecord:
             values[v_cmd],
             values[decided_by],
             values[applied],
+            tuple([values[key] for key in _POSE_KEYS]) if _POSE_KEYS[0] in values else None,
         )
 
 
@@ -362,6 +364,7 @@ _RECORD_KEYS = (
     f"{CONTROLLER}.decided_by",
     f"{PLANT}.applied",
 )
+_POSE_KEYS = tuple(f"{PLANT}.{name}" for name in ("world_x", "world_y", "heading"))
 
 
 class Observer:

@@ -7,17 +7,21 @@ writes one MCAP file, JSON-encoded, every channel with a JSON Schema:
 topic              schema                     content
 =================  =========================  =================================================
 ``/hexapod/step``  ``hexgait.GaitStep``       one flat message per gait step (steps.STEP_SCHEMA)
-``/tf``            ``foxglove.FrameTransform``  world -> body (the body's walk along x)
-``/scene``         ``foxglove.SceneUpdate``   body, legs, feet (stance feet coloured), the
-                                              support polygon and the centre of gravity
+``/tf``            ``foxglove.FrameTransform``  world -> body: the plant's pose (world_x, world_y
+                                              and the heading as a rotation about z)
+``/scene``         ``foxglove.SceneUpdate``   in the ``body`` frame: body, legs, feet (stance feet
+                                              coloured), the support polygon and the centre of
+                                              gravity; in the ``world`` frame: the path walked so
+                                              far (a line strip) and the scenario's waypoints
 ``/log``           ``foxglove.Log``           run start/end, speed changes, leg faults, falls,
                                               warnings and errors
 =================  =========================  =================================================
 
 Log times are simulation time in integer nanoseconds (gait step n at ``n * gait_period``), never
 wall-clock time: the same scenario run twice gives byte-identical files.  The MCAP metadata
-record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed; the scenario file
-itself is an attachment.
+record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed (and the waypoints,
+as JSON in ``path_waypoints``, when the scenario has a path); the scenario file itself is an
+attachment.
 
 :meth:`McapLogger.close` finishes the file (summary, indexes) and is safe to call from a
 ``finally`` block after a failure or Ctrl-C: the file is then still complete and readable, and
@@ -112,6 +116,10 @@ FAILED_COLOR = _color(0.85, 0.1, 0.1)
 BODY_COLOR = _color(0.25, 0.35, 0.55, 0.9)
 POLYGON_COLOR = _color(0.1, 0.75, 0.3)
 FALL_COLOR = _color(0.9, 0.1, 0.1)
+PATH_COLOR = _color(1.0, 0.85, 0.2)
+WAYPOINT_COLOR = _color(0.2, 0.8, 1.0)
+WAYPOINT_LINE_COLOR = _color(0.2, 0.8, 1.0, 0.5)
+PATH_Z = 0.1  # the path and the waypoints just above the ground (units), under the support polygon's
 
 
 def convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -146,8 +154,21 @@ def foot_positions(leglim: tuple[float, ...], stance: tuple[bool, ...]) -> list[
 
 
 def scene_update(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], leg_ok: tuple[bool, ...],
-                 stable: bool = True) -> dict:
-    """The hexapod as one foxglove.SceneUpdate entity in the ``body`` frame."""
+                 stable: bool = True, path=None, waypoints=()) -> dict:
+    """The hexapod as one foxglove.SceneUpdate entity in the ``body`` frame (drawn at its pose by
+    /tf), then, in the ``world`` frame, the path walked (``path``: (X, Y) points in plant units, a
+    :class:`WalkedPath` too; None leaves the entity out) and the ``waypoints`` (none: no entity)."""
+    entities = [hexapod_entity(t_ns, leglim, stance, leg_ok, stable)]
+    if path is not None:
+        entities.append(path_entity(t_ns, path.points if isinstance(path, WalkedPath) else path))
+    if waypoints:
+        entities.append(waypoints_entity(t_ns, waypoints))
+    return {"deletions": [], "entities": entities}
+
+
+def hexapod_entity(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], leg_ok: tuple[bool, ...],
+                   stable: bool = True) -> dict:
+    """The robot in the ``body`` frame: body, legs, feet, support polygon, centre of gravity."""
     ts = stamp(t_ns)
     feet = foot_positions(leglim, stance)
     legs_points, legs_colors, spheres = [], [], []
@@ -181,7 +202,82 @@ def scene_update(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...],
                    "color": BODY_COLOR}],
         "spheres": spheres, "cylinders": [], "lines": lines, "triangles": [], "texts": [], "models": [],
     }
-    return {"deletions": [], "entities": [entity]}
+    return entity
+
+
+def _world_point(x: float, y: float) -> dict:
+    """A point of the path or the waypoints in the world frame, metres rounded to 0.1 mm (the
+    path is written whole in every /scene message: short numbers keep the log small)."""
+    s = SCENE_SCALE
+    return {"x": round(x * s, 4), "y": round(y * s, 4), "z": PATH_Z * s}
+
+
+def _world_entity(t_ns: int, ident: str, spheres: list, lines: list, texts: list) -> dict:
+    return {
+        "timestamp": stamp(t_ns), "frame_id": "world", "id": ident, "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": True, "metadata": [], "arrows": [], "cubes": [], "spheres": spheres, "cylinders": [],
+        "lines": lines, "triangles": [], "texts": texts, "models": [],
+    }
+
+
+def path_entity(t_ns: int, points) -> dict:
+    """The path walked so far, (X, Y) in plant units, as one line strip in the ``world`` frame."""
+    line = {"type": 0, "pose": _pose(), "thickness": 0.025, "scale_invariant": False,
+            "points": [_world_point(x, y) for x, y in points], "color": PATH_COLOR, "colors": [], "indices": []}
+    return _world_entity(t_ns, "path", [], [line], [])
+
+
+def waypoints_entity(t_ns: int, waypoints) -> dict:
+    """The scenario's waypoints in the ``world`` frame: a numbered sphere at each, joined by a
+    line strip in the order they are to be reached."""
+    pts = [_world_point(x, y) for x, y in waypoints]
+    spheres = [{"pose": {"position": p, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                "size": _vec(2.0, 2.0, 2.0), "color": WAYPOINT_COLOR} for p in pts]
+    texts = [{"pose": {"position": {**p, "z": p["z"] + 3.0 * SCENE_SCALE}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+              "billboard": True, "font_size": 14.0, "scale_invariant": True, "color": WAYPOINT_COLOR, "text": str(i)}
+             for i, p in enumerate(pts, 1)]
+    line = {"type": 0, "pose": _pose(), "thickness": 0.012, "scale_invariant": False, "points": pts,
+            "color": WAYPOINT_LINE_COLOR, "colors": [], "indices": []}
+    return _world_entity(t_ns, "waypoints", spheres, [line], texts)
+
+
+class WalkedPath:
+    """The path walked so far as the points of a line strip, in plant units, with their /scene
+    bytes kept as they grow (see :func:`scene_bytes`).
+
+    :meth:`add` takes the pose after each gait step.  A step that does not move (a fall) adds
+    nothing; a straight step (heading unchanged) that continues a straight stretch of the same
+    heading moves the stretch's end point instead of adding one: the drawn line is the same, and a
+    straight walk of a thousand steps stays a strip of two points.  Every turning step adds one.
+    """
+
+    def __init__(self, x: float = 0.0, y: float = 0.0, heading: float = 0.0):
+        self.points: list[tuple[float, float]] = [(float(x), float(y))]
+        self._heading = float(heading)
+        self._straight = False  # the segment ending at the last point was walked at one heading
+        self._bytes = bytearray(minified(_world_point(x, y)))
+        self._last_at = 0  # where the last point's bytes start
+
+    def add(self, x: float, y: float, heading: float) -> None:
+        x, y, heading = float(x), float(y), float(heading)
+        if (x, y) == self.points[-1]:
+            return
+        straight = heading == self._heading
+        point = minified(_world_point(x, y))
+        if straight and self._straight and len(self.points) >= 2:
+            self.points[-1] = (x, y)
+            del self._bytes[self._last_at:]
+        else:
+            self.points.append((x, y))
+            self._bytes += b","
+            self._last_at = len(self._bytes)
+        self._bytes += point
+        self._straight = straight
+        self._heading = heading
+
+    def points_bytes(self) -> bytes:
+        """``minified`` of the strip's points list, without its brackets."""
+        return bytes(self._bytes)
 
 
 _SCENE_HEAD = b'{"deletions":[],"entities":[{"timestamp":'
@@ -189,28 +285,94 @@ SCENE_MEMO = 4096  # distinct leg configurations whose /scene bytes are kept
 
 
 def scene_bytes(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], leg_ok: tuple[bool, ...],
-                stable: bool = True) -> bytes:
+                stable: bool = True, path=None, waypoints=()) -> bytes:
     """``minified(scene_update(...))``, byte for byte, without serialising the whole scene each
-    step: everything but the timestamp depends on the legs only, and a walking gait comes back
-    to the same few leg configurations, so that part is kept per configuration."""
+    step.  The robot: everything but the timestamp depends on the legs only, and a walking gait
+    comes back to the same few leg configurations, so that part is kept per configuration.  The
+    path: a :class:`WalkedPath` keeps its points' bytes as it grows (a plain list of points is
+    serialised here).  The waypoints: everything but the timestamp is kept."""
     leglim, stance, leg_ok = tuple(leglim), tuple(stance), tuple(leg_ok)
     # 0.0 == -0.0 as keys, but they print differently: where a leg is at 0, its sign is key too.
     signs = tuple(math.copysign(1.0, v) for v in leglim) if 0.0 in leglim else None
-    return _SCENE_HEAD + minified(stamp(t_ns)) + _scene_tail(leglim, stance, leg_ok, bool(stable), signs)
+    ts = minified(stamp(t_ns))
+    out = [_SCENE_HEAD, ts, _scene_tail(leglim, stance, leg_ok, bool(stable), signs)]
+    if path is not None:
+        mid, end = _path_frame()
+        pts = path.points_bytes() if isinstance(path, WalkedPath) else b",".join(minified(_world_point(x, y)) for x, y in path)
+        out += [b',{"timestamp":', ts, mid, pts, end]
+    if waypoints:
+        out += [b',{"timestamp":', ts, _waypoints_tail(tuple((float(x), float(y)) for x, y in waypoints))]
+    out.append(b"]}")
+    return b"".join(out)
+
+
+def _after_stamp(entity: dict) -> bytes:
+    """An entity's bytes after ``{"timestamp":{...}`` (the entity made at t = 0)."""
+    full = minified(entity)
+    head = b'{"timestamp":' + minified(stamp(0))
+    assert full.startswith(head), full[:80]
+    return full[len(head):]
 
 
 @lru_cache(maxsize=SCENE_MEMO)
 def _scene_tail(leglim, stance, leg_ok, stable, _signs) -> bytes:
-    full = minified(scene_update(0, leglim, stance, leg_ok, stable))
-    head = _SCENE_HEAD + minified(stamp(0)) + b","
-    assert full.startswith(head), full[:80]
-    return b"," + full[len(head):]
+    """The robot entity after its timestamp, without the closing of the entities list."""
+    return _after_stamp(hexapod_entity(0, leglim, stance, leg_ok, stable))
 
 
-def frame_transform(t_ns: int, x_units: float) -> dict:
+@lru_cache(maxsize=1)
+def _path_frame() -> tuple[bytes, bytes]:
+    """The path entity's bytes around its points: (after the timestamp up to ``"points":[``, from
+    the ``]`` that closes them to the end)."""
+    tail = _after_stamp(path_entity(0, []))
+    key = b'"points":['
+    at = tail.index(key) + len(key)
+    assert tail[at:at + 1] == b"]" and tail.count(key) == 1
+    return tail[:at], tail[at:]
+
+
+@lru_cache(maxsize=16)
+def _waypoints_tail(waypoints) -> bytes:
+    return _after_stamp(waypoints_entity(0, waypoints))
+
+
+def scenario_waypoints(scenario) -> tuple[tuple[float, float], ...]:
+    """The waypoints of a scenario's path, (X, Y) in plant units, or () when it has none.
+
+    Read from the scenario's ``path_waypoints`` (or ``path.waypoints``) if it has them; a scenario
+    without a path, or from before paths existed, has none."""
+    wp = getattr(scenario, "path_waypoints", None)
+    if wp is None:
+        wp = getattr(getattr(scenario, "path", None), "waypoints", None)
+    if not wp:
+        return ()
+    out = []
+    for point in wp:
+        try:
+            x, y = (float(v) for v in point)
+        except (TypeError, ValueError):
+            raise ValueError(f"a waypoint must be two numbers (X, Y), got {point!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"a waypoint must be finite, got {point!r}")
+        out.append((x, y))
+    return tuple(out)
+
+
+def heading_quaternion(heading: float) -> dict:
+    """The rotation by ``heading`` radians about z (counter-clockwise seen from above) as a
+    quaternion: w = cos(ψ/2), z = sin(ψ/2).  The heading is accumulated, not wrapped, so after a
+    full turn the quaternion is (0, 0, 0, -1), the same rotation; consecutive steps never jump
+    between the two signs, which keeps Foxglove's interpolation between /tf messages short."""
+    half = heading / 2.0
+    return {"x": 0.0, "y": 0.0, "z": math.sin(half), "w": math.cos(half)}
+
+
+def frame_transform(t_ns: int, x_units: float, y_units: float = 0.0, heading: float = 0.0) -> dict:
+    """world -> body at the pose (world_x, world_y, heading); at heading 0 the rotation is the
+    identity, (0, 0, 0, 1), exactly."""
     return {
         "timestamp": stamp(t_ns), "parent_frame_id": "world", "child_frame_id": "body",
-        "translation": _vec(x_units, 0.0, 0.0), "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        "translation": _vec(x_units, y_units, 0.0), "rotation": heading_quaternion(heading),
     }
 
 
@@ -244,6 +406,8 @@ class McapLogger:
         self._prev: GaitStep | None = None
         self._still = 0  # consecutive stable steps without furthering
         self._changing = 0  # consecutive steps whose v_d differs from the step before
+        self._path: WalkedPath | None = None  # made at the start (scene logs only)
+        self._waypoints: tuple[tuple[float, float], ...] = ()
         self._closed = False
         self._failed = False
         self.messages = 0
@@ -273,14 +437,20 @@ class McapLogger:
                 "steps": str(sc.steps), "gait_period": repr(sc.gait_period), "algorithm": sc.algorithm,
                 "step_size": repr(sc.step_size), "learning": str(sc.learning).lower(), "seed": str(sc.seed),
                 "transient": str(sc.expect.transient)}
+        self._waypoints = scenario_waypoints(sc)
+        if self._waypoints:
+            meta["path_waypoints"] = json.dumps([list(p) for p in self._waypoints], separators=(",", ":"))
         meta.update({k: str(v) for k, v in sorted(start.metadata.items())})
         self._writer.add_metadata("hexgait", meta)
         if sc.text:
             self._writer.add_attachment(create_time=0, log_time=0, name=Path(sc.source).name,
                                         media_type="application/toml", data=sc.text.encode("utf-8"))
         if self.scene:
+            # Every plant starts at the world's origin, heading along X (DESIGN 2b).
+            self._path = WalkedPath(start.x, 0.0, 0.0)
             self.write(TOPIC_TF, 0, frame_transform(0, start.x))
-            self.write(TOPIC_SCENE, 0, scene_update(0, start.leglim, (True,) * NUM_LEGS, (True,) * NUM_LEGS))
+            self.write(TOPIC_SCENE, 0, scene_bytes(0, start.leglim, (True,) * NUM_LEGS, (True,) * NUM_LEGS,
+                                                   path=self._path, waypoints=self._waypoints))
         self.log(0, "info", f"run {sc.name!r} started: {sc.steps} gait steps of {sc.gait_period:g} s, "
                             f"{sc.algorithm} h = {sc.step_size:g} s, learning {'on' if sc.learning else 'off'}, seed {sc.seed}")
 
@@ -308,8 +478,11 @@ class McapLogger:
                 self.log(t0, "info", f"leg {i + 1} restored at gait step {s.step} (leg_ok_{i + 1} = true)")
         self.write(TOPIC_STEP, s.t_ns, s.to_message())
         if self.scene:
-            self.write(TOPIC_TF, s.t_ns, frame_transform(s.t_ns, s.x))
-            self.write(TOPIC_SCENE, s.t_ns, scene_bytes(s.t_ns, s.leglim, s.stance, s.leg_ok, s.stable))
+            pose = s.pose
+            self._path.add(*pose)
+            self.write(TOPIC_TF, s.t_ns, frame_transform(s.t_ns, *pose))
+            self.write(TOPIC_SCENE, s.t_ns, scene_bytes(s.t_ns, s.leglim, s.stance, s.leg_ok, s.stable,
+                                                        path=self._path, waypoints=self._waypoints))
         # A robot that stands still although asked to walk is worth one warning per episode.
         # And one line when it walks again.  Falls count as standing still (a fall does not move
         # the body either): a braced robot probing for a repaired leg falls every 10 steps (policy

@@ -103,6 +103,7 @@ class StepOutputs:
     v_cmd: float | None = None  # the speed the plant walked at (controller v_cmd)
     decided_by: int | None = None  # who decided (controller decided_by)
     applied: int | None = None  # the decision number the plant carried out (plant applied)
+    pose: tuple[float, float, float] | None = None  # plant world_x, world_y, heading, if it has them
 
 
 class CoSimulation(Protocol):
@@ -201,7 +202,7 @@ class InProcessCoSimulation:
         # the configuration the robot stayed in).
         self._decisions += 1
         return StepOutputs(tuple(p), plant.leglim, plant.x, res.dx, res.stable, plant.falls, rules, sum(plant.stance),
-                           v_cmd, DECIDED_BY[source], self._decisions)
+                           v_cmd, DECIDED_BY[source], self._decisions, getattr(plant, "pose", None))
 
 
 # -- the FMUs through the fmpy master ----------------------------------------------------------------
@@ -282,7 +283,7 @@ class FmuCoSimulation:
 
             def gait_step_complete(self, sim, rec):
                 on_step(StepOutputs(tuple(rec.p), tuple(rec.leglim), rec.x, rec.dx, rec.stable, rec.falls,
-                                    rec.rule_count, rec.legs_down, rec.v_cmd, rec.decided_by, rec.applied))
+                                    rec.rule_count, rec.legs_down, rec.v_cmd, rec.decided_by, rec.applied, rec.pose))
 
             def log_message(self, sim, line):
                 if adapter.on_fmu_log is not None and line.status >= 1:  # warning and worse
@@ -603,7 +604,7 @@ def run_scenario(
             t_ns = time_ns(n - 1, scenario.gait_period)
             v_d, leg_ok = profile[n - 1]
             step = make_step(n, scenario.gait_period, v_d, o_.p, o_.leglim, o_.x, o_.dx, o_.stable, o_.falls,
-                             o_.rule_count, leg_ok, o_.legs_down, o_.v_cmd, o_.decided_by, o_.applied)
+                             o_.rule_count, leg_ok, o_.legs_down, o_.v_cmd, o_.decided_by, o_.applied, o_.pose)
             t_ns = step.t_ns
             result.steps.append(step)
             for o in obs:

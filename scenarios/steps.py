@@ -56,10 +56,23 @@ class GaitStep:
     v_cmd: float | None = None  # the speed the plant walked at (the controller's v_cmd), if known
     decided_by: int | None = None  # who made the decision (the controller's decided_by code), if known
     applied: int | None = None  # the decision number the plant carried out (its applied output), if known
+    # The plant's pose in the world after the step (DESIGN 2b: world_x, world_y in plant units,
+    # heading in radians, accumulated), if the co-simulation shows it; see :attr:`pose`.
+    world_x: float | None = None
+    world_y: float | None = None
+    heading: float | None = None
 
     @property
     def t(self) -> float:
         return self.t_ns / NS_PER_S
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """``(world_x, world_y, heading)``; a step logged before the plant had a pose walked
+        straight along the start heading, so its pose is ``(x, 0, 0)``."""
+        if self.world_x is None:
+            return (self.x, 0.0, 0.0)
+        return (self.world_x, self.world_y or 0.0, self.heading or 0.0)
 
     @property
     def stance(self) -> tuple[bool, ...]:
@@ -78,7 +91,7 @@ class GaitStep:
         for i in range(NUM_LEGS):
             m[f"leg_ok_{i + 1}"] = self.leg_ok[i]
         m["failed_legs"] = sum(1 for ok in self.leg_ok if not ok)
-        for key in ("v_cmd", "decided_by", "applied"):
+        for key in OPTIONAL_STEP_FIELDS:
             if getattr(self, key) is not None:
                 m[key] = getattr(self, key)
         return m
@@ -95,6 +108,7 @@ class GaitStep:
             v_cmd=float(m["v_cmd"]) if "v_cmd" in m else None,
             decided_by=int(m["decided_by"]) if "decided_by" in m else None,
             applied=int(m["applied"]) if "applied" in m else None,
+            **{k: float(m[k]) for k in POSE_FIELDS if k in m},
         )
 
 
@@ -102,12 +116,16 @@ def make_step(
     step: int, gait_period: float, v_d: float, p, leglim, x: float, dx: float, stable: bool,
     falls: int, rule_count: int, leg_ok, legs_down: int | None = None,
     v_cmd: float | None = None, decided_by: int | None = None, applied: int | None = None,
+    pose: tuple[float, float, float] | None = None,
 ) -> GaitStep:
     """Assemble a record from co-simulation outputs; refuses NaN/inf so no log ever holds one."""
     p = tuple(bool(v) for v in p)
     leg_ok = tuple(bool(v) for v in leg_ok)
     leglim = tuple(float(v) for v in leglim)
     values = {"v_d": v_d, "x": x, "dx": dx, **{f"leglim_{i + 1}": v for i, v in enumerate(leglim)}}
+    if pose is not None:
+        pose = tuple(float(v) for v in pose)
+        values.update(zip(POSE_FIELDS, pose))
     bad = [f"{k} = {v!r}" for k, v in values.items() if not math.isfinite(float(v))]
     if bad:
         raise ValueError(f"gait step {step}: non-finite output(s) from the co-simulation: {', '.join(bad)}")
@@ -117,7 +135,7 @@ def make_step(
     return GaitStep(step, time_ns(step, gait_period), float(v_d), p, leglim, float(x), float(dx), bool(stable),
                     int(falls), int(legs_down), int(rule_count), r, leg_ok,
                     None if v_cmd is None else float(v_cmd), None if decided_by is None else int(decided_by),
-                    None if applied is None else int(applied))
+                    None if applied is None else int(applied), *(pose if pose is not None else ()))
 
 
 @dataclass(frozen=True)
@@ -166,8 +184,13 @@ STEP_SCHEMA: dict = {
         "v_cmd": {"type": "number", "minimum": 0, "maximum": 1, "description": "speed the plant walked this step at (the controller's v_cmd: v_d, or a failed leg's capped speed)"},
         "decided_by": {"type": "integer", "minimum": 0, "maximum": 5, "description": "who made the decision: 0 stand, 1 network, 2 plan, 3 recover, 4 brace, 5 probe"},
         "applied": {"type": "integer", "minimum": -1, "description": "decision number the plant carried out (its applied output)"},
+        # the pose in the world (DESIGN 2b); left out where the plant does not show it
+        "world_x": {"type": "number", "description": "position in the world along the start heading, plant units (equals x while walking straight)"},
+        "world_y": {"type": "number", "description": "position in the world to the left of the start heading, plant units"},
+        "heading": {"type": "number", "description": "heading, radians counter-clockwise from the start heading, accumulated (not wrapped)"},
     },
     "additionalProperties": False,
 }
-OPTIONAL_STEP_FIELDS = ("v_cmd", "decided_by", "applied")
+POSE_FIELDS = ("world_x", "world_y", "heading")
+OPTIONAL_STEP_FIELDS = ("v_cmd", "decided_by", "applied") + POSE_FIELDS
 STEP_SCHEMA["required"] = [k for k in STEP_SCHEMA["properties"] if k not in OPTIONAL_STEP_FIELDS]
