@@ -19,8 +19,8 @@ topic              schema                     content
 
 Log times are simulation time in integer nanoseconds (gait step n at ``n * gait_period``), never
 wall-clock time: the same scenario run twice gives byte-identical files.  The MCAP metadata
-record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed (and the waypoints,
-as JSON in ``path_waypoints``, when the scenario has a path); the scenario file itself is an
+record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed (and, when the scenario has
+a path, its waypoints as JSON in ``path_waypoints`` and ``path_closed``); the scenario file itself is an
 attachment.
 
 :meth:`McapLogger.close` finishes the file (summary, indexes) and is safe to call from a
@@ -154,15 +154,16 @@ def foot_positions(leglim: tuple[float, ...], stance: tuple[bool, ...]) -> list[
 
 
 def scene_update(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], leg_ok: tuple[bool, ...],
-                 stable: bool = True, path=None, waypoints=()) -> dict:
+                 stable: bool = True, path=None, waypoints=(), closed: bool = False) -> dict:
     """The hexapod as one foxglove.SceneUpdate entity in the ``body`` frame (drawn at its pose by
     /tf), then, in the ``world`` frame, the path walked (``path``: (X, Y) points in plant units, a
-    :class:`WalkedPath` too; None leaves the entity out) and the ``waypoints`` (none: no entity)."""
+    :class:`WalkedPath` too; None leaves the entity out) and the ``waypoints`` (none: no entity;
+    ``closed``: their route loops back to the first)."""
     entities = [hexapod_entity(t_ns, leglim, stance, leg_ok, stable)]
     if path is not None:
         entities.append(path_entity(t_ns, path.points if isinstance(path, WalkedPath) else path))
     if waypoints:
-        entities.append(waypoints_entity(t_ns, waypoints))
+        entities.append(waypoints_entity(t_ns, waypoints, closed))
     return {"deletions": [], "entities": entities}
 
 
@@ -209,7 +210,7 @@ def _world_point(x: float, y: float) -> dict:
     """A point of the path or the waypoints in the world frame, metres rounded to 0.1 mm (the
     path is written whole in every /scene message: short numbers keep the log small)."""
     s = SCENE_SCALE
-    return {"x": round(x * s, 4), "y": round(y * s, 4), "z": PATH_Z * s}
+    return {"x": round(x * s, 4), "y": round(y * s, 4), "z": round(PATH_Z * s, 4)}
 
 
 def _world_entity(t_ns: int, ident: str, spheres: list, lines: list, texts: list) -> dict:
@@ -227,16 +228,16 @@ def path_entity(t_ns: int, points) -> dict:
     return _world_entity(t_ns, "path", [], [line], [])
 
 
-def waypoints_entity(t_ns: int, waypoints) -> dict:
-    """The scenario's waypoints in the ``world`` frame: a numbered sphere at each, joined by a
-    line strip in the order they are to be reached."""
+def waypoints_entity(t_ns: int, waypoints, closed: bool = False) -> dict:
+    """The scenario's waypoints in the ``world`` frame: a numbered sphere at each, joined in the
+    order they are to be reached (a line strip; a line loop when the path is ``closed``)."""
     pts = [_world_point(x, y) for x, y in waypoints]
     spheres = [{"pose": {"position": p, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
                 "size": _vec(2.0, 2.0, 2.0), "color": WAYPOINT_COLOR} for p in pts]
     texts = [{"pose": {"position": {**p, "z": p["z"] + 3.0 * SCENE_SCALE}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
               "billboard": True, "font_size": 14.0, "scale_invariant": True, "color": WAYPOINT_COLOR, "text": str(i)}
              for i, p in enumerate(pts, 1)]
-    line = {"type": 0, "pose": _pose(), "thickness": 0.012, "scale_invariant": False, "points": pts,
+    line = {"type": 1 if closed else 0, "pose": _pose(), "thickness": 0.012, "scale_invariant": False, "points": pts,
             "color": WAYPOINT_LINE_COLOR, "colors": [], "indices": []}
     return _world_entity(t_ns, "waypoints", spheres, [line], texts)
 
@@ -285,7 +286,7 @@ SCENE_MEMO = 4096  # distinct leg configurations whose /scene bytes are kept
 
 
 def scene_bytes(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], leg_ok: tuple[bool, ...],
-                stable: bool = True, path=None, waypoints=()) -> bytes:
+                stable: bool = True, path=None, waypoints=(), closed: bool = False) -> bytes:
     """``minified(scene_update(...))``, byte for byte, without serialising the whole scene each
     step.  The robot: everything but the timestamp depends on the legs only, and a walking gait
     comes back to the same few leg configurations, so that part is kept per configuration.  The
@@ -301,7 +302,7 @@ def scene_bytes(t_ns: int, leglim: tuple[float, ...], stance: tuple[bool, ...], 
         pts = path.points_bytes() if isinstance(path, WalkedPath) else b",".join(minified(_world_point(x, y)) for x, y in path)
         out += [b',{"timestamp":', ts, mid, pts, end]
     if waypoints:
-        out += [b',{"timestamp":', ts, _waypoints_tail(tuple((float(x), float(y)) for x, y in waypoints))]
+        out += [b',{"timestamp":', ts, _waypoints_tail(tuple((float(x), float(y)) for x, y in waypoints), bool(closed))]
     out.append(b"]}")
     return b"".join(out)
 
@@ -332,8 +333,16 @@ def _path_frame() -> tuple[bytes, bytes]:
 
 
 @lru_cache(maxsize=16)
-def _waypoints_tail(waypoints) -> bytes:
-    return _after_stamp(waypoints_entity(0, waypoints))
+def _waypoints_tail(waypoints, closed) -> bytes:
+    return _after_stamp(waypoints_entity(0, waypoints, closed))
+
+
+def scenario_path_closed(scenario) -> bool:
+    """Whether a scenario's path loops back to its first waypoint (``path_closed``/``path.closed``)."""
+    closed = getattr(scenario, "path_closed", None)
+    if closed is None:
+        closed = getattr(getattr(scenario, "path", None), "closed", False)
+    return bool(closed)
 
 
 def scenario_waypoints(scenario) -> tuple[tuple[float, float], ...]:
@@ -408,6 +417,7 @@ class McapLogger:
         self._changing = 0  # consecutive steps whose v_d differs from the step before
         self._path: WalkedPath | None = None  # made at the start (scene logs only)
         self._waypoints: tuple[tuple[float, float], ...] = ()
+        self._closed_path = False
         self._closed = False
         self._failed = False
         self.messages = 0
@@ -439,7 +449,9 @@ class McapLogger:
                 "transient": str(sc.expect.transient)}
         self._waypoints = scenario_waypoints(sc)
         if self._waypoints:
+            self._closed_path = scenario_path_closed(sc)
             meta["path_waypoints"] = json.dumps([list(p) for p in self._waypoints], separators=(",", ":"))
+            meta["path_closed"] = str(self._closed_path).lower()
         meta.update({k: str(v) for k, v in sorted(start.metadata.items())})
         self._writer.add_metadata("hexgait", meta)
         if sc.text:
@@ -450,7 +462,8 @@ class McapLogger:
             self._path = WalkedPath(start.x, 0.0, 0.0)
             self.write(TOPIC_TF, 0, frame_transform(0, start.x))
             self.write(TOPIC_SCENE, 0, scene_bytes(0, start.leglim, (True,) * NUM_LEGS, (True,) * NUM_LEGS,
-                                                   path=self._path, waypoints=self._waypoints))
+                                                   path=self._path, waypoints=self._waypoints,
+                                                   closed=self._closed_path))
         self.log(0, "info", f"run {sc.name!r} started: {sc.steps} gait steps of {sc.gait_period:g} s, "
                             f"{sc.algorithm} h = {sc.step_size:g} s, learning {'on' if sc.learning else 'off'}, seed {sc.seed}")
 
@@ -482,7 +495,8 @@ class McapLogger:
             self._path.add(*pose)
             self.write(TOPIC_TF, s.t_ns, frame_transform(s.t_ns, *pose))
             self.write(TOPIC_SCENE, s.t_ns, scene_bytes(s.t_ns, s.leglim, s.stance, s.leg_ok, s.stable,
-                                                        path=self._path, waypoints=self._waypoints))
+                                                        path=self._path, waypoints=self._waypoints,
+                                                   closed=self._closed_path))
         # A robot that stands still although asked to walk is worth one warning per episode.
         # And one line when it walks again.  Falls count as standing still (a fall does not move
         # the body either): a braced robot probing for a repaired leg falls every 10 steps (policy

@@ -7,10 +7,18 @@ power stroke against the bound 6k/(k+1) (DESIGN 3), the falls and the gait's nam
 (:func:`gait_controller.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
 The first ``transient`` steps of every segment are left out of the figures (the settling after a
 change; the run's own setting, stored in the log's metadata, default 5).
+
+The walk in the world comes from the pose in ``/hexapod/step`` (world_x, world_y, heading; a log
+from before the plant had a pose walked straight, along X): the final pose, the path length (the
+sum of the straight pieces between the poses after each gait step, from the start at the origin)
+and, when the log's metadata names waypoints, the largest distance of a pose after a gait step
+from the route through them (:func:`path_error`).  The PNG draws the X-Y path beside the gait diagram.
 """
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 
 from .scenario import DEFAULT_TRANSIENT, find_segments
@@ -34,6 +42,46 @@ def load_steps(path: str | Path) -> dict:
     if "hexgait" not in log["metadata"] and not log["steps"]:
         raise ReviewError(f"{path}: no hexgait metadata and no /hexapod/step messages: not a hexgait run log")
     return log
+
+
+def log_waypoints(meta: dict) -> list[tuple[float, float]]:
+    """The waypoints a log's ``hexgait`` metadata names (``path_waypoints``, JSON), or []."""
+    text = meta.get("path_waypoints")
+    if not text:
+        return []
+    try:
+        return [(float(x), float(y)) for x, y in json.loads(text)]
+    except (ValueError, TypeError) as e:
+        raise ReviewError(f"path_waypoints in the log's metadata is not a list of (X, Y): {text[:80]!r} ({e})") from None
+
+
+def walked_points(steps: list[GaitStep]) -> list[tuple[float, float]]:
+    """(X, Y) at the start (the origin) and after every gait step."""
+    return [(0.0, 0.0)] + [s.pose[:2] for s in steps]
+
+
+def path_length(points: list[tuple[float, float]]) -> float:
+    return math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
+
+
+def _distance_to_segment(p, a, b) -> float:
+    ax, ay = b[0] - a[0], b[1] - a[1]
+    px, py = p[0] - a[0], p[1] - a[1]
+    length2 = ax * ax + ay * ay
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, (px * ax + py * ay) / length2))
+    return math.hypot(px - t * ax, py - t * ay)
+
+
+def path_error(points: list[tuple[float, float]], waypoints: list[tuple[float, float]], closed: bool = False) -> float:
+    """The largest distance of a walked point from the route: the polyline through the waypoints
+    in their order (back to the first when ``closed``), as the scenario's ``max_path_error``
+    expectation measures it.  0 without waypoints or points."""
+    if not waypoints or not points:
+        return 0.0
+    route = list(waypoints) + ([waypoints[0]] if closed else [])
+    if len(route) == 1:
+        route = route * 2
+    return max(min(_distance_to_segment(p, a, b) for a, b in zip(route, route[1:])) for p in points)
 
 
 def review(path: str | Path, transient: int | None = None) -> dict:
@@ -61,6 +109,16 @@ def review(path: str | Path, transient: int | None = None) -> dict:
         "errors": errors,
         "segments": [],
     }
+    points = walked_points(steps)
+    final = steps[-1].pose if steps else (0.0, 0.0, 0.0)
+    report["pose"] = {"world_x": final[0], "world_y": final[1], "heading": final[2]}
+    report["path_length"] = path_length(points)
+    waypoints = log_waypoints(meta)
+    if waypoints:
+        report["waypoints"] = [list(p) for p in waypoints]
+        report["path_closed"] = meta.get("path_closed") == "true"
+        # The poses after the gait steps, as the expectation judges them (not the start point).
+        report["max_path_error"] = path_error(points[1:], waypoints, report["path_closed"])
     if not steps:
         return report
     segs = find_segments([s.v_d for s in steps], [s.leg_ok for s in steps], first_step=steps[0].step)
@@ -93,6 +151,15 @@ def format_review(report: dict) -> str:
     lines = [
         head,
         f"falls {report['falls']}, x {report['x']:.1f} units, mean dx {report['mean_dx']:.3f}, {report['rules']} rules at the end",
+    ]
+    pose = report.get("pose")
+    if pose is not None:
+        walk = (f"pose at the end: world_x {pose['world_x']:.1f}, world_y {pose['world_y']:.1f} units, heading "
+                f"{math.degrees(pose['heading']):.1f} deg ({pose['heading']:.3f} rad, accumulated); path length {report['path_length']:.1f} units")
+        if "max_path_error" in report:
+            walk += f"; max path error {report['max_path_error']:.2f} units from the route through {len(report['waypoints'])} waypoints"
+        lines.append(walk)
+    lines += [
         f"{'segment':<34} {'v_d':>11} {'mean dx':>8} {'legs down':>9} {'bound':>6} {'falls':>5}  gait",
     ]
     for s in report["segments"]:
@@ -114,14 +181,23 @@ WINDOW_STEPS = 28  # about what paper Figs 6-8 show
 
 
 def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) -> Path:
-    """The run's gait diagram like paper Figs 6-8: legs 1-6 against gait step, filled circle =
-    power stroke (bearing load), with its legend.
+    """The run's picture (:func:`review_figure`) saved as a PNG."""
+    from gait_controller.figures import save_png
+
+    return save_png(review_figure(path_log, report), png)
+
+
+def review_figure(path_log: str | Path, report: dict | None = None):
+    """The run's gait diagram like paper Figs 6-8 (legs 1-6 against gait step, filled circle =
+    power stroke, bearing load) and beside it the X-Y path walked, each with its legend.
 
     Runs up to 160 steps are drawn whole, wrapped into rows of 40 steps, with a red mark at the
     start of every segment and a red x at every fall; longer runs as one panel per segment (its
     last 28 steps, titled with the segment and its gait), as thousands of steps would be unreadable.
+    The path panel (the figure's last axes) shows the whole walk on equal axes: start, end and its
+    heading, falls, and the scenario's waypoints when the log names them.
     """
-    from gait_controller.figures import gait_diagram_png
+    from gait_controller.figures import gait_diagram_figure
 
     log = load_steps(path_log)
     steps: list[GaitStep] = log["steps"]
@@ -129,13 +205,26 @@ def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) 
         raise ReviewError(f"{path_log}: the log has no gait steps to draw")
     report = report or review(path_log)
     title = f"{report['scenario']}: {report['steps']} gait steps, {report['falls']} fall{'' if report['falls'] == 1 else 's'}"
+    xy = xy_path(steps, report)
     if len(steps) <= WHOLE_RUN_MAX_STEPS:
         marks = [(s["first"], _short_label(s)) for s in report["segments"]]
-        return gait_diagram_png([s.stance for s in steps], png, title, first_step=steps[0].step, segments=marks,
-                                falls=[s.step for s in steps if not s.stable])
-    from gait_controller.figures import save_png
+        return gait_diagram_figure([s.stance for s in steps], title, first_step=steps[0].step, segments=marks,
+                                   falls=[s.step for s in steps if not s.stable], xy_path=xy)
+    return segment_panels_figure(steps, report, title, xy)
 
-    return save_png(segment_panels_figure(steps, report, title), png)
+
+def xy_path(steps: list[GaitStep], report: dict):
+    """The path panel's data (:class:`gait_controller.figures.XYPath`) from the steps and the review."""
+    from gait_controller.figures import XYPath
+
+    points = walked_points(steps)
+    pose = report["pose"]
+    title = f"X-Y path: end ({pose['world_x']:.1f}, {pose['world_y']:.1f}), heading {math.degrees(pose['heading']):.0f} deg (accumulated)"
+    if "max_path_error" in report:
+        title += f"\nmax path error {report['max_path_error']:.2f} units"
+    return XYPath([p[0] for p in points], [p[1] for p in points], pose["heading"],
+                  [tuple(p) for p in report.get("waypoints", [])], [s.pose[:2] for s in steps if not s.stable], title,
+                  report.get("path_closed", False))
 
 
 def _short_label(seg: dict) -> str:
@@ -145,21 +234,17 @@ def _short_label(seg: dict) -> str:
     return label
 
 
-def segment_panels_figure(steps: list[GaitStep], report: dict, title: str):
-    """One panel per segment: its last WINDOW_STEPS gait steps."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from gait_controller.figures import add_legend, draw_strokes
+def segment_panels_figure(steps: list[GaitStep], report: dict, title: str, xy=None):
+    """One panel per segment: its last WINDOW_STEPS gait steps; with ``xy`` (:func:`xy_path`) the
+    X-Y path panel beside them."""
+    from gait_controller.figures import add_legend, draw_strokes, figure_with_path
 
     by_step = {s.step: s for s in steps}
     segs = report["segments"]
-    height = 1.75 * len(segs) + 1.0
-    fig, axes = plt.subplots(len(segs), 1, figsize=(9.0, height), dpi=110, squeeze=False)
+    fig, axes, _path_ax = figure_with_path(len(segs), 9.0, 1.75 * len(segs) + 1.0, xy)
+    height = fig.get_size_inches()[1]
     any_fall = False
-    for ax, seg in zip(axes[:, 0], segs):
+    for ax, seg in zip(axes, segs):
         last = seg["last"]
         first = max(seg["first"], last - WINDOW_STEPS + 1)
         window = [by_step[n] for n in range(first, last + 1)]
@@ -170,7 +255,7 @@ def segment_panels_figure(steps: list[GaitStep], report: dict, title: str):
         ax.set_xlim(first - 0.8, last + 0.8)
         ax.set_title(f"{seg['label']}: {seg['gait']}, {seg['legs_down']:.2f} legs down, mean dx {seg['mean_dx']:.3f}"
                      + (f", {len(fell)} falls shown" if fell else ""), fontsize=8, loc="left")
-    axes[-1, 0].set_xlabel("gait step", fontsize=8)
+    axes[-1].set_xlabel("gait step", fontsize=8)
     fig.suptitle(title + " (last steps of each segment)", fontsize=9, y=1 - 0.1 / height, va="top")
     add_legend(fig, falls=any_fall)
     fig.tight_layout(rect=(0, 0.35 / height, 1, 1))  # room for the legend

@@ -1,8 +1,8 @@
-"""hexgait review: a run's summary and gait diagram, from its MCAP log alone."""
+"""hexgait review: a run's summary, gait diagram and X-Y path, from its MCAP log alone."""
 
 from __future__ import annotations
 
-HELP = "summarise a run from its MCAP log: falls, dx against v_d, legs down and gait per segment"
+HELP = "summarise a run from its MCAP log: falls, dx against v_d, legs down and gait per segment, the pose and path walked"
 
 import argparse
 import json
@@ -11,7 +11,8 @@ import json
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", help="MCAP log written by hexgait run")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    p.add_argument("--png", default=None, help="draw the gait diagram (like paper Figs 6-8) to this PNG file")
+    p.add_argument("--png", default=None,
+                   help="draw the gait diagram (like paper Figs 6-8) and beside it the X-Y path walked to this PNG file")
     p.add_argument("--transient", type=int, default=None,
                    help="steps skipped at the start of each segment (default: the run's own setting, else 5)")
 
@@ -34,5 +35,5 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_review(report))
         if args.png:
-            print(f"gait diagram: {report['png']}")
+            print(f"gait diagram and X-Y path: {report['png']}")
     return 0
