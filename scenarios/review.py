@@ -142,6 +142,12 @@ def review(path: str | Path, transient: int | None = None) -> dict:
     return report
 
 
+def wrapped(heading: float) -> float:
+    """The heading in (-pi, pi] (the log's heading is accumulated: 2 pi after a full left turn)."""
+    w = math.remainder(heading, 2.0 * math.pi)
+    return math.pi if w == -math.pi else w
+
+
 def format_review(report: dict) -> str:
     """The review as a few lines of text for the terminal."""
     planned = report["planned_steps"]
@@ -154,8 +160,10 @@ def format_review(report: dict) -> str:
     ]
     pose = report.get("pose")
     if pose is not None:
+        heading = pose["heading"]
+        turned = f" accumulated, {math.degrees(wrapped(heading)):.1f} deg wrapped" if abs(heading) > math.pi else ""
         walk = (f"pose at the end: world_x {pose['world_x']:.1f}, world_y {pose['world_y']:.1f} units, heading "
-                f"{math.degrees(pose['heading']):.1f} deg ({pose['heading']:.3f} rad, accumulated); path length {report['path_length']:.1f} units")
+                f"{math.degrees(heading):.1f} deg ({heading:.3f} rad{turned}); path length {report['path_length']:.1f} units")
         if "max_path_error" in report:
             walk += f"; max path error {report['max_path_error']:.2f} units from the route through {len(report['waypoints'])} waypoints"
         lines.append(walk)
@@ -219,7 +227,9 @@ def xy_path(steps: list[GaitStep], report: dict):
 
     points = walked_points(steps)
     pose = report["pose"]
-    title = f"X-Y path: end ({pose['world_x']:.1f}, {pose['world_y']:.1f}), heading {math.degrees(pose['heading']):.0f} deg (accumulated)"
+    title = f"X-Y path: end ({pose['world_x']:.1f}, {pose['world_y']:.1f}), heading {math.degrees(pose['heading']):.0f} deg"
+    if abs(pose["heading"]) > math.pi:
+        title += f" ({math.degrees(wrapped(pose['heading'])):.0f} wrapped)"
     if "max_path_error" in report:
         title += f"\nmax path error {report['max_path_error']:.2f} units"
     return XYPath([p[0] for p in points], [p[1] for p in points], pose["heading"],

@@ -94,6 +94,24 @@ def test_every_message_validates_against_its_schema_and_has_no_nan(logged):
     assert {"foxglove.SceneUpdate", "foxglove.FrameTransform", "foxglove.Log"} <= {s["title"] for s in want.values()}
 
 
+def test_a_straight_run_logs_its_pose_as_x_and_its_tf_unrotated(logged):
+    """DESIGN 2b: walking straight, world_x = x, world_y = heading = 0; /tf has no rotation and the
+    path strip is one stretch from the origin to the body."""
+    path, result = logged
+    assert [s.pose for s in result.steps] == [(s.x, 0.0, 0.0) for s in result.steps]
+    assert all(s.world_x is not None for s in read_log(path)["steps"])
+    last = None
+    for _s, channel, message in messages(path):
+        m = json.loads(message.data)
+        if channel.topic == "/tf":
+            assert m["rotation"] == {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0} and m["translation"]["y"] == 0.0
+        elif channel.topic == "/scene":
+            last = m
+    assert [e["id"] for e in last["entities"]] == ["hexapod", "path"]
+    strip = last["entities"][1]["lines"][0]["points"]
+    assert [(p["x"], p["y"]) for p in strip] == [(0.0, 0.0), (round(result.steps[-1].x * 0.05, 4), 0.0)]
+
+
 def test_log_times_are_simulation_time_and_never_decrease(logged):
     path, _ = logged
     last = -1

@@ -9,7 +9,7 @@ from gait_controller.cli import main
 from gait_controller.learner import PAPER
 from gait_controller.metrics import legs_down_bound, name_gait
 from gait_controller.training import train
-from scenarios.review import ReviewError, format_review, gait_png, review
+from scenarios.review import ReviewError, format_review, gait_png, review, segment_panels_figure
 from scenarios.runner import InProcessCoSimulation, run_scenario
 from scenarios.scenario import loads_scenario
 
@@ -93,10 +93,13 @@ def test_short_run_is_drawn_whole_wrapped_into_rows_with_a_legend(run_log, tmp_p
     from gait_controller.figures import ROW_STEPS, gait_diagram_figure
     from scenarios.review import load_steps
 
+    from gait_controller.figures import DPI, PATH_INCHES
+
     path, result = run_log
     out = gait_png(path, tmp_path / "g.png")
     width, height = png_size(out)
-    assert width <= 1200 and height < 1000, (width, height)
+    # The gait rows stay within 1200 px; the X-Y path panel (issue 13) sits beside them.
+    assert width <= 1200 + PATH_INCHES * DPI and height < 1000, (width, height)
     steps = load_steps(path)["steps"]
     fig = gait_diagram_figure([s.stance for s in steps], segments=[(41, "v_d 0.4")], falls=[50])
     try:
@@ -127,7 +130,7 @@ def test_long_run_panels_carry_the_legend_too(tmp_path):
     run_scenario(loads_scenario('name = "long"\nsteps = 400\n[speed]\nconstant = 0.8\n', "long.toml"),
                  InProcessCoSimulation(bank), out=log)
     width, _height = png_size(gait_png(log, tmp_path / "long.png"))
-    assert width <= 1200
+    assert width <= 1200 + 440  # the segment panels, and the X-Y path panel beside them
     fig = segment_panels_figure(load_steps(log)["steps"], review(log), "long")
     try:
         assert legend_labels(fig)[:2] == ["power stroke (leg bears load)", "return stroke (leg in the air)"]
@@ -166,3 +169,112 @@ def test_not_a_log_is_a_clean_error(tmp_path, capsys):
         review(bad)
     assert main(["review", str(tmp_path / "missing.mcap")]) == 2
     assert "file not found" in capsys.readouterr().err
+
+
+# -- turning (issue 13 point 6): the pose, the path and its panel --------------------------------------
+
+@pytest.fixture(scope="module")
+def turning_log(tmp_path_factory):
+    from conftest_turning import run_turning_log
+
+    path = tmp_path_factory.mktemp("review-turning") / "turning.mcap"
+    result, _cosim = run_turning_log(path)
+    return path, result
+
+
+def brute_force_path_error(points, waypoints, closed=False):
+    """Distance to the route sampled at 20000 points per piece (independent of review.path_error)."""
+    import math
+
+    route = list(waypoints) + ([waypoints[0]] if closed else [])
+    samples = [(a[0] + (b[0] - a[0]) * i / 20000, a[1] + (b[1] - a[1]) * i / 20000)
+               for a, b in zip(route, route[1:]) for i in range(20001)]
+    return max(min(math.dist(p, q) for q in samples) for p in points)
+
+
+def test_review_of_a_turning_log_has_the_final_pose_path_length_and_path_error(turning_log):
+    import math
+
+    from conftest_turning import WAYPOINTS
+
+    path, result = turning_log
+    rep = review(path)
+    last = result.steps[-1]
+    assert rep["pose"] == {"world_x": last.world_x, "world_y": last.world_y, "heading": last.heading}
+    # The centre walks a chord of dx * max_leglim per stable step, so the path length is x.
+    assert rep["path_length"] == pytest.approx(last.x, rel=1e-12)
+    assert rep["waypoints"] == [list(p) for p in WAYPOINTS] and rep["path_closed"] is False
+    walked = [s.pose[:2] for s in result.steps]
+    assert rep["max_path_error"] == pytest.approx(brute_force_path_error(walked, WAYPOINTS), abs=0.01)
+    assert rep["max_path_error"] > 10.0  # the script does not follow the waypoints
+    text = format_review(rep)
+    wrapped = math.degrees(math.remainder(last.heading, 2 * math.pi))
+    assert (f"pose at the end: world_x {last.world_x:.1f}, world_y {last.world_y:.1f} units, heading "
+            f"{math.degrees(last.heading):.1f} deg ({last.heading:.3f} rad accumulated, {wrapped:.1f} deg wrapped); "
+            f"path length {last.x:.1f} units; max path error {rep['max_path_error']:.2f} units from the route through 4 waypoints") in text
+
+
+def test_review_of_a_straight_log_has_pose_but_no_path_error(run_log):
+    path, result = run_log
+    rep = review(path)
+    assert rep["pose"] == {"world_x": result.steps[-1].x, "world_y": 0.0, "heading": 0.0}
+    assert rep["path_length"] == pytest.approx(result.steps[-1].x)
+    assert "max_path_error" not in rep and "max path error" not in format_review(rep)
+
+
+def test_review_png_has_the_gait_diagram_and_the_xy_path_side_by_side(turning_log, tmp_path):
+    import matplotlib.pyplot as plt
+
+    from conftest_turning import FALL_STEP, WAYPOINTS
+    from gait_controller.figures import DPI, PATH_INCHES
+    from scenarios.review import review_figure
+
+    path, result = turning_log
+    fig = review_figure(path)
+    try:
+        *gait_axes, xy = fig.axes
+        assert len(gait_axes) == 2  # 80 steps in rows of 40
+        # Side by side: the path panel to the right of every gait row, as tall as both rows.
+        assert all(xy.get_position().x0 > ax.get_position().x1 for ax in gait_axes)
+        assert xy.get_position().y1 > gait_axes[1].get_position().y1 and xy.get_position().y0 < gait_axes[0].get_position().y0
+        assert xy.get_aspect() == 1.0  # equal axes: a circle looks round
+        assert xy.get_xlabel() == "world_x (units)" and xy.get_ylabel() == "world_y (units)"
+        lines = {ln.get_label(): ln for ln in xy.lines}
+        walked = lines["path walked"]
+        assert list(walked.get_xdata()) == [0.0] + [s.world_x for s in result.steps]
+        assert list(walked.get_ydata()) == [0.0] + [s.world_y for s in result.steps]
+        assert list(lines["waypoints"].get_xdata()) == [p[0] for p in WAYPOINTS]
+        assert list(lines["start"].get_xdata()) == [0.0] and list(lines["end (pointing along the heading)"].get_xdata()) == [result.steps[-1].world_x]
+        assert list(lines["fall"].get_xdata()) == [result.steps[FALL_STEP - 1].world_x]
+        assert [t.get_text() for t in xy.get_legend().get_texts()] == [
+            "path walked", "waypoints", "start", "end (pointing along the heading)", "fall"]
+        # The gait diagram keeps its own key at the bottom of the figure.
+        assert legend_labels(fig)[:2] == ["power stroke (leg bears load)", "return stroke (leg in the air)"]
+        width_in = fig.get_size_inches()[0]
+    finally:
+        plt.close(fig)
+    width, _height = png_size(gait_png(path, tmp_path / "turning.png"))
+    assert width == round(width_in * DPI) and width_in > PATH_INCHES
+
+
+def test_a_long_turning_run_has_the_path_panel_beside_the_segment_panels(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from conftest_turning import TurningScript, WithPath
+    from scenarios.review import load_steps, xy_path
+
+    log = tmp_path / "long-turn.mcap"
+    sc = loads_scenario('name = "long-turn"\nsteps = 200\n[speed]\nsteps = [[1, 0.5], [101, 0.4]]\n', "long-turn.toml")
+    run_scenario(WithPath(sc, ((0.0, 0.0), (0.0, 24.0)), closed=True), TurningScript(fall_step=None), out=log)
+    rep = review(log)
+    assert rep["path_closed"] is True and len(rep["segments"]) == 2
+    xy = xy_path(load_steps(log)["steps"], rep)
+    fig = segment_panels_figure(load_steps(log)["steps"], rep, "long-turn", xy)
+    try:
+        *panels, path_ax = fig.axes
+        assert len(panels) == 2 and path_ax.get_aspect() == 1.0
+        route = {ln.get_label(): ln for ln in path_ax.lines}["waypoints"]
+        assert list(route.get_ydata()) == [0.0, 24.0, 0.0]  # closed: back to the first waypoint
+        assert all(path_ax.get_position().x0 > ax.get_position().x1 for ax in panels)
+    finally:
+        plt.close(fig)
