@@ -284,6 +284,25 @@ def test_shipped_layout_shows_gait_diagram_plots_3d_and_log():
     assert not math.isnan(layout["playbackConfig"]["speed"])
 
 
+def test_shipped_layout_has_a_3d_view_that_follows_the_robot_and_plots_the_pose():
+    """Issue 13 point 6: a 3D panel riding with the robot (its /tf child frame, turning with it)
+    showing /scene and /tf; the X-Y path and the heading as plots of /hexapod/step fields."""
+    from scenarios.mcaplog import frame_transform
+
+    panels = json.loads(LAYOUT_PATH.read_text())["configById"]
+    follow = panels["3D!follow"]
+    assert follow["followMode"] == "follow-pose"
+    assert follow["followTf"] == frame_transform(0, 0.0)["child_frame_id"] == "body"
+    assert all(follow["topics"][t]["visible"] for t in ("/scene", "/tf"))
+    assert panels["3D!hexapod"]["followMode"] == "follow-position"  # the other view keeps the world's axes
+    xy = panels["Plot!xy"]
+    assert xy["xAxisVal"] == "custom" and xy["xAxisPath"]["value"] == "/hexapod/step.world_x"
+    assert [p["value"] for p in xy["paths"]] == ["/hexapod/step.world_y"]
+    assert {p["value"] for p in panels["Plot!pose"]["paths"]} == {"/hexapod/step.world_y", "/hexapod/step.heading"}
+    fields = set(schemas()["/hexapod/step"]["properties"])
+    assert {"world_x", "world_y", "heading"} <= fields
+
+
 class Scripted:
     """A co-simulation that replays a script of dx per gait step (0 = no furthering, None = a fall)."""
 
