@@ -331,10 +331,8 @@ class GaitStepRecord:
     v_cmd: float = 0.0  # the speed the plant walked this step at (the controller's v_cmd)
     decided_by: int = 0  # who made the decision the plant applied (controller decided_by)
     applied: int = -1  # the decision number the plant applied (its applied output)
-    turn_cmd: float | None = None  # the turn the plant walked this step (controller turn_cmd)
-    world_x: float | None = None  # the plant's pose after the step (None: an FMU without it)
-    world_y: float | None = None
-    heading: float | None = None
+    pose: tuple[float, float, float] | None = None  # plant world_x, world_y, heading (None: no such outputs)
+    turn_cmd: float | None = None  # the turn the plant walked this step (controller turn_cmd; None: no such output)
 
     @staticmethod
     def from_values(k: int, t_ns: int, v_d: float, values: Mapping[str, Any]) -> "GaitStepRecord":
@@ -354,7 +352,8 @@ class GaitStepRecord:
             values[v_cmd],
             values[decided_by],
             values[applied],
-            *(values.get(key) for key in _POSE_KEYS),
+            tuple([values[key] for key in _POSE_KEYS]) if _POSE_KEYS[0] in values else None,
+            values.get(_TURN_CMD_KEY),
         )
 
 
@@ -367,7 +366,8 @@ _RECORD_KEYS = (
     f"{CONTROLLER}.decided_by",
     f"{PLANT}.applied",
 )
-_POSE_KEYS = (f"{CONTROLLER}.turn_cmd", f"{PLANT}.world_x", f"{PLANT}.world_y", f"{PLANT}.heading")
+_POSE_KEYS = tuple(f"{PLANT}.{name}" for name in ("world_x", "world_y", "heading"))
+_TURN_CMD_KEY = f"{CONTROLLER}.turn_cmd"
 
 
 class Observer:

@@ -106,15 +106,8 @@ class StepOutputs:
     v_cmd: float | None = None  # the speed the plant walked at (controller v_cmd)
     decided_by: int | None = None  # who decided (controller decided_by)
     applied: int | None = None  # the decision number the plant carried out (plant applied)
+    pose: tuple[float, float, float] | None = None  # plant world_x, world_y, heading, if it has them
     turn_cmd: float | None = None  # the turn the plant walked (controller turn_cmd)
-    world_x: float | None = None  # the plant's pose after the step (DESIGN 2b), units ...
-    world_y: float | None = None
-    heading: float | None = None  # ... and radians, counter-clockwise, not wrapped
-
-    @property
-    def pose(self) -> tuple[float, float, float]:
-        """(X, Y, heading); a co-simulation without pose outputs walks along X."""
-        return (self.x if self.world_x is None else self.world_x, self.world_y or 0.0, self.heading or 0.0)
 
 
 class StepInputs(NamedTuple):
@@ -229,9 +222,8 @@ class InProcessCoSimulation:
         # legs_down as the plant FMU reports it: legs in power stroke after the step (after a fall,
         # the configuration the robot stayed in).
         self._decisions += 1
-        wx, wy, heading = plant.pose
         return StepOutputs(tuple(p), plant.leglim, plant.x, res.dx, res.stable, plant.falls, rules, sum(plant.stance),
-                           v_cmd, DECIDED_BY[source], self._decisions, turn_cmd, wx, wy, heading)
+                           v_cmd, DECIDED_BY[source], self._decisions, getattr(plant, "pose", None), turn_cmd)
 
 
 # -- the FMUs through the fmpy master ----------------------------------------------------------------
@@ -312,8 +304,8 @@ class FmuCoSimulation:
 
             def gait_step_complete(self, sim, rec):
                 if on_step(StepOutputs(tuple(rec.p), tuple(rec.leglim), rec.x, rec.dx, rec.stable, rec.falls,
-                                       rec.rule_count, rec.legs_down, rec.v_cmd, rec.decided_by, rec.applied,
-                                       rec.turn_cmd, rec.world_x, rec.world_y, rec.heading)):
+                                       rec.rule_count, rec.legs_down, rec.v_cmd, rec.decided_by, rec.applied, rec.pose,
+                                       rec.turn_cmd)):
                     sim.request_stop()
 
             def log_message(self, sim, line):
@@ -406,7 +398,7 @@ class SystemFmuCoSimulation:
                         tuple(bool(o[f"p_{i}"]) for i in range(1, NUM_LEGS + 1)),
                         tuple(o[f"leglim_{i}"] for i in range(1, NUM_LEGS + 1)), o["x"], o["dx"], bool(o["stable"]),
                         o["falls"], o["rule_count"], o["legs_down"], o["v_cmd"], o["decided_by"], o["applied"],
-                        o["turn_cmd"], o["world_x"], o["world_y"], o["heading"])):
+                        (o["world_x"], o["world_y"], o["heading"]), o["turn_cmd"])):
                     break
         finally:
             walk.close()
@@ -642,8 +634,8 @@ class RunResult:
             "mean_dx": sum(s.dx for s in st) / len(st) if st else 0.0,
             "rules": st[-1].rule_count if st else 0,
         }
-        pose = st[-1].pose if st else None
-        if pose is not None:
+        if st:
+            pose = st[-1].pose
             out.update(world_x=pose[0], world_y=pose[1], heading=pose[2], from_start=math.hypot(pose[0], pose[1]))
         if self.scenario.path is not None:
             out["path_reached"] = bool(self.reached)
@@ -749,10 +741,10 @@ def run_scenario(
             t_ns = time_ns(n - 1, scenario.gait_period)
             v_d, leg_ok = profile[n - 1]
             turn = turns.get(n, scenario.turn_at(n))
-            pose = o_.pose
+            pose = o_.pose if o_.pose is not None else (o_.x, 0.0, 0.0)  # without pose outputs: along X
             step = make_step(n, scenario.gait_period, v_d, o_.p, o_.leglim, o_.x, o_.dx, o_.stable, o_.falls,
-                             o_.rule_count, leg_ok, o_.legs_down, o_.v_cmd, o_.decided_by, o_.applied,
-                             turn, o_.turn_cmd, o_.world_x, o_.world_y, o_.heading)
+                             o_.rule_count, leg_ok, o_.legs_down, o_.v_cmd, o_.decided_by, o_.applied, o_.pose,
+                             turn, o_.turn_cmd)
             t_ns = step.t_ns
             result.steps.append(step)
             for o in obs:
@@ -876,46 +868,47 @@ def path_follower(scenario: Scenario):
 
 
 def path_errors(scenario: Scenario, steps: list[GaitStep]) -> list[float]:
-    """Per step with a pose: its distance (units) from the [path]'s polyline ([] without a path)."""
+    """Per step: the distance (units) of its pose from the [path]'s polyline ([] without a path)."""
     from .pursuit import Polyline
 
     if scenario.path is None:
         return []
     line = Polyline(scenario.path.waypoints, scenario.path.closed)
-    return [line.distance(s.world_x, s.world_y) for s in steps if s.pose is not None]
+    return [line.distance(*s.pose[:2]) for s in steps]
 
 
 def pose_checks(scenario: Scenario, steps: list[GaitStep], reached: bool | None) -> list[Check]:
-    """``path_end`` (a [path] scenario reaches its end), ``max_path_error`` and ``returns_within``."""
+    """``path_end`` (a [path] scenario reaches its end), ``max_path_error`` and ``returns_within``.
+
+    The pose is the plant's after each gait step (:attr:`GaitStep.pose`); the start is (0, 0)."""
     ex = scenario.expect
     checks: list[Check] = []
-    posed = [s for s in steps if s.pose is not None]
+    last = f"; last pose ({steps[-1].pose[0]:.1f}, {steps[-1].pose[1]:.1f})" if steps else ""
     if scenario.path is not None:
         end = scenario.path.waypoints[0] if scenario.path.closed else scenario.path.waypoints[-1]
         if reached:
             checks.append(Check("path_end", True, f"within {scenario.path.tolerance:g} units of the path's end "
                                                   f"({end[0]:g}, {end[1]:g}) after {len(steps)} gait steps"))
         else:
-            last = f"; last pose ({posed[-1].world_x:.1f}, {posed[-1].world_y:.1f})" if posed else ""
             checks.append(Check("path_end", False, f"the path's end ({end[0]:g}, {end[1]:g}) not reached within "
                                                    f"{scenario.path.tolerance:g} units in {len(steps)} gait steps{last}"))
     if ex.max_path_error is not None:
         errors = path_errors(scenario, steps)
         if not errors:
-            checks.append(Check("max_path_error", False, "no pose outputs (world_x, world_y, heading) to measure"))
+            checks.append(Check("max_path_error", False, "no gait step ran"))
         else:
             worst = max(range(len(errors)), key=errors.__getitem__)
             checks.append(Check("max_path_error", errors[worst] <= ex.max_path_error + 1e-12,
-                                f"max distance from the path {errors[worst]:.2f} units at gait step {posed[worst].step} "
+                                f"max distance from the path {errors[worst]:.2f} units at gait step {steps[worst].step} "
                                 f"(allowed: {ex.max_path_error:g})"))
     if ex.returns_within is not None:
-        if not posed:
-            checks.append(Check("returns_within", False, "no pose outputs (world_x, world_y, heading) to measure"))
+        if not steps:
+            checks.append(Check("returns_within", False, "no gait step ran"))
         else:
-            last = posed[-1]
-            d = math.hypot(last.world_x, last.world_y)
+            x, y, _ = steps[-1].pose
+            d = math.hypot(x, y)
             checks.append(Check("returns_within", d <= ex.returns_within + 1e-12,
-                                f"final pose ({last.world_x:.2f}, {last.world_y:.2f}) after gait step {last.step}: "
+                                f"final pose ({x:.2f}, {y:.2f}) after gait step {steps[-1].step}: "
                                 f"{d:.2f} units from the start (allowed: {ex.returns_within:g})"))
     return checks
 
