@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from collections.abc import Callable
-from typing import NamedTuple, Protocol
+from typing import Protocol
 
 from .scenario import Scenario, Segment
 from .steps import NUM_LEGS, GaitStep, RunObserver, RunStart, make_step, time_ns
@@ -110,12 +110,33 @@ class StepOutputs:
     turn_cmd: float | None = None  # the turn the plant walked (controller turn_cmd)
 
 
-class StepInputs(NamedTuple):
-    """The external inputs of one gait step: the controller's v_d and turn, the plant's leg_ok."""
+class StepInputs(tuple):
+    """The external inputs of one gait step: the pair ``(v_d, leg_ok)`` (the controller's v_d, the
+    plant's leg_ok_1..6) with the controller's turn as the attribute ``turn``.
 
-    v_d: float
-    leg_ok: tuple[bool, ...]
-    turn: float = 0.0
+    A pair, so that a co-simulation written before turning (``v_d, leg_ok = inputs(k)``) runs
+    unchanged; :func:`step_turn` reads the turn of any such value (0 from a plain pair).
+    """
+
+    turn: float
+
+    def __new__(cls, v_d: float, leg_ok: tuple[bool, ...], turn: float = 0.0) -> "StepInputs":
+        self = super().__new__(cls, (v_d, leg_ok))
+        self.turn = turn
+        return self
+
+    @property
+    def v_d(self) -> float:
+        return self[0]
+
+    @property
+    def leg_ok(self) -> tuple[bool, ...]:
+        return self[1]
+
+
+def step_turn(inputs) -> float:
+    """The turn of a gait step's inputs (:class:`StepInputs`; 0 for a plain (v_d, leg_ok) pair)."""
+    return float(getattr(inputs, "turn", 0.0))
 
 
 class CoSimulation(Protocol):
@@ -191,7 +212,8 @@ class InProcessCoSimulation:
             self.policy.reset()
         on_start(self.plant.leglim, self.plant.x)
         for k in range(1, steps + 1):
-            v_d, leg_ok, turn = inputs(k)
+            got = inputs(k)
+            (v_d, leg_ok), turn = got, step_turn(got)
             if on_step(self.gait_step(v_d, leg_ok, turn) if turn else self.gait_step(v_d, leg_ok)):
                 break
 
@@ -317,7 +339,8 @@ class FmuCoSimulation:
             # Inputs change only at gait boundaries; send only what changed (fewer FMI calls).
             if n % spg:
                 return {}
-            v_d, leg_ok, turn = inputs(n // spg + 1) if n // spg < steps else inputs(steps)
+            got = inputs(n // spg + 1) if n // spg < steps else inputs(steps)
+            (v_d, leg_ok), turn = got, step_turn(got)
             want = {"v_d": v_d, "turn": turn, **{f"leg_ok_{i + 1}": ok for i, ok in enumerate(leg_ok)}}
             changed = {k: v for k, v in want.items() if last.get(k) != v}
             last.update(want)
@@ -372,7 +395,8 @@ class SystemFmuCoSimulation:
                 adapter.on_fmu_log("warning" if line.status == 1 else "error", f"{line.instance} FMU: {line.message}")
 
         def external(k: int) -> dict:
-            v_d, leg_ok, turn = inputs(k)
+            got = inputs(k)
+            (v_d, leg_ok), turn = got, step_turn(got)
             return {"v_d": v_d, "turn": turn, **{f"leg_ok_{i + 1}": ok for i, ok in enumerate(leg_ok)}}
 
         spg, period = self.steps_per_gait, self.gait_period
