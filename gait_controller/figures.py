@@ -22,6 +22,7 @@ ROW_INCHES = 1.75  # height of one row of six legs
 FALL_Y = 0.25  # falls are marked above leg 1
 PATH_INCHES = 4.0  # width of the X-Y path panel beside a gait diagram
 PATH_MIN_INCHES = 3.6  # least height of a figure with a path panel (a one-row gait diagram is lower)
+WAYPOINT_LABELS = 12  # waypoints are numbered up to this many (more would hide the path)
 
 
 @dataclass(frozen=True)
@@ -47,21 +48,25 @@ def draw_xy_path(ax, path: XYPath) -> None:
     """The X-Y path on equal axes: the line walked, a circle at the start, a triangle at the end
     pointing along the final heading, red x where it fell, the waypoints joined in their order;
     with its key."""
-    ax.plot(path.x, path.y, "-", color="tab:blue", linewidth=1.2, label="path walked")
+    ax.plot(path.x, path.y, "-", color="tab:blue", linewidth=1.3, label="path walked", zorder=3)
     if path.waypoints:
+        # Under the path walked, which would hide behind dozens of markers otherwise; numbered
+        # where there are few enough to read (else only the first).
+        many = len(path.waypoints) > WAYPOINT_LABELS
         route = list(path.waypoints) + ([path.waypoints[0]] if path.closed else [])
         wx, wy = [p[0] for p in route], [p[1] for p in route]
-        ax.plot(wx, wy, "--", color="tab:orange", linewidth=0.9, marker="D", markersize=4.5, label="waypoints")
-        for i, (px, py) in enumerate(path.waypoints, 1):
+        ax.plot(wx, wy, "--", color="tab:orange", linewidth=0.9, marker="D", markersize=3.0 if many else 4.5,
+                label="waypoints", zorder=2)
+        for i, (px, py) in enumerate(path.waypoints[:1] if many else path.waypoints, 1):
             ax.annotate(str(i), (px, py), textcoords="offset points", xytext=(4, 4), fontsize=7, color="tab:orange")
-    ax.plot(path.x[:1], path.y[:1], "o", color="tab:green", markersize=7, linestyle="none", label="start")
+    ax.plot(path.x[:1], path.y[:1], "o", color="tab:green", markersize=7, linestyle="none", label="start", zorder=4)
     # A triangle marker points up at angle 0: turn it so that it points along the heading.
     end = (3, 0, math.degrees(path.heading) - 90.0)
     ax.plot(path.x[-1:], path.y[-1:], marker=end, color="black", markersize=8, linestyle="none",
-            label="end (pointing along the heading)")
+            label="end (pointing along the heading)", zorder=5)
     if path.falls:
         ax.plot([p[0] for p in path.falls], [p[1] for p in path.falls], "x", color="tab:red", markersize=5,
-                linestyle="none", label="fall")
+                linestyle="none", label="fall", zorder=5)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("world_x (units)", fontsize=8)
     ax.set_ylabel("world_y (units)", fontsize=8)

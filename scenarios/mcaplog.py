@@ -19,9 +19,10 @@ topic              schema                     content
 
 Log times are simulation time in integer nanoseconds (gait step n at ``n * gait_period``), never
 wall-clock time: the same scenario run twice gives byte-identical files.  The MCAP metadata
-record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed (and, when the scenario has
-a path, its waypoints as JSON in ``path_waypoints`` and ``path_closed``); the scenario file itself is an
-attachment.
+record ``hexgait`` holds the scenario, FMU GUIDs and sha256, versions and seed (and, when the
+scenario has a path, its waypoints as JSON in ``path_waypoints`` and ``path_closed``); the scenario
+file itself is an attachment.  A run that finishes adds the record ``hexgait_result``: the run's
+summary (falls, final pose, whether a path's end was reached...), as the last ``/log`` line says it.
 
 :meth:`McapLogger.close` finishes the file (summary, indexes) and is safe to call from a
 ``finally`` block after a failure or Ctrl-C: the file is then still complete and readable, and
@@ -528,6 +529,9 @@ class McapLogger:
     def simulation_finished(self, t_ns: int, summary: dict) -> None:
         parts = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items())
         self.log(t_ns, "info", f"run finished: {parts}")
+        # The summary for readers (hexgait review: whether a path's end was reached), exact values.
+        self._writer.add_metadata("hexgait_result", {k: (str(v).lower() if isinstance(v, bool) else repr(v) if isinstance(v, float) else str(v))
+                                                     for k, v in summary.items()})
 
     # -- closing -----------------------------------------------------------------------------------
     def close(self) -> None:

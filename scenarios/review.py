@@ -64,24 +64,20 @@ def path_length(points: list[tuple[float, float]]) -> float:
     return math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
 
 
-def _distance_to_segment(p, a, b) -> float:
-    ax, ay = b[0] - a[0], b[1] - a[1]
-    px, py = p[0] - a[0], p[1] - a[1]
-    length2 = ax * ax + ay * ay
-    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, (px * ax + py * ay) / length2))
-    return math.hypot(px - t * ax, py - t * ay)
-
-
 def path_error(points: list[tuple[float, float]], waypoints: list[tuple[float, float]], closed: bool = False) -> float:
     """The largest distance of a walked point from the route: the polyline through the waypoints
-    in their order (back to the first when ``closed``), as the scenario's ``max_path_error``
-    expectation measures it.  0 without waypoints or points."""
+    in their order (back to the first when ``closed``), measured as the scenario's
+    ``max_path_error`` expectation measures it (:class:`scenarios.pursuit.Polyline`).  0 without
+    waypoints or points."""
+    from .pursuit import Polyline
+
     if not waypoints or not points:
         return 0.0
-    route = list(waypoints) + ([waypoints[0]] if closed else [])
-    if len(route) == 1:
-        route = route * 2
-    return max(min(_distance_to_segment(p, a, b) for a, b in zip(route, route[1:])) for p in points)
+    try:
+        line = Polyline(waypoints, closed)
+    except ValueError as e:
+        raise ReviewError(f"the log's waypoints do not make a path: {e}") from None
+    return max(line.distance(x, y) for x, y in points)
 
 
 def review(path: str | Path, transient: int | None = None) -> dict:
@@ -119,6 +115,9 @@ def review(path: str | Path, transient: int | None = None) -> dict:
         report["path_closed"] = meta.get("path_closed") == "true"
         # The poses after the gait steps, as the expectation judges them (not the start point).
         report["max_path_error"] = path_error(points[1:], waypoints, report["path_closed"])
+        result = log["metadata"].get("hexgait_result", {})
+        if "path_reached" in result:
+            report["path_reached"] = result["path_reached"] == "true"
     if not steps:
         return report
     segs = find_segments([s.v_d for s in steps], [s.leg_ok for s in steps], first_step=steps[0].step)
@@ -153,7 +152,10 @@ def format_review(report: dict) -> str:
     planned = report["planned_steps"]
     head = f"{report['log']}: scenario {report['scenario']!r}, {report['steps']} gait steps"
     if planned is not None and planned != report["steps"]:
-        head += f" of {planned} planned (the run stopped early)"
+        if report.get("path_reached"):
+            head += f" of {planned} at most (the path's end was reached)"
+        else:
+            head += f" of {planned} planned (the run stopped early)"
     lines = [
         head,
         f"falls {report['falls']}, x {report['x']:.1f} units, mean dx {report['mean_dx']:.3f}, {report['rules']} rules at the end",

@@ -199,3 +199,56 @@ def test_walked_path_merges_straight_stretches_only():
     assert p.points == [(0.0, 0.0), (50.0, 0.0), (54.0, 1.0), (57.0, 3.0), (63.0, 7.0)]
     assert b"[" + p.points_bytes() + b"]" == minified(scene_update(0, (0.5,) * 6, (True,) * 6, (True,) * 6,
                                                                     path=p.points)["entities"][1]["lines"][0]["points"])
+
+
+def test_a_library_path_scenario_end_to_end_log_scene_and_review(tmp_path_factory):
+    """figure-eight from the library, through the runner's pure pursuit, on the in-process
+    stand-in (one paper-mode network at v_d 0.5 under the lookahead policy, the turning Python
+    plant): the log validates, names the scenario's waypoints, draws the walk; review measures
+    what the runner measured, and draws the path."""
+    import matplotlib.pyplot as plt
+
+    from gait_controller.bank import NetworkRecord
+    from gait_controller.learner import PAPER
+    from gait_controller.training import train
+    from scenarios.review import format_review, review, review_figure
+    from scenarios.runner import InProcessCoSimulation, run_scenario
+    from scenarios.scenario import library_dir, load_scenario
+
+    r = train(0.5, 0)
+    assert r.converged
+    bank = [NetworkRecord(r.network, 0.5, 0, r.steps, r.converged, PAPER)]
+    sc = load_scenario(library_dir() / "figure-eight.toml")
+    out = tmp_path_factory.mktemp("figure-eight") / "figure-eight.mcap"
+    result = run_scenario(sc, InProcessCoSimulation(bank, policy="lookahead"), out=out)
+    steps = result.steps
+    summary = result.summary()
+    assert max(abs(s.heading) for s in steps) > 1.0 and min(s.world_y for s in steps) < -20 < 20 < max(s.world_y for s in steps)
+
+    seen = assert_log_validates(out)
+    assert seen["/scene"] == seen["/tf"] == len(steps) + 1
+    log = read_log(out)
+    meta = log["metadata"]["hexgait"]
+    assert json.loads(meta["path_waypoints"]) == [list(p) for p in sc.path_waypoints] and meta["path_closed"] == "true"
+    assert log["metadata"]["hexgait_result"]["path_reached"] == str(summary["path_reached"]).lower()
+    _t, scene = topic_messages(out, "/scene")[-1]
+    robot, walked, waypoints = scene["entities"]
+    strip = [(p["x"] / SCENE_SCALE, p["y"] / SCENE_SCALE) for p in walked["lines"][0]["points"]]
+    assert max(distance_to_strip(s.pose[:2], strip) for s in steps) < 0.0021
+    assert len(waypoints["spheres"]) == len(sc.path_waypoints) and waypoints["lines"][0]["type"] == 1  # closed
+
+    rep = review(out)
+    assert rep["max_path_error"] == summary["max_path_error"]  # one measure: the pursuit's polyline
+    assert rep["path_reached"] == summary["path_reached"]
+    assert (rep["pose"]["world_x"], rep["pose"]["world_y"], rep["pose"]["heading"]) == steps[-1].pose
+    if summary["path_reached"] and len(steps) < sc.steps:
+        assert "(the path's end was reached)" in format_review(rep) and "stopped early" not in format_review(rep)
+    fig = review_figure(out)
+    try:
+        xy = fig.axes[-1]
+        assert xy.get_aspect() == 1.0
+        lines = {ln.get_label(): ln for ln in xy.lines}
+        assert len(lines["waypoints"].get_xdata()) == len(sc.path_waypoints) + 1  # closed: back to the first
+        assert list(lines["path walked"].get_ydata()) == [0.0] + [s.world_y for s in steps]
+    finally:
+        plt.close(fig)
