@@ -299,8 +299,9 @@ def test_shipped_layout_has_a_3d_view_that_follows_the_robot_and_plots_the_pose(
     assert xy["xAxisVal"] == "custom" and xy["xAxisPath"]["value"] == "/hexapod/step.world_x"
     assert [p["value"] for p in xy["paths"]] == ["/hexapod/step.world_y"]
     assert {p["value"] for p in panels["Plot!pose"]["paths"]} == {"/hexapod/step.world_y", "/hexapod/step.heading"}
+    assert {p["value"] for p in panels["Plot!turn"]["paths"]} == {"/hexapod/step.turn", "/hexapod/step.turn_cmd"}
     fields = set(schemas()["/hexapod/step"]["properties"])
-    assert {"world_x", "world_y", "heading"} <= fields
+    assert {"world_x", "world_y", "heading", "turn", "turn_cmd"} <= fields
 
 
 class Scripted:
