@@ -1,5 +1,6 @@
 """A turning run for the log and review tests: the Python plant (plant_models, the turning plant
-of DESIGN 2b) driven by a fixed command sequence through the runner, no controller in the loop.
+of DESIGN 2b), or a HexapodPlant FMU, driven by a fixed command sequence through the runner, no
+controller in the loop.
 
 The script alternates the two tripods at v_d 0.5 and sets the turn per gait step; one step
 commands every leg up, which the plant refuses as a fall (no support polygon), so the log holds a
@@ -60,6 +61,36 @@ class TurningScript:
                                 v_d, 1, k, plant.pose))
 
 
+class PlantFmuScript(TurningScript):
+    """The same command script through a HexapodPlant FMU (pythonfmu or native), Gauss-Seidel-free:
+    the plant alone, its inputs set at each gait boundary, its outputs read after the step."""
+
+    def __init__(self, plant_fmu, **script):
+        super().__init__(**script)
+        self.plant_fmu = plant_fmu
+
+    def run(self, steps, inputs, on_start, on_step):
+        from scenarios.master import FmuInstance
+        from scenarios.runner import StepOutputs
+
+        with FmuInstance(self.plant_fmu, "plant") as fmu:
+            fmu.initialize({})
+            names = fmu.names("output")
+            out = fmu.get(names)
+            on_start(tuple(out[f"leglim_{i}"] for i in range(1, 7)), out["x"])
+            for k in range(1, steps + 1):
+                v_d, ok = inputs(k)
+                p = ALL_UP if k == self.fall_step else TRIPODS[k % 2]
+                turn = self.turn(k)
+                self.commands.append((p, v_d, turn))
+                fmu.set({**{f"p_{i + 1}": p[i] for i in range(6)}, **{f"leg_ok_{i + 1}": ok[i] for i in range(6)},
+                         "v_d": v_d, "turn": turn})
+                fmu.do_step(k - 1.0, 1.0)
+                o = fmu.get(names)
+                on_step(StepOutputs(p, tuple(o[f"leglim_{i}"] for i in range(1, 7)), o["x"], o["dx"], bool(o["stable"]),
+                                    o["falls"], 0, o["legs_down"], v_d, 1, k, (o["world_x"], o["world_y"], o["heading"])))
+
+
 class WithPath:
     """A scenario with waypoints, as a [path] scenario shows them to the logger (its
     ``path_waypoints`` and ``path_closed``), without the runner following them."""
@@ -82,10 +113,11 @@ def turning_scenario(waypoints=WAYPOINTS, closed: bool = False):
     return WithPath(sc, waypoints, closed) if waypoints else sc
 
 
-def run_turning_log(path, waypoints=WAYPOINTS, closed: bool = False, **script):
+def run_turning_log(path, waypoints=WAYPOINTS, closed: bool = False, plant_fmu=None, **script):
+    """The scripted turning walk logged to ``path``: on the Python plant, or on ``plant_fmu``."""
     from scenarios.runner import run_scenario
 
-    cosim = TurningScript(**script)
+    cosim = TurningScript(**script) if plant_fmu is None else PlantFmuScript(plant_fmu, **script)
     result = run_scenario(turning_scenario(waypoints, closed), cosim, out=path)
     return result, cosim
 
