@@ -4,7 +4,7 @@ The review reads ``/hexapod/step`` and ``/log`` back, cuts the run into segments
 scenario's expectations do (:func:`scenarios.scenario.find_segments`: constant v_d and leg_ok
 stretches, ramps between them) and reports per segment the mean dx against v_d, the mean legs in
 power stroke against the bound 6k/(k+1) (DESIGN 3), the falls and the gait's name
-(:func:`gait_controller.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
+(:func:`gait_controller.core.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
 The first ``transient`` steps of every segment are left out of the figures (the settling after a
 change; the run's own setting, stored in the log's metadata, default 5).
 
@@ -82,7 +82,7 @@ def path_error(points: list[tuple[float, float]], waypoints: list[tuple[float, f
 
 def review(path: str | Path, transient: int | None = None) -> dict:
     """The review of one log as a JSON-ready dict (see the module docstring)."""
-    from gait_controller.metrics import legs_down_bound
+    from gait_controller.core.metrics import legs_down_bound
 
     from .runner import segment_stats
 
@@ -192,7 +192,7 @@ WINDOW_STEPS = 28  # about what paper Figs 6-8 show
 
 def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) -> Path:
     """The run's picture (:func:`review_figure`) saved as a PNG."""
-    from gait_controller.figures import save_png
+    from gait_controller.analysis.figures import save_png
 
     return save_png(review_figure(path_log, report), png)
 
@@ -207,7 +207,7 @@ def review_figure(path_log: str | Path, report: dict | None = None):
     The path panel (the figure's last axes) shows the whole walk on equal axes: start, end and its
     heading, falls, and the scenario's waypoints when the log names them.
     """
-    from gait_controller.figures import gait_diagram_figure
+    from gait_controller.analysis.figures import gait_diagram_figure
 
     log = load_steps(path_log)
     steps: list[GaitStep] = log["steps"]
@@ -224,8 +224,8 @@ def review_figure(path_log: str | Path, report: dict | None = None):
 
 
 def xy_path(steps: list[GaitStep], report: dict):
-    """The path panel's data (:class:`gait_controller.figures.XYPath`) from the steps and the review."""
-    from gait_controller.figures import XYPath
+    """The path panel's data (:class:`gait_controller.analysis.figures.XYPath`) from the steps and the review."""
+    from gait_controller.analysis.figures import XYPath
 
     points = walked_points(steps)
     pose = report["pose"]
@@ -249,7 +249,7 @@ def _short_label(seg: dict) -> str:
 def segment_panels_figure(steps: list[GaitStep], report: dict, title: str, xy=None):
     """One panel per segment: its last WINDOW_STEPS gait steps; with ``xy`` (:func:`xy_path`) the
     X-Y path panel beside them."""
-    from gait_controller.figures import add_legend, draw_strokes, figure_with_path
+    from gait_controller.analysis.figures import add_legend, draw_strokes, figure_with_path
 
     by_step = {s.step: s for s in steps}
     segs = report["segments"]

@@ -210,9 +210,9 @@ def test_a_library_path_scenario_end_to_end_log_scene_and_review(tmp_path_factor
     what the runner measured, and draws the path."""
     import matplotlib.pyplot as plt
 
-    from gait_controller.bank import NetworkRecord
-    from gait_controller.learner import PAPER
-    from gait_controller.training import train
+    from gait_controller.core.bank import NetworkRecord
+    from gait_controller.core.learner import PAPER
+    from gait_controller.training.loop import train
     from scenarios.review import format_review, review, review_figure
     from scenarios.runner import InProcessCoSimulation, run_scenario
     from scenarios.scenario import library_dir, load_scenario

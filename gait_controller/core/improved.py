@@ -1,0 +1,106 @@
+"""Improved learner mode (``--mode improved``): the paper's learner with its weak points fixed.
+
+Same core as paper mode (:class:`gait_controller.core.learner.GaitLearner`, RBF rules, the sign update of
+Eq. 11-12, standard library only, JSON state), same plant, same 3000-step limit and 50-step
+convergence window.  Every departure from the paper is one field of
+:class:`~gait_controller.core.learner.LearnerParams` whose default is the paper's behaviour; this module
+only chooses values.  The learner still learns from the plant's answer (stable, dx) to what it
+tried: nothing tells it which stance patterns are stable or what the best gait is.  The stopping
+rule uses the plant-independent bound 6k/(k+1) (DESIGN 3), not the optimum of
+:mod:`gait_controller.policy.optimal`.
+
+The changes, each with the reason.  Numbers are measurements over seeds 0-99 (each
+ablation below reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all changes:
+100 % converged, median 126 / 74 / 80 / 96.5 steps):
+
+1. **Per-leg credit** (``reward="per_leg"``).  Eq. 11 gives one number to all six legs, so a step
+   spoilt by one leg pushes all six towards the opposite stroke, the five that were right too.
+   Improved mode hands Eq. 13's terms to the legs the plant's own equations name as the cause
+   (with the paper's scalar reward instead: 45 % converge at 0.1, 37 % at 0.05):
+
+   - *short step by lim_l* (Eq. 4): the stance legs whose travel x_j equals dx set the limit; they
+     get ``limiter_penalty`` (-2.5), the other legs 0;
+   - *fall*: putting a leg down never makes a configuration less stable (the polygon can only grow
+     and its centre-line trace only widen, Eq. 2-3), so only lifted legs are blamed
+     (``fall_blame_down=0``; blaming the legs down too: 99 % converge at 0.1); those that had
+     travel for the step (x_j >= v_d) take Eq. 13's penalty; if none had, a random 70 % of the
+     lifted legs (``fall_blame_share``) take it, so that they do not all come down together and
+     all go up together again (blaming all of them: median 256 instead of 126 steps at 0.9);
+   - *good step*: Eq. 13's main term (3.0) for every leg;
+   - plus ``stance_bonus`` (1.0), the leg-level form of Eq. 13's 0.35 per leg down: +1 for a leg
+     kept down that had travel for the step, -1 for such a leg lifted early.  Legs without travel
+     for the step are not charged, so a leg is never pushed to stay down beyond its travel.
+     (The medians hardly depend on it; without it 1 of seeds 0-199 at 0.1 does not converge.)
+2. **Short steps are penalties** (``short_step_penalty=-2.5``): Eq. 13's Gaussian pays a near miss
+   (dx = 0.50 at v_d = 0.55 earns +0.84), so a gait that walks a little short every step is
+   reinforced for ever; a stable step short of v_d that no leg's travel explains (lim_p, Eq. 5)
+   now costs every leg -2.5.  Without it 89 % converge at 0.1, 84 % at 0.05 (e.g. trapped in
+   the wrong tripod pair {1,2,4}/{3,5,6}, which walks 0.50 per step at v_d = 0.55).
+3. **Whole-step input** (``quantise_input``): the rules see each leg's travel in whole steps at the
+   desired speed, z_j = min(floor(x_j / v_d), k) / k, and a new rule is made for every new z
+   (``new_rule_below=0.999999``, no centre jitter).  A leg's right stroke hinges on whether it has
+   travel for one more step; with the paper's raw x and 1 - L1/6 activation, travel 0.45 and 0.55
+   at v_d = 0.55 differ by 0.017 in activation and share a rule although they need opposite
+   strokes.  The quantised states are exactly the lattice states of the exact search, so the
+   network tells apart what the plant tells apart, no more (median 14-58 rules).  Raw input with
+   the paper's thresholds: 69 % converge at 0.4, 82 % at 0.1.
+4. **Winner takes all** (``winner_take_all``): only the most active rule decides and learns, so
+   neighbouring rules do not pull each other's decisions (summing all rules above 0.78: none of
+   100 seeds converges at 0.1 or 0.05, where a cycle has 11-21 neighbouring states).
+5. **Fixed learning step** (``gamma_fixed=0.1``): the paper's gamma = 0.01 norm(W) grows with the
+   number of rules (norm(W) ~ sqrt(N) for weights near +-1), so learning gets faster and rougher as
+   the network grows; a fixed step moves a weight by 0.25 for a -2.5 reward, enough to flip a
+   fresh rule in one step and small against the clip at +-1 (paper gamma: median 162.5 instead
+   of 126 at 0.9, 93 % converge at 0.05).
+6. **New rules start from what was learnt per leg** (``new_rule_weights="leg_level"``): the
+   paper's zero row leaves every leg's sum at 0 when no other rule is active, i.e. all legs lift, a
+   certain fall.  A new rule's weight for leg j is instead the mean weight of leg j over the rules
+   whose input has leg j at the same travel level (what the network has learnt about a leg with
+   that many steps of travel left, whatever the other legs do); a level no rule has seen yet
+   starts at 0.05, i.e. down (six legs down is always stable: its polygon contains every other).
+   This is the network's only generalisation between states (zero rows: median 288.5 steps at 0.9,
+   309.5 at 0.4; all legs down for every new rule: 200.5 and 114.5).
+7. **Stop at a good gait, not the first stable one** (``converge_legs_fraction=0.98``): converged
+   also needs mean legs down over the 50-step window >= 98 % of 6k/(k+1).  Without it the paper's
+   rule stops at the first gait that keeps dx = v_d, however few legs it keeps down.  With the
+   per-leg credit the first such gait already has the legs down (the ablation's row 7 changes
+   nothing), so this is a guarantee, not a source of the numbers.
+
+Exploration is the paper's (N(0, 0.01) on every weight, Eq. 11): stronger noise on the deciding
+rule only (sd 0.05) was a large gain before change 6 and is none after it (same medians within a
+few steps over seeds 0-199, 100 % convergence either way), so it was dropped.
+
+Tried and not adopted (worse or no better in 40-100-seed measurements): copying the nearest rule's
+weights into a new rule (``"nearest"``), exploration noise decaying with a rule's updates,
+restarting the plant from the start configuration after a run of bad steps, undoing short steps like falls, a one-step
+look-ahead value credit, rule resolution scaled with v_d on the raw input (superseded by 3), a
+random share of the blame among several lim_l limiters, a penalty for many legs running out of
+travel in the same step.
+
+Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d)`` and pass the result to
+``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
+``params.for_speed(v_d)`` (it stores the speed the input is quantised with), and play a trained
+improved network with ``learner.act(x)``, not ``network.output(x)``.
+"""
+
+from __future__ import annotations
+
+from .learner import LearnerParams
+
+IMPROVED = LearnerParams(
+    mode="improved",
+    reward="per_leg",
+    stance_bonus=1.0,
+    fall_blame_down=0.0,
+    limiter_penalty=-2.5,
+    short_step_penalty=-2.5,
+    fall_blame_share=0.7,
+    gamma_fixed=0.1,
+    new_rule_weights="leg_level",
+    new_rule_weight=0.05,
+    winner_take_all=True,
+    quantise_input=True,
+    new_rule_below=0.999999,
+    centre_noise_sd=0.0,
+    converge_legs_fraction=0.98,
+)
