@@ -278,3 +278,38 @@ def test_a_long_turning_run_has_the_path_panel_beside_the_segment_panels(tmp_pat
         assert all(path_ax.get_position().x0 > ax.get_position().x1 for ax in panels)
     finally:
         plt.close(fig)
+
+
+def test_a_log_without_pose_fields_reviews_as_a_straight_walk(tmp_path):
+    """Logs from before the plant had a pose (no world_x/world_y/heading in /hexapod/step, no
+    waypoints, no hexgait_result): the pose is (x, 0, 0), the path a line along X."""
+    import json as _json
+
+    import matplotlib.pyplot as plt
+    from mcap.reader import make_reader
+
+    from scenarios.review import review_figure
+    from scenarios.runner import StepOutputs
+
+    class NoPose:
+        metadata = {"cosimulation": "scripted, no pose"}
+
+        def run(self, steps, inputs, on_start, on_step):
+            on_start((0.5,) * 6, 0.0)
+            for k in range(1, steps + 1):
+                on_step(StepOutputs((True,) * 6, (0.5,) * 6, 5.0 * k, 0.5, True, 0, 3))
+
+    log = tmp_path / "old.mcap"
+    run_scenario(loads_scenario('name = "old"\nsteps = 12\n[speed]\nconstant = 0.5\n', "old.toml"), NoPose(), out=log)
+    with open(log, "rb") as f:
+        step = next(_json.loads(m.data) for _s, c, m in make_reader(f).iter_messages() if c.topic == "/hexapod/step")
+    assert not {"world_x", "world_y", "heading"} & set(step)
+    rep = review(log)
+    assert rep["pose"] == {"world_x": 60.0, "world_y": 0.0, "heading": 0.0} and rep["path_length"] == 60.0
+    assert "max_path_error" not in rep and "path_reached" not in rep
+    fig = review_figure(log)
+    try:
+        walked = {ln.get_label(): ln for ln in fig.axes[-1].lines}["path walked"]
+        assert list(walked.get_xdata()) == [5.0 * k for k in range(13)] and set(walked.get_ydata()) == {0.0}
+    finally:
+        plt.close(fig)
