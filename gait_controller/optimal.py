@@ -86,6 +86,7 @@ from .training import DX_TOLERANCE
 
 MAX_GENERAL_STATES = 3_000_000
 BOUND_CHUNK = 50_000
+MAX_PHASE_VECTORS = 50_000_000
 SPEED_GRID_STEP = Fraction(1, 100)
 
 
@@ -305,12 +306,23 @@ def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
     P = math.lcm(*(int(per[i]) for i in periodic))
     moving = np.zeros(NUM_LEGS, dtype=bool)
     moving[periodic] = True
-    total = math.prod(int(per[i]) for i in periodic[1:])
+    # The time shift fixes the phase of a leg with the longest period (the first such leg: leg 1
+    # when all periods are equal, as when going straight); the others' phases are enumerated.
+    ref = max(periodic, key=lambda i: per[i])
+    others = [i for i in periodic if i != ref]
+    total = math.prod(int(per[i]) for i in others)
+    if total > MAX_PHASE_VECTORS:
+        turn = f", turn = {float(lat.turn):g}" if lat.turn else ""
+        raise OptimalError(
+            f"v_d = {float(lat.v_d):g}{turn}: the phase-offset search would test {total} phase vectors "
+            f"(limit {MAX_PHASE_VECTORS}; legs stay down up to {int(per[ref]) - 1} steps); try a higher speed"
+            + (" or a turn further from +-1" if lat.turn else "")
+        )
     # Chunks, so that the first stable phase vector ends the search without building all of them.
     for start in range(0, total, BOUND_CHUNK):
         idx = np.arange(start, min(start + BOUND_CHUNK, total))
         phases = np.zeros((len(idx), NUM_LEGS), dtype=np.int64)
-        for leg in periodic[1:]:
+        for leg in others:
             phases[:, leg] = idx % per[leg]
             idx = idx // per[leg]
         for t in range(P):
@@ -349,7 +361,7 @@ def _state_graph(lat: _Lattice):
         m[:, leg] = (idx // w) % base
         weights[leg] = w
         w *= base
-    succ = np.full((n, len(lat.masks)), -1, dtype=np.int64)
+    succ = np.full((n, len(lat.masks)), -1, dtype=np.int32 if n < 2**31 else np.int64)
     for j, mask in enumerate(lat.masks):
         new = np.broadcast_to(_bits(mask), m.shape)
         ok = lat.good(m, new)

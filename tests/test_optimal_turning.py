@@ -303,3 +303,10 @@ def test_the_docs_turning_table_is_what_the_search_gives():
         assert best[k].v_d == math.floor(100 / (1 + abs(k))) / 100  # the stride limit on the grid
         for v in tt.SPEEDS:
             assert gaits[v, k].legs_down == gaits[v, -k].legs_down and gaits[v, k].walkable == gaits[v, -k].walkable
+
+
+def test_a_search_too_large_is_refused_with_the_values_named():
+    """v_d 0.05 at κ 0.95: the left legs could stay down 400 steps; the 214 million phase vectors are
+    refused at once (and so is the general graph), naming v_d and turn."""
+    with pytest.raises(opt.OptimalError, match=r"v_d = 0.05, turn = 0.95: the phase-offset search would test 214026131"):
+        opt.optimal_gait(0.05, turn=0.95)
