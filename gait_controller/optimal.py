@@ -59,7 +59,12 @@ enumerates as before; step 2 is unchanged on the two-stride lattice.  κ is read
 written as, like ``v_d``, and κ = 0 is exactly the straight search above.  ``σ = 1`` needs
 ``v_d (1 + |κ|) <= 1`` (one side's stride would exceed a full travel); the highest such speed where a
 gait exists is :func:`best_walkable_speed` with ``turn``.  The replay runs on the turning plant
-(``HexapodPlant.step(..., v_d, turn)``) and checks ``dx``, ``d_left`` and ``d_right``.  On the
+(``HexapodPlant.step(..., v_d, turn)``) and checks ``dx``, ``d_left`` and ``d_right``.  Long
+runs of small strides make the float plant's accumulated rounding visible: where the exact geometry
+puts the centre of gravity exactly on the polygon's edge, the plant may find 1e-14 outside it
+(v_d 0.2, κ -0.95).  Such a gait is passed over: step 1 tries the next phase vector, step 2 removes
+the refused step from the graph and runs again (``method`` says how many); walkable() answers on the
+exact lattice alone, best_walkable_speed() takes only a speed whose gait the plant walked.  On the
 default geometry the bound is reached in 41 of the 47 cells of the (v_d, κ) table where σ = 1 can
 be held; below it (e.g. κ = 0.25 at v_d 0.5: 3 legs down against 3.5) Howard's step finds the
 optimum (``docs/beyond-the-paper.md`` has the table, :mod:`benchmarks.turning_table` makes it).
@@ -87,6 +92,7 @@ from .training import DX_TOLERANCE
 MAX_GENERAL_STATES = 3_000_000
 BOUND_CHUNK = 50_000
 MAX_PHASE_VECTORS = 50_000_000
+MAX_REFUSED = 200  # gaits / steps the float plant may refuse at exact boundaries before the search gives up
 SPEED_GRID_STEP = Fraction(1, 100)
 
 
@@ -286,7 +292,12 @@ def _bits(mask: int) -> np.ndarray:
 
 
 def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
-    """Step 1: a gait where every working leg repeats k_i down / 1 up, or None.
+    """Step 1: the first gait where every working leg repeats k_i down / 1 up, or None."""
+    return next(_bound_gaits(lat), None)
+
+
+def _bound_gaits(lat: _Lattice):
+    """Step 1's gaits, every working leg repeating k_i down / 1 up: (start state, cycle), in order.
 
     Leg i with phase p is in the air at steps t with (t + p) % (k_i+1) == 0 and down otherwise; its
     stance count at step t is then (t + p) % (k_i+1).  A leg whose side has stride 0 (κ = ±1) is
@@ -295,11 +306,11 @@ def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
     """
     work = lat.ok.astype(bool)
     if any(lat.kleg[i] < 1 for i in lat.working) or len(lat.working) < 2:
-        return None
+        return
     periodic = [i for i in lat.working if not lat.unbounded[i]]
     steady = work & lat.unbounded  # working legs that stay down
     if not periodic:
-        return None
+        return
     per = np.ones(NUM_LEGS, dtype=np.int64)
     for i in periodic:
         per[i] = lat.kleg[i] + 1
@@ -332,14 +343,9 @@ def _bound_gait(lat: _Lattice) -> tuple[np.ndarray, list[np.ndarray]] | None:
             phases = phases[lat.good(m, new)]
             if len(phases) == 0:
                 break
-        if len(phases):
-            break
-    else:
-        return None
-    p = phases[0]
-    m0 = np.where(moving, (p - 1) % per, np.where(steady, 1, 0))
-    cycle = [steady | (moving & ((t + p) % per != 0)) for t in range(P)]
-    return m0, cycle
+        for p in phases:
+            m0 = np.where(moving, (p - 1) % per, np.where(steady, 1, 0))
+            yield m0, [steady | (moving & ((t + p) % per != 0)) for t in range(P)]
 
 
 def _state_graph(lat: _Lattice):
@@ -448,7 +454,19 @@ def _evaluate(nodes, policy):
 
 def _general(lat: _Lattice):
     """Step 2: (mean, start state, cycle masks, states alive) or None when nothing is walkable."""
-    m, succ = _state_graph(lat)
+    found = _general_cycle(lat, _state_graph(lat), set())
+    return None if found is None else found[:4]
+
+
+def _general_cycle(lat: _Lattice, graph, refuted: set):
+    """Step 2 on a graph without the steps in ``refuted`` ((state, command mask) pairs):
+    (mean, start state, cycle masks, states alive, cycle's state indices) or None."""
+    m, succ = graph
+    if refuted:
+        succ = succ.copy()
+        col = {mask: j for j, mask in enumerate(lat.masks)}
+        for v, mask in refuted:
+            succ[v, col[mask]] = -1
     alive = _prune(succ)
     nodes = [int(v) for v in np.flatnonzero(alive)]
     if not nodes:
@@ -462,20 +480,21 @@ def _general(lat: _Lattice):
     while v not in seen:  # walk to the policy's cycle
         seen[v] = True
         v = policy[v][0]
-    start, cycle = v, []
+    start, cycle, visited = v, [], []
     while True:
         nxt, _w, mask = policy[v]
         cycle.append(_bits(mask))
+        visited.append((v, mask))
         v = nxt
         if v == start:
             break
-    return mean, m[start], cycle, len(nodes)
+    return mean, m[start], cycle, len(nodes), visited
 
 
-def _check_on_plant(v_d: float, failed_leg: int | None, lat: _Lattice, m0, cycle, hip_spacing, max_leglim,
-                    turn: float = 0.0) -> None:
+def _replay_failure(v_d: float, failed_leg: int | None, lat: _Lattice, m0, cycle, hip_spacing, max_leglim,
+                    turn: float = 0.0) -> tuple[int, str] | None:
     """Replay the cycle three times on the real plant: every step must be stable with sigma == 1
-    (dx == v_d and, turning, each side's stride as asked)."""
+    (dx == v_d and, turning, each side's stride as asked).  None, or (step of the period, message)."""
     plant = HexapodPlant(hip_spacing, max_leglim)
     plant.set_state(list(lat.normalised_leglim(m0)), [bool(v > 0) for v in m0])
     if failed_leg is not None:
@@ -487,11 +506,12 @@ def _check_on_plant(v_d: float, failed_leg: int | None, lat: _Lattice, m0, cycle
             if (not res.stable or abs(res.dx - v_d) > DX_TOLERANCE or abs(res.d_left - s_left) > DX_TOLERANCE
                     or abs(res.d_right - s_right) > DX_TOLERANCE):
                 at = f"v_d = {v_d!r}" + (f", turn = {turn!r}" if turn else "")
-                raise OptimalError(
+                return t, (
                     f"{at}: the exact search's cycle fails on the float plant at step {t + 1} of period "
                     f"{rep + 1} (stable={res.stable}, dx={res.dx!r}, d_left={res.d_left!r}, d_right={res.d_right!r}); "
                     f"please report this boundary case"
                 )
+    return None
 
 
 def _runs(cycle) -> tuple[int, ...]:
@@ -545,19 +565,41 @@ def optimal_gait(
         bound_exact = intact.bound()
         bound, working_exact = float(bound_exact), lat.bound()
     extra = dict(turn=turn, bound_exact=bound_exact, working_bound_exact=working_exact)
-    found = _bound_gait(lat)
+    replay = lambda m0, cycle: _replay_failure(float(v_d), failed_leg, lat, m0, cycle, hip_spacing, max_leglim, turn)
+    # Where the exact geometry puts a foot or the centre of gravity exactly on a boundary, the float
+    # plant's accumulated rounding can decide the other way: such a gait is passed over (the next
+    # bound gait is tried; in Howard's graph that step is removed and the search runs again).
+    refused, found = 0, None
+    for m0, cycle in _bound_gaits(lat):
+        if replay(m0, cycle) is None:
+            found = m0, cycle
+            break
+        refused += 1
+        if refused >= MAX_REFUSED:
+            break
     if found is not None:
         m0, cycle = found
         mean = Fraction(sum(int(p.sum()) for p in cycle), len(cycle))
         method, states = "bound gait (phase-offset enumeration)", 0
+        if refused:
+            method += f"; {refused} phase vectors refused by the float plant at an exact boundary"
     else:
-        gen = _general(lat)
-        if gen is None:
-            return OptimalGait(float(v_d), failed_leg, False, (), (), (), Fraction(0), bound,
-                               "max mean cycle (Howard): no cycle", 0, **extra)
-        mean, m0, cycle, states = gen
+        graph, refuted = _state_graph(lat), set()
+        while True:
+            gen = _general_cycle(lat, graph, refuted)
+            if gen is None:
+                return OptimalGait(float(v_d), failed_leg, False, (), (), (), Fraction(0), bound,
+                                   "max mean cycle (Howard): no cycle", 0, **extra)
+            mean, m0, cycle, states, visited = gen
+            fail = replay(m0, cycle)
+            if fail is None:
+                break
+            if len(refuted) >= MAX_REFUSED:
+                raise OptimalError(fail[1])
+            refuted.add(visited[fail[0]])
         method = "max mean cycle (Howard policy iteration)"
-    _check_on_plant(float(v_d), failed_leg, lat, m0, cycle, hip_spacing, max_leglim, turn)
+        if refuted:
+            method += f"; {len(refuted)} steps refused by the float plant at an exact boundary"
     pats = tuple(tuple(bool(s) for s in p) for p in cycle)
     return OptimalGait(
         float(v_d),
@@ -613,7 +655,9 @@ def best_walkable_speed(
             continue
         v = float(step * i)
         if walkable(v, failed_leg, hip_spacing, max_leglim, turn):
-            return optimal_gait(v, failed_leg, hip_spacing, max_leglim, turn)
+            g = optimal_gait(v, failed_leg, hip_spacing, max_leglim, turn)
+            if g.walkable:  # (False only if the float plant refused every gait at a boundary)
+                return g
     return None
 
 

@@ -310,3 +310,19 @@ def test_a_search_too_large_is_refused_with_the_values_named():
     refused at once (and so is the general graph), naming v_d and turn."""
     with pytest.raises(opt.OptimalError, match=r"v_d = 0.05, turn = 0.95: the phase-offset search would test 214026131"):
         opt.optimal_gait(0.05, turn=0.95)
+
+
+def test_a_gait_on_an_exact_boundary_the_float_plant_refuses_is_passed_over():
+    """v_d 0.2, κ -0.95: the first bound gaits put the centre of gravity exactly on the polygon's edge
+    (trace end 0 in exact arithmetic, 1e-14 after the float plant's 61 subtractions of 0.1); they are
+    passed over and a later bound gait, which the plant walks with σ = 1, is returned.  (At κ 0.95
+    the enumeration meets a gait the plant walks first: same optimum.)"""
+    lat = opt._lattice(0.2, None, 12.0, 10.0, -0.95)
+    first = opt._bound_gait(lat)
+    assert opt._replay_failure(0.2, None, lat, *first, 12.0, 10.0, -0.95) is not None
+    g = opt.optimal_gait(0.2, turn=-0.95)
+    assert g.walkable and g.bound_reached and g.legs_down == Fraction(502, 101)
+    assert "refused by the float plant at an exact boundary" in g.method
+    _plant, steps = replay(g)
+    assert all(sigma_one(r, 0.2, -0.95) for r in steps)
+    assert opt.optimal_gait(0.2, turn=0.95).legs_down == g.legs_down
