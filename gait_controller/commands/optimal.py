@@ -92,8 +92,9 @@ def run(args: argparse.Namespace) -> int:
     if args.png and g.walkable:
         from ..figures import gait_diagram_png
 
-        title = f"best gait at v_d = {g.v_d:g}" + (f", turn {g.turn:g}" if g.turn else "") + (f", leg {g.failed_leg} failed" if g.failed_leg else "") + (
-            f": {g.legs_down_mean:.3g} legs down (bound {g.bound:.3g})")
+        title = (f"best gait at v_d = {g.v_d:g}" + (f", turn {g.turn:g}" if g.turn else "")
+                 + (f", leg {g.failed_leg} failed" if g.failed_leg else "")
+                 + f": {g.legs_down_mean:.3g} legs down (bound {g.bound:.3g})")
         out["png"] = str(gait_diagram_png(list(g.cycle) * 2, args.png, title))
     if args.json:
         print(json.dumps(out))
