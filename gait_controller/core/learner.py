@@ -1,0 +1,374 @@
+"""The reinforcement learner of paper section 4 (rule growth, Eq. 11-12), one core for every user.
+
+In-process training (:mod:`gait_controller.training.loop`) and the controller FMU both drive this class:
+``decide(x)`` picks the next configuration (growing a rule when ``x`` is new), and
+``reinforce(r)`` credits the reward of that decision.  The plant sits outside: in training it is a
+Python object, in the FMU it is on the other side of the FMI connection.
+
+Every choice the paper leaves open is a field of :class:`LearnerParams`, named and argued there
+(docs/model.md repeats the list).  Standard library only: this module runs inside the FMU.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+from .network import NUM_LEGS, RBFNetwork, largest_singular_value
+from .reward import main_term as _paper_main_term
+from .reward import reward as _paper_reward
+from .rng import RandomSource
+
+
+class LearnerError(ValueError):
+    """A bad input to the learner (wrong length, NaN...); the message names the value."""
+
+
+@dataclass(frozen=True)
+class LearnerParams:
+    """The learner's constants.  Paper mode uses the defaults; each line says where it comes from."""
+
+    mode: str = "paper"
+    # Eq. 10: rules with activation not above this floor are ignored ("~0.78").
+    activation_floor: float = 0.78
+    # Section 4: a rule is added when every activation is below this ("~0.8").
+    new_rule_below: float = 0.8
+    # Section 4: c_new = x + N(0, s^2).  The paper says "variance 0.05" but also that the new rule's
+    # activation is "very close to 1"; sd 0.05 gives about 0.96, sd sqrt(0.05) = 0.22 about 0.82.
+    # We take 0.05 as the standard deviation (DESIGN 3).
+    centre_noise_sd: float = 0.05
+    # Eq. 11: normrnd(0, 0.01), the paper says "standard deviation 0.01".
+    weight_noise_sd: float = 0.01
+    # Eq. 11: gamma = 0.01 * norm(W), the largest singular value of W.
+    gamma_factor: float = 0.01
+    # Eq. 12 clips to [-1, 1]: the printed W has entries of -1.0000, so "between 1 and 0" is a slip.
+    weight_clip: float = 1.0
+    # Section 4: "Learning starts with two initial random rules and their initial random weights."
+    # Not said how random: centres uniform in [0, 1] (the input range), weights uniform in
+    # [-clip, clip] (the weight range).
+    initial_rules: int = 2
+    # Section 4: "w_new ... such that the output of the network with that input will be just the
+    # same as before".  A zero row keeps every leg's weighted sum, not only its sign, unchanged.
+    # Evidence: in the printed W the rules that never learnt much (rows 3-5, 8, 10-12) hold small
+    # weights of both signs, as a zero start plus the N(0, 0.01) noise of Eq. 11 would leave.
+    new_rule_weights: str = "zero"
+    # Eq. 11 adds the exploration noise to every weight w_ij, active rule or not (as printed).
+    noise_on_inactive_rules: bool = True
+
+    # -- beyond the paper (gait_controller.core.improved argues each one); defaults = paper behaviour --
+    # Reward fed to Eq. 11: "paper" = Eq. 13, one number for all legs; "per_leg" = Eq. 13's terms
+    # credited leg by leg (see GaitLearner.outcome_reward).
+    reward: str = "paper"
+    # per_leg: extra credit for a leg kept down that still had travel for the step, and the same
+    # amount withheld from such a leg lifted early (the leg-level form of Eq. 13's 0.35 per leg).
+    stance_bonus: float = 0.0
+    # per_leg: share of a fall's penalty given to the legs that were down (1 = global, as Eq. 13).
+    fall_blame_down: float = 1.0
+    # per_leg: reward for a leg down whose travel limited dx below v_d (Eq. 4's lim_l limiter).
+    limiter_penalty: float = -2.5
+    # per_leg, < 0: reward for every leg of a stable step short of v_d that no leg's travel limited
+    # (lim_p, Eq. 5), instead of Eq. 13's Gaussian, which pays a near miss (0.84 at 0.05 short).
+    short_step_penalty: float = 0.0
+    # per_leg, < 1: in a fall that no lifted leg could have prevented, each lifted leg is blamed
+    # with this probability (at least one), so they do not all come down and go up together.
+    fall_blame_share: float = 1.0
+    # > 0: a fixed learning step instead of gamma = gamma_factor * norm(W) (which grows with rules).
+    gamma_fixed: float = 0.0
+    # new_rule_weights may also be "stance" (every leg new_rule_weight, i.e. all legs down),
+    # "nearest" (a copy of the most active rule's row) or "leg_level" (per leg, the mean weight of
+    # the rules that see this leg at the same input value; new_rule_weight where none does).
+    new_rule_weight: float = 0.0
+    # Convergence also needs mean legs down over the window >= this share of 6k/(k+1) (0 = paper).
+    converge_legs_fraction: float = 0.0
+    # True: only the most active rule decides and learns (no tug of war between overlapping rules).
+    winner_take_all: bool = False
+    # True: the network sees each leg's travel in whole steps at the training speed, min(floor(x /
+    # v_d), k) / k with k = floor(1 / v_d), instead of x; for_speed(v_d) stores v_d in input_speed.
+    quantise_input: bool = False
+    input_speed: float = 0.0
+
+    def for_speed(self, v_d: float) -> "LearnerParams":
+        """The parameters a run at speed v_d uses (paper mode: itself, unchanged)."""
+        if self.quantise_input and self.input_speed != v_d:
+            return replace(self, input_speed=float(v_d))
+        return self
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LearnerParams":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise LearnerError(f"unknown learner parameter(s): {', '.join(sorted(unknown))}")
+        return cls(**d)
+
+
+PAPER = LearnerParams()
+
+
+def initial_network(params: LearnerParams, rng: RandomSource) -> RBFNetwork:
+    """Two random rules (paper section 4): per rule six centre values, then six weights."""
+    centres, weights = [], []
+    for _ in range(params.initial_rules):
+        centres.append([rng.uniform(0.0, 1.0) for _ in range(NUM_LEGS)])
+        weights.append([rng.uniform(-params.weight_clip, params.weight_clip) for _ in range(NUM_LEGS)])
+    return RBFNetwork(centres, weights, params.activation_floor)
+
+
+def check_input(x) -> tuple[float, ...]:
+    """Six finite values in [0, 1], or a LearnerError naming the first bad one."""
+    if len(x) != NUM_LEGS:
+        raise LearnerError(f"the network input needs six leglim values, got {len(x)}")
+    out = []
+    for i, v in enumerate(x):
+        v = float(v)
+        if not math.isfinite(v) or v < 0.0 or v > 1.0:
+            raise LearnerError(f"leglim_{i + 1} must be a finite value in [0, 1], got {v!r}")
+        out.append(v)
+    return tuple(out)
+
+
+class GaitLearner:
+    """Network plus learning rule.  ``decide`` then ``reinforce``, once per gait step."""
+
+    def __init__(self, params: LearnerParams, rng: RandomSource, network: RBFNetwork | None = None):
+        self.params = params
+        self.rng = rng
+        self.network = network if network is not None else initial_network(params, rng)
+        self._pending: tuple[list[float], tuple[bool, ...]] | None = None
+        self._pending_x: tuple[float, ...] | None = None  # input of the pending decision (per_leg reward)
+
+    def decide(self, x) -> tuple[bool, ...]:
+        """Next configuration for leg positions x, adding a rule first if no rule covers x."""
+        x = check_input(x)
+        self._pending_x = x
+        if self.params.quantise_input:
+            x = self.network_input(x)
+        net = self.network
+        raw = net.raw_activations(x)
+        if not raw or max(raw) < self.params.new_rule_below:
+            sd = self.params.centre_noise_sd
+            centre = [v + self.rng.normal(sd) for v in x] if sd > 0.0 or not self.params.quantise_input else list(x)
+            net.add_rule(centre, self._new_rule_row(raw, x))
+            raw = net.raw_activations(x)
+        floor = self.params.activation_floor
+        if self.params.winner_take_all:
+            best = max(range(len(raw)), key=raw.__getitem__)
+            acts = [0.0] * len(raw)
+            acts[best] = raw[best]
+        else:
+            acts = [a if a > floor else 0.0 for a in raw]
+        stance = tuple(s > 0.0 for s in net.leg_sums(acts))
+        self._pending = (acts, stance)
+        return stance
+
+    def act(self, x, v_d: float | None = None) -> tuple[bool, ...]:
+        """The mode's decision for x without learning: no rule is added, nothing is left pending.
+
+        For playing a trained network (e.g. the controller FMU with learning off).  Paper mode
+        gives exactly ``network.output(x)``; improved mode quantises x and lets the nearest rule
+        decide, which ``network.output`` does not know about.  ``v_d``: the speed to quantise
+        with when the parameters do not carry it (``input_speed`` 0, e.g. a record saved with the
+        mode's parameters rather than ``TrainResult.params``).
+        """
+        x = check_input(x)
+        if self.params.quantise_input:
+            x = self.network_input(x, v_d)
+        net = self.network
+        if not self.params.winner_take_all:
+            raw = net.raw_activations(x)
+            floor = self.params.activation_floor
+            acts = [a if a > floor else 0.0 for a in raw]
+        else:
+            raw = net.raw_activations(x)
+            acts = [0.0] * len(raw)
+            if raw:
+                best = max(range(len(raw)), key=raw.__getitem__)
+                acts[best] = raw[best]
+        return tuple(s > 0.0 for s in net.leg_sums(acts))
+
+    def network_input(self, x, v_d: float | None = None) -> tuple[float, ...]:
+        """What the rules see for leg travel x: x itself, or whole steps left (quantise_input)."""
+        if not self.params.quantise_input:
+            return tuple(x)
+        v = self.params.input_speed or (v_d if v_d is not None else 0.0)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 < v <= 1.0):
+            raise LearnerError(
+                f"quantise_input needs the speed in (0, 1] (LearnerParams.for_speed(v_d) or act(x, v_d)), got {v!r}"
+            )
+        k = math.floor(1.0 / v + 1e-9)
+        return tuple(min(math.floor(xj / v + 1e-9), k) / k for xj in x)
+
+    def _new_rule_row(self, raw: list[float], x: tuple[float, ...]) -> list[float]:
+        kind = self.params.new_rule_weights
+        if kind == "zero":
+            return [0.0] * NUM_LEGS
+        if kind == "stance":
+            return [self.params.new_rule_weight] * NUM_LEGS
+        if kind == "leg_level":
+            return self._leg_level_row(x)
+        if kind == "nearest":
+            if not raw:
+                return [self.params.new_rule_weight] * NUM_LEGS
+            best = max(range(len(raw)), key=raw.__getitem__)
+            return list(self.network.weights[best])
+        raise LearnerError(f"unknown new_rule_weights {kind!r}; known: zero, stance, nearest, leg_level")
+
+    def _leg_level_row(self, z: tuple[float, ...]) -> list[float]:
+        """Per leg, the mean weight that rules with this leg at the same input level learnt.
+
+        What the network has learnt about a leg with this much travel, whatever the other legs
+        do; a level no rule has seen yet starts at new_rule_weight (stance).
+        """
+        row = []
+        for j in range(NUM_LEGS):
+            vals = [w[j] for c, w in zip(self.network.centres, self.network.weights) if abs(c[j] - z[j]) < 1e-9]
+            if not vals:
+                row.append(self.params.new_rule_weight)
+                continue
+            # Plain left-to-right accumulation from 0.0 (not sum(): Python 3.12 made float sum()
+            # compensated), so every Python version and the C fast path give the same bits.
+            total = 0.0
+            for v in vals:
+                total += v
+            row.append(total / len(vals))
+        return row
+
+    def outcome_reward(self, stable: bool, dx: float, v_d: float) -> float | list[float]:
+        """The mode's reward for the pending decision, from the plant's answer (stable, dx) at v_d.
+
+        Paper mode: Eq. 13, one float (exactly :func:`gait_controller.core.reward.reward`).
+        ``reward = "per_leg"``: six floats, Eq. 13's terms credited leg by leg
+        (:mod:`gait_controller.core.improved` explains why):
+
+        - fall: Eq. 13's penalty for legs that were lifted, ``fall_blame_down`` times it for legs
+          that were down (putting a leg down never breaks stability: the polygon only grows);
+        - stable, ``dx < v_d`` and some stance legs' travel ``x_j <= dx`` (they set lim_l, Eq. 4):
+          ``limiter_penalty`` for those legs, 0 for the others;
+        - otherwise the main term of Eq. 13 for every leg;
+        - plus ``stance_bonus`` for a leg down that had travel ``x_j >= v_d`` for the step, minus it
+          for such a leg lifted (a leg lifted with less travel is not charged).
+        """
+        if self._pending is None:
+            raise LearnerError("outcome_reward() called without a decision to credit")
+        stance = self._pending[1]
+        p = self.params
+        if p.reward == "paper":
+            return _paper_reward(stable, dx, v_d, stance)
+        if p.reward != "per_leg":
+            raise LearnerError(f"unknown reward {p.reward!r}; known: paper, per_leg")
+        x = self._pending_x
+        main = _paper_main_term(stable, dx, v_d, stance)
+        tol = 1e-9
+        if not stable:
+            # Only a lifted leg that still had travel for the step could have helped; a lifted leg
+            # with less travel had to lift.  When no lifted leg could have helped, every lifted leg
+            # is blamed (the way out is then a step with a short leg down, not a good step).
+            could = [not s and x[j] >= v_d - tol for j, s in enumerate(stance)]
+            if not any(could):
+                could = self._share([not s for s in stance], p.fall_blame_share)
+            out = [main if c else (main * p.fall_blame_down if s else 0.0) for c, s in zip(could, stance)]
+        elif dx < v_d - tol and any(s and x[j] <= dx + tol for j, s in enumerate(stance)):
+            out = [p.limiter_penalty if (s and x[j] <= dx + tol) else 0.0 for j, s in enumerate(stance)]
+        elif dx < v_d - tol and p.short_step_penalty < 0.0:
+            out = [min(main, p.short_step_penalty)] * NUM_LEGS
+        else:
+            out = [main] * NUM_LEGS
+        for j, s in enumerate(stance):
+            if x[j] >= v_d - tol:
+                out[j] += p.stance_bonus if s else -p.stance_bonus
+        return out
+
+    @property
+    def has_pending_decision(self) -> bool:
+        return self._pending is not None
+
+    def reinforce(self, r: float | list[float]) -> None:
+        """Eq. 11-12 for the last decision: w_ij += gamma r sign(p_j - 1/2) a_i + N(0, 0.01^2), clip.
+
+        ``r`` may also be six floats, one per leg (``reward = "per_leg"``): leg j's column then
+        uses r_j.  A float takes exactly the paper's path.
+        """
+        if self._pending is None:
+            raise LearnerError("reinforce() called without a decision to credit")
+        if isinstance(r, (list, tuple)):
+            self._reinforce_per_leg(r)
+            return
+        r = float(r)
+        if not math.isfinite(r):
+            raise LearnerError(f"reward must be finite, got {r!r}")
+        acts, stance = self._pending
+        self._pending = None
+        p = self.params
+        gamma = p.gamma_factor * largest_singular_value(self.network.weights)
+        signs = [1.0 if s else -1.0 for s in stance]
+        clip = p.weight_clip
+        sd = p.weight_noise_sd
+        normal = self.rng.normal
+        for a, w in zip(acts, self.network.weights):
+            if a == 0.0 and not p.noise_on_inactive_rules:
+                continue
+            step = gamma * r * a
+            for j in range(NUM_LEGS):
+                v = w[j] + step * signs[j] + normal(sd)
+                w[j] = clip if v > clip else (-clip if v < -clip else v)
+
+    def _share(self, legs: list[bool], q: float) -> list[bool]:
+        """A random part of the given legs: each with probability q, at least one."""
+        idx = [j for j, b in enumerate(legs) if b]
+        if q >= 1.0 or len(idx) <= 1:
+            return legs
+        keep = [j for j in idx if self.rng.uniform(0.0, 1.0) < q]
+        if not keep:
+            keep = [idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]]
+        return [j in keep for j in range(NUM_LEGS)]
+
+    def _reinforce_per_leg(self, r) -> None:
+        if len(r) != NUM_LEGS:
+            raise LearnerError(f"a per-leg reward needs six values, got {len(r)}")
+        r = [float(v) for v in r]
+        bad = [v for v in r if not math.isfinite(v)]
+        if bad:
+            raise LearnerError(f"reward must be finite, got {bad[0]!r}")
+        acts, stance = self._pending
+        self._pending = None
+        p = self.params
+        if p.gamma_fixed > 0.0:
+            gamma = p.gamma_fixed
+        else:
+            gamma = p.gamma_factor * largest_singular_value(self.network.weights)
+        g = [gamma * (rj if s else -rj) for rj, s in zip(r, stance)]
+        clip = p.weight_clip
+        sd = p.weight_noise_sd
+        normal = self.rng.normal
+        for a, w in zip(acts, self.network.weights):
+            if a == 0.0 and not p.noise_on_inactive_rules:
+                continue
+            for j in range(NUM_LEGS):
+                v = w[j] + g[j] * a + (normal(sd) if sd > 0.0 else 0.0)
+                w[j] = clip if v > clip else (-clip if v < -clip else v)
+
+    # -- state (FMU get/set state, saved runs) ----------------------------------------------
+    def get_state(self) -> dict:
+        pend = None
+        if self._pending is not None:
+            pend = {"activations": list(self._pending[0]), "stance": list(self._pending[1])}
+        if pend is not None and self.params.reward != "paper" and self._pending_x is not None:
+            pend["x"] = list(self._pending_x)
+        return {
+            "params": self.params.to_dict(),
+            "centres": [list(c) for c in self.network.centres],
+            "weights": [list(w) for w in self.network.weights],
+            "rng": self.rng.get_state(),
+            "pending": pend,
+        }
+
+    def set_state(self, state: dict) -> None:
+        self.params = LearnerParams.from_dict(state["params"])
+        self.network = RBFNetwork(state["centres"], state["weights"], self.params.activation_floor)
+        self.rng.set_state(state["rng"])
+        pend = state["pending"]
+        self._pending = None if pend is None else (list(pend["activations"]), tuple(pend["stance"]))
+        self._pending_x = tuple(pend["x"]) if pend is not None and "x" in pend else None
