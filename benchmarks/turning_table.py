@@ -1,10 +1,10 @@
 """The table of best turning gaits in docs/beyond-the-paper.md, made by the exact search (so that it cannot go stale).
 
 For every v_d in 0.1, 0.2, ... 0.9 and turn κ in -1, -0.5, -0.25, 0, 0.25, 0.5, 1 it runs
-:func:`gait_controller.optimal.optimal_gait` (intact robot, default geometry) and prints the best
+:func:`gait_controller.policy.optimal.optimal_gait` (intact robot, default geometry) and prints the best
 mean legs in power stroke with σ = 1 every step, marked where it stays below the bound
 3k_L/(k_L+1) + 3k_R/(k_R+1); where σ = 1 cannot be held, the fastest v_d on the 0.01 grid that
-can (:func:`gait_controller.optimal.best_walkable_speed`).  A last row gives that fastest speed for
+can (:func:`gait_controller.policy.optimal.best_walkable_speed`).  A last row gives that fastest speed for
 every κ.  Every figure is exact arithmetic on the lattice, replayed on the plant: the same code gives
 the same table on any machine.
 
@@ -31,7 +31,7 @@ TURNS = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
 
 def cells(speeds=SPEEDS, turns=TURNS) -> tuple[dict, dict, dict]:
     """(gaits by (v_d, κ), fastest gait holding σ = 1 by κ, search seconds by (v_d, κ))."""
-    from gait_controller.optimal import best_walkable_speed, optimal_gait
+    from gait_controller.policy.optimal import best_walkable_speed, optimal_gait
 
     gaits, seconds = {}, {}
     for k in turns:

@@ -1,4 +1,4 @@
-"""The exact best-gait search for turning (gait_controller.optimal with turn = κ): two strides, the
+"""The exact best-gait search for turning (gait_controller.policy.optimal with turn = κ): two strides, the
 per-side bound, σ = 1 replayed on the turning plant, and the table in docs/beyond-the-paper.md."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gait_controller import optimal as opt
-from gait_controller.cli import main
+from gait_controller.policy import optimal as opt
+from hexgait.cli import main
 from plant_models import HexapodPlant
 from plant_models.hexapod import HALF_WIDTH, transition
 

@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _caps_text(g) -> str:
-    from ..optimal import side_caps
+    from gait_controller.policy.optimal import side_caps
 
     k_left, k_right = side_caps(g.v_d, g.turn)
     s_left, s_right = g.strides
