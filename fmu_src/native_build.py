@@ -1,7 +1,7 @@
 """Building the Python-free native FMUs: ``build/native/GaitController.fmu`` and ``HexapodPlant.fmu``,
 and ``HexapodWalk.fmu``, the two coupled inside one FMU (its table: ``fmu_src/native_system.py``).
 
-The native FMUs are FMI 2.0 co-simulation FMUs written in C (``native/``): the same variables,
+The native FMUs are FMI 2.0 co-simulation FMUs written in C (the core ``native/``, the FMI glue ``fmu_src/native/``): the same variables,
 defaults, timing protocol (DESIGN 5) and refusals as the pythonfmu FMUs of ``fmu_src/``, for hosts
 that have no Python (fmusim, the FMU Compliance Checker, OMSimulator, Simulink, Dymola, libcosim).
 
@@ -31,7 +31,7 @@ The platforms are data (:data:`PLATFORMS`): every model in :data:`MODELS` is com
 Both binaries come from the same sources with the same modelDescription.xml and GUID.
 
 The bank travels as the very JSON file the pythonfmu controller reads; the C side parses it with a
-small purpose-built reader (``native/bank_json.c``), so there is one weights file, not two.
+small purpose-built reader (``fmu_src/native/bank_json.c``), so there is one weights file, not two.
 
 Online learning (``learning = true``) is native too: ``native/rbf_learner.c`` repeats the learner
 core of ``gait_controller/core/learner.py`` with CPython's own Mersenne Twister, so a native run that
@@ -77,7 +77,16 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 ROOT = Path(__file__).resolve().parent.parent
-NATIVE_DIR = ROOT / "native"
+NATIVE_DIR = ROOT / "native"  # the C core (shared with the fast path)
+GLUE_DIR = ROOT / "fmu_src" / "native"  # the FMI glue: fmu_common, the models behind FMI, bank_json, fmi2/, host/
+
+
+def native_file(rel: str) -> Path:
+    """Where a file an FMU carries lives: the FMI glue (fmu_src/native/) or the core (native/)."""
+    glue = GLUE_DIR / rel
+    return glue if glue.is_file() else NATIVE_DIR / rel
+
+
 BANK_RESOURCE = "gait_bank.json"
 GENERATION_TOOL = "hexgait nativebuild"
 
@@ -136,7 +145,7 @@ class NativeModel:
     slave_module: str
     table_name: str
     runtime_package: str  # the slave's runtime package (staged so its table can be imported)
-    sources: tuple[str, ...]  # C files compiled (relative to native/)
+    sources: tuple[str, ...]  # C files compiled (relative to native/ or fmu_src/native/)
     headers: tuple[str, ...]
     needs_bank: bool
     description: str
@@ -152,8 +161,8 @@ CONTROLLER = NativeModel(
     "hexgait_gc_runtime",
     # lookahead.c steps the plant's own transition (hexapod_plant.c): one plant code for both FMUs
     ("fmu_common.c", "gait_controller_hooks.c", "gait_controller_fmu.c", "rbf_network.c", "gait_policy.c", "lookahead.c",
-     "hexapod_plant.c", "rbf_learner.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
-    ("gait_controller_fmu.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h", "rbf_learner.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
+     "hexapod_plant.c", "rbf_learner.c", "singular_value.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
+    ("gait_controller_fmu.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h", "rbf_learner.h", "singular_value.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
     True,
     "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): "
     "RBF network bank and online RL, native C build (no Python needed)",
@@ -172,7 +181,7 @@ PLANT = NativeModel(
     "one gait step per gait_period, native C build (no Python)",
 )
 # The closed loop as one FMU (DESIGN 7): the two models' own code (without their *_hooks.c),
-# coupled inside it by native/hexapod_walk_fmu.c; its table is derived from theirs
+# coupled inside it by fmu_src/native/hexapod_walk_fmu.c; its table is derived from theirs
 # (fmu_src/native_system.py).
 SYSTEM = NativeModel(
     "HexapodWalk",
@@ -181,9 +190,9 @@ SYSTEM = NativeModel(
     "",
     "",
     ("fmu_common.c", "hexapod_walk_fmu.c", "gait_controller_fmu.c", "hexapod_plant_fmu.c", "rbf_network.c", "gait_policy.c",
-     "lookahead.c", "hexapod_plant.c", "rbf_learner.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
+     "lookahead.c", "hexapod_plant.c", "rbf_learner.c", "singular_value.c", "pyrandom.c", "gait_reward.c", "bank_json.c", "fmu_libm.c"),
     ("gait_controller_fmu.h", "hexapod_plant_fmu.h", "rbf_network.h", "gait_policy.h", "lookahead.h", "hexapod_plant.h",
-     "rbf_learner.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
+     "rbf_learner.h", "singular_value.h", "pyrandom.h", "gait_reward.h", "fmu_libm.h"),
     True,
     "The hexapod walking under its learned gait generator (IFAC 2005): GaitController and HexapodPlant coupled inside "
     "one native FMU; feed v_d (and leg_ok_1..6), any h = T/n",
@@ -543,6 +552,8 @@ SOURCE_ROLES = {
     "lookahead.h": "its interface",
     "rbf_learner.c": "online reinforcement learning (Eq. 11-12)",
     "rbf_learner.h": "its interface",
+    "singular_value.c": "the largest singular value of the weights (the learning rate of Eq. 12): cyclic Jacobi, several networks at once",
+    "singular_value.h": "its interface",
     "pyrandom.c": "CPython's random.Random: the Mersenne Twister, random(), uniform(), gauss()",
     "pyrandom.h": "its interface",
     "gait_reward.c": "the reinforcement signal of Eq. 13",
@@ -594,7 +605,7 @@ def _guid(model: NativeModel, table: list[dict], bank_bytes: bytes | None) -> st
     h.update(json.dumps(table, sort_keys=True).encode())
     for rel in sorted(set(model.sources + model.headers + COMMON_FILES)):
         h.update(rel.encode())
-        h.update((NATIVE_DIR / rel).read_bytes())
+        h.update(native_file(rel).read_bytes())
     if bank_bytes is not None:
         h.update(bank_bytes)
         h.update(learner_defaults_header().encode())
@@ -644,9 +655,9 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plan, _notes = platform_plan(cc)
-    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not (NATIVE_DIR / rel).is_file()]
+    missing = [rel for rel in model.sources + model.headers + COMMON_FILES if not native_file(rel).is_file()]
     if missing:
-        raise NativeBuildError(f"the C sources are not where hexgait expects them ({NATIVE_DIR}): missing {', '.join(missing)}; "
+        raise NativeBuildError(f"the C sources are not where hexgait expects them ({NATIVE_DIR}, {GLUE_DIR}): missing {', '.join(missing)}; "
                                "build from a source checkout of hexgait")
     bank_bytes = None
     if model.needs_bank:
@@ -670,7 +681,7 @@ def build_native_fmu(model: NativeModel, out_dir: str | Path, bank_path: str | P
         src = root / "sources"
         (src / "fmi2").mkdir(parents=True)
         for rel in model.sources + model.headers + COMMON_FILES:
-            shutil.copy2(NATIVE_DIR / rel, src / rel)
+            shutil.copy2(native_file(rel), src / rel)
         (src / f"{model.model}_variables.h").write_text(variables_header(model, table, guid), encoding="utf-8")
         for name, text in generated.items():
             (src / name).write_text(text, encoding="utf-8")
@@ -715,12 +726,12 @@ def platforms_line(cc: str | None = None) -> str:
 
 
 def build_pair_host(dest: str | Path, cc: str | None = None, platform: Platform = LINUX64) -> Path:
-    """Compile ``native/host/pair_host.c``: a plain C master for the two FMUs (no Python); for
+    """Compile ``fmu_src/native/host/pair_host.c``: a plain C master for the two FMUs (no Python); for
     ``WIN64`` an .exe (cross-compiled with mingw-w64) that loads binaries/win64/<Model>.dll."""
     dest = Path(dest)
     cc = cc or os.environ.get(platform.cc_env) or platform.cc
     libs = ["-ldl"] if platform is LINUX64 else ["-static-libgcc"]
-    cmd = [cc, "-std=c99", "-O2", f"-I{NATIVE_DIR}", "-o", str(dest), str(NATIVE_DIR / "host" / "pair_host.c"), *libs]
+    cmd = [cc, "-std=c99", "-O2", f"-I{GLUE_DIR}", "-o", str(dest), str(GLUE_DIR / "host" / "pair_host.c"), *libs]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True)
     except FileNotFoundError:
@@ -746,7 +757,7 @@ def native_fmus_stale(native_dir: str | Path, bank_path: str | Path | None = Non
         if not fmu.is_file():
             reasons.append(f"{fmu} is missing")
             continue
-        sources = [NATIVE_DIR / rel for rel in m.sources + m.headers + COMMON_FILES]
+        sources = [native_file(rel) for rel in m.sources + m.headers + COMMON_FILES]
         sources += [ROOT / "fmu_src" / p.slave_script for p in (m.parts or (m,))]
         sources += [ROOT / "fmu_src" / "fmu_support.py", Path(__file__)]
         if m.parts:
