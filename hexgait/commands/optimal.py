@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _caps_text(g) -> str:
-    from ..optimal import side_caps
+    from gait_controller.policy.optimal import side_caps
 
     k_left, k_right = side_caps(g.v_d, g.turn)
     s_left, s_right = g.strides
@@ -92,8 +92,9 @@ def run(args: argparse.Namespace) -> int:
     if args.png and g.walkable:
         from gait_controller.analysis.figures import gait_diagram_png
 
-        title = f"best gait at v_d = {g.v_d:g}" + (f", turn {g.turn:g}" if g.turn else "") + (f", leg {g.failed_leg} failed" if g.failed_leg else "") + (
-            f": {g.legs_down_mean:.3g} legs down (bound {g.bound:.3g})")
+        title = (f"best gait at v_d = {g.v_d:g}" + (f", turn {g.turn:g}" if g.turn else "")
+                 + (f", leg {g.failed_leg} failed" if g.failed_leg else "")
+                 + f": {g.legs_down_mean:.3g} legs down (bound {g.bound:.3g})")
         out["png"] = str(gait_diagram_png(list(g.cycle) * 2, args.png, title))
     if args.json:
         print(json.dumps(out))
