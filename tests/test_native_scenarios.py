@@ -24,7 +24,9 @@ def test_library_scenario_native_equals_pythonfmu(fmus, native, name):  # noqa: 
     scenario = load_scenario(library_dir() / f"{name}.toml")
     py = _run(fmus["GaitController"].parent, scenario)
     nat = _run(native["GaitController"].parent, scenario)
-    assert len(nat.steps) == len(py.steps) == scenario.steps
+    # A [path] scenario ends when its end is reached: then both at the same step.
+    assert len(nat.steps) == len(py.steps) and (len(py.steps) == scenario.steps or py.reached)
+    assert nat.reached == py.reached
     for a, b in zip(nat.steps, py.steps):
         assert a == b, f"{name}: gait step {a.step} differs"
         assert a.x.hex() == b.x.hex() and [v.hex() for v in a.leglim] == [v.hex() for v in b.leglim]

@@ -50,7 +50,9 @@ def _record_key(r) -> tuple:
 def _boundary_inputs(scenario: Scenario, k: int) -> dict:
     """The external inputs during gait step k + 1 (k gait steps done)."""
     v_d, leg_ok = scenario.v_d_at(k + 1), scenario.leg_ok_at(k + 1)
-    return {"v_d": v_d, **{f"leg_ok_{i}": ok for i, ok in zip(LEGS, leg_ok)}}
+    # The [turn] profile (a [path] scenario's turn comes from the pose: 0 here, both sides alike;
+    # tests/test_scenario_paths_fmu.py follows paths through this FMU with the runner).
+    return {"v_d": v_d, "turn": scenario.turn_at(k + 1), **{f"leg_ok_{i}": ok for i, ok in zip(LEGS, leg_ok)}}
 
 
 def pair_walk(native_fmus: dict, scenario: Scenario) -> list[tuple]:
