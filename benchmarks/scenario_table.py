@@ -4,7 +4,8 @@ Runs every scenario of ``scenarios/library/`` through the FMUs of the default bu
 pair where a C compiler exists: it gives the same gait steps, bit for bit, as the pythonfmu pair,
 only faster) and prints the markdown table: per scenario its description, the falls, the share
 of steps with dx = v_d and, per constant segment (without its first ``transient`` steps), the
-gait and the mean legs down against the bound 6k/(k+1).  Every figure is a count or a mean of a
+gait and the mean legs down against the bound 6k/(k+1), and for the scenarios that turn where the
+walk ended: the distance from the start and, for a path, the largest distance from it.  Every figure is a count or a mean of a
 deterministic run: the same code and bank give the same table on any machine.
 
     python -m benchmarks.scenario_table [--build-dir DIR] [--pythonfmu]   # print the table
@@ -100,17 +101,36 @@ def table_rows(runs) -> list[dict]:
         out.append({"scenario": sc.name, "description": sc.description, "steps": len(steps),
                     "falls": sum(1 for s in steps if not s.stable),
                     "good_share": good / len(walking) if walking else 1.0,
-                    "segments": segments_text(_segment_rows(sc, steps)), "ok": result.ok})
+                    "segments": segments_text(_segment_rows(sc, steps)), "ok": result.ok,
+                    "pose": pose_text(sc, result)})
     return out
+
+
+def pose_text(sc, result) -> str:
+    """Where a turning walk ended (distance from the start) and, for a path, its largest error."""
+    import math
+
+    from scenarios.runner import path_errors
+
+    turns = sc.path is not None or any(v != 0.0 for _s, v in sc.turn_points)
+    if not turns or not result.steps:
+        return ""
+    x, y, _ = result.steps[-1].pose
+    text = f"ends {math.hypot(x, y):.2f} from the start"
+    if sc.path is not None:
+        text = ("path's end reached" if result.reached else "path's end NOT reached") + f", {text}; " \
+               f"max path error {max(path_errors(sc, result.steps)):.2f}"
+    return text
 
 
 def markdown(rows: list[dict]) -> str:
     lines = ["| scenario | what it shows | steps | falls | steps with dx = v_d | gait and mean legs down "
-             "per constant segment (without its first `transient` steps) |",
-             "|---|---|---|---|---|---|"]
+             "per constant segment (without its first `transient` steps) | turning: where it went (units) |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         share = f"{100 * r['good_share']:.1f} %"
-        lines.append(f"| `{r['scenario']}` | {r['description']} | {r['steps']} | {r['falls']} | {share} | {r['segments']} |")
+        lines.append(f"| `{r['scenario']}` | {r['description']} | {r['steps']} | {r['falls']} | {share} | {r['segments']} "
+                     f"| {r['pose']} |")
     return "\n".join(lines)
 
 
