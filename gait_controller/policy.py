@@ -91,6 +91,53 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
     units, stance) while the inputs match it, and rebuilds it from the inputs when they do not.
     ``counts`` also tallies ``plan`` and ``recover`` (R8's search) and ``probe`` (R10) decisions.
 
+Turning (``turn`` = κ in [-1, 1], the plant's differential strides: left stance legs push
+``v (1 - κ)``, right ones ``v (1 + κ)``).  ``decide(..., turn=κ)``; every policy returns the speed
+and the turn the plant is to walk the step at (``Decision.v_cmd``, ``Decision.turn_cmd``, the
+controller's outputs).  κ = 0 is the straight walk: every rule below then reduces to the rules
+above operation for operation, so every straight decision is what it was before turning.
+
+    T1 *turn cell*: the six-legged networks are grouped by the turn they were trained at (bank
+       field ``turn``; a network without it is straight).  The cell of κ is the trained turn
+       nearest to κ (ties: the smaller |κ|, then the smaller κ; :func:`nearest_turn`); R1's speed
+       pick and its order run within that cell, the networks of other cells take no part.  The
+       straight cell (κ = 0) must exist.  Failed-leg networks are trained straight only (a bank
+       with a turning one is refused); with a leg believed failed R1 runs in that leg's networks,
+       then in the cell of κ_cmd (below).  The networks only propose: R7 vets every proposal on the
+       model stepped at (v_cmd, turn_cmd), and R8 plans where none passes.
+    T2 *caps*: the commanded strides (σ = 1) cannot be held at every (v_d, κ).  Six legs:
+       ``v_cmd = min(v_d, speed_limit(1, κ))`` with ``speed_limit(V, κ) = V / (1 + |κ|)`` (exact:
+       the faster side's stride ``v (1 + |κ|)`` cannot exceed a fresh leg's full travel, and the
+       tripod walks it), ``turn_cmd = κ``.  A leg believed failed (that has networks): with its
+       fastest network's speed V (its best walkable speed straight) :meth:`GaitPolicy._limit`
+       gives ``(v_max, κ_cmd)`` from the bank's ``turn_limits`` table (the exact search's fastest
+       speed with σ = 1 per leg and turn, :mod:`gait_controller.turn_limits`; between two table
+       turns the smaller of their speeds; without a table ``speed_limit(V, κ)``), and where no
+       speed can hold σ = 1 at κ with that leg lost, the turn is capped: κ_cmd is the nearest
+       table turn towards 0 (0 included: V) at which one can, walked at its speed.  Then
+       ``v_cmd = min(v_d, v_max)``, ``turn_cmd = κ_cmd``.  A probe (R10) walks six legs' cap.
+       The speed is capped rather than the turn wherever possible: the path's curvature (κ / w
+       per unit walked) does not depend on the speed, so a capped speed keeps the path a
+       path-follower asked for and only walks it slower.
+    T3 *commanded turn*: the look-ahead's model steps at turn_cmd (R7, R8, R10, the brace, the
+       prediction and R2's explanations of a surprise); R9 checks each failure at that leg's T2
+       speed and skips the legs whose failure forces a slower speed or a smaller turn; R9 and
+       R10 run at a steady (v_d, κ) asked for.  R2's evidence (a stance leg at full travel after a
+       furthering step did not bear load) is read only from the sides whose legs pushed: at
+       turn_cmd = 1 the left stance legs do not move, at -1 the right ones.
+    T5 *hold the turn* (with a leg believed failed only): where the turn to command changes and
+       R7-R8 find neither a good step to a walk of the horizon nor a recovery at the new
+       (v_cmd, turn_cmd), but they do at the last commanded ones (of the last decision that was
+       not an R10 probe; and that v_cmd <= v_d), the decision walks those instead (source "plan",
+       or "recover"; its v_cmd and turn_cmd those); the next decision tries the new turn again.  A new turn is thus started from a
+       state it can be reached from, or not at all: with a rear leg lost the robot may keep
+       walking straight rather than be steered into a trap.  It never acts while the turn stays
+       the same, so straight walking is unchanged.
+    T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
+       ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
+       (:mod:`gait_controller.lookahead` has the per-side travel a good step needs and the
+       horizon at a turn).
+
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
 """
@@ -137,7 +184,8 @@ class Decision:
     v_d_network: float | None = None  # training speed of the deciding network
     failed_leg: int | None = None  # leg believed failed when deciding (1-based)
     alternative: bool = False  # a network other than R1's pick decided (R4, R5 or R6 skipped it)
-    v_cmd: float = 0.0  # the speed the plant is to walk this step at (v_d, or a failure's capped speed)
+    v_cmd: float = 0.0  # the speed the plant is to walk this step at (v_d, or a capped speed, T2)
+    turn_cmd: float = 0.0  # the turn the plant is to walk this step at (the turn asked for, T3)
 
 
 @dataclass(frozen=True)
@@ -145,14 +193,32 @@ class _Entry:
     network: RBFNetwork
     v_d: float
     failed_leg: int | None
+    turn: float = 0.0
 
 
 def _entries(records) -> list[_Entry]:
     out = []
     for r in records:
         leg = getattr(r, "failed_leg", None)
-        out.append(_Entry(r.network, float(r.v_d), None if leg is None else int(leg)))
+        turn = float(getattr(r, "turn", 0.0))
+        if leg is not None and turn != 0.0:
+            raise PolicyError(f"the bank holds a network for failed leg {leg} trained at turn {turn!r}; "
+                              "the policy plays failed-leg networks trained straight (turn 0) only")
+        out.append(_Entry(r.network, float(r.v_d), None if leg is None else int(leg), turn))
     return out
+
+
+def speed_limit(v_straight: float, turn: float) -> float:
+    """T2: the fastest speed at which the commanded strides can be held at turn κ, for a group of
+    networks whose straight limit is ``v_straight`` (1 for six legs, a failure's best walkable
+    speed): ``v_straight / (1 + |κ|)``, which holds the faster side's stride ``v (1 + |κ|)`` at the
+    straight limit.  At κ = 0 it is ``v_straight`` bit for bit."""
+    return v_straight / (1.0 + abs(turn))
+
+
+def nearest_turn(turns, turn: float) -> float:
+    """T1: the trained turn nearest to ``turn`` (ties: the smaller |κ|, then the smaller κ)."""
+    return min(turns, key=lambda t: (abs(t - turn), abs(t), t))
 
 
 class GaitPolicy:
@@ -162,7 +228,7 @@ class GaitPolicy:
     ``dx`` the outcome of the step the previous decision produced (ignored at the first call).
     """
 
-    def __init__(self, records, name: str = "nearest", model: KinematicModel | None = None):
+    def __init__(self, records, name: str = "nearest", model: KinematicModel | None = None, turn_limits=None):
         if name not in POLICIES:
             raise PolicyError(f"unknown bank policy {name!r} (known: {', '.join(POLICIES)})")
         if name == "lookahead" and model is None:
@@ -170,9 +236,19 @@ class GaitPolicy:
         self.name = name
         self.model = model
         entries = _entries(records)
-        self.healthy = sorted((e for e in entries if e.failed_leg is None), key=lambda e: e.v_d)
-        if not self.healthy:
+        six = [e for e in entries if e.failed_leg is None]
+        if not six:
             raise PolicyError("the bank holds no network for six working legs")
+        # T1: the six-legged networks by the turn they were trained at (one cell per turn).
+        self.cells: dict[float, list[_Entry]] = {}
+        for e in six:
+            self.cells.setdefault(e.turn, []).append(e)
+        for cell in self.cells.values():
+            cell.sort(key=lambda e: e.v_d)
+        if 0.0 not in self.cells:
+            raise PolicyError("the bank holds no network for six working legs walking straight (turn 0)")
+        self.turns = tuple(sorted(self.cells))
+        self.healthy = self.cells[0.0]  # the straight six-legged networks
         self.for_failure: dict[int, list[_Entry]] = {}
         for e in entries:
             if e.failed_leg is not None:
@@ -181,6 +257,13 @@ class GaitPolicy:
                 self.for_failure.setdefault(e.failed_leg, []).append(e)
         for group in self.for_failure.values():
             group.sort(key=lambda e: e.v_d)
+        # T2's table: per failed leg the (turn, v_max) points of the bank's turn_limits (default:
+        # the bank's own, Bank.turn_limits), by turn; legs without points use the formula.
+        if turn_limits is None:
+            turn_limits = getattr(records, "turn_limits", ())
+        self.turn_limits: dict[int, tuple[tuple[float, float], ...]] = {}
+        for leg, k, v in sorted((int(a), float(b), float(c)) for a, b, c in turn_limits):
+            self.turn_limits[leg] = self.turn_limits.get(leg, ()) + ((k, v),)
         # Pure caches (not FMU state: recomputed the same).  They depend only on the networks,
         # the model and the bank's failure groups, fixed for the policy's life, so they outlive
         # reset(): a second run of the same policy finds its searches' results.
@@ -200,6 +283,10 @@ class GaitPolicy:
         self._pred_stable = True
         self._last_v = 0.0  # the v_d of the last decision (R9: a steady speed)
         self._last_v_cmd = 0.0  # and the speed it commanded (what the plant walked at)
+        self._last_turn = 0.0  # the turn asked for at the last decision (R9: a steady turn)
+        self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
+        self._hold = None  # T5: (v_cmd, turn_cmd) kept by this decision (not state: set and used in decide)
+        self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
@@ -207,22 +294,36 @@ class GaitPolicy:
         self.counts = {"network": 0, "brace": 0, "stand": 0, "alternative": 0, "plan": 0, "recover": 0, "probe": 0}
 
     # -- the decision -------------------------------------------------------------------------
-    def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0) -> Decision:
+    def decide(self, v_d: float, x, stable: bool = True, dx: float = 0.0, turn: float = 0.0) -> Decision:
         x = tuple(float(v) for v in x)
+        turn = float(turn)
         if self.name == "nearest":
-            d = self._nearest(v_d, x)
+            d = self._nearest(v_d, x, turn)
         else:
-            d = self._adaptive(v_d, x, bool(stable), float(dx))
-        # The speed the plant is to walk at (the controller's v_cmd): with a leg believed failed,
-        # that failure's best walkable speed (R2's cap); a probe tries the walk at v_d.
-        v_cmd = v_d if self.name == "nearest" or d.source == "probe" else self._group(v_d)[1]
-        d = replace(d, v_cmd=v_cmd)
+            d = self._adaptive(v_d, x, bool(stable), float(dx), turn)
+        # The speed the plant is to walk at (the controller's v_cmd): T2's cap of the group that
+        # decides (with a leg believed failed, that failure's best walkable speed, R2); a probe
+        # tries the walk at six legs' cap.  The turn is the one asked for (T3).
+        if self.name == "nearest":
+            v_cmd, turn_cmd = v_d, turn
+        elif d.source == "probe":
+            v_cmd, turn_cmd = min(v_d, speed_limit(1.0, turn)), turn
+        elif self._hold is not None:
+            v_cmd, turn_cmd = self._hold  # T5
+        else:
+            _, v_cmd, turn_cmd = self._group(v_d, turn)
+        self._hold = None
+        d = replace(d, v_cmd=v_cmd, turn_cmd=turn_cmd)
+        if d.source != "probe":
+            self._last_walk = (v_cmd, turn_cmd)  # T5: what the plant was last told to walk
         if self.name == "lookahead":  # predict the state this command leads to (R7)
             hypothesis = None if d.source == "probe" else self.failed_leg
-            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis))
+            self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn_cmd)
             self._pred_failed = hypothesis
             self._last_v = v_d
             self._last_v_cmd = v_cmd
+        self._last_turn = turn
+        self._last_turn_cmd = turn_cmd
         self._last = (x, d.stance)
         self.counts[d.source] += 1
         self.counts["alternative"] += d.alternative
@@ -238,13 +339,13 @@ class GaitPolicy:
         n = self._fell.get(item)
         return n is not None and self._n - n <= FORGET_AFTER
 
-    def _nearest(self, v_d: float, x) -> Decision:
+    def _nearest(self, v_d: float, x, turn: float = 0.0) -> Decision:
         if v_d == 0.0:
             return Decision(ALL_DOWN, 0, "stand")
-        e = min(self.healthy, key=lambda e: (abs(e.v_d - v_d), e.v_d))
+        e = min(self._cell(turn), key=lambda e: (abs(e.v_d - v_d), e.v_d))
         return Decision(e.network.output(x), e.network.rule_count, "network", e.v_d)
 
-    def _adaptive(self, v_d: float, x, stable: bool, dx: float) -> Decision:
+    def _adaptive(self, v_d: float, x, stable: bool, dx: float, turn: float = 0.0) -> Decision:
         fell = stuck = False
         explained = None
         if self._last is not None:
@@ -270,9 +371,9 @@ class GaitPolicy:
         unload = tuple(v > 0.0 for v in x)
         if stuck and self.name != "lookahead" and unload != ALL_DOWN and not self._known_bad((x, unload)):
             return Decision(unload, 0, "brace", None, self.failed_leg)
-        group, v, candidates = self._candidates(v_d, x)
+        group, v, turn_cmd, candidates = self._candidates(v_d, x, turn)
         if self.name == "lookahead":
-            d = self._look_ahead(v_d, v, group, candidates)
+            d = self._look_ahead(v_d, v, group, candidates, turn, turn_cmd)
             if d is not None:
                 return d
         else:
@@ -284,11 +385,52 @@ class GaitPolicy:
             return Decision(unload, 0, "brace", None, self.failed_leg)
         return Decision(ALL_DOWN, 0, "brace", None, self.failed_leg)  # R4: every network would repeat a fall
 
-    def _group(self, v_d: float):
-        """R2's group of networks and the speed to walk at (capped at a failure's best speed)."""
-        group = self.for_failure.get(self.failed_leg, self.healthy) if self.failed_leg is not None else self.healthy
-        v = min(v_d, group[-1].v_d) if self.failed_leg is not None and group is not self.healthy else v_d
-        return group, v
+    def _cell(self, turn: float) -> list[_Entry]:
+        """T1: the six-legged networks of the trained turn nearest to ``turn``."""
+        return self.cells[nearest_turn(self.turns, turn)]
+
+    def _group(self, v_d: float, turn: float = 0.0):
+        """(group, v, κ_cmd): R2's group of networks, and T2's speed and turn to walk at.  With a
+        leg believed failed that has networks: those (trained straight) and the leg's
+        :meth:`_limit` at ``turn``; else T1's cell of ``turn``, ``min(v_d, speed_limit(1, κ))``
+        (= v_d at κ = 0) and the turn asked for."""
+        group = self.for_failure.get(self.failed_leg) if self.failed_leg is not None else None
+        if group is not None:
+            v_max, turn_cmd = self._limit(self.failed_leg, turn)
+            return group, min(v_d, v_max), turn_cmd
+        return self._cell(turn), min(v_d, speed_limit(1.0, turn)), turn
+
+    def _limit(self, leg: int, turn: float):
+        """T2 for failed ``leg`` (with failure networks) at ``turn``: ``(v_max, κ_cmd)``.
+
+        ``V`` = the leg's fastest failure network's v_d (its best walkable speed straight).  At
+        κ = 0: ``(V, 0)``.  Without table points for the leg: ``(speed_limit(V, κ), κ)``.  With
+        them: the points are ``(0, V)`` and the table's ``(κ_i, v_i)``; the limit at κ is the
+        point's v where κ is a point, ``min(v_a, v_b)`` of the neighbouring points where κ lies
+        between two, 0 beyond the outermost point.  If that limit is > 0 the answer is
+        ``(limit, κ)``; else the turn is capped: the point nearest κ on the way to 0 (the same
+        sign, smaller |κ|, 0 included) whose v is > 0, ``(v_i, κ_i)``.
+        """
+        v_straight = self.for_failure[leg][-1].v_d
+        if turn == 0.0:
+            return v_straight, turn
+        table = self.turn_limits.get(leg)
+        if not table:
+            return speed_limit(v_straight, turn), turn
+        points = sorted(((0.0, v_straight),) + tuple(p for p in table if p[0] != 0.0))
+        below = [p for p in points if p[0] <= turn]
+        above = [p for p in points if p[0] >= turn]
+        if not below or not above:
+            lim = 0.0
+        elif below[-1][0] == turn:
+            lim = below[-1][1]
+        else:
+            lim = min(below[-1][1], above[0][1])
+        if lim > 0.0:
+            return lim, turn
+        inward = [p for p in points if p[1] > 0.0 and (0.0 <= p[0] < turn if turn > 0.0 else turn < p[0] <= 0.0)]
+        k, v = min(inward, key=lambda p: abs(p[0] - turn))
+        return v, k
 
     def _network_stance(self, e: _Entry, x):
         """The network's command for x, or None where no rule covers x (R5)."""
@@ -312,13 +454,15 @@ class GaitPolicy:
             return stance
         return tuple(s or j + 1 == self.failed_leg for j, s in enumerate(stance))
 
-    def _candidates(self, v_d: float, x):
-        """(group, v, [(rank, entry, command)]): the networks' commands in R1's order, without
-        those R4-R6 rule out."""
-        group, v = self._group(v_d)
+    def _candidates(self, v_d: float, x, turn: float = 0.0):
+        """(group, v, κ_cmd, [(rank, entry, command)]): T2's speed and turn, and the networks'
+        commands in R1's order, without those R4-R6 rule out (a failure group's, then the cell of
+        κ_cmd's, T1)."""
+        group, v, turn = self._group(v_d, turn)
         ranked = self._ranked(group, v)
-        if group is not self.healthy:
-            ranked += self._ranked(self.healthy, v)
+        cell = self._cell(turn)
+        if group is not cell:
+            ranked += self._ranked(cell, v)
         out = []
         for i, e in enumerate(ranked):
             stance = self._network_stance(e, x)
@@ -326,7 +470,7 @@ class GaitPolicy:
                 continue  # R5: no rule covers x; the all-legs-up output is no learnt decision
             if not self._known_bad((x, stance)) and not self._futile(x, stance):
                 out.append((i, e, stance))
-        return group, v, out
+        return group, v, turn, out
 
     # -- lookahead (R7, R8; gait_controller.lookahead) ------------------------------------------
     def _leg_ok(self, failed: int | None = -1):
@@ -355,7 +499,7 @@ class GaitPolicy:
         for leg in order:
             if leg == self._pred_failed:
                 continue  # the belief the observation just contradicted
-            st, _, nxt = self.model.step(self._state, cmd, self._last_v_cmd, self._leg_ok(leg))
+            st, _, nxt = self.model.step(self._state, cmd, self._last_v_cmd, self._leg_ok(leg), self._last_turn_cmd)
             if st == stable and (not stable or self._shows(nxt, x)):
                 fits.append((leg, nxt))
         if not fits:
@@ -386,8 +530,10 @@ class GaitPolicy:
         stance = tuple(ok[j] and (x[j] < 1.0 or bool(base[j])) for j in range(NUM_LEGS))
         return self.model.from_inputs(x, stance)
 
-    def _look_ahead(self, v_d: float, v: float, group, candidates):
-        """R7 vet the networks' commands on the model, R8 plan where none is good."""
+    def _look_ahead(self, v_d: float, v: float, group, candidates, turn: float = 0.0, turn_cmd: float | None = None):
+        """R7 vet the networks' commands on the model, R8 plan where none is good; the model steps
+        at T2's ``v`` and ``turn_cmd`` (``turn``, the turn asked for, unless T2 capped it)."""
+        turn_cmd = turn if turn_cmd is None else turn_cmd
         state = self._state
         ok = self._leg_ok()
         pick = self._ranked(group, v)[0]
@@ -400,36 +546,49 @@ class GaitPolicy:
                 return None
             return tuple(s and ok[j] for j, s in enumerate(stance))
 
-        search = Search(self.model, v, v, ok, propose)  # the plant walks at v (v_cmd)
+        search = Search(self.model, v, v, ok, propose, turn_cmd)  # the plant walks at v (v_cmd), turn_cmd
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
-        steady = self._last is None or v_d == self._last_v  # R9 at a steady speed only
-        if failed is None and steady and self.for_failure and v_d <= max(g[-1].v_d for g in self.for_failure.values()):
+        # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
+        steady = self._last is None or (v_d == self._last_v and turn == self._last_turn)
+        if failed is None and steady and self.for_failure and v <= max(self._limit(leg, turn)[0] for leg in self.for_failure):
             def accept(st0, c, st):
-                return self._tolerant(st0, c, st, v_d) and self._has_tolerant_step(st, v_d, v)
+                return self._tolerant(st0, c, st, v, turn) and self._has_tolerant_step(st, v, v, turn)
         elif self._suspects:
             # After a fall with several explanations the belief is the first; prefer a step from
             # which the robot could still recover were another one true.
             def accept(st0, c, st):
                 for leg in self._suspects:
-                    grp = self.for_failure.get(leg)
-                    vf = min(v_d, grp[-1].v_d) if grp else v_d
+                    vl, kl = self._limit(leg, turn) if leg in self.for_failure else (speed_limit(1.0, turn), turn)
+                    vf = min(v_d, vl)
                     ok_j = self._leg_ok(leg)
-                    # this step at the speed commanded now; then, that leg believed, at its speed
-                    if not self._recoverable(self.model.step(st0, c, v, ok_j)[2], vf, vf, leg, ok_j):
+                    # this step at the speed and turn commanded now; then, that leg believed, at its
+                    # speed and turn (T2)
+                    if not self._recoverable(self.model.step(st0, c, v, ok_j, turn_cmd)[2], vf, vf, leg, ok_j, kl):
                         return False
                 return True
         found = search.choose(state, cands, accept)
+        hv, hk = self._last_walk
+        if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
+            # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
+            # one) can be reached at from here is not started: the last commanded speed and turn
+            # are kept while they walk, and the new turn is tried again at the next decision.
+            held = Search(self.model, hv, hv, ok, propose, hk).choose(state, cands)
+            if held is not None:
+                self._hold = (hv, hk)
+                cmd, how = held
+                return Decision(self._reveal(cmd), 0, how if how != "network" else "plan", None, failed)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
                 # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
                 # walk would start: try it (a fall tells the leg is still out, R2 explains it).
-                probe = Search(self.model, v_d, v_d, self._leg_ok(None)).walk_from(state)
+                vh = min(v_d, speed_limit(1.0, turn))
+                probe = Search(self.model, vh, vh, self._leg_ok(None), None, turn).walk_from(state)
                 if probe is not None:
                     self._last_probe = self._n
                     return Decision(probe[0], 0, "probe", None, failed)
             # Nothing reaches a good walk: the most legs down the model says stand (R3's brace, vetted).
-            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok)[0]), ALL_DOWN)
+            cmd = next((c for c in COMMANDS if search.model.step(state, c, v_d, ok, turn_cmd)[0]), ALL_DOWN)
             return Decision(self._reveal(cmd), 0, "brace", None, failed)
         cmd, how = found
         cmd = self._reveal(cmd)
@@ -438,39 +597,40 @@ class GaitPolicy:
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
 
-    def _tolerant(self, st0, c, st, v_d: float) -> bool:
+    def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
         """R9 *failure tolerance*: command c from st0 leads to st; were any one leg to fail now
         (during this step, or right after it), a good walk at that failure's speed could still be
         reached from where the robot would be.  A pure function of its arguments; memoised."""
         for leg in sorted(self.for_failure):
-            if v_d > self.for_failure[leg][-1].v_d:
-                continue  # that failure forces a slow-down anyway: no speed to keep
+            lim, k = self._limit(leg, turn)
+            if v_d > lim or k != turn:
+                continue  # that failure forces a slow-down (or a smaller turn) anyway: nothing to keep
             ok = self._leg_ok(leg)
-            if not self._recoverable(st, v_d, v_d, leg, ok):
+            if not self._recoverable(st, v_d, v_d, leg, ok, turn):
                 return False
-            st_j = self.model.step(st0, c, v_d, ok)[2]
-            if st_j != st and not self._recoverable(st_j, v_d, v_d, leg, ok):
+            st_j = self.model.step(st0, c, v_d, ok, turn)[2]
+            if st_j != st and not self._recoverable(st_j, v_d, v_d, leg, ok, turn):
                 return False
         return True
 
-    def _has_tolerant_step(self, st, v_d, v) -> bool:
+    def _has_tolerant_step(self, st, v_d, v, turn: float = 0.0) -> bool:
         """From st some good step that R9 accepts exists (so the next decision, still unaware
         of a failure, has a tolerant choice).  Memoised like R9's checks."""
-        key = ("step", st, v_d, v)
+        key = ("step", st, v_d, v, turn)
         r = self._recover_memo.get(key)
         if r is None:
-            search = Search(self.model, v_d, v, self._leg_ok(None))
-            r = search.walk_from(st, (), lambda a, c, b: self._tolerant(a, c, b, v_d)) is not None
+            search = Search(self.model, v_d, v, self._leg_ok(None), None, turn)
+            r = search.walk_from(st, (), lambda a, c, b: self._tolerant(a, c, b, v_d, turn)) is not None
             self._recover_memo[key] = r
         return r
 
-    def _recoverable(self, state, v_d, vf, leg, ok) -> bool:
-        key = (state, v_d, vf, leg)
+    def _recoverable(self, state, v_d, vf, leg, ok, turn: float = 0.0) -> bool:
+        key = (state, v_d, vf, leg, turn)
         r = self._recover_memo.get(key)
         if r is None:
             if len(self._recover_memo) >= RECOVER_MEMO:
                 self._recover_memo.clear()
-            search = Search(self.model, v_d, vf, ok)
+            search = Search(self.model, v_d, vf, ok, None, turn)
             search.budget = TOLERANCE_BUDGET
             r = self._recover_memo[key] = search.reaches(state)
         return r
@@ -482,10 +642,13 @@ class GaitPolicy:
         return not any(ok[:3]) or not any(ok[3:])
 
     def _update_failure(self, last_cmd, x) -> None:
-        """R2: a stable step with dx > 0 has just happened after command ``last_cmd``."""
+        """R2: a stable step with dx > 0 has just happened after command ``last_cmd`` (at the
+        turn of the last decision; at κ = 1 the left stance legs do not move, at κ = -1 the right
+        ones, so those tell nothing)."""
         self._suspects = ()
+        moved = (self._last_turn_cmd < 1.0, self._last_turn_cmd > -1.0)  # (left, right) stance legs pushed
         for j in range(NUM_LEGS):
-            if not last_cmd[j]:
+            if not last_cmd[j] or not moved[j >= 3]:
                 continue
             self._evidence[j] = -1 if x[j] >= 1.0 else 1  # seen failing / seen bearing load
             if x[j] >= 1.0:
@@ -509,6 +672,9 @@ class GaitPolicy:
             "last": last,
             "fell": [{"x": list(fx), "command": list(fc), "at": n} for (fx, fc), n in self._fell.items()],
             "decisions": self._n,
+            "turn": self._last_turn,
+            "turn_cmd": self._last_turn_cmd,
+            "last_walk": list(self._last_walk),
             "model": None if self._state is None else {
                 "state": _state_json(self._state),
                 "predicted": None if self._pred is None else _state_json(self._pred),
@@ -530,6 +696,9 @@ class GaitPolicy:
         self._last = None if last is None else (tuple(float(v) for v in last["x"]), tuple(bool(v) for v in last["command"]))
         self._fell = {(tuple(float(v) for v in f["x"]), tuple(bool(v) for v in f["command"])): int(f["at"]) for f in state["fell"]}
         self._n = int(state["decisions"])
+        self._last_turn = float(state.get("turn", 0.0))  # states from before turning walked straight
+        self._last_turn_cmd = float(state.get("turn_cmd", 0.0))
+        self._last_walk = tuple(float(v) for v in state.get("last_walk", (0.0, 0.0)))
         model = state.get("model")
         self._state = None if model is None else _state_from_json(model["state"])
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])
