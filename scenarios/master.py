@@ -513,6 +513,8 @@ class CoupledSimulation:
         the controller (the plant's are coupled to v_cmd and turn_cmd), "leg_ok_3" to the plant,
         "controller.NAME" / "plant.NAME" to one FMU.  Coupled inputs (see ``CONNECTIONS``) cannot be
         set from outside.
+        An observer that calls :meth:`request_stop` from ``gait_step_complete`` ends the run at that
+        gait boundary (fewer records than ``gait_steps``).
         On an FMU failure the run raises :class:`FmuCallError`; observers still get
         ``simulation_finished`` with the error.
 

@@ -56,3 +56,18 @@ def test_turning_scenario_walks_alike_in_every_build_and_meets_its_expectations(
     for k, r in results.items():
         assert [s.to_message() for s in r.steps] == want, f"{name}: {k} walks differently from the native pair"
         assert [(c.name, c.ok) for c in r.checks] == [(c.name, c.ok) for c in ref.checks]
+
+
+def test_hexgait_run_system_follows_a_path_through_hexapodwalk(build, tmp_path, capsys):
+    import json
+
+    from gait_controller.cli import main
+
+    rc = main(["run", "figure-eight", "--system", "--build-dir", str(build), "--out", str(tmp_path / "f8.mcap"),
+               "--json", "--no-progress"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["failed"] == [] and out["error"] is None, out["checks"]
+    s = out["summary"]
+    assert s["path_reached"] and s["steps"] < 200 and s["falls"] == 0 and s["max_path_error"] <= 1.5
+    names = [c["name"] for c in out["checks"]]
+    assert names[:3] == ["path_end", "max_path_error", "returns_within"]
