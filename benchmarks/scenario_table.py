@@ -4,7 +4,8 @@ Runs every scenario of ``scenarios/library/`` through the FMUs of the default bu
 pair where a C compiler exists: it gives the same gait steps, bit for bit, as the pythonfmu pair,
 only faster) and prints the markdown table: per scenario its description, the falls, the share
 of steps with dx = v_d and, per constant segment (without its first ``transient`` steps), the
-gait and the mean legs down against the bound 6k/(k+1), and for the scenarios that turn where the
+gait and the mean legs down against the bound 6k/(k+1) (turning at a constant turn: per side,
+``gait_controller.metrics.turning_legs_down_bound``), and for the scenarios that turn where the
 walk ended: the distance from the start and, for a path, the largest distance from it.  Every figure is a count or a mean of a
 deterministic run: the same code and bank give the same table on any machine.
 
@@ -48,7 +49,7 @@ def run_library(build_dir: str | Path, native: bool = True) -> list[tuple[object
 
 
 def _segment_rows(sc, steps) -> list[dict]:
-    from gait_controller.metrics import legs_down_bound
+    from gait_controller.metrics import turning_legs_down_bound
     from scenarios.runner import segment_stats
 
     rows = []
@@ -59,9 +60,14 @@ def _segment_rows(sc, steps) -> list[dict]:
         if st is None:
             continue
         failed = [i + 1 for i, ok in enumerate(seg.leg_ok) if not ok]
+        # The bound at the segment's turn (6k/(k+1) walking straight); none where the turn varies
+        # (a path's pursuit, a [turn] change inside the segment) or a leg is out.
+        turns = {sc.turn_at(n) for n in range(st["first"], st["last"] + 1)}
+        bound = None
+        if not failed and sc.path is None and len(turns) == 1:
+            bound = turning_legs_down_bound(seg.v_d_first, turns.pop())
         rows.append({"v_d": seg.v_d_first, "first": st["first"], "last": st["last"], "failed": failed,
-                     "gait": st["gait"], "legs_down": st["legs_down"],
-                     "bound": None if failed else legs_down_bound(seg.v_d_first)})
+                     "gait": st["gait"], "legs_down": st["legs_down"], "bound": bound})
     return rows
 
 
