@@ -276,7 +276,7 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
     commanded strokes; ``v_d`` and ``turn`` are not checked here (:meth:`HexapodPlant.step` does);
     ``turn == 0`` is the straight step, operation for operation.  After a fall
     the returned leglim is the given one, unchanged.  :meth:`HexapodPlant.step` is this function
-    plus its counters; the controller's look-ahead (:mod:`gait_controller.policy`) calls it too, so
+    plus its counters; the controller's look-ahead (:mod:`gait_controller.policy.gait_policy`) calls it too, so
     the plant and the controller's model of it are one code.
     """
     new = [bool(s) and ok for s, ok in zip(command, leg_ok)]

@@ -4,7 +4,7 @@ The review reads ``/hexapod/step`` and ``/log`` back, cuts the run into segments
 scenario's expectations do (:func:`scenarios.scenario.find_segments`: constant v_d and leg_ok
 stretches, ramps between them) and reports per segment the mean dx against v_d, the mean legs in
 power stroke against the bound 6k/(k+1) (DESIGN 3), the falls and the gait's name
-(:func:`gait_controller.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
+(:func:`gait_controller.core.metrics.name_gait`: tripod, tetrapod-like, wave-like, standing, irregular).
 The first ``transient`` steps of every segment are left out of the figures (the settling after a
 change; the run's own setting, stored in the log's metadata, default 5).
 
@@ -64,29 +64,25 @@ def path_length(points: list[tuple[float, float]]) -> float:
     return math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(points, points[1:]))
 
 
-def _distance_to_segment(p, a, b) -> float:
-    ax, ay = b[0] - a[0], b[1] - a[1]
-    px, py = p[0] - a[0], p[1] - a[1]
-    length2 = ax * ax + ay * ay
-    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, (px * ax + py * ay) / length2))
-    return math.hypot(px - t * ax, py - t * ay)
-
-
 def path_error(points: list[tuple[float, float]], waypoints: list[tuple[float, float]], closed: bool = False) -> float:
     """The largest distance of a walked point from the route: the polyline through the waypoints
-    in their order (back to the first when ``closed``), as the scenario's ``max_path_error``
-    expectation measures it.  0 without waypoints or points."""
+    in their order (back to the first when ``closed``), measured as the scenario's
+    ``max_path_error`` expectation measures it (:class:`scenarios.pursuit.Polyline`).  0 without
+    waypoints or points."""
+    from .pursuit import Polyline
+
     if not waypoints or not points:
         return 0.0
-    route = list(waypoints) + ([waypoints[0]] if closed else [])
-    if len(route) == 1:
-        route = route * 2
-    return max(min(_distance_to_segment(p, a, b) for a, b in zip(route, route[1:])) for p in points)
+    try:
+        line = Polyline(waypoints, closed)
+    except ValueError as e:
+        raise ReviewError(f"the log's waypoints do not make a path: {e}") from None
+    return max(line.distance(x, y) for x, y in points)
 
 
 def review(path: str | Path, transient: int | None = None) -> dict:
     """The review of one log as a JSON-ready dict (see the module docstring)."""
-    from gait_controller.metrics import legs_down_bound
+    from gait_controller.core.metrics import legs_down_bound
 
     from .runner import segment_stats
 
@@ -119,6 +115,9 @@ def review(path: str | Path, transient: int | None = None) -> dict:
         report["path_closed"] = meta.get("path_closed") == "true"
         # The poses after the gait steps, as the expectation judges them (not the start point).
         report["max_path_error"] = path_error(points[1:], waypoints, report["path_closed"])
+        result = log["metadata"].get("hexgait_result", {})
+        if "path_reached" in result:
+            report["path_reached"] = result["path_reached"] == "true"
     if not steps:
         return report
     segs = find_segments([s.v_d for s in steps], [s.leg_ok for s in steps], first_step=steps[0].step)
@@ -153,7 +152,10 @@ def format_review(report: dict) -> str:
     planned = report["planned_steps"]
     head = f"{report['log']}: scenario {report['scenario']!r}, {report['steps']} gait steps"
     if planned is not None and planned != report["steps"]:
-        head += f" of {planned} planned (the run stopped early)"
+        if report.get("path_reached"):
+            head += f" of {planned} at most (the path's end was reached)"
+        else:
+            head += f" of {planned} planned (the run stopped early)"
     lines = [
         head,
         f"falls {report['falls']}, x {report['x']:.1f} units, mean dx {report['mean_dx']:.3f}, {report['rules']} rules at the end",
@@ -190,7 +192,7 @@ WINDOW_STEPS = 28  # about what paper Figs 6-8 show
 
 def gait_png(path_log: str | Path, png: str | Path, report: dict | None = None) -> Path:
     """The run's picture (:func:`review_figure`) saved as a PNG."""
-    from gait_controller.figures import save_png
+    from gait_controller.analysis.figures import save_png
 
     return save_png(review_figure(path_log, report), png)
 
@@ -205,7 +207,7 @@ def review_figure(path_log: str | Path, report: dict | None = None):
     The path panel (the figure's last axes) shows the whole walk on equal axes: start, end and its
     heading, falls, and the scenario's waypoints when the log names them.
     """
-    from gait_controller.figures import gait_diagram_figure
+    from gait_controller.analysis.figures import gait_diagram_figure
 
     log = load_steps(path_log)
     steps: list[GaitStep] = log["steps"]
@@ -222,8 +224,8 @@ def review_figure(path_log: str | Path, report: dict | None = None):
 
 
 def xy_path(steps: list[GaitStep], report: dict):
-    """The path panel's data (:class:`gait_controller.figures.XYPath`) from the steps and the review."""
-    from gait_controller.figures import XYPath
+    """The path panel's data (:class:`gait_controller.analysis.figures.XYPath`) from the steps and the review."""
+    from gait_controller.analysis.figures import XYPath
 
     points = walked_points(steps)
     pose = report["pose"]
@@ -247,7 +249,7 @@ def _short_label(seg: dict) -> str:
 def segment_panels_figure(steps: list[GaitStep], report: dict, title: str, xy=None):
     """One panel per segment: its last WINDOW_STEPS gait steps; with ``xy`` (:func:`xy_path`) the
     X-Y path panel beside them."""
-    from gait_controller.figures import add_legend, draw_strokes, figure_with_path
+    from gait_controller.analysis.figures import add_legend, draw_strokes, figure_with_path
 
     by_step = {s.step: s for s in steps}
     segs = report["segments"]

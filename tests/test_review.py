@@ -4,11 +4,11 @@ import json
 
 import pytest
 
-from gait_controller.bank import NetworkRecord
-from gait_controller.cli import main
-from gait_controller.learner import PAPER
-from gait_controller.metrics import legs_down_bound, name_gait
-from gait_controller.training import train
+from gait_controller.core.bank import NetworkRecord
+from hexgait.cli import main
+from gait_controller.core.learner import PAPER
+from gait_controller.core.metrics import legs_down_bound, name_gait
+from gait_controller.training.loop import train
 from scenarios.review import ReviewError, format_review, gait_png, review, segment_panels_figure
 from scenarios.runner import InProcessCoSimulation, run_scenario
 from scenarios.scenario import loads_scenario
@@ -90,10 +90,10 @@ def test_short_run_is_drawn_whole_wrapped_into_rows_with_a_legend(run_log, tmp_p
     """Issue 11 point 7: 120 steps in rows of 40 (it was one row, some 3900 px wide) and a key."""
     import matplotlib.pyplot as plt
 
-    from gait_controller.figures import ROW_STEPS, gait_diagram_figure
+    from gait_controller.analysis.figures import ROW_STEPS, gait_diagram_figure
     from scenarios.review import load_steps
 
-    from gait_controller.figures import DPI, PATH_INCHES
+    from gait_controller.analysis.figures import DPI, PATH_INCHES
 
     path, result = run_log
     out = gait_png(path, tmp_path / "g.png")
@@ -226,7 +226,7 @@ def test_review_png_has_the_gait_diagram_and_the_xy_path_side_by_side(turning_lo
     import matplotlib.pyplot as plt
 
     from conftest_turning import FALL_STEP, WAYPOINTS
-    from gait_controller.figures import DPI, PATH_INCHES
+    from gait_controller.analysis.figures import DPI, PATH_INCHES
     from scenarios.review import review_figure
 
     path, result = turning_log
@@ -276,5 +276,40 @@ def test_a_long_turning_run_has_the_path_panel_beside_the_segment_panels(tmp_pat
         route = {ln.get_label(): ln for ln in path_ax.lines}["waypoints"]
         assert list(route.get_ydata()) == [0.0, 24.0, 0.0]  # closed: back to the first waypoint
         assert all(path_ax.get_position().x0 > ax.get_position().x1 for ax in panels)
+    finally:
+        plt.close(fig)
+
+
+def test_a_log_without_pose_fields_reviews_as_a_straight_walk(tmp_path):
+    """Logs from before the plant had a pose (no world_x/world_y/heading in /hexapod/step, no
+    waypoints, no hexgait_result): the pose is (x, 0, 0), the path a line along X."""
+    import json as _json
+
+    import matplotlib.pyplot as plt
+    from mcap.reader import make_reader
+
+    from scenarios.review import review_figure
+    from scenarios.runner import StepOutputs
+
+    class NoPose:
+        metadata = {"cosimulation": "scripted, no pose"}
+
+        def run(self, steps, inputs, on_start, on_step):
+            on_start((0.5,) * 6, 0.0)
+            for k in range(1, steps + 1):
+                on_step(StepOutputs((True,) * 6, (0.5,) * 6, 5.0 * k, 0.5, True, 0, 3))
+
+    log = tmp_path / "old.mcap"
+    run_scenario(loads_scenario('name = "old"\nsteps = 12\n[speed]\nconstant = 0.5\n', "old.toml"), NoPose(), out=log)
+    with open(log, "rb") as f:
+        step = next(_json.loads(m.data) for _s, c, m in make_reader(f).iter_messages() if c.topic == "/hexapod/step")
+    assert not {"world_x", "world_y", "heading"} & set(step)
+    rep = review(log)
+    assert rep["pose"] == {"world_x": 60.0, "world_y": 0.0, "heading": 0.0} and rep["path_length"] == 60.0
+    assert "max_path_error" not in rep and "path_reached" not in rep
+    fig = review_figure(log)
+    try:
+        walked = {ln.get_label(): ln for ln in fig.axes[-1].lines}["path walked"]
+        assert list(walked.get_xdata()) == [5.0 * k for k in range(13)] and set(walked.get_ydata()) == {0.0}
     finally:
         plt.close(fig)
