@@ -544,8 +544,8 @@ def run_with_system(scenario: Scenario, out: str | Path | None, build_dir: str |
     """``hexgait run --system``: the scenario on ``BUILD_DIR/native/HexapodWalk.fmu`` (one FMU,
     controller and plant coupled inside it), built with the native pair if missing or stale."""
     from fmu_src.packaging import PackagingError
-    from gait_controller.bankbuild import BankBuildError
-    from gait_controller.nativebuild import NativeBuildError, ensure_native
+    from gait_controller.training.bankbuild import BankBuildError
+    from fmu_src.native_build import NativeBuildError, ensure_native
 
     try:
         ensure_fmus(build_dir, progress=progress, announce=announce)

@@ -7,7 +7,9 @@ import json
 import math
 
 import pytest
+from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
 from conftest_turning import FALL_STEP, WAYPOINTS, assert_log_validates, run_turning_log
+from test_native_equivalence import native  # noqa: F401 - native is a fixture
 from mcap.reader import make_reader
 
 from scenarios.mcaplog import (
@@ -199,3 +201,68 @@ def test_walked_path_merges_straight_stretches_only():
     assert p.points == [(0.0, 0.0), (50.0, 0.0), (54.0, 1.0), (57.0, 3.0), (63.0, 7.0)]
     assert b"[" + p.points_bytes() + b"]" == minified(scene_update(0, (0.5,) * 6, (True,) * 6, (True,) * 6,
                                                                     path=p.points)["entities"][1]["lines"][0]["points"])
+
+
+def test_a_library_path_scenario_end_to_end_log_scene_and_review(tmp_path_factory):
+    """figure-eight from the library, through the runner's pure pursuit, on the in-process
+    stand-in (one paper-mode network at v_d 0.5 under the lookahead policy, the turning Python
+    plant): the log validates, names the scenario's waypoints, draws the walk; review measures
+    what the runner measured, and draws the path."""
+    import matplotlib.pyplot as plt
+
+    from gait_controller.core.bank import NetworkRecord
+    from gait_controller.core.learner import PAPER
+    from gait_controller.training.loop import train
+    from scenarios.review import format_review, review, review_figure
+    from scenarios.runner import InProcessCoSimulation, run_scenario
+    from scenarios.scenario import library_dir, load_scenario
+
+    r = train(0.5, 0)
+    assert r.converged
+    bank = [NetworkRecord(r.network, 0.5, 0, r.steps, r.converged, PAPER)]
+    sc = load_scenario(library_dir() / "figure-eight.toml")
+    out = tmp_path_factory.mktemp("figure-eight") / "figure-eight.mcap"
+    result = run_scenario(sc, InProcessCoSimulation(bank, policy="lookahead"), out=out)
+    steps = result.steps
+    summary = result.summary()
+    assert max(abs(s.heading) for s in steps) > 1.0 and min(s.world_y for s in steps) < -20 < 20 < max(s.world_y for s in steps)
+
+    seen = assert_log_validates(out)
+    assert seen["/scene"] == seen["/tf"] == len(steps) + 1
+    log = read_log(out)
+    meta = log["metadata"]["hexgait"]
+    assert json.loads(meta["path_waypoints"]) == [list(p) for p in sc.path_waypoints] and meta["path_closed"] == "true"
+    assert log["metadata"]["hexgait_result"]["path_reached"] == str(summary["path_reached"]).lower()
+    _t, scene = topic_messages(out, "/scene")[-1]
+    robot, walked, waypoints = scene["entities"]
+    strip = [(p["x"] / SCENE_SCALE, p["y"] / SCENE_SCALE) for p in walked["lines"][0]["points"]]
+    assert max(distance_to_strip(s.pose[:2], strip) for s in steps) < 0.0021
+    assert len(waypoints["spheres"]) == len(sc.path_waypoints) and waypoints["lines"][0]["type"] == 1  # closed
+
+    rep = review(out)
+    assert rep["max_path_error"] == summary["max_path_error"]  # one measure: the pursuit's polyline
+    assert rep["path_reached"] == summary["path_reached"]
+    assert (rep["pose"]["world_x"], rep["pose"]["world_y"], rep["pose"]["heading"]) == steps[-1].pose
+    if summary["path_reached"] and len(steps) < sc.steps:
+        assert "(the path's end was reached)" in format_review(rep) and "stopped early" not in format_review(rep)
+    fig = review_figure(out)
+    try:
+        xy = fig.axes[-1]
+        assert xy.get_aspect() == 1.0
+        lines = {ln.get_label(): ln for ln in xy.lines}
+        assert len(lines["waypoints"].get_xdata()) == len(sc.path_waypoints) + 1  # closed: back to the first
+        assert list(lines["path walked"].get_ydata()) == [0.0] + [s.world_y for s in steps]
+    finally:
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("build", ["pythonfmu", "native"])
+def test_the_turning_log_through_a_plant_fmu_is_the_in_process_log_byte_for_byte(fmus, native, build, turning, tmp_path):  # noqa: F811
+    """The same command script through HexapodPlant.fmu (both builds): the same pose every step,
+    bit for bit, so the same /tf, /scene and /hexapod/step, the very same MCAP bytes."""
+    path, result, _cosim = turning
+    out = tmp_path / f"{build}.mcap"
+    fmu_result, _ = run_turning_log(out, plant_fmu=(fmus if build == "pythonfmu" else native)["HexapodPlant"])
+    assert [s.pose for s in fmu_result.steps] == [s.pose for s in result.steps]
+    assert fmu_result.steps[-1].heading > 2 * math.pi and not fmu_result.steps[FALL_STEP - 1].stable
+    assert out.read_bytes() == path.read_bytes()
