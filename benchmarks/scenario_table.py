@@ -5,7 +5,7 @@ pair where a C compiler exists: it gives the same gait steps, bit for bit, as th
 only faster) and prints the markdown table: per scenario its description, the falls, the share
 of steps with dx = v_d and, per constant segment (without its first ``transient`` steps), the
 gait and the mean legs down against the bound 6k/(k+1) (turning at a constant turn: per side,
-``gait_controller.metrics.turning_legs_down_bound``), and for the scenarios that turn where the
+``gait_controller.core.metrics.turning_legs_down_bound``), and for the scenarios that turn where the
 walk ended: the distance from the start and, for a path, the largest distance from it.  Every figure is a count or a mean of a
 deterministic run: the same code and bank give the same table on any machine.
 

@@ -156,7 +156,7 @@ def test_step_inputs_unpack_as_the_pair_they_were():
 def bank(tmp_path_factory):
     from conftest_fmu import adaptive_bank_cache
 
-    from gait_controller.bank import load_bank
+    from gait_controller.core.bank import load_bank
 
     (path,) = adaptive_bank_cache(tmp_path_factory).glob("bank-*.json")
     return load_bank(path)

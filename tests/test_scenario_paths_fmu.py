@@ -21,7 +21,7 @@ TURNING = sorted(p.stem for p in library_dir().glob("*.toml")
 def build(tmp_path_factory):
     from conftest_fmu import default_build_dir
 
-    from gait_controller.nativebuild import ensure_native
+    from fmu_src.native_build import ensure_native
     from scenarios.runner import default_bank, ensure_fmus
 
     d = default_build_dir(tmp_path_factory, "paths")
@@ -36,7 +36,7 @@ def test_the_library_has_the_turning_scenarios():
 
 @pytest.mark.parametrize("name", TURNING)
 def test_turning_scenario_walks_alike_in_every_build_and_meets_its_expectations(build, name):
-    from gait_controller.bank import load_bank
+    from gait_controller.core.bank import load_bank
     from scenarios.runner import default_bank
 
     sc = load_scenario(library_dir() / f"{name}.toml")
@@ -61,7 +61,7 @@ def test_turning_scenario_walks_alike_in_every_build_and_meets_its_expectations(
 def test_hexgait_run_system_follows_a_path_through_hexapodwalk(build, tmp_path, capsys):
     import json
 
-    from gait_controller.cli import main
+    from hexgait.cli import main
 
     rc = main(["run", "figure-eight", "--system", "--build-dir", str(build), "--out", str(tmp_path / "f8.mcap"),
                "--json", "--no-progress"])
