@@ -230,7 +230,7 @@ class InProcessCoSimulation:
         else:  # the bank's policy also stands still at v_d = 0
             d = self.policy.decide(v_d, x, *self._last, turn=turn)
             p, rules, v_cmd, source = d.stance, d.rule_count, d.v_cmd, d.source
-        turn_cmd = getattr(d, "turn_cmd", turn) if self.learner is None else turn
+        turn_cmd = d.turn_cmd if self.learner is None else turn
         if self.learner is not None:
             v_cmd, source = v_d, "network" if v_d > 0.0 else "stand"
         # The plant's v_d and turn are the controller's v_cmd and turn_cmd (DESIGN 4 wiring).
