@@ -18,7 +18,7 @@ results, so the report does not depend on the engine, the batching or the worker
 
 Turning: ``run_sweep(..., turns=[kappa, ...])`` trains every (v_d, kappa) cell (a network per
 cell; the learner's input stays the six leg travels).  Each report row then carries ``turn``,
-``legs_down_optimum`` (the exact optimum of :func:`gait_controller.optimal.optimal_gait` at that
+``legs_down_optimum`` (the exact optimum of :func:`gait_controller.policy.optimal.optimal_gait` at that
 cell, None where no gait holds sigma = 1) and ``reachable``; a cell where sigma = 1 cannot be held
 is not trained (converging there is impossible, the exact search proves it) and is reported as
 unreachable, not as a failure.  Without ``turns`` the report is exactly the straight one.
