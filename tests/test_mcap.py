@@ -94,6 +94,24 @@ def test_every_message_validates_against_its_schema_and_has_no_nan(logged):
     assert {"foxglove.SceneUpdate", "foxglove.FrameTransform", "foxglove.Log"} <= {s["title"] for s in want.values()}
 
 
+def test_a_straight_run_logs_its_pose_as_x_and_its_tf_unrotated(logged):
+    """DESIGN 2b: walking straight, world_x = x, world_y = heading = 0; /tf has no rotation and the
+    path strip is one stretch from the origin to the body."""
+    path, result = logged
+    assert [s.pose for s in result.steps] == [(s.x, 0.0, 0.0) for s in result.steps]
+    assert all(s.world_x is not None for s in read_log(path)["steps"])
+    last = None
+    for _s, channel, message in messages(path):
+        m = json.loads(message.data)
+        if channel.topic == "/tf":
+            assert m["rotation"] == {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0} and m["translation"]["y"] == 0.0
+        elif channel.topic == "/scene":
+            last = m
+    assert [e["id"] for e in last["entities"]] == ["hexapod", "path"]
+    strip = last["entities"][1]["lines"][0]["points"]
+    assert [(p["x"], p["y"]) for p in strip] == [(0.0, 0.0), (round(result.steps[-1].x * 0.05, 4), 0.0)]
+
+
 def test_log_times_are_simulation_time_and_never_decrease(logged):
     path, _ = logged
     last = -1
@@ -264,6 +282,26 @@ def test_shipped_layout_shows_gait_diagram_plots_3d_and_log():
     for value in plotted | {p["value"] for p in st[0]["paths"]}:
         assert value.split(".", 1)[1] in fields
     assert not math.isnan(layout["playbackConfig"]["speed"])
+
+
+def test_shipped_layout_has_a_3d_view_that_follows_the_robot_and_plots_the_pose():
+    """Issue 13 point 6: a 3D panel riding with the robot (its /tf child frame, turning with it)
+    showing /scene and /tf; the X-Y path and the heading as plots of /hexapod/step fields."""
+    from scenarios.mcaplog import frame_transform
+
+    panels = json.loads(LAYOUT_PATH.read_text())["configById"]
+    follow = panels["3D!follow"]
+    assert follow["followMode"] == "follow-pose"
+    assert follow["followTf"] == frame_transform(0, 0.0)["child_frame_id"] == "body"
+    assert all(follow["topics"][t]["visible"] for t in ("/scene", "/tf"))
+    assert panels["3D!hexapod"]["followMode"] == "follow-position"  # the other view keeps the world's axes
+    xy = panels["Plot!xy"]
+    assert xy["xAxisVal"] == "custom" and xy["xAxisPath"]["value"] == "/hexapod/step.world_x"
+    assert [p["value"] for p in xy["paths"]] == ["/hexapod/step.world_y"]
+    assert {p["value"] for p in panels["Plot!pose"]["paths"]} == {"/hexapod/step.world_y", "/hexapod/step.heading"}
+    assert {p["value"] for p in panels["Plot!turn"]["paths"]} == {"/hexapod/step.turn", "/hexapod/step.turn_cmd"}
+    fields = set(schemas()["/hexapod/step"]["properties"])
+    assert {"world_x", "world_y", "heading", "turn", "turn_cmd"} <= fields
 
 
 class Scripted:

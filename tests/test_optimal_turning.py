@@ -1,4 +1,4 @@
-"""The exact best-gait search for turning (gait_controller.optimal with turn = κ): two strides, the
+"""The exact best-gait search for turning (gait_controller.policy.optimal with turn = κ): two strides, the
 per-side bound, σ = 1 replayed on the turning plant, and the table in docs/beyond-the-paper.md."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gait_controller import optimal as opt
-from gait_controller.cli import main
+from gait_controller.policy import optimal as opt
+from hexgait.cli import main
 from plant_models import HexapodPlant
 from plant_models.hexapod import HALF_WIDTH, transition
 
@@ -303,3 +303,26 @@ def test_the_docs_turning_table_is_what_the_search_gives():
         assert best[k].v_d == math.floor(100 / (1 + abs(k))) / 100  # the stride limit on the grid
         for v in tt.SPEEDS:
             assert gaits[v, k].legs_down == gaits[v, -k].legs_down and gaits[v, k].walkable == gaits[v, -k].walkable
+
+
+def test_a_search_too_large_is_refused_with_the_values_named():
+    """v_d 0.05 at κ 0.95: the left legs could stay down 400 steps; the 214 million phase vectors are
+    refused at once (and so is the general graph), naming v_d and turn."""
+    with pytest.raises(opt.OptimalError, match=r"v_d = 0.05, turn = 0.95: the phase-offset search would test 214026131"):
+        opt.optimal_gait(0.05, turn=0.95)
+
+
+def test_a_gait_on_an_exact_boundary_the_float_plant_refuses_is_passed_over():
+    """v_d 0.2, κ -0.95: the first bound gaits put the centre of gravity exactly on the polygon's edge
+    (trace end 0 in exact arithmetic, 1e-14 after the float plant's 61 subtractions of 0.1); they are
+    passed over and a later bound gait, which the plant walks with σ = 1, is returned.  (At κ 0.95
+    the enumeration meets a gait the plant walks first: same optimum.)"""
+    lat = opt._lattice(0.2, None, 12.0, 10.0, -0.95)
+    first = opt._bound_gait(lat)
+    assert opt._replay_failure(0.2, None, lat, *first, 12.0, 10.0, -0.95) is not None
+    g = opt.optimal_gait(0.2, turn=-0.95)
+    assert g.walkable and g.bound_reached and g.legs_down == Fraction(502, 101)
+    assert "refused by the float plant at an exact boundary" in g.method
+    _plant, steps = replay(g)
+    assert all(sigma_one(r, 0.2, -0.95) for r in steps)
+    assert opt.optimal_gait(0.2, turn=0.95).legs_down == g.legs_down
