@@ -14,8 +14,8 @@ cell's other networks and its look-ahead plans, rule T1).
 κ < 0 is the mirror image of κ > 0 (left and right swapped, leg i <-> 7 - i: an exact symmetry of
 the turning plant), so those networks are the mirrored ones, not trained.
 
-Training runs in Python (the C fast path walks straight only), about 1.2 ms per step on a quiet
-machine, and the paper's learner converges at a turn far less often than straight (in a first
+Training runs on the C fast path where it is verified for the mode (:mod:`.fastpath`, the same
+networks, steps and convergence bit for bit as the Python core, which it falls back to), and the paper's learner converges at a turn far less often than straight (in a first
 measurement at κ = 0.25, v_d 0.1 and 0.2 found no seed of 6 and 0.3 needed seed 5), so the grid
 is small: v_d 0.3 and 0.5 at each turn, 4 seeds per cell.  The networks only propose (the
 look-ahead vets every step on the turning plant, rule T1 of :mod:`gait_controller.policy.gait_policy`); at
@@ -115,13 +115,27 @@ def good_tail_from_start(network: RBFNetwork, v_d: float, turn: float, steps: in
     return run
 
 
-def train_cell(v_d: float, turn: float, config: TurnConfig) -> tuple[NetworkRecord | None, dict]:
+def _train(v_d: float, seed: int, params, max_steps: int, turn: float, fast: bool):
+    """``train(v_d, seed, params, max_steps, turn=turn)``: on the C fast path when ``fast`` (bit for
+    bit the same result), else the Python core."""
+    if fast:
+        from . import fastpath
+
+        try:
+            return fastpath.train_fast(v_d, seed, params, max_steps=max_steps, network=True, turn=turn)
+        except fastpath.FastPathError:
+            pass
+    return train(v_d, seed, params, max_steps=max_steps, turn=turn)
+
+
+def train_cell(v_d: float, turn: float, config: TurnConfig, fast: bool = False) -> tuple[NetworkRecord | None, dict]:
     """The first succeeding seed at (v_d, turn) as a record (None: none of max_tries), and why each
-    seed before it failed."""
+    seed before it failed.  ``fast``: train on the C fast path (callers check
+    :func:`gait_controller.training.fastpath.verified`)."""
     params = params_for(config.mode)
     why: dict[str, str] = {}
     for seed in range(config.base_seed, config.base_seed + config.max_tries):
-        res = train(v_d, seed, params, max_steps=config.max_steps, turn=turn)
+        res = _train(v_d, seed, params, config.max_steps, turn, fast)
         if not res.converged:
             why[str(seed)] = f"not converged in {res.steps} steps"
             continue
@@ -138,10 +152,14 @@ def train_cell(v_d: float, turn: float, config: TurnConfig) -> tuple[NetworkReco
 
 def train_turning(config: TurnConfig, progress: bool = True) -> tuple[list[NetworkRecord], list[dict]]:
     """(records for every trained cell and its mirror image, the cells left out)."""
+    from . import fastpath
+
     cells = [(k, v) for k in config.turns for v in cell_speeds(k, config.speeds)]
+    fast = fastpath.verified(params_for(config.mode))
     if progress:
         print(f"hexgait: turning networks: one learnt per (v_d, turn) cell ({len(cells)} cells at turns "
-              f"{', '.join(f'{k:g}' for k in config.turns)}, in Python; the negative turns get their mirror images)",
+              f"{', '.join(f'{k:g}' for k in config.turns)}, {'in C' if fast else 'in Python'}; "
+              "the negative turns get their mirror images)",
               file=sys.stderr, flush=True)
     bar = None
     if progress:
@@ -154,7 +172,7 @@ def train_turning(config: TurnConfig, progress: bool = True) -> tuple[list[Netwo
     records, missing = [], []
     try:
         for k, v in cells:
-            rec, why = train_cell(v, k, config)
+            rec, why = train_cell(v, k, config, fast)
             if rec is None:
                 missing.append({"v_d": v, "turn": k, "failures": why})
             else:
