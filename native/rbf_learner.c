@@ -210,6 +210,36 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
         if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
 }
 
+int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
+                     const double x[NL], const int pst[NL], const double px[NL], const double pr[NL], double lb[NL]) {
+    const double tol = 1e-9;
+    double need[NL], done[NL];
+    int spent[NL], j, any = 0;
+    for (j = 0; j < NL; j++) lb[j] = 0.0;
+    if (!(p->lookback_penalty < 0.0) || turn == 0.0) return 0;
+    learner_strides(v_d, turn, need);
+    learner_strides(dx, turn, done);
+    if (!stable) {
+        int helped = 0; /* some lifted leg could have helped: its own fault, no look-back */
+        for (j = 0; j < NL; j++) {
+            spent[j] = !st[j] && x[j] < need[j] - tol;
+            helped |= !st[j] && !spent[j];
+        }
+        if (helped)
+            for (j = 0; j < NL; j++) spent[j] = 0;
+    } else if (dx < v_d - tol) {
+        for (j = 0; j < NL; j++) spent[j] = st[j] && x[j] <= done[j] + tol;
+    } else {
+        for (j = 0; j < NL; j++) spent[j] = 0;
+    }
+    for (j = 0; j < NL; j++)
+        if (spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {
+            lb[j] = p->lookback_penalty - pr[j];
+            any |= lb[j] != 0.0;
+        }
+    return any;
+}
+
 int learner_needs_sv(const RbfLearnerParams *p) { return !(p->reward_per_leg && p->gamma_fixed > 0.0); }
 
 void learner_reinforce_rows(const RbfLearnerParams *p, PyRandom *rng, double *w, int n, const double *acts,

@@ -31,6 +31,7 @@ typedef struct {
     int quantise_input;        /* the rules see whole steps of travel at input_speed */
     double input_speed;
     double input_turn;         /* the turn whole steps are counted at (each side's stride); 0 straight */
+    double lookback_penalty;   /* per_leg, turning only, < 0: look-back credit (learner_lookback) */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

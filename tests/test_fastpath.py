@@ -409,3 +409,17 @@ def test_bad_turns_are_refused():
         fastpath.train_fast(0.5, 0, turn=1.5)
     with pytest.raises(TrainingError, match="turn must be .*nan"):
         fastpath.train_many([(0.5, 0, 0.0), (0.5, 1, float("nan"))])
+
+
+def test_lookback_cells_equal_core():
+    """Cells where the optimum is below the per-side bound: the look-back credit and the optimum's
+    stopping target in C give the Python run, bit for bit, alone and in a lockstep batch."""
+    runs = [(0.5, 1, 0.25), (0.5, 0, 0.5), (0.6, 2, -0.25)]
+    batch = fastpath.train_many(runs, IMPROVED, max_steps=500)
+    for (v_d, seed, turn), b in zip(runs, batch):
+        core = train(v_d, seed, IMPROVED, max_steps=500, turn=turn)
+        assert core.params.lookback_penalty < 0.0
+        fast = fastpath.train_fast(v_d, seed, IMPROVED, max_steps=500, network=True, history=True, turn=turn)
+        assert_same_run(core, fast)
+        assert (b.converged, b.steps, b.rules) == (core.converged, core.steps, core.rules)
+    assert batch[0].converged  # (0.5, 0.25) seed 1: 158 steps, at the optimum's 3 legs down

@@ -239,3 +239,81 @@ def test_train_cli_refuses_bad_turns(turn, msg, tmp_path, capsys):
     rc = cli.main(["train", "--vd", "0.3", f"--turn={turn}", "--out", str(tmp_path / "n.json")])
     err = capsys.readouterr().err
     assert rc == 2 and msg in err and repr(turn) in err and "Traceback" not in err
+
+
+def test_stopping_target_is_the_exact_optimum_where_the_per_side_bound_is_unreachable():
+    """At (0.5, 0.25) the sides must lift legs early to keep each other stable: optimum 3 < bound 3.5."""
+    from gait_controller.training.loop import legs_target_bound
+
+    assert turning_legs_down_bound(0.5, 0.25) == 3.5 and legs_target_bound(0.5, 0.25) == 3.0
+    assert legs_target_bound(0.2, -0.25) == turning_legs_down_bound(0.2, -0.25)  # optimum = bound there
+    assert legs_target_bound(0.4) == legs_down_bound(0.4)  # straight: the plant-independent bound
+
+
+def test_lookback_credit_only_where_the_optimum_is_below_the_bound():
+    from gait_controller.training.loop import task_params
+
+    assert task_params(IMPROVED, 0.5, 0.25).lookback_penalty == IMPROVED.lookback_penalty < 0.0
+    assert task_params(IMPROVED, 0.2, -0.25).lookback_penalty == 0.0
+    assert task_params(IMPROVED, 0.4) == IMPROVED.for_speed(0.4)  # straight: untouched
+    assert task_params(PAPER, 0.5, 0.25) is PAPER
+
+
+def test_lookback_credit_lets_a_below_bound_cell_converge():
+    """(0.5, 0.25), seed 1: converges in 158 steps with the look-back credit, not in 600 without it."""
+    import dataclasses
+
+    r = train(0.5, 1, IMPROVED, max_steps=600, turn=0.25)
+    assert r.converged and r.steps == 158 and abs(r.legs_down_mean() - 3.0) < 0.05
+    without = train(0.5, 1, dataclasses.replace(IMPROVED, lookback_penalty=0.0), max_steps=600, turn=0.25)
+    assert not without.converged
+
+
+def test_lookback_charges_the_previous_rule_for_legs_that_ran_out_together():
+    learner = GaitLearner(IMPROVED.for_speed(0.5, 0.25), SeededRandom(0))
+    # previous decision: legs 1, 3 (left, travel 0.625: one step left) kept down with the right legs 4, 6
+    learner.decide([0.625, 1.0, 0.625, 1.0, 0.375, 1.0])
+    learner._pending = ([0.0] * (learner.network.rule_count - 1) + [1.0], (True, True, True, True, False, True))
+    credit = learner.outcome_reward(True, 0.5, 0.5, 0.25)
+    learner.reinforce(credit)
+    prev_rule = learner.network.rule_count - 1
+    before = list(learner.network.weights[prev_rule])
+    # now legs 1, 3 (0.25) and 4, 6 (0.375) have no step left: lifted, the fall is nobody's choice
+    learner.decide([0.25, 0.625, 0.25, 0.375, 1.0, 0.375])
+    learner._pending = (learner._pending[0], (False, True, False, False, True, False))
+    r2 = learner.outcome_reward(False, 0.0, 0.5, 0.25)
+    lb = learner._lookback
+    # legs 1 and 3 were part-way through their stance: charged; 4 and 6 started theirs at full travel
+    assert lb == [IMPROVED.lookback_penalty - credit[0], 0.0, IMPROVED.lookback_penalty - credit[2], 0.0, 0.0, 0.0]
+    learner.reinforce(r2)
+    after = learner.network.weights[prev_rule]
+    assert after[0] < before[0] and after[2] < before[2]
+
+
+def test_lookback_state_round_trips():
+    import copy
+
+    from gait_controller.training.loop import task_params
+
+    params = task_params(IMPROVED, 0.5, 0.25)
+    plant = HexapodPlant()
+    a = GaitLearner(params, SeededRandom(3))
+    for _ in range(40):
+        a.reinforce(a.outcome_reward(*_step(plant, a, 0.5, 0.25), 0.5, 0.25))
+    state = copy.deepcopy(a.get_state())
+    assert "previous" in state
+    b = GaitLearner(params, SeededRandom(99))
+    b.set_state(state)
+    pa, pb = copy.deepcopy(plant), copy.deepcopy(plant)
+    for _ in range(60):
+        ra = a.outcome_reward(*_step(pa, a, 0.5, 0.25), 0.5, 0.25)
+        rb = b.outcome_reward(*_step(pb, b, 0.5, 0.25), 0.5, 0.25)
+        assert ra == rb
+        a.reinforce(ra)
+        b.reinforce(rb)
+    assert a.network.weights == b.network.weights
+
+
+def _step(plant, learner, v_d, turn):
+    res = plant.step(learner.decide(plant.leglim), v_d, turn)
+    return res.stable, res.dx

@@ -85,6 +85,21 @@ always a step left), the per-leg credit asks ``x_j >= s_j`` for "had travel for 
 ``x_j <= d_j`` (the side's realised stride) for "limited the step", and the stopping rule's bound is
 the per-side ``3k_L/(k_L+1) + 3k_R/(k_R+1)``.  kappa = 0 is every straight number above, bit for bit.
 
+Two turning-only additions, for the cells where the exact optimum is below that per-side bound
+(v_d 0.5 and 0.6 at kappa +-0.25, v_d 0.5 at kappa +-0.5: the sides must lift legs that still have
+travel, to keep each other stable; before them none of 100 seeds converged there):
+
+- the stopping rule's figure is the exact optimum there (``training.loop.legs_target_bound``): no
+  gait reaches the per-side bound, so 98 % of it could never be met;
+- a look-back credit (``lookback_penalty = -20``, switched on only in those cells by
+  ``training.loop.task_params``): when a step fails because legs ran out of travel together (a fall
+  no lifted leg could have prevented, or a short step set by a leg down without travel), the
+  previous decision's winning rule is charged for the legs it kept down part-way through their
+  stance (travel below full, at least a step): their credit of that step is replaced by
+  ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
+  choice was one step earlier.  Elsewhere it did not help (20 seeds at four slow cells: fewer
+  converged), so it is off there.  Measured: docs/beyond-the-paper.md, "Learning to turn".
+
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
 ``params.for_speed(v_d, turn)`` (it stores the speed and turn the input is quantised with), and play
@@ -111,4 +126,5 @@ IMPROVED = LearnerParams(
     new_rule_below=0.999999,
     centre_noise_sd=0.0,
     converge_legs_fraction=0.98,
+    lookback_penalty=-20.0,
 )

@@ -90,6 +90,11 @@ class LearnerParams:
     # legs push back by their own stride, v_d (1 - kappa) left and v_d (1 + kappa) right (see
     # stride_per_leg), so a leg's whole steps are counted in its side's stride.  0 = straight.
     input_turn: float = 0.0
+    # per_leg, turning only (kappa != 0), < 0: look-back credit.  When a step fails because legs ran
+    # out of travel together (a fall no lifted leg could have prevented, or a short step set by a
+    # leg down without travel), the previous decision's winning rule is charged for those legs that
+    # it kept down while they still had travel: their credit of that step is replaced by this one.
+    lookback_penalty: float = 0.0
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -155,6 +160,10 @@ class GaitLearner:
         self.network = network if network is not None else initial_network(params, rng)
         self._pending: tuple[list[float], tuple[bool, ...]] | None = None
         self._pending_x: tuple[float, ...] | None = None  # input of the pending decision (per_leg reward)
+        # lookback_penalty: the last credited decision (winning rule, its activation, stance, input,
+        # credit) and the look-back correction the pending credit carries for it.
+        self._prev: tuple[int, float, tuple[bool, ...], tuple[float, ...], list[float]] | None = None
+        self._lookback: list[float] | None = None
 
     def decide(self, x) -> tuple[bool, ...]:
         """Next configuration for leg positions x, adding a rule first if no rule covers x."""
@@ -323,6 +332,23 @@ class GaitLearner:
         for j, s in enumerate(stance):
             if x[j] >= need[j] - tol:
                 out[j] += p.stance_bonus if s else -p.stance_bonus
+        self._lookback = None
+        if p.lookback_penalty < 0.0 and turn != 0.0 and self._prev is not None:
+            if not stable:
+                spent = [not s and x[j] < need[j] - tol for j, s in enumerate(stance)]
+                if any(not s and not sp for s, sp in zip(stance, spent)):
+                    spent = [False] * NUM_LEGS  # some lifted leg could have helped: its own fault
+            elif dx < v_d - tol:
+                spent = [s and x[j] <= done[j] + tol for j, s in enumerate(stance)]
+            else:
+                spent = [False] * NUM_LEGS
+            _, _, pst, px, pr = self._prev
+            lb = [
+                (p.lookback_penalty - pr[j]) if (spent[j] and pst[j] and need[j] - tol <= px[j] < 1.0 - tol) else 0.0
+                for j in range(NUM_LEGS)
+            ]
+            if any(v != 0.0 for v in lb):
+                self._lookback = lb
         return out
 
     @property
@@ -378,6 +404,7 @@ class GaitLearner:
             raise LearnerError(f"reward must be finite, got {bad[0]!r}")
         acts, stance = self._pending
         self._pending = None
+        x_used = self._pending_x
         p = self.params
         if p.gamma_fixed > 0.0:
             gamma = p.gamma_fixed
@@ -393,6 +420,18 @@ class GaitLearner:
             for j in range(NUM_LEGS):
                 v = w[j] + g[j] * a + (normal(sd) if sd > 0.0 else 0.0)
                 w[j] = clip if v > clip else (-clip if v < -clip else v)
+        if p.lookback_penalty < 0.0:
+            lb, self._lookback = self._lookback, None
+            if lb is not None and self._prev is not None:
+                # The previous decision's rule, for legs it kept down (sign +1): no noise, no draw.
+                pw = self.network.weights[self._prev[0]]
+                pa = self._prev[1]
+                for j in range(NUM_LEGS):
+                    if lb[j] != 0.0:
+                        v = pw[j] + gamma * lb[j] * pa
+                        pw[j] = clip if v > clip else (-clip if v < -clip else v)
+            best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
+            self._prev = (best, acts[best], stance, x_used, list(r)) if best >= 0 and acts[best] > 0.0 else None
 
     # -- state (FMU get/set state, saved runs) ----------------------------------------------
     def get_state(self) -> dict:
@@ -401,13 +440,19 @@ class GaitLearner:
             pend = {"activations": list(self._pending[0]), "stance": list(self._pending[1])}
         if pend is not None and self.params.reward != "paper" and self._pending_x is not None:
             pend["x"] = list(self._pending_x)
-        return {
+        state = {
             "params": self.params.to_dict(),
             "centres": [list(c) for c in self.network.centres],
             "weights": [list(w) for w in self.network.weights],
             "rng": self.rng.get_state(),
             "pending": pend,
         }
+        if self._prev is not None:  # lookback_penalty: the last credited decision
+            best, a, st, px, pr = self._prev
+            state["previous"] = {"rule": best, "activation": a, "stance": list(st), "x": list(px), "credit": list(pr)}
+        if self._lookback is not None:
+            state["lookback"] = list(self._lookback)
+        return state
 
     def set_state(self, state: dict) -> None:
         self.params = LearnerParams.from_dict(state["params"])
@@ -416,3 +461,9 @@ class GaitLearner:
         pend = state["pending"]
         self._pending = None if pend is None else (list(pend["activations"]), tuple(pend["stance"]))
         self._pending_x = tuple(pend["x"]) if pend is not None and "x" in pend else None
+        prev = state.get("previous")  # absent in older states and without the look-back credit
+        self._prev = None if prev is None else (
+            int(prev["rule"]), float(prev["activation"]), tuple(prev["stance"]), tuple(prev["x"]), list(prev["credit"])
+        )
+        lb = state.get("lookback")
+        self._lookback = None if lb is None else list(lb)

@@ -79,6 +79,7 @@ typedef struct {
     int window;
     double twopi; /* random.TWOPI */
     double converge_legs_fraction; /* > 0: train()'s stricter stopping rule (beyond the paper) */
+    double legs_bound;             /* > 0, turning: the legs-down figure it is a share of (loop.legs_target_bound) */
 } fl_params;
 
 typedef struct {
@@ -143,6 +144,10 @@ typedef struct {
     double dx, r;
     double x[NLEGS];      /* the input of the pending decision */
     double rleg[NLEGS];   /* per-leg reward (reward_per_leg) */
+    /* lookback_penalty: the last credited decision (winning rule, activation, stance, input,
+     * credit) and the pending step's correction for it (py: GaitLearner._prev, _lookback) */
+    int prev_best, prev_st[NLEGS], has_lb;
+    double prev_a, prev_x[NLEGS], prev_r[NLEGS], lb[NLEGS];
     double legs_needed;   /* converge_legs_fraction * 6k/(k+1) * window, 0 = paper stopping rule */
     const RbfLearnerParams *lp; /* the learner's parameters (from fl_params) */
     fl_result *res;
@@ -184,6 +189,8 @@ static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp,
     if (P->converge_legs_fraction != 0.0 && turn == 0.0) { /* metrics.legs_down_bound */
         double k = floor(1.0 / v_d + 1e-9);
         L->legs_needed = P->converge_legs_fraction * (6.0 * k / (k + 1.0)) * (double)P->window;
+    } else if (P->converge_legs_fraction != 0.0 && P->legs_bound > 0.0) { /* loop.legs_target_bound, given */
+        L->legs_needed = P->converge_legs_fraction * P->legs_bound * (double)P->window;
     } else if (P->converge_legs_fraction != 0.0) { /* metrics.turning_legs_down_bound: per side */
         double sides[2] = {v_d * (1.0 - turn), v_d * (1.0 + turn)}, total = 0.0;
         for (int i = 0; i < 2; i++) {
@@ -193,6 +200,8 @@ static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp,
         L->legs_needed = P->converge_legs_fraction * total * (double)P->window;
     }
     L->n = L->run = L->wsum = L->converged = L->err = 0;
+    L->prev_best = -1;
+    L->has_lb = 0;
     L->res = res;
     if (out) L->out = *out;
     else memset(&L->out, 0, sizeof L->out);
@@ -231,6 +240,9 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     L->r = reward_eq13(&P->reward, L->stable, L->dx, L->v_d, L->st);
     if (L->lp->reward_per_leg)
         learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->turn, L->st, L->x, L->rleg);
+    if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0)
+        L->has_lb = L->prev_best >= 0 && learner_lookback(L->lp, L->turn, L->stable, L->dx, L->v_d, L->st, L->x, L->prev_st,
+                                                          L->prev_x, L->prev_r, L->lb);
     return 0;
 }
 
@@ -243,6 +255,33 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
         return 1;
     }
     learner_reinforce_rows(L->lp, &L->rng, net->w, net->n, L->acts, L->st, L->r, L->rleg, sv, L->noise);
+    if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0) {
+        /* py: GaitLearner._reinforce_per_leg's look-back: the previous rule, legs it kept down */
+        double gamma = L->lp->gamma_fixed > 0.0 ? L->lp->gamma_fixed : L->lp->gamma_factor * sv, clip = L->lp->weight_clip;
+        int best = -1;
+        if (L->has_lb && L->prev_best >= 0) {
+            double *pw = net->w + (long)L->prev_best * NLEGS;
+            for (int j = 0; j < NLEGS; j++)
+                if (L->lb[j] != 0.0) {
+                    double v = pw[j] + gamma * L->lb[j] * L->prev_a;
+                    pw[j] = v > clip ? clip : (v < -clip ? -clip : v);
+                }
+        }
+        L->has_lb = 0;
+        for (int k = 0; k < net->n; k++)
+            if (best < 0 || L->acts[k] > L->acts[best]) best = k;
+        if (best >= 0 && L->acts[best] > 0.0) {
+            L->prev_best = best;
+            L->prev_a = L->acts[best];
+            for (int j = 0; j < NLEGS; j++) {
+                L->prev_st[j] = L->st[j];
+                L->prev_x[j] = L->x[j];
+                L->prev_r[j] = L->rleg[j];
+            }
+        } else {
+            L->prev_best = -1;
+        }
+    }
     if (L->rng.exhausted) {
         L->err = 2;
         return 1;

@@ -101,6 +101,7 @@ KERNEL_FIELDS = frozenset(
         "quantise_input",
         "input_speed",
         "input_turn",
+        "lookback_penalty",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -138,6 +139,7 @@ class LearnerParamsC(ctypes.Structure):
         ("quantise_input", ctypes.c_int),
         ("input_speed", ctypes.c_double),
         ("input_turn", ctypes.c_double),
+        ("lookback_penalty", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -159,6 +161,7 @@ class _Params(ctypes.Structure):
         ("window", ctypes.c_int),
         ("twopi", ctypes.c_double),
         ("converge_legs_fraction", ctypes.c_double),
+        ("legs_bound", ctypes.c_double),
     ]
 
 
@@ -370,10 +373,20 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         quantise_input=1 if getattr(params, "quantise_input", False) else 0,
         input_speed=getattr(params, "input_speed", 0.0),
         input_turn=getattr(params, "input_turn", 0.0),
+        lookback_penalty=getattr(params, "lookback_penalty", 0.0),
     )
 
 
-def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
+def _legs_bound(params: LearnerParams, v_d: float, turn: float) -> float:
+    """The stopping rule's legs-down figure for the kernel at a turn (0: straight, the kernel's own)."""
+    if turn == 0.0 or not getattr(params, "converge_legs_fraction", 0.0):
+        return 0.0
+    from .loop import legs_target_bound
+
+    return legs_target_bound(v_d, turn)
+
+
+def _c_params(params: LearnerParams, max_steps: int, window: int, legs_bound: float = 0.0) -> _Params:
     return _Params(
         learner=c_learner_params(params),
         hip_spacing=12.0,
@@ -391,6 +404,7 @@ def _c_params(params: LearnerParams, max_steps: int, window: int) -> _Params:
         window=window,
         twopi=random.TWOPI,
         converge_legs_fraction=getattr(params, "converge_legs_fraction", 0.0),
+        legs_bound=legs_bound,
     )
 
 
@@ -460,7 +474,12 @@ def _check_run(v_d: float, max_steps: int, window: int, params: LearnerParams,
     ok, why = supports(params)
     if not ok:
         raise FastPathError(why)
-    run = params.for_speed(v_d, turn) if hasattr(params, "for_speed") else params
+    if hasattr(params, "for_speed"):
+        from .loop import task_params
+
+        run = task_params(params, v_d, turn)
+    else:
+        run = params
     if getattr(run, "quantise_input", False) and not getattr(run, "input_speed", 0.0) > 0.0:
         raise FastPathError("quantise_input needs input_speed > 0 (LearnerParams.for_speed sets it)")
     return v_d, run, turn
@@ -505,7 +524,7 @@ def train_fast(
     """
     v_d, params, turn = _check_run(v_d, max_steps, window, params, turn)
     lib = _load()
-    P = _c_params(params, max_steps, window)
+    P = _c_params(params, max_steps, window, _legs_bound(params, v_d, turn))
     karr, koff, klen = _keys([seed])
     dptr = ndr = None
     if draws is not None:
@@ -562,12 +581,13 @@ def train_many(
     checked = [_check_run(r[0], max_steps, window, params, r[2] if len(r) > 2 else 0.0) for r in runs]
     lib = _load()
     # One kernel call per distinct per-speed parameter set (paper mode: a single call).
-    groups: dict[LearnerParams, list[int]] = {}
-    for i, (_v, run_params, _k) in enumerate(checked):
-        groups.setdefault(run_params, []).append(i)
+    # (and per stopping bound: at a turn it may be the exact optimum of that cell, loop.legs_target_bound)
+    groups: dict[tuple[LearnerParams, float], list[int]] = {}
+    for i, (v, run_params, k) in enumerate(checked):
+        groups.setdefault((run_params, _legs_bound(run_params, v, k)), []).append(i)
     out: list[FastResult | None] = [None] * len(runs)
-    for run_params, idx in groups.items():
-        P = _c_params(run_params, max_steps, window)
+    for (run_params, legs_bound), idx in groups.items():
+        P = _c_params(run_params, max_steps, window, legs_bound)
         n = len(idx)
         speeds = [checked[i][0] for i in idx]
         turns = [checked[i][2] for i in idx]

@@ -19,8 +19,9 @@ that means sigma = 1: both commanded strides reached.  kappa = 0 is the straight
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from plant_models import HexapodPlant
 
@@ -88,6 +89,40 @@ def check_turn(turn: float) -> float:
     return k
 
 
+@functools.lru_cache(maxsize=256)
+def _turning_optimum(v_d: float, turn: float) -> float | None:
+    try:
+        from ..policy.optimal import legs_down_optimum
+    except ImportError:  # the exact search needs numpy; without it the per-side bound stands
+        return None
+    return legs_down_optimum(v_d, turn=turn)
+
+
+def legs_target_bound(v_d: float, turn: float = 0.0) -> float:
+    """The mean legs down the stricter stopping rule (``converge_legs_fraction``) asks a share of.
+
+    Straight: the plant-independent bound 6k/(k+1).  Turning: the per-side bound
+    3k_L/(k_L+1) + 3k_R/(k_R+1), or the exact optimum at (v_d, kappa) where that is lower (the
+    per-side bound counts each side alone; where the two sides must lift legs early to keep each
+    other stable, e.g. v_d 0.5, kappa 0.25: optimum 3, bound 3.5, no gait reaches the bound).
+    """
+    if turn == 0.0:
+        return legs_down_bound(v_d)
+    bound = turning_legs_down_bound(v_d, turn)
+    opt = _turning_optimum(float(v_d), float(turn))
+    return opt if opt is not None and opt < bound else bound
+
+
+def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> LearnerParams:
+    """The parameters a run at (v_d, kappa) uses: ``params.for_speed(v_d, turn)``, and the look-back
+    credit (``lookback_penalty``) only where the exact optimum is below the per-side bound, i.e.
+    where the best gait must lift a leg that still has travel (elsewhere it is set to 0)."""
+    run = params.for_speed(v_d, turn)
+    if turn != 0.0 and run.lookback_penalty < 0.0 and not legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
+        run = replace(run, lookback_penalty=0.0)
+    return run
+
+
 def good_step(stable: bool, dx: float, v_d: float) -> bool:
     """A step that counts towards convergence: stable and dx equal to v_d."""
     return stable and abs(dx - v_d) <= DX_TOLERANCE
@@ -109,7 +144,7 @@ def train(
     if v_d == 0.0:
         raise TrainingError("v_d = 0 is standing still: there is no gait to learn (the controller keeps all legs down)")
     rng = rng if rng is not None else SeededRandom(seed)
-    params = params.for_speed(v_d, turn)  # paper mode: the same object
+    params = task_params(params, v_d, turn)  # paper mode: the same object
     learner = GaitLearner(params, rng)
     plant = plant if plant is not None else HexapodPlant()
     history: list[StepRecord] = []
@@ -119,8 +154,7 @@ def train(
     # Optional stricter stopping rule (improved mode): the window must also hold a good gait, at
     # least this many legs down on average (a share of the plant-independent bound 6k/(k+1)).
     # Turning: the bound counts each side's stride (turning_legs_down_bound).
-    bound = legs_down_bound(v_d) if turn == 0.0 else turning_legs_down_bound(v_d, turn)
-    legs_needed = params.converge_legs_fraction * bound * window if params.converge_legs_fraction else 0.0
+    legs_needed = params.converge_legs_fraction * legs_target_bound(v_d, turn) * window if params.converge_legs_fraction else 0.0
     down_in_window = 0
     for _n in range(max_steps):
         x = plant.leglim
