@@ -7,7 +7,7 @@ convergence window.  Every departure from the paper is one field of
 only chooses values.  The learner still learns from the plant's answer (stable, dx) to what it
 tried: nothing tells it which stance patterns are stable or what the best gait is.  The stopping
 rule uses the plant-independent bound 6k/(k+1) (DESIGN 3), not the optimum of
-:mod:`gait_controller.policy.optimal`.
+:mod:`gait_controller.policy.optimal` (turning: see the end, where the optimum is below the per-side bound).
 
 The changes, each with the reason.  Numbers are measurements over seeds 0-99 (each
 ablation below reverts one change at a time at v_d 0.9, 0.4, 0.1, 0.05; with all changes:
