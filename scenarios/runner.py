@@ -191,11 +191,8 @@ class InProcessCoSimulation:
         if not learning and not self.networks:
             raise ValueError("InProcessCoSimulation needs networks unless learning is on")
         name = policy or getattr(networks, "policy", "nearest")
-        self.policy = GaitPolicy(self.networks, name, plant_model(name)) if self.networks else None
-        # A policy whose decide() takes no turn plays straight and the plant walks the turn asked.
-        import inspect
-
-        self._policy_turns = self.policy is not None and "turn" in inspect.signature(self.policy.decide).parameters
+        limits = getattr(networks, "turn_limits", ())  # the bank's table for a failed leg's turns (policy T2)
+        self.policy = GaitPolicy(self.networks, name, plant_model(name), limits) if self.networks else None
         self.learner = GaitLearner(PAPER, SeededRandom(seed)) if learning else None
         self.metadata = {"cosimulation": "in-process (no FMUs)"}
         self.plant = None
@@ -231,9 +228,9 @@ class InProcessCoSimulation:
             p = (True,) * NUM_LEGS
             rules = self.learner.network.rule_count
         else:  # the bank's policy also stands still at v_d = 0
-            d = self.policy.decide(v_d, x, *self._last, **({"turn": turn} if turn and self._policy_turns else {}))
+            d = self.policy.decide(v_d, x, *self._last, turn=turn)
             p, rules, v_cmd, source = d.stance, d.rule_count, d.v_cmd, d.source
-        turn_cmd = getattr(d, "turn_cmd", turn) if self.learner is None else turn
+        turn_cmd = d.turn_cmd if self.learner is None else turn
         if self.learner is not None:
             v_cmd, source = v_d, "network" if v_d > 0.0 else "stand"
         # The plant's v_d and turn are the controller's v_cmd and turn_cmd (DESIGN 4 wiring).

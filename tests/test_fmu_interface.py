@@ -166,7 +166,6 @@ PROVOCATIONS = {
     "controller v_d nan": ("GaitController", {}, [{"v_d": math.nan}]),
     "controller leglim_3 -0.25": ("GaitController", {}, [{"leglim_3": -0.25}]),
     "controller dx inf": ("GaitController", {}, [{"dx": math.inf}]),
-    "controller turn 0.5 (not implemented)": ("GaitController", {}, [{"turn": 0.5}]),
     "controller turn -2 (range)": ("GaitController", {}, [{"turn": -2.0}]),
     "controller late command": ("GaitController", {}, [{"v_d": 0.9}, {"applied": 0}]),
     "controller hip_spacing 14": ("GaitController", {"hip_spacing": 14.0}, []),
@@ -208,13 +207,25 @@ def test_refusal_texts_quote_the_meaning_not_the_unit(refusal_texts):
 
 def test_refusal_texts_name_cause_and_fix(refusal_texts):
     texts = refusal_texts["native"]
-    assert texts["controller turn 0.5 (not implemented)"][0] == (
-        "GaitController: turn = 0.5 refused: turning is not implemented yet, this GaitController walks straight only (turn must be 0)"
-    )
     assert texts["controller late command"][0] == f"GaitController: {LATE}: {CAUSE_AND_FIX}"
     assert texts["controller hip_spacing 14"][0].startswith(
         "GaitController: geometry hip_spacing = 14.0, max_leglim = 10.0 refused: the bank was trained on hip_spacing = 12.0, max_leglim = 10.0"
     )
+
+
+def test_both_controllers_play_a_turn_and_command_it(fmus, native):  # noqa: F811
+    """Both builds play a turn (policy rules T1-T4; the native one is native/gait_policy.c) and
+    command it as turn_cmd: nothing refused, the same first decision."""
+    out = {}
+    for build, paths in (("pythonfmu", fmus), ("native", native)):
+        assert _refusals(paths, "GaitController", {}, [{"turn": 0.5}]) == [], build
+        with FmuInstance(paths["GaitController"], CONTROLLER) as c:
+            c.initialize({}, {"v_d": 0.9, "turn": 0.5})
+            c.do_step(0.0, 1.0)
+            out[build] = c.get(["turn_cmd", "v_cmd", "decided_by"] + [f"p_{i}" for i in range(1, 7)])
+    # six legs at turn 0.5: the speed is capped at 1 / (1 + 0.5), the turn is the one asked for
+    assert out["pythonfmu"]["turn_cmd"] == 0.5 and out["pythonfmu"]["v_cmd"] == 1.0 / 1.5
+    assert out["native"] == out["pythonfmu"]
 
 
 def test_readme_variable_tables_are_generated_from_the_slave_tables():
