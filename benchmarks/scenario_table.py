@@ -23,6 +23,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from benchmarks import doc_tables
+
 BEGIN = "<!-- scenario-table:begin -->"
 END = "<!-- scenario-table:end -->"
 GROUP_ABOVE = 3  # more constant segments than this are summarised per gait
@@ -142,18 +144,7 @@ def markdown(rows: list[dict]) -> str:
 
 def readme_table(text: str) -> str:
     """The table between the markers of a page's text."""
-    try:
-        a = text.index(BEGIN) + len(BEGIN)
-        b = text.index(END, a)
-    except ValueError:
-        raise ValueError(f"the page has no {BEGIN} ... {END} block") from None
-    return text[a:b].strip("\n")
-
-
-def with_table(text: str, table: str) -> str:
-    a = text.index(BEGIN) + len(BEGIN)
-    b = text.index(END, a)
-    return text[:a] + "\n" + table + "\n" + text[b:]
+    return doc_tables.page_table(text, BEGIN, END)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -173,23 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"scenario_table: no native FMUs ({e}); running the pythonfmu FMUs", file=sys.stderr)
         runs = run_library(build, native=False)
     table = markdown(table_rows(runs))
-    if a.check:
-        old = readme_table(Path(a.check).read_text(encoding="utf-8"))
-        if old != table:
-            print(f"{a.check}: the scenario table is stale; run python -m benchmarks.scenario_table --write {a.check}",
-                  file=sys.stderr)
-            print(table)
-            return 1
-        print(f"{a.check}: the scenario table is up to date")
-        return 0
-    if a.write:
-        p = Path(a.write)
-        p.write_text(with_table(p.read_text(encoding="utf-8"), table), encoding="utf-8")
-        print(f"{a.write}: scenario table written")
-        return 0
-    print(table)
-    return 0
-
+    return doc_tables.check_or_write(table, "scenario table", "benchmarks.scenario_table", BEGIN, END, a.check, a.write)
 
 if __name__ == "__main__":
     sys.exit(main())

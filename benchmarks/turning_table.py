@@ -21,7 +21,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
+
+from benchmarks import doc_tables
 
 BEGIN = "<!-- turning-table:begin -->"
 END = "<!-- turning-table:end -->"
@@ -65,18 +66,7 @@ def markdown(gaits: dict, best: dict, speeds=SPEEDS, turns=TURNS) -> str:
 
 def page_table(text: str) -> str:
     """The table between the markers of a page's text."""
-    try:
-        a = text.index(BEGIN) + len(BEGIN)
-        b = text.index(END, a)
-    except ValueError:
-        raise ValueError(f"the page has no {BEGIN} ... {END} block") from None
-    return text[a:b].strip("\n")
-
-
-def with_table(text: str, table: str) -> str:
-    a = text.index(BEGIN) + len(BEGIN)
-    b = text.index(END, a)
-    return text[:a] + "\n" + table + "\n" + text[b:]
+    return doc_tables.page_table(text, BEGIN, END)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,23 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         for (v, k), s in sorted(seconds.items(), key=lambda kv: -kv[1]):
             print(f"v_d {v:g} turn {k:g}: {s:.3f} s ({gaits[v, k].method})", file=sys.stderr)
         print(f"total {sum(seconds.values()):.2f} s over {len(seconds)} cells", file=sys.stderr)
-    if a.check:
-        old = page_table(Path(a.check).read_text(encoding="utf-8"))
-        if old != table:
-            print(f"{a.check}: the turning table is stale; run python -m benchmarks.turning_table --write {a.check}",
-                  file=sys.stderr)
-            print(table)
-            return 1
-        print(f"{a.check}: the turning table is up to date")
-        return 0
-    if a.write:
-        p = Path(a.write)
-        p.write_text(with_table(p.read_text(encoding="utf-8"), table), encoding="utf-8")
-        print(f"{a.write}: turning table written")
-        return 0
-    print(table)
-    return 0
-
+    return doc_tables.check_or_write(table, "turning table", "benchmarks.turning_table", BEGIN, END, a.check, a.write)
 
 if __name__ == "__main__":
     sys.exit(main())

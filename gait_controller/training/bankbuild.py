@@ -30,7 +30,7 @@ from pathlib import Path
 
 from ..core.bank import NetworkRecord, load_bank, save_bank
 from ..core.modes import params_for
-from ..core.network import RBFNetwork
+from ..core.network import NUM_LEGS, RBFNetwork
 from .loop import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
 
 # The grid: every tenth plus the two ends' halves and full speed, so the nearest network to any
@@ -93,13 +93,7 @@ class BankConfig:
 
     def key(self) -> str:
         """Cache key: config + learner constants + source of learner and plant."""
-        root = Path(__file__).resolve().parents[2]
-        h = hashlib.sha256()
-        h.update(json.dumps({"config": self.to_dict(), "params": params_for(self.mode).to_dict()}, sort_keys=True).encode())
-        for rel in _FINGERPRINT_FILES:
-            h.update(rel.encode())
-            h.update((root / rel).read_bytes())
-        return h.hexdigest()[:16]
+        return source_key(_config_bytes(self.to_dict(), self.mode), _FINGERPRINT_FILES)
 
 
 @dataclass
@@ -110,14 +104,42 @@ class BankBuild:
     replaced_seeds: dict[float, list[int]] = field(default_factory=dict)  # speed -> seeds that failed
 
 
-def good_tail_from_start(network: RBFNetwork, v_d: float, steps: int = REPLAY_STEPS) -> int:
-    """Play the frozen network from the plant's start state; length of the final run of good steps."""
+def _config_bytes(config: dict, mode: str) -> bytes:
+    return json.dumps({"config": config, "params": params_for(mode).to_dict()}, sort_keys=True).encode()
+
+
+def source_key(head: bytes, files: tuple[str, ...]) -> str:
+    """A cache key: sha256 of ``head`` and of each file's repository path and bytes, 16 hex digits.
+
+    The bank builders (straight, turning, adaptive) key their caches with it, so that a change to
+    the learner, the plant or the builder itself trains again."""
+    root = Path(__file__).resolve().parents[2]
+    h = hashlib.sha256()
+    h.update(head)
+    for rel in files:
+        h.update(rel.encode())
+        h.update((root / rel).read_bytes())
+    return h.hexdigest()[:16]
+
+
+MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4): left and right swapped
+
+
+def mirror_network(net: RBFNetwork) -> RBFNetwork:
+    """The network for the mirrored robot: leg i's input and output become leg 7 - i's."""
+    return RBFNetwork([[c[MIRROR[j]] for j in range(NUM_LEGS)] for c in net.centres],
+                      [[w[MIRROR[j]] for j in range(NUM_LEGS)] for w in net.weights], net.activation_floor)
+
+
+def good_tail_from_start(network: RBFNetwork, v_d: float, steps: int = REPLAY_STEPS, turn: float = 0.0) -> int:
+    """Play the frozen network from the plant's start state at (v_d, turn); length of the final run
+    of good steps."""
     from plant_models import HexapodPlant
 
     plant = HexapodPlant()
     run = 0
     for _ in range(steps):
-        res = plant.step(network.output(plant.leglim), v_d)
+        res = plant.step(network.output(plant.leglim), v_d, turn)
         run = run + 1 if good_step(res.stable, res.dx, v_d) else 0
     return run
 

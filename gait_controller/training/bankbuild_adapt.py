@@ -52,7 +52,6 @@ of this module, the policy and the optimum search.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from dataclasses import asdict, dataclass, field
@@ -61,7 +60,7 @@ from pathlib import Path
 from plant_models import HexapodPlant
 
 from ..core.bank import NetworkRecord, load_bank, save_bank
-from .bankbuild import BankConfig, build_bank, fastpath_needs_compiling
+from .bankbuild import MIRROR, BankConfig, build_bank, fastpath_needs_compiling, mirror_network, source_key
 from .bankbuild_turn import TurnConfig, build_turning
 from ..core.learner import GaitLearner, LearnerParams
 from ..core.modes import params_for
@@ -72,7 +71,6 @@ from ..core.rng import SeededRandom
 from .loop import CONVERGENCE_WINDOW, good_step
 
 FAILURE_LEGS = (1, 2, 3)  # 6, 5, 4 by mirror symmetry
-MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
 SETTLE = 3  # dx = v_d from the SETTLE-th step after a switch on
 CHECK_STEPS = 40
 STUCK_STEPS = 40
@@ -118,25 +116,11 @@ class AdaptConfig:
         return d
 
     def key(self) -> str:
-        root = Path(__file__).resolve().parents[2]
-        h = hashlib.sha256()
-        h.update(self.base.key().encode())
-        if self.turning is not None:
-            h.update(self.turning.key().encode())
-        h.update(json.dumps(self.to_dict(), sort_keys=True).encode())
-        for rel in _FINGERPRINT_FILES:
-            h.update(rel.encode())
-            h.update((root / rel).read_bytes())
-        return h.hexdigest()[:16]
+        head = self.base.key() + (self.turning.key() if self.turning is not None else "")
+        return source_key(head.encode() + json.dumps(self.to_dict(), sort_keys=True).encode(), _FINGERPRINT_FILES)
 
 
 # -- small tools ------------------------------------------------------------------------------------
-
-
-def mirror_network(net: RBFNetwork) -> RBFNetwork:
-    """The network for the mirrored robot: leg i's input and output become leg 7 - i's."""
-    return RBFNetwork([[c[MIRROR[j]] for j in range(NUM_LEGS)] for c in net.centres],
-                      [[w[MIRROR[j]] for j in range(NUM_LEGS)] for w in net.weights], net.activation_floor)
 
 
 def mirror_state(state: dict) -> dict:

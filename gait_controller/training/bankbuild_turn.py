@@ -27,7 +27,6 @@ it.  Everything is seeded: rebuilding gives the same weights bit for bit.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from dataclasses import asdict, dataclass
@@ -35,14 +34,13 @@ from pathlib import Path
 
 from ..core.bank import NetworkRecord, load_bank, save_bank
 from ..core.modes import params_for
-from ..core.network import NUM_LEGS, RBFNetwork
-from .loop import CONVERGENCE_WINDOW, MAX_STEPS, good_step, train
+from .bankbuild import _config_bytes, good_tail_from_start, mirror_network, source_key
+from .loop import MAX_STEPS, CONVERGENCE_WINDOW, train
 
 TURNS: tuple[float, ...] = (0.25, 0.5, 1.0)  # trained; -0.25, -0.5, -1 are their mirror images
 SPEEDS: tuple[float, ...] = (0.3, 0.5)
 MAX_TRIES = 4
 REPLAY_STEPS = 200
-MIRROR = (5, 4, 3, 2, 1, 0)  # leg index i <-> 5 - i (1 <-> 6, 2 <-> 5, 3 <-> 4)
 
 _FINGERPRINT_FILES = (
     "gait_controller/core/rng.py",
@@ -88,31 +86,7 @@ class TurnConfig:
         return d
 
     def key(self) -> str:
-        root = Path(__file__).resolve().parents[2]
-        h = hashlib.sha256()
-        h.update(json.dumps({"config": self.to_dict(), "params": params_for(self.mode).to_dict()}, sort_keys=True).encode())
-        for rel in _FINGERPRINT_FILES:
-            h.update(rel.encode())
-            h.update((root / rel).read_bytes())
-        return h.hexdigest()[:16]
-
-
-def mirror_network(net: RBFNetwork) -> RBFNetwork:
-    """The network for the mirrored robot: leg i's input and output become leg 7 - i's."""
-    return RBFNetwork([[c[MIRROR[j]] for j in range(NUM_LEGS)] for c in net.centres],
-                      [[w[MIRROR[j]] for j in range(NUM_LEGS)] for w in net.weights], net.activation_floor)
-
-
-def good_tail_from_start(network: RBFNetwork, v_d: float, turn: float, steps: int = REPLAY_STEPS) -> int:
-    """Play the frozen network from the plant's start state at (v_d, turn): the final run of good steps."""
-    from plant_models import HexapodPlant
-
-    plant = HexapodPlant()
-    run = 0
-    for _ in range(steps):
-        res = plant.step(network.output(plant.leglim), v_d, turn)
-        run = run + 1 if good_step(res.stable, res.dx, v_d) else 0
-    return run
+        return source_key(_config_bytes(self.to_dict(), self.mode), _FINGERPRINT_FILES)
 
 
 def _train(v_d: float, seed: int, params, max_steps: int, turn: float, fast: bool):
@@ -139,7 +113,7 @@ def train_cell(v_d: float, turn: float, config: TurnConfig, fast: bool = False) 
         if not res.converged:
             why[str(seed)] = f"not converged in {res.steps} steps"
             continue
-        tail = good_tail_from_start(res.network, v_d, turn)
+        tail = good_tail_from_start(res.network, v_d, turn=turn)
         if tail < CONVERGENCE_WINDOW:
             why[str(seed)] = f"converged in {res.steps} steps but does not walk from the start state"
             continue
