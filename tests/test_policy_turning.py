@@ -15,7 +15,8 @@ import random
 import pytest
 
 from gait_controller.core.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict, load_bank
-from gait_controller.training.bankbuild_turn import MIRROR, cell_speeds, mirror_network
+from gait_controller.training.bankbuild import MIRROR, mirror_network
+from gait_controller.training.bankbuild_turn import cell_speeds
 from gait_controller.core.learner import PAPER
 from gait_controller.policy.lookahead import KinematicModel, Search, horizon
 from gait_controller.core.network import RBFNetwork
