@@ -221,8 +221,7 @@ def test_a_first_build_announces_each_stage_with_its_reason(tmp_path, capsys, mo
     assert [ln.split(":")[1].split(",")[0].strip() for ln in lines] == [
         "compiling the C training kernels", "six-legged networks", "failure networks",
         "choosing which network serves each failed leg", "turning networks"]
-    assert all("in C (" in ln for ln in lines[1:-1])
-    assert "in Python" in lines[-1]  # the turning networks: the C fast path walks straight only
+    assert all("in C (" in ln for ln in lines[1:])  # the turning networks too: the fast path turns
     for bar in ("training bank (paper)", "failure networks", "failed-leg trials: 100%", "turning networks: 100%"):
         assert bar in err
     turning = [r for r in build.records if r.turn != 0.0]

@@ -132,8 +132,8 @@ def train_turning(config: TurnConfig, progress: bool = True) -> tuple[list[Netwo
     fast = fastpath.verified(params_for(config.mode))
     if progress:
         print(f"hexgait: turning networks: one learnt per (v_d, turn) cell ({len(cells)} cells at turns "
-              f"{', '.join(f'{k:g}' for k in config.turns)}, {'in C' if fast else 'in Python'}; "
-              "the negative turns get their mirror images)",
+              f"{', '.join(f'{k:g}' for k in config.turns)}, the negative turns get their mirror images; "
+              f"{'in C (gait_controller/training/fastpath.py)' if fast else 'in Python'})",
               file=sys.stderr, flush=True)
     bar = None
     if progress:
