@@ -161,18 +161,24 @@ def run(args: argparse.Namespace) -> int:
     write_speed_csv(report, optimum, out / "summary.csv")
     title = f"hexgait sweep, {args.mode} mode, {args.seeds} seeds per speed"
     png = sweep_png(report, optimum, out / "sweep.png", title)
+    table = format_table(report).splitlines()
+    table[0] = f"hexgait sweep, {args.mode} mode"
+    return _print_report(args, res, [out / "sweep.json", out / "summary.csv", out / "runs.csv", png], "\n".join(table))
+
+
+def _print_report(args: argparse.Namespace, res, files: list, table: str) -> int:
+    """The report as JSON (--json; the run line on stderr) or as a table, then the run line: runs,
+    steps, time, engine and the files written."""
     info = (
         f"{len(res.runs)} runs ({res.steps} learner steps) in {res.seconds:.1f} s on {res.engine}, "
         f"{res.learner}; {res.steps / max(res.seconds, 1e-9):,.0f} steps/s\n"
-        f"wrote {out / 'sweep.json'}, {out / 'summary.csv'}, {out / 'runs.csv'}, {png}"
+        f"wrote {', '.join(str(f) for f in files)}"
     )
     if args.json:
-        print(json.dumps(report))
+        print(json.dumps(res.report))
         print(info, file=sys.stderr)
     else:
-        table = format_table(report).splitlines()
-        table[0] = f"hexgait sweep, {args.mode} mode"
-        print("\n".join(table))
+        print(table)
         print(info)
     return 0
 
@@ -198,15 +204,4 @@ def _write_turning(args: argparse.Namespace, out, res, turns: list[float]) -> in
         files.append(sweep_png({"mode": report["mode"], "speeds": rows}, optimum, out / f"sweep-{turn_tag(k)}.png", title,
                                bound=lambda v, k=k: turning_legs_down_bound(v, k) if v > 0 else 0.0,
                                bound_label="bound 3k_L/(k_L+1) + 3k_R/(k_R+1)"))
-    info = (
-        f"{len(res.runs)} runs ({res.steps} learner steps) in {res.seconds:.1f} s on {res.engine}, "
-        f"{res.learner}; {res.steps / max(res.seconds, 1e-9):,.0f} steps/s\n"
-        f"wrote {', '.join(str(f) for f in files)}"
-    )
-    if args.json:
-        print(json.dumps(report))
-        print(info, file=sys.stderr)
-    else:
-        print(turning_table(report))
-        print(info)
-    return 0
+    return _print_report(args, res, files, turning_table(report))
