@@ -1,8 +1,11 @@
-"""Shared helpers of the FMU tests (tests/test_fmu_*.py): one build per test session, small drivers.
+"""Shared helpers of the FMU tests: the builds behind the session fixtures of tests/conftest.py,
+small drivers, and copies of an FMU with another bank resource.
 
-The FMUs are built once per pytest process into a session temp directory, with a small bank
-(speeds 0.1, 0.4, 0.9: the paper's three) so that the suite stays fast; the default 12-speed bank
-is what `hexgait build` trains.  Test modules import the ``fmus`` fixture from here.
+The test FMUs are built once per pytest process with a small bank (speeds 0.1, 0.4, 0.9: the
+paper's three) so that the suite stays fast; the default bank is what `hexgait build` trains.
+The fixtures themselves (``fmus``, ``native``, ``default_build``, ...) live in tests/conftest.py,
+so that every module shares one build of each; the caches here keep that true for a module that
+still calls these functions directly.
 """
 
 from __future__ import annotations
@@ -12,8 +15,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from gait_controller.training.bankbuild import BankConfig, build_bank
 from scenarios.master import CONNECTIONS, CONTROLLER, PLANT, FmuInstance
 
@@ -22,7 +23,8 @@ _BUILT: dict[str, Path] = {}
 
 
 def build_test_fmus(base: Path) -> dict[str, Path]:
-    """Build once per process (a module-level cache, so every test module shares one build)."""
+    """The pythonfmu FMUs of the test bank, built once per process (a module-level cache, so
+    every test module shares one build): ``{"GaitController", "HexapodPlant", "bank"}``."""
     if not _BUILT:
         from fmu_src.packaging import build_fmus
 
@@ -30,6 +32,19 @@ def build_test_fmus(base: Path) -> dict[str, Path]:
         _BUILT.update(build_fmus(base, bank.path))
         _BUILT["bank"] = bank.path
     return dict(_BUILT)
+
+
+_NATIVE: dict[str, Path] = {}
+
+
+def build_test_native(base: Path, bank: Path) -> dict[str, Path]:
+    """The native FMUs (every model of fmu_src.native_build.MODELS) of the test bank, built once
+    per process: ``{"GaitController", "HexapodPlant", "HexapodWalk"}``."""
+    if not _NATIVE:
+        from fmu_src.native_build import build_native
+
+        _NATIVE.update(build_native(base, bank))
+    return dict(_NATIVE)
 
 
 _ADAPTIVE: dict[str, Path] = {}
@@ -57,9 +72,26 @@ def default_build_dir(tmp_path_factory, name: str) -> Path:
     return d
 
 
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory) -> dict[str, Path]:
-    return build_test_fmus(tmp_path_factory.mktemp("fmus"))
+def with_resource(src: Path, dest: Path, content: bytes | None) -> Path:
+    """A copy of a controller FMU (pythonfmu or native) whose gait_bank.json is ``content``
+    (None: removed).  The FMUs read that resource when instantiated, so the copy plays (or
+    refuses) that bank without a new build; the source FMU is left alone."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename.endswith("resources/gait_bank.json"):
+                if content is not None:
+                    zout.writestr(item, content)
+            else:
+                zout.writestr(item, zin.read(item))
+    return dest
+
+
+def with_bank(src: Path, dest: Path, bank: dict | Path) -> Path:
+    """:func:`with_resource` with a bank: a dict (written as JSON) or a bank file (its bytes)."""
+    content = Path(bank).read_bytes() if isinstance(bank, (str, Path)) else json.dumps(bank).encode()
+    return with_resource(src, dest, content)
 
 
 class Pair:

@@ -6,7 +6,7 @@ the best walkable speed), and equal the in-process stand-in step for step; the l
 scenarios run at the best walkable speed of their failure (gait_controller.policy.optimal); the new
 ``expect.settle_within`` expectation is validated and evaluated.
 
-One build (default bank + failed-leg networks, about a minute on two cores) serves the module.
+The session's default build (tests/conftest.py: default bank + failed-leg networks) serves the module.
 """
 
 from __future__ import annotations
@@ -16,8 +16,7 @@ import pytest
 from gait_controller.core.bank import load_bank
 from gait_controller.training.bankbuild_adapt import MIRROR
 from gait_controller.policy.optimal import best_walkable_speed
-from scenarios.runner import (FmuCoSimulation, InProcessCoSimulation, default_bank, ensure_fmus, evaluate, run_scenario,
-                              settle_times)
+from scenarios.runner import InProcessCoSimulation, evaluate, run_scenario, settle_times
 from scenarios.scenario import ScenarioError, library_dir, load_scenario, loads_scenario
 from scenarios.steps import make_step
 
@@ -26,12 +25,9 @@ LEGS = range(1, 7)
 
 
 @pytest.fixture(scope="module")
-def build(tmp_path_factory):
-    from conftest_fmu import default_build_dir
-
-    d = default_build_dir(tmp_path_factory, "adaptive_build")
-    ensure_fmus(d, progress=False)
-    return d, load_bank(default_bank(d, progress=False).path)
+def build(default_build):
+    """The default build of the session (tests/conftest.py; only read here) and its bank."""
+    return default_build.dir, load_bank(default_build.bank_path)
 
 
 def test_the_default_build_carries_the_adaptive_bank_with_a_network_per_failed_leg(build):
@@ -55,10 +51,10 @@ def test_the_default_build_carries_the_adaptive_bank_with_a_network_per_failed_l
 
 
 @pytest.mark.parametrize("name", ISSUE5)
-def test_issue5_scenario_passes_through_the_fmus_and_equals_the_stand_in(build, name):
+def test_issue5_scenario_passes_through_the_fmus_and_equals_the_stand_in(build, library_run, name):
     d, bank = build
     sc = load_scenario(library_dir() / f"{name}.toml")
-    fmu = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    fmu = library_run(d, name)
     stand_in = InProcessCoSimulation(bank)
     ref = run_scenario(sc, stand_in)
     assert fmu.ok, [(c.name, c.detail) for c in fmu.failed_checks]
@@ -77,13 +73,13 @@ def test_issue5_scenario_passes_through_the_fmus_and_equals_the_stand_in(build, 
 
 
 @pytest.mark.parametrize("leg", LEGS)
-def test_after_a_failure_the_robot_walks_at_the_best_walkable_speed_without_a_fall(build, leg):
+def test_after_a_failure_the_robot_walks_at_the_best_walkable_speed_without_a_fall(build, library_run, leg):
     """Issue 5 point 4: no fall after a bounded recovery, dx >= 0.9 v_best (here: = v_best)."""
     d, _bank = build
     sc = load_scenario(library_dir() / f"leg-failure-{leg}.toml")
     best = best_walkable_speed(leg).v_d
     assert sc.v_d_at(1) == best
-    run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    run = library_run(d, f"leg-failure-{leg}")
     fail_at = sc.faults[0][0]
     after = [s for s in run.steps if s.step >= fail_at]
     bad = [s.step for s in after if not (s.stable and abs(s.dx - best) <= 1e-9)]
@@ -95,11 +91,11 @@ def test_after_a_failure_the_robot_walks_at_the_best_walkable_speed_without_a_fa
     assert sum(s.dx for s in tail) / len(tail) >= 0.9 * best
 
 
-def test_speed_steps_settle_within_three_steps_of_every_change_without_a_fall(build):
+def test_speed_steps_settle_within_three_steps_of_every_change_without_a_fall(build, library_run):
     """Issue 5 point 3: after every change of v_d, dx = v_d from the third step on at the latest."""
     d, _bank = build
     sc = load_scenario(library_dir() / "speed-steps.toml")
-    run = run_scenario(sc, FmuCoSimulation(d, sc.algorithm, sc.gait_period, sc.step_size))
+    run = library_run(d, "speed-steps")
     times = settle_times(sc, run.steps)
     assert len(times) == 16
     assert all(t is not None and t <= 3 for _c, t in times), times

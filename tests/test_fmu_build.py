@@ -10,7 +10,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest_fmu import TEST_SPEEDS, Pair, fmus  # noqa: F401 - fmus is a fixture
+from conftest_fmu import TEST_SPEEDS, Pair
 
 from gait_controller.core.bank import load_bank
 from gait_controller.training.bankbuild import BankConfig, build_bank, good_tail_from_start

@@ -10,7 +10,6 @@ import json
 import zipfile
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
 
 from scenarios.master import CoupledSimulation, FmuCallError, FmuInstance, Observer
 

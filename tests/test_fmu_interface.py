@@ -1,7 +1,7 @@
 """The closed-loop interface of DESIGN 4-5 on both builds: v_cmd, decided_by, the late-command
 handshake, the refused turn and geometry, and refusal texts that are the same word for word.
 
-Every test runs on the pythonfmu and on the native build (the fixtures of test_native_behaviour).
+Every test runs on the pythonfmu and on the native build (the ``each_build`` fixture of tests/conftest.py).
 """
 
 from __future__ import annotations
@@ -9,9 +9,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest_fmu import fmus, run_libcosim  # noqa: F401 - fmus is a fixture
-from test_native_behaviour import BUILDS, build  # noqa: F401 - fixtures
-from test_native_equivalence import native  # noqa: F401 - fixture
+from conftest_fmu import run_libcosim
 
 from scenarios.master import CONNECTIONS, CONTROLLER, PLANT, CoupledSimulation, FmuCallError, FmuInstance
 
@@ -35,9 +33,9 @@ def test_connections_are_those_of_design_section_4():
     assert set(CONNECTIONS) == want and len(CONNECTIONS) == len(want)
 
 
-def test_external_inputs_are_v_d_turn_and_leg_ok_only(build):
+def test_external_inputs_are_v_d_turn_and_leg_ok_only(each_build):
     """What is left free once the pair is coupled: the controller's v_d and turn, the plant's leg_ok_i."""
-    _name, paths = build
+    _name, paths = each_build
     coupled = {(d, i) for _s, _o, d, i in CONNECTIONS}
     free = set()
     for inst, model in ((CONTROLLER, "GaitController"), (PLANT, "HexapodPlant")):
@@ -47,9 +45,9 @@ def test_external_inputs_are_v_d_turn_and_leg_ok_only(build):
 
 
 @pytest.mark.parametrize("algorithm,spg", [("gauss-seidel", 1), ("jacobi", 2), ("jacobi", 4)])
-def test_the_plant_walks_at_v_cmd_and_reports_each_decision(build, algorithm, spg):
+def test_the_plant_walks_at_v_cmd_and_reports_each_decision(each_build, algorithm, spg):
     """In time, the plant applies decision k in gait step k; it walks at the controller's v_cmd."""
-    _name, paths = build
+    _name, paths = each_build
     sim = CoupledSimulation(paths["GaitController"], paths["HexapodPlant"], algorithm=algorithm, steps_per_gait=spg)
     recs = sim.run(40, v_d=0.9).records
     assert [r.applied for r in recs] == [r.k for r in recs]
@@ -58,8 +56,8 @@ def test_the_plant_walks_at_v_cmd_and_reports_each_decision(build, algorithm, sp
     assert all(r.stable and r.dx == 0.9 for r in recs[5:])
 
 
-def test_standing_still_is_decided_by_stand(build):
-    _name, paths = build
+def test_standing_still_is_decided_by_stand(each_build):
+    _name, paths = each_build
     recs = CoupledSimulation(paths["GaitController"], paths["HexapodPlant"]).run(3, v_d=0.0).records
     assert [(r.v_cmd, r.decided_by, r.x) for r in recs] == [(0.0, 0, 0.0)] * 3
 
@@ -67,11 +65,11 @@ def test_standing_still_is_decided_by_stand(build):
 # -- the late-command handshake (DESIGN 5) -----------------------------------------------------
 
 
-def test_jacobi_at_h_equal_T_stops_with_the_handshake_message(build):
+def test_jacobi_at_h_equal_T_stops_with_the_handshake_message(each_build):
     """The master's own up-front refusal lifted, Jacobi at h = T delivers every command a macro
     step late: the controller refuses at the first boundary after the first step, instead of a
     silently different trajectory."""
-    name, paths = build
+    name, paths = each_build
     sim = CoupledSimulation(paths["GaitController"], paths["HexapodPlant"], algorithm="jacobi", steps_per_gait=1,
                             refuse_late_jacobi=False)
     with pytest.raises(FmuCallError) as e:
@@ -81,18 +79,18 @@ def test_jacobi_at_h_equal_T_stops_with_the_handshake_message(build):
     assert f"GaitController: {LATE}: {CAUSE_AND_FIX}" in [line.message for line in e.value.lines]
 
 
-def test_libcosim_at_h_equal_T_stops_instead_of_a_silent_different_result(build):
+def test_libcosim_at_h_equal_T_stops_instead_of_a_silent_different_result(each_build):
     """libcosim's fixed-step master is Jacobi: at h = T it used to end at a wrong x with status ok
     (issue 10); now its step fails at the second gait boundary, where the controller refuses."""
-    _name, paths = build
+    _name, paths = each_build
     assert run_libcosim(paths, 0.9, 30, per_gait=1) == {"failed_at_gait_step": 2}
     assert len(run_libcosim(paths, 0.9, 30, per_gait=2)) == 30
 
 
-def test_gauss_seidel_with_the_plant_first_is_refused(build):
+def test_gauss_seidel_with_the_plant_first_is_refused(each_build):
     """Plant first at h = T: the plant's first gait step carries out the controller's start outputs
     (decision 0) before any decision is made; the controller sees applied = 0 at boundary 0."""
-    _name, paths = build
+    _name, paths = each_build
     with FmuInstance(paths["GaitController"], CONTROLLER) as c, FmuInstance(paths["HexapodPlant"], PLANT) as p:
         c.initialize({}, {"v_d": 0.9})
         p.initialize({})
@@ -111,9 +109,9 @@ def test_gauss_seidel_with_the_plant_first_is_refused(build):
         ) in str(e.value)
 
 
-def test_gauss_seidel_with_the_plant_first_at_half_T_is_in_time(build):
+def test_gauss_seidel_with_the_plant_first_at_half_T_is_in_time(each_build):
     """At h = T/2 the plant's first step ends no gait step, so plant-first is as good as Jacobi."""
-    _name, paths = build
+    _name, paths = each_build
     with FmuInstance(paths["GaitController"], CONTROLLER) as c, FmuInstance(paths["HexapodPlant"], PLANT) as p:
         c.initialize({}, {"v_d": 0.9})
         p.initialize({})
@@ -127,9 +125,9 @@ def test_gauss_seidel_with_the_plant_first_at_half_T_is_in_time(build):
         assert plant["applied"] == 10 and plant["x"] > 0.0
 
 
-def test_an_unconnected_applied_is_not_checked(build):
+def test_an_unconnected_applied_is_not_checked(each_build):
     """applied = -1 (its default: no plant reports back) switches the check off."""
-    _name, paths = build
+    _name, paths = each_build
     with FmuInstance(paths["GaitController"], CONTROLLER) as c:
         c.initialize({}, {"v_d": 0.9})
         for n in range(5):
@@ -185,7 +183,7 @@ PROVOCATIONS = {
 
 
 @pytest.fixture(scope="module")
-def refusal_texts(fmus, native):  # noqa: F811
+def refusal_texts(fmus, native):
     return {b: {k: _refusals(paths, *case) for k, case in PROVOCATIONS.items()}
             for b, paths in (("pythonfmu", fmus), ("native", native))}
 
@@ -213,7 +211,7 @@ def test_refusal_texts_name_cause_and_fix(refusal_texts):
     )
 
 
-def test_both_controllers_play_a_turn_and_command_it(fmus, native):  # noqa: F811
+def test_both_controllers_play_a_turn_and_command_it(fmus, native):
     """Both builds play a turn (the native policy is native/gait_policy.c) and command it as
     turn_cmd: nothing refused, the same first decision."""
     out = {}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
+from conftest_fmu import Pair
 
 from gait_controller.core.reward import reward
 from gait_controller.training.loop import train

@@ -6,8 +6,7 @@ from __future__ import annotations
 import random
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native, random_commands  # noqa: F401 - native is a fixture
+from test_native_equivalence import random_commands
 
 from plant_models import HexapodPlant
 from scenarios.master import FmuInstance
@@ -87,7 +86,7 @@ def _drive(fmu: FmuInstance, commands, n0: int, steps_per_gait: int) -> list[dic
 
 @pytest.mark.parametrize("build", ["pythonfmu", "native"])
 @pytest.mark.parametrize("steps_per_gait,seed", [(1, 3), (2, 4)])
-def test_plant_fmus_walk_the_python_plants_pose_while_turning(fmus, native, build, steps_per_gait, seed):  # noqa: F811
+def test_plant_fmus_walk_the_python_plants_pose_while_turning(fmus, native, build, steps_per_gait, seed):
     """1500 gait steps with random turn in [-1, 1] (exact 0 and ±1 included): every output, the
     world pose included, is the in-process plant's, bit for bit."""
     commands = list(random_commands(random.Random(seed), 1500, turning=True))
@@ -106,7 +105,7 @@ def test_plant_fmus_walk_the_python_plants_pose_while_turning(fmus, native, buil
 
 
 @pytest.mark.parametrize("build", ["pythonfmu", "native"])
-def test_plant_fmu_state_carries_the_pose(fmus, native, build):  # noqa: F811
+def test_plant_fmu_state_carries_the_pose(fmus, native, build):
     """Turn 200 steps, save; 100 steps (A); restore, 100 steps (B); a fresh instance from the
     serialized state, 100 steps (C): A == B == C, and the pose did move after the save."""
     rng = random.Random(9)

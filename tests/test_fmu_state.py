@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
+from conftest_fmu import Pair
 
 
 def snapshot(pair: Pair):

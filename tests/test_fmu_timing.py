@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest_fmu import fmus, run_libcosim  # noqa: F401 - fmus is a fixture
+from conftest_fmu import run_libcosim
 
 from scenarios.master import CoupledSimulation, FmuCallError, FmuInstance, MasterError
 

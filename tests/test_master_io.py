@@ -3,8 +3,6 @@ coupled outputs unless an observer watches every communication step, and none of
 what a run gives: the records, the values observers see, the errors of a failed call."""
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - the session's FMU build (pytest fixture)
-from test_native_equivalence import native  # noqa: F401 - fixture: the same bank, native
 
 from scenarios.master import CONNECTIONS, CONTROLLER, PLANT, CoupledSimulation, FmuCallError, FmuInstance, Observer
 
@@ -39,7 +37,7 @@ def _inputs(n, _t_ns):
 
 
 @pytest.mark.parametrize("algorithm,per_gait", [("gauss-seidel", 1), ("gauss-seidel", 3), ("jacobi", 2), ("jacobi", 3)])
-def test_records_do_not_depend_on_whether_every_step_is_watched(fmus, algorithm, per_gait):  # noqa: F811
+def test_records_do_not_depend_on_whether_every_step_is_watched(fmus, algorithm, per_gait):
     def run(observers):
         sim = CoupledSimulation(fmus["GaitController"], fmus["HexapodPlant"], algorithm=algorithm,
                                 steps_per_gait=per_gait, observers=observers)
@@ -65,7 +63,7 @@ def test_records_do_not_depend_on_whether_every_step_is_watched(fmus, algorithm,
         assert tuple(v[f"{PLANT}.p_{i}"] for i in range(1, 7)) == rec.p  # coupled input = output passed on
 
 
-def test_prepared_get_and_set_keep_types_and_order(fmus):  # noqa: F811
+def test_prepared_get_and_set_keep_types_and_order(fmus):
     with FmuInstance(fmus["HexapodPlant"], PLANT) as p:
         p.initialize({}, {"v_d": 0.5})
         names = ["stable", "x", "falls", "leglim_2", "sply"]
@@ -80,7 +78,7 @@ def test_prepared_get_and_set_keep_types_and_order(fmus):  # noqa: F811
         assert p.get(["v_d", "p_1", "p_4"]) == {"v_d": 0.25, "p_1": False, "p_4": True}
 
 
-def test_a_refused_prepared_call_raises_fmu_call_error_with_the_fmus_own_lines(native):  # noqa: F811
+def test_a_refused_prepared_call_raises_fmu_call_error_with_the_fmus_own_lines(native):
     # The native plant refuses a parameter set after initialisation in the setter itself (the
     # pythonfmu one can only latch it and refuse the next doStep).
     with FmuInstance(native["HexapodPlant"], PLANT) as p:
@@ -93,7 +91,7 @@ def test_a_refused_prepared_call_raises_fmu_call_error_with_the_fmus_own_lines(n
         assert err.lines and all(line.status >= 2 for line in err.lines)
 
 
-def test_the_minimal_loop_of_the_benchmark_runs_the_same_coupling(native):  # noqa: F811
+def test_the_minimal_loop_of_the_benchmark_runs_the_same_coupling(native):
     """`hexgait bench --only native` compares the master with this loop: it must drive the pair
     over CONNECTIONS as the master does (a late or missing command would be refused)."""
     from benchmarks.native_pair import _fmpy_lean_us

@@ -7,9 +7,7 @@ import json
 import math
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
 from conftest_turning import FALL_STEP, WAYPOINTS, assert_log_validates, run_turning_log
-from test_native_equivalence import native  # noqa: F401 - native is a fixture
 from mcap.reader import make_reader
 
 from scenarios.mcaplog import (
@@ -257,7 +255,7 @@ def test_a_library_path_scenario_end_to_end_log_scene_and_review(tmp_path_factor
 
 
 @pytest.mark.parametrize("build", ["pythonfmu", "native"])
-def test_the_turning_log_through_a_plant_fmu_is_the_in_process_log_byte_for_byte(fmus, native, build, turning, tmp_path):  # noqa: F811
+def test_the_turning_log_through_a_plant_fmu_is_the_in_process_log_byte_for_byte(fmus, native, build, turning, tmp_path):
     """The same command script through HexapodPlant.fmu (both builds): the same pose every step,
     bit for bit, so the same /tf, /scene and /hexapod/step, the very same MCAP bytes."""
     path, result, _cosim = turning

@@ -15,21 +15,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
+from conftest_fmu import Pair, with_resource
 
 from scenarios.master import FmuCallError, FmuInstance
 
 FMI_DISCARD, FMI_ERROR = 2, 3
-BUILDS = ("pythonfmu", "native")
-
-
-@pytest.fixture(params=BUILDS)
-def build(request, fmus, native):  # noqa: F811
-    """(name, {"GaitController": path, "HexapodPlant": path}) of one build."""
-    return request.param, {"pythonfmu": fmus, "native": native}[request.param]
-
-
 def refused(build_name: str, call, *args) -> str:
     """Run a call that must be refused; return the FMU's message text."""
     with pytest.raises(FmuCallError) as e:
@@ -49,9 +39,9 @@ def set_maybe_refused(build_name: str, fmu: FmuInstance, values: dict) -> None:
 
 @pytest.mark.parametrize("model", ["GaitController", "HexapodPlant"])
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -0.1, 1.5])
-def test_bad_v_d_is_refused_naming_the_value(build, model, bad):
+def test_bad_v_d_is_refused_naming_the_value(each_build, model, bad):
     """DESIGN 6: v_d NaN, inf, -0.1, 1.5 -> error status and a message naming the value and range."""
-    name, paths = build
+    name, paths = each_build
     with FmuInstance(paths[model], "x") as fmu:
         fmu.initialize({})
         fmu.set({"v_d": bad})
@@ -60,8 +50,8 @@ def test_bad_v_d_is_refused_naming_the_value(build, model, bad):
         assert fmu.get(["v_d"])["v_d"] != 0.5  # stored as given, so the refusal can name it
 
 
-def test_leglim_nan_is_refused(build):
-    name, paths = build
+def test_leglim_nan_is_refused(each_build):
+    name, paths = each_build
     with FmuInstance(paths["GaitController"], "c") as fmu:
         fmu.initialize({}, {"v_d": 0.9})
         fmu.set({"leglim_3": math.nan})
@@ -72,16 +62,16 @@ def test_leglim_nan_is_refused(build):
 
 
 @pytest.mark.parametrize("model", ["GaitController", "HexapodPlant"])
-def test_do_step_before_initialisation(build, model):
-    name, paths = build
+def test_do_step_before_initialisation(each_build, model):
+    name, paths = each_build
     with FmuInstance(paths[model], "x") as fmu:
         msg = refused(name, fmu.do_step, 0.0, 1.0)
         assert "doStep at t = 0.0 called before initialisation finished (phase 'instantiated')" in msg
 
 
 @pytest.mark.parametrize("model,param,value,keeps", [("GaitController", "gait_period", 2.0, "1.0"), ("HexapodPlant", "max_leglim", 5.0, "10.0")])
-def test_parameter_set_after_initialisation(build, model, param, value, keeps):
-    name, paths = build
+def test_parameter_set_after_initialisation(each_build, model, param, value, keeps):
+    name, paths = each_build
     with FmuInstance(paths[model], "x") as fmu:
         fmu.initialize({}, {"v_d": 0.5})
         set_maybe_refused(name, fmu, {param: value})
@@ -99,35 +89,23 @@ def test_parameter_set_after_initialisation(build, model, param, value, keeps):
         (-0.5, "communication step size h = -0.5 refused: it must be positive and finite"),
     ],
 )
-def test_step_sizes_that_break_the_protocol(build, h, text):
+def test_step_sizes_that_break_the_protocol(each_build, h, text):
     """DESIGN 5: h > T, T/h not an integer, h <= 0 are refused, never silently mis-simulated."""
-    name, paths = build
+    name, paths = each_build
     for model in ("GaitController", "HexapodPlant"):
         with FmuInstance(paths[model], "x") as fmu:
             fmu.initialize({}, {"v_d": 0.5})
             assert text in refused(name, fmu.do_step, 0.0, h)
 
 
-def test_gaps_and_changed_step_size(build):
-    name, paths = build
+def test_gaps_and_changed_step_size(each_build):
+    name, paths = each_build
     with FmuInstance(paths["HexapodPlant"], "p") as fmu:
         fmu.initialize({}, {"v_d": 0.5})
         fmu.do_step(0.0, 0.5)
         assert "expected currentCommunicationPoint = 0.5" in refused(name, fmu.do_step, 1.0, 0.5)
         assert "communication step size changed from 0.5 to 0.25" in refused(name, fmu.do_step, 0.5, 0.25)
         fmu.do_step(0.5, 0.5)  # the right call still works
-
-
-def _with_resource(src: Path, dest: Path, content: bytes | None) -> Path:
-    """A copy of a controller FMU whose gait_bank.json is replaced (None: removed)."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
-        for item in zin.infolist():
-            if item.filename.endswith("resources/gait_bank.json"):
-                if content is not None:
-                    zout.writestr(item, content)
-            else:
-                zout.writestr(item, zin.read(item))
-    return dest
 
 
 def _bank_with_nan(src: Path) -> bytes:
@@ -146,12 +124,12 @@ def _bank_with_nan(src: Path) -> bytes:
         ("nan weight", "weights resource is corrupt: "),
     ],
 )
-def test_corrupt_or_missing_weights_resource(build, tmp_path, case, text):
+def test_corrupt_or_missing_weights_resource(each_build, tmp_path, case, text):
     """DESIGN 6: a broken resource gives an error status and a message, never a crash."""
-    name, paths = build
+    name, paths = each_build
     src = paths["GaitController"]
     content = {"missing": None, "not json": b"#!corrupt", "not a bank": b'{"format": "something else"}', "nan weight": _bank_with_nan(src)}[case]
-    broken = _with_resource(src, tmp_path / "GaitController.fmu", content)
+    broken = with_resource(src, tmp_path / "GaitController.fmu", content)
     with FmuInstance(broken, "c") as fmu:
         try:
             fmu.initialize({}, {"v_d": 0.5})
@@ -170,10 +148,10 @@ def _run(pair: Pair, n: int) -> list:
 
 
 @pytest.mark.parametrize("learning", [False, True])
-def test_state_round_trip(build, learning):
+def test_state_round_trip(each_build, learning):
     """Run 100, save, run 100, restore, run 100: identical; serialised into a fresh pair: identical
     (with learning on, the state carries the network, the RNG and the pending decision)."""
-    _name, paths = build
+    _name, paths = each_build
     params = {"learning": learning, "seed": 3}
     pair = Pair(paths, controller_parameters=params, v_d=0.4)
     fresh = Pair(paths, controller_parameters={"learning": learning, "seed": 4}, v_d=0.4, names=("c2", "p2"))
@@ -197,8 +175,8 @@ def test_state_round_trip(build, learning):
         fresh.close()
 
 
-def test_reset_returns_to_the_start(build):
-    _name, paths = build
+def test_reset_returns_to_the_start(each_build):
+    _name, paths = each_build
     pair = Pair(paths, v_d=0.9)
     try:
         start = _run(pair, 30)
@@ -211,7 +189,7 @@ def test_reset_returns_to_the_start(build):
         pair.close()
 
 
-def test_native_refuses_foreign_state_bytes(native):  # noqa: F811
+def test_native_refuses_foreign_state_bytes(native):
     """A state blob of the other model, a truncated or a corrupted one is refused with a message.
 
     One instance at a time: fmpy's logger proxy sends every message to the callback of the

@@ -8,14 +8,14 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
+
+from fmu_src.native_build import MODELS as NATIVE_MODELS
 
 MODELS = ("GaitController", "HexapodPlant")
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_fmpy_validate_is_clean(native, model):  # noqa: F811
+def test_fmpy_validate_is_clean(native, model):
     from fmpy.validation import validate_fmu
 
     assert validate_fmu(str(native[model])) == []
@@ -32,7 +32,7 @@ def _variables(path: Path) -> list[tuple]:
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_same_variables_as_the_pythonfmu_fmu(native, fmus, model):  # noqa: F811
+def test_same_variables_as_the_pythonfmu_fmu(native, fmus, model):
     """DESIGN 4: names, value references, types, causality, variability, initial, start, range and
     description (with unit) equal the pythonfmu FMU's, row by row."""
     from fmpy import read_model_description
@@ -45,14 +45,14 @@ def test_same_variables_as_the_pythonfmu_fmu(native, fmus, model):  # noqa: F811
         assert getattr(nat.coSimulation, cap) == getattr(py.coSimulation, cap), cap
 
 
-def test_controller_carries_the_same_bank(native, fmus):  # noqa: F811
+def test_controller_carries_the_same_bank(native, fmus):
     with zipfile.ZipFile(native["GaitController"]) as a, zipfile.ZipFile(fmus["GaitController"]) as b:
         bank = [n for n in b.namelist() if n.endswith("gait_bank.json")]
         assert bank and a.read("resources/gait_bank.json") == b.read(bank[0])
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_binary_needs_no_python(native, tmp_path, model):  # noqa: F811
+def test_binary_needs_no_python(native, tmp_path, model):
     """The shared library links only libc and libm and references no Python symbol."""
     with zipfile.ZipFile(native[model]) as z:
         z.extractall(tmp_path)
@@ -68,38 +68,48 @@ def test_binary_needs_no_python(native, tmp_path, model):  # noqa: F811
     assert not [n for n in names if not n.startswith("fmi2") and not n.startswith("_")], "only the FMI API is exported"
 
 
-def test_build_is_deterministic(fmus, tmp_path):  # noqa: F811
-    from fmu_src.native_build import build_native
+@pytest.fixture(scope="module")
+def cli_build(fmus, tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """`hexgait build --native --bank <the test bank> --out OUT --json`, run once for the module."""
+    import sys
 
-    a = build_native(tmp_path / "a", fmus["bank"])
-    b = build_native(tmp_path / "b", fmus["bank"])
-    for model in MODELS:
-        assert a[model].read_bytes() == b[model].read_bytes(), model
+    out = tmp_path_factory.mktemp("cli_build")
+    proc = subprocess.run(
+        [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(fmus["bank"]), "--out", str(out), "--json"],
+        capture_output=True, text=True,
+    )
+    return out, proc
 
 
-def test_hexgait_build_native(fmus, tmp_path):  # noqa: F811
+def test_build_is_deterministic(native, cli_build):
+    """Two builds from the same bank, in other folders, processes and times (the session's, in
+    process, and the command's): the same bytes, FMU by FMU (HexapodWalk included)."""
+    out, proc = cli_build
+    assert proc.returncode == 0, proc.stderr
+    assert set(native) == {m.model for m in NATIVE_MODELS}
+    for model, path in native.items():
+        assert (out / "native" / f"{model}.fmu").read_bytes() == path.read_bytes(), model
+
+
+def test_hexgait_build_native(cli_build):
     """`hexgait build --native` writes OUT/native/{GaitController,HexapodPlant}.fmu next to the
     pythonfmu FMUs, from the same bank, and OUT/HexapodWalk.ssp, OUT/native/HexapodWalk.ssp."""
     import json
-    import sys
 
-    proc = subprocess.run(
-        [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(fmus["bank"]), "--out", str(tmp_path), "--json"],
-        capture_output=True, text=True,
-    )
+    out, proc = cli_build
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     for model in MODELS:
-        assert Path(summary["native_fmus"][model]) == tmp_path / "native" / f"{model}.fmu"
-        assert (tmp_path / "native" / f"{model}.fmu").is_file() and (tmp_path / f"{model}.fmu").is_file()
+        assert Path(summary["native_fmus"][model]) == out / "native" / f"{model}.fmu"
+        assert (out / "native" / f"{model}.fmu").is_file() and (out / f"{model}.fmu").is_file()
     # and each pair as one SSP package (fmu_src/ssp.py; tests/test_ssp.py runs them)
     from fmu_src.ssp import check_ssp
 
-    assert Path(summary["ssp"]) == tmp_path / "HexapodWalk.ssp" and check_ssp(summary["ssp"]) == []
-    assert Path(summary["native_ssp"]) == tmp_path / "native" / "HexapodWalk.ssp" and check_ssp(summary["native_ssp"]) == []
+    assert Path(summary["ssp"]) == out / "HexapodWalk.ssp" and check_ssp(summary["ssp"]) == []
+    assert Path(summary["native_ssp"]) == out / "native" / "HexapodWalk.ssp" and check_ssp(summary["native_ssp"]) == []
 
 
-def test_clear_errors_without_compiler_or_bank(fmus, tmp_path, monkeypatch):  # noqa: F811
+def test_clear_errors_without_compiler_or_bank(fmus, tmp_path, monkeypatch):
     from fmu_src import native_build as nativebuild
 
     with pytest.raises(nativebuild.NativeBuildError, match="no C compiler: 'no-such-cc' not found on PATH"):

@@ -18,7 +18,7 @@ import math
 import random
 
 import pytest
-from conftest_fmu import TEST_SPEEDS, fmus  # noqa: F401 - fmus is a fixture
+from conftest_fmu import TEST_SPEEDS, with_bank
 
 from gait_controller.core.bank import NetworkRecord, load_bank, save_bank
 from gait_controller.core.learner import PAPER
@@ -28,13 +28,6 @@ from plant_models import HexapodPlant
 from scenarios.master import CoupledSimulation, FmuInstance
 
 LEGS = range(1, 7)
-
-
-@pytest.fixture(scope="session")
-def native(fmus, tmp_path_factory):  # noqa: F811 - pytest fixture injection
-    from fmu_src.native_build import build_native
-
-    return build_native(tmp_path_factory.mktemp("native"), fmus["bank"])
 
 
 def same(a, b) -> bool:
@@ -188,12 +181,12 @@ def drive_controller(path, inputs, h_per_gait: int = 1):
 
 
 @pytest.fixture(scope="module")
-def random_bank_fmu(tmp_path_factory):
-    from fmu_src.native_build import CONTROLLER, build_native_fmu
-
+def random_bank_fmu(native, tmp_path_factory):
+    """The session's native controller playing a random bank (the resource swapped: the binary
+    reads its bank when instantiated)."""
     d = tmp_path_factory.mktemp("random_bank")
     records = random_bank(d / "bank.json", random.Random(7))
-    return build_native_fmu(CONTROLLER, d, d / "bank.json"), records
+    return with_bank(native["GaitController"], d / "GaitController.fmu", d / "bank.json"), records
 
 
 def test_native_controller_equals_network_output_random_bank(random_bank_fmu):
@@ -212,7 +205,7 @@ def test_native_controller_equals_network_output_random_bank(random_bank_fmu):
     assert fired > 500, "too few inputs made rules fire: the test would not test Eq. 10"
 
 
-def test_native_controller_equals_network_output_trained_bank(native, fmus):  # noqa: F811
+def test_native_controller_equals_network_output_trained_bank(native, fmus):
     """The trained bank the FMUs carry (speeds 0.1, 0.4, 0.9), 2000 random inputs, h = T/2."""
     records = load_bank(fmus["bank"])
     assert sorted(r.v_d for r in records) == sorted(TEST_SPEEDS)
@@ -223,7 +216,7 @@ def test_native_controller_equals_network_output_trained_bank(native, fmus):  # 
         assert_same_outputs({key: got[key] for key in want}, want, f"decision {k + 1}")
 
 
-def test_native_controller_equals_pythonfmu_controller(native, fmus):  # noqa: F811
+def test_native_controller_equals_pythonfmu_controller(native, fmus):
     """The same 1500 random inputs into both GaitController builds: every output equal."""
     records = load_bank(fmus["bank"])
     inputs = list(random_inputs(random.Random(9), records, 1500))
@@ -238,7 +231,7 @@ def test_native_controller_equals_pythonfmu_controller(native, fmus):  # noqa: F
 
 
 @pytest.mark.parametrize("v_d", [0.9, 0.4, 0.1])
-def test_native_pair_equals_pythonfmu_pair(native, fmus, v_d):  # noqa: F811
+def test_native_pair_equals_pythonfmu_pair(native, fmus, v_d):
     """DESIGN 5: 500 gait steps, Gauss-Seidel h = T and Jacobi h = T/2, T/4, native and pythonfmu
     pairs (and the mixed pair) give identical records: strokes, leglim, x, dx, falls, rule_count."""
     runs = {}
@@ -319,12 +312,10 @@ def knife_edge_bank(path, rng: random.Random, cases: int = 600):
     return records, inputs
 
 
-def test_native_controller_on_knife_edges(tmp_path):
+def test_native_controller_on_knife_edges(native, tmp_path):
     """Eq. 10 to the last bit: strokes equal where one ulp of an activation decides them."""
-    from fmu_src.native_build import CONTROLLER, build_native_fmu
-
     records, inputs = knife_edge_bank(tmp_path / "bank.json", random.Random(5))
-    path = build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json")
+    path = with_bank(native["GaitController"], tmp_path / "GaitController.fmu", tmp_path / "bank.json")
     ref = reference_controller(records)
     mixed = 0
     for k, (got, inp) in enumerate(zip(drive_controller(path, inputs), inputs)):

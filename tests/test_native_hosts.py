@@ -11,8 +11,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest_fmu import LIBCOSIM_SCRIPT, fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
+from conftest_fmu import LIBCOSIM_SCRIPT
 
 from gait_controller.core.bank import load_bank
 from plant_models import HexapodPlant
@@ -81,12 +80,12 @@ print(json.dumps(out))
 """
 
 
-def _args(native, v_d, steps, per_gait):  # noqa: F811
+def _args(native, v_d, steps, per_gait):
     return json.dumps({"controller": str(native["GaitController"]), "plant": str(native["HexapodPlant"]), "v_d": v_d, "gait_steps": steps, "per_gait": per_gait})
 
 
 @pytest.mark.parametrize("v_d,per_gait", [(0.9, 1), (0.4, 3)])
-def test_fmpy_clean_environment(native, fmus, v_d, per_gait):  # noqa: F811
+def test_fmpy_clean_environment(native, fmus, v_d, per_gait):
     proc = run_clean([sys.executable, "-c", FMPY_SCRIPT, _args(native, v_d, 300, per_gait)])
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     want = reference_walk(fmus["bank"], v_d, 300)
@@ -95,7 +94,7 @@ def test_fmpy_clean_environment(native, fmus, v_d, per_gait):  # noqa: F811
 
 
 @pytest.mark.parametrize("v_d,per_gait", [(0.9, 2), (0.1, 4)])
-def test_libcosim_clean_environment(native, fmus, v_d, per_gait):  # noqa: F811
+def test_libcosim_clean_environment(native, fmus, v_d, per_gait):
     """libcosim (C++ master, Jacobi) loads the native FMUs with its own FMI library."""
     proc = run_clean([sys.executable, "-c", LIBCOSIM_SCRIPT, _args(native, v_d, 300, per_gait)])
     got = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -117,7 +116,7 @@ def unpack(fmu: Path, dest: Path) -> Path:
 
 
 @pytest.mark.parametrize("algorithm,per_gait", [("gs", 1), ("jacobi", 2)])
-def test_plain_c_master_empty_environment(native, fmus, pair_host, tmp_path, algorithm, per_gait):  # noqa: F811
+def test_plain_c_master_empty_environment(native, fmus, pair_host, tmp_path, algorithm, per_gait):
     """No interpreter in the process at all: a C master with an empty environment."""
     c = unpack(native["GaitController"], tmp_path / "c")
     p = unpack(native["HexapodPlant"], tmp_path / "p")

@@ -10,9 +10,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
+from conftest_fmu import Pair, with_bank
 from test_native_behaviour import refused
-from test_native_equivalence import native  # noqa: F401 - fixture
 
 from gait_controller.training.loop import train
 
@@ -20,7 +19,7 @@ LEGS = range(1, 7)
 
 
 @pytest.mark.parametrize("v_d,seed", [(0.9, 0), (0.4, 1), (0.1, -3), (0.9, 2**31 - 1)])
-def test_native_learning_equals_in_process_training(native, v_d, seed):  # noqa: F811
+def test_native_learning_equals_in_process_training(native, v_d, seed):
     """`hexgait train --vd V --seed S` decision by decision: strokes (Eq. 10 with rule growth),
     rule counts, and the Eq. 13 reward credited at the next boundary (Eq. 11-12 updates)."""
     res = train(v_d, seed, max_steps=1500)
@@ -40,7 +39,7 @@ def test_native_learning_equals_in_process_training(native, v_d, seed):  # noqa:
     assert grew, "the run should grow rules"
 
 
-def test_native_learning_equals_pythonfmu_learning(native, fmus):  # noqa: F811
+def test_native_learning_equals_pythonfmu_learning(native, fmus):
     """Both controller builds learning from scratch in a coupled pair: identical runs."""
     runs = []
     for paths in (fmus, native):
@@ -52,7 +51,7 @@ def test_native_learning_equals_pythonfmu_learning(native, fmus):  # noqa: F811
     assert runs[0] == runs[1]
 
 
-def test_learning_state_round_trip(native):  # noqa: F811
+def test_learning_state_round_trip(native):
     """FMU state holds the learner (network, RNG with its cached Gaussian, pending decision)."""
     pair = Pair(native, controller_parameters={"learning": True, "seed": 7}, v_d=0.9)
     fresh = Pair(native, controller_parameters={"learning": True, "seed": 99}, v_d=0.9, names=("c2", "p2"))
@@ -74,17 +73,15 @@ def test_learning_state_round_trip(native):  # noqa: F811
         fresh.close()
 
 
-def test_native_learning_refuses_learner_constants_it_does_not_implement(fmus, tmp_path):  # noqa: F811
+def test_native_learning_refuses_learner_constants_it_does_not_implement(fmus, native, tmp_path):
     """A bank trained with a learner choice the C learner lacks still plays natively, but
     learning = true is refused at initialisation with the reason."""
-    from fmu_src.native_build import CONTROLLER, build_native_fmu
     from scenarios.master import FmuCallError, FmuInstance
 
     bank = json.loads(fmus["bank"].read_text())
     for net in bank["networks"]:
         net["params"]["new_rule_weights"] = "keep-output"
-    (tmp_path / "bank.json").write_text(json.dumps(bank))
-    path = build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json")
+    path = with_bank(native["GaitController"], tmp_path / "GaitController.fmu", bank)
     with FmuInstance(path, "c") as fmu:
         fmu.initialize({}, {"v_d": 0.9})  # playing the bank is fine
         fmu.do_step(0.0, 1.0)

@@ -6,10 +6,11 @@ look-ahead's model state; DESIGN 4-5), native/lookahead.c the twin of gait_contr
 and per-network ``failed_leg`` fields, keeps the policy's memory in the FMU state, and refuses a
 policy it does not know.
 
-One training of the default (lookahead) bank serves the module: the cached one of
-gait_controller.training.bankbuild_adapt (conftest_fmu.adaptive_bank_cache); the same networks with
-``"policy": "adaptive"`` give the adaptive bank, so the module costs four FMU builds and the runs,
-not a training.
+The session's default build (tests/conftest.py) serves the lookahead bank, pythonfmu and native;
+the same networks with ``"policy": "adaptive"`` give the adaptive bank: its pythonfmu FMUs are
+built here, its native controller is the session's with that bank as its resource (the binary
+reads the bank when instantiated), so the module compiles nothing but `hexgait run --native`'s
+build from a folder without native FMUs.
 """
 
 from __future__ import annotations
@@ -17,21 +18,19 @@ from __future__ import annotations
 import json
 import math
 import random
+import shutil
 from pathlib import Path
 
 import pytest
-from conftest_fmu import state_roundtrip_after_leg_failure
+from conftest_fmu import state_roundtrip_after_leg_failure, with_bank
 
 from fmu_src.packaging import build_fmus
 from gait_controller.policy import lookahead
 from gait_controller.core.bank import BankError, bank_from_dict, bank_policy, load_bank
-from gait_controller.training.bankbuild_adapt import build_adaptive_bank
 from gait_controller.policy.lookahead import KinematicModel
-from fmu_src.native_build import CONTROLLER, build_native, build_native_fmu
 from gait_controller.policy.gait_policy import DECIDED_BY, GaitPolicy, PolicyError
 from plant_models.hexapod import HexapodPlant, transition
 from scenarios.master import FmuCallError, FmuInstance
-from scenarios.runner import FmuCoSimulation, run_scenario
 from scenarios.scenario import library_dir, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,33 +42,24 @@ POLICIES = ("lookahead", "adaptive")
 
 
 @pytest.fixture(scope="module")
-def build(tmp_path_factory):
-    """Per policy: the pythonfmu and native FMUs, the bank and its file."""
+def build(default_build, tmp_path_factory):
+    """Per policy: the pythonfmu and native FMUs (each pair in one folder), the bank and its file."""
     d = tmp_path_factory.mktemp("native_policy")
-    from conftest_fmu import adaptive_bank_cache
-
-    bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
-    data = json.loads(Path(bank.path).read_text(encoding="utf-8"))
+    data = json.loads(default_build.bank_path.read_text(encoding="utf-8"))
     assert data["policy"] == "lookahead", "the default bank of `hexgait build` plays lookahead"
-    out = {}
+    out = {"lookahead": {"py": default_build.pythonfmu, "native": default_build.native}}
+    for policy in POLICIES[1:]:
+        path = d / f"bank-{policy}.json"
+        path.write_text(json.dumps({**data, "policy": policy}), encoding="utf-8")
+        (d / policy / "native").mkdir(parents=True)
+        nat = {"GaitController": with_bank(default_build.native["GaitController"], d / policy / "native" / "GaitController.fmu", path),
+               "HexapodPlant": Path(shutil.copy2(default_build.native["HexapodPlant"], d / policy / "native"))}
+        out[policy] = {"py": build_fmus(d / policy / "py", path), "native": nat}
     for policy in POLICIES:
-        path = Path(bank.path)
-        if policy != data["policy"]:
-            path = d / f"bank-{policy}.json"
-            path.write_text(json.dumps({**data, "policy": policy}), encoding="utf-8")
-        out[policy] = {
-            "py": build_fmus(d / policy / "py", path),
-            "native": build_native(d / policy / "native", path),
-            "bank": load_bank(path),
-            "bank_path": path,
-        }
+        out[policy]["bank_path"] = path = default_build.bank_path if policy == "lookahead" else d / f"bank-{policy}.json"
+        out[policy]["bank"] = load_bank(path)
         assert out[policy]["bank"].policy == policy
     return out
-
-
-def _run(paths, sc):
-    cosim = FmuCoSimulation(paths["GaitController"].parent, sc.algorithm, sc.gait_period, sc.step_size, sc.learning, sc.seed)
-    return run_scenario(sc, cosim)
 
 
 def _assert_same_records(name, nat, py, steps):
@@ -80,37 +70,34 @@ def _assert_same_records(name, nat, py, steps):
     assert [(c.name, c.ok) for c in nat.checks] == [(c.name, c.ok) for c in py.checks]
 
 
-_RUNS: dict = {}
-
-
-def _scenario_runs(build, policy, name):
-    if (policy, name) not in _RUNS:
-        sc = load_scenario(library_dir() / f"{name}.toml")
-        _RUNS[policy, name] = sc, _run(build[policy]["native"], sc), _run(build[policy]["py"], sc)
-    return _RUNS[policy, name]
+def _scenario_runs(build, library_run, policy, name):
+    """The scenario, its run on the native pair and on the pythonfmu pair of ``policy``'s bank
+    (conftest.library_run: the pythonfmu run of the default build is tests/test_adaptation.py's too)."""
+    sc = load_scenario(library_dir() / f"{name}.toml")
+    return sc, library_run(build[policy]["native"]["GaitController"].parent, name), library_run(build[policy]["py"]["GaitController"].parent, name)
 
 
 @pytest.mark.parametrize("name", LOOKAHEAD_SCENARIOS)
-def test_lookahead_scenario_native_equals_pythonfmu_stroke_for_stroke(build, name):
+def test_lookahead_scenario_native_equals_pythonfmu_stroke_for_stroke(build, library_run, name):
     """The default (lookahead) bank: every per-step record (strokes, rule_count, reward, plant
     outputs, x to the bit) of the native run equals the pythonfmu run's.  The expectations of the
     scenario files are not asserted here (tests/test_native_scenarios.py does), only the two
     controllers against each other."""
-    sc, nat, py = _scenario_runs(build, "lookahead", name)
+    sc, nat, py = _scenario_runs(build, library_run, "lookahead", name)
     _assert_same_records(name, nat, py, sc.steps)
     # Teeth: the native controller plays lookahead, not adaptive: the same scenario with the
     # adaptive bank walks differently (strokes or rule_count at some step).
-    _, adaptive, _ = _scenario_runs(build, "adaptive", name) if name in ISSUE5 else (None, _run(build["adaptive"]["native"], sc), None)
+    adaptive = library_run(build["adaptive"]["native"]["GaitController"].parent, name)
     assert [(s.stance, s.rule_count) for s in nat.steps] != [(s.stance, s.rule_count) for s in adaptive.steps], name
 
 
 @pytest.mark.parametrize("name", ISSUE5)
-def test_issue5_scenario_native_equals_pythonfmu_stroke_for_stroke(build, name):
+def test_issue5_scenario_native_equals_pythonfmu_stroke_for_stroke(build, library_run, name):
     """The adaptive bank: every per-step record (strokes, rule_count, reward, plant outputs, x to
     the bit) is the same.  (Measured when this was written: the previous native controller,
     nearest network among all, differed from pythonfmu in 7 of these 8 scenarios, from step 1 in
     leg-failure-1, -3, -4, -6.)"""
-    sc, nat, py = _scenario_runs(build, "adaptive", name)
+    sc, nat, py = _scenario_runs(build, library_run, "adaptive", name)
     _assert_same_records(name, nat, py, sc.steps)
     if name.startswith("leg-failure-"):
         # Teeth: the policy's own decisions show: a brace (rule_count 0 while v_d > 0) or a
@@ -142,12 +129,12 @@ def _random_inputs(rng: random.Random, n: int) -> list[tuple]:
     return out
 
 
-def test_native_adaptive_policy_equals_policy_py_decision_for_decision(build, tmp_path):
+def test_native_adaptive_policy_equals_policy_py_decision_for_decision(build):
     """Adaptive bank, 3000 synthetic boundaries, far more falls, repeats and failures than a scenario: the native
     controller's strokes and rule_count equal GaitPolicy.decide's at each one (R1-R6, FALL_MEMORY
     eviction and FORGET_AFTER included).  The 40 repeated leg positions make R4 meet remembered
     pairs at every age: FORGET_AFTER = 39 or 41 in the C code fails this test (checked)."""
-    path = build_native_fmu(CONTROLLER, tmp_path, build["adaptive"]["bank_path"])
+    path = build["adaptive"]["native"]["GaitController"]
     records = sorted(build["adaptive"]["bank"], key=lambda r: r.v_d)
     policy = GaitPolicy(records, "adaptive")
     inputs = _random_inputs(random.Random(11), 3000)
@@ -258,11 +245,11 @@ class _Driven(GaitPolicy):
         return d
 
 
-def test_native_lookahead_policy_equals_policy_py_on_knife_edges(build, tmp_path, budget_spent):
+def test_native_lookahead_policy_equals_policy_py_on_knife_edges(build, budget_spent):
     """Lookahead bank, open loop: 500 boundaries on the search's edges (horizon steps, the good
     step's DX_TOLERANCE, legs with exactly the travel a step needs), plus falls, repeats and
     failures: the native strokes and rule_count equal GaitPolicy.decide's at each one."""
-    path = build_native_fmu(CONTROLLER, tmp_path, build["lookahead"]["bank_path"])
+    path = build["lookahead"]["native"]["GaitController"]
     records = sorted(build["lookahead"]["bank"], key=lambda r: r.v_d)
     policy = GaitPolicy(records, "lookahead", KinematicModel(transition))
     with_failure = _compare_decisions(path, policy, _knife_edge_inputs(random.Random(7), 500))
@@ -274,10 +261,10 @@ def test_native_lookahead_policy_equals_policy_py_on_knife_edges(build, tmp_path
     assert sum(budget_spent) >= 1, sum(budget_spent)
 
 
-def test_native_lookahead_policy_equals_policy_py_on_random_inputs(build, tmp_path, budget_spent):
+def test_native_lookahead_policy_equals_policy_py_on_random_inputs(build, budget_spent):
     """Lookahead bank, open loop: the adaptive fuzz's 500 random boundaries (repeated leg
     positions, falls, standstills, failures and repairs, v_d = 0)."""
-    path = build_native_fmu(CONTROLLER, tmp_path, build["lookahead"]["bank_path"])
+    path = build["lookahead"]["native"]["GaitController"]
     records = sorted(build["lookahead"]["bank"], key=lambda r: r.v_d)
     policy = GaitPolicy(records, "lookahead", KinematicModel(transition))
     with_failure = _compare_decisions(path, policy, _random_inputs(random.Random(11), 500))
@@ -287,11 +274,11 @@ def test_native_lookahead_policy_equals_policy_py_on_random_inputs(build, tmp_pa
     assert sum(budget_spent) >= 1, sum(budget_spent)
 
 
-def test_native_lookahead_policy_equals_policy_py_in_closed_loop(build, tmp_path):
+def test_native_lookahead_policy_equals_policy_py_in_closed_loop(build):
     """Lookahead bank, closed loop: 1500 boundaries of a walk on the plant driven by the Python
     policy, with speed changes, legs failing and repaired (falls follow) and jumps to random
     configurations; the native controller, fed the same inputs, decides the same at each one."""
-    path = build_native_fmu(CONTROLLER, tmp_path, build["lookahead"]["bank_path"])
+    path = build["lookahead"]["native"]["GaitController"]
     records = sorted(build["lookahead"]["bank"], key=lambda r: r.v_d)
     policy = _Driven(records, "lookahead", KinematicModel(transition))
     inputs = _closed_loop_inputs(policy, random.Random(3), 1500)
@@ -354,8 +341,7 @@ def test_a_bank_the_native_policy_cannot_play_is_refused_naming_why(build, tmp_p
     in the words of the Python side for the same bank."""
     data = json.loads(Path(build["lookahead"]["bank_path"]).read_text(encoding="utf-8"))
     change(data)
-    (tmp_path / "bank.json").write_text(json.dumps(data), encoding="utf-8")
-    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, tmp_path / "bank.json"), "c") as fmu:
+    with FmuInstance(with_bank(build["lookahead"]["native"]["GaitController"], tmp_path / "GaitController.fmu", data), "c") as fmu:
         with pytest.raises(FmuCallError) as e:
             fmu.initialize({}, {"v_d": 0.5})
     msg = str(e.value)
@@ -364,19 +350,20 @@ def test_a_bank_the_native_policy_cannot_play_is_refused_naming_why(build, tmp_p
     assert _python_refusal(data) in msg, msg
 
 
-def test_hexgait_run_native_plays_the_same_bank_as_the_default_run(tmp_path_factory):
+def test_hexgait_run_native_plays_the_same_bank_as_the_default_run(copy_default_build, default_build):
     """`hexgait run --native` builds the native FMUs from the default (lookahead) bank, the one the
-    pythonfmu FMUs carry: the same scenario gives the same steps either way."""
-    from conftest_fmu import default_build_dir
-
+    pythonfmu FMUs carry: the same scenario gives the same steps either way.  In a copy of the
+    default build without native/: the run builds it, byte for byte the session's native build."""
     from scenarios.runner import run_with_fmus
 
-    d = default_build_dir(tmp_path_factory, "run_native")
+    d = copy_default_build("run_native", native=False)
+    assert not (d / "native").exists()
     sc = load_scenario(library_dir() / "leg-failure-1.toml")
     py = run_with_fmus(sc, None, d, progress=False)
     nat = run_with_fmus(sc, None, d, progress=False, native=True)
     assert py.ok and nat.ok
-    assert (d / "native" / "GaitController.fmu").is_file()
+    for model, path in default_build.native.items():
+        assert (d / "native" / f"{model}.fmu").read_bytes() == path.read_bytes(), model
     assert [json.dumps(s.__dict__, sort_keys=True, default=list) for s in nat.steps] == [
         json.dumps(s.__dict__, sort_keys=True, default=list) for s in py.steps
     ]

@@ -21,8 +21,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest_fmu import Pair, fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
+from conftest_fmu import Pair
 
 from fmu_src import native_build as nativebuild
 from scenarios.master import FmuInstance
@@ -81,7 +80,7 @@ def test_readme_shows_the_recipe_of_every_native_fmu():
 
 
 @pytest.mark.parametrize("model", PAIR)
-def test_fmu_carries_the_recipe_and_a_readme_of_its_own(native, model):  # noqa: F811
+def test_fmu_carries_the_recipe_and_a_readme_of_its_own(native, model):
     with zipfile.ZipFile(native[model]) as z:
         names = z.namelist()
         recipe = z.read("documentation/rebuild.txt").decode()
@@ -104,7 +103,7 @@ def test_fmu_carries_the_recipe_and_a_readme_of_its_own(native, model):  # noqa:
 
 
 @pytest.fixture(scope="module")
-def rebuilt(native, tmp_path_factory):  # noqa: F811
+def rebuilt(native, tmp_path_factory):
     """Each native FMU unpacked, binaries/ removed, rebuilt by running rebuild.txt's commands."""
     out = {}
     for model in PAIR:
@@ -122,7 +121,7 @@ def rebuilt(native, tmp_path_factory):  # noqa: F811
 
 
 @pytest.mark.parametrize("model", PAIR)
-def test_recipe_rebuilds_the_shipped_binaries_byte_for_byte(native, rebuilt, model):  # noqa: F811
+def test_recipe_rebuilds_the_shipped_binaries_byte_for_byte(native, rebuilt, model):
     with zipfile.ZipFile(native[model]) as z:
         shipped = {n: z.read(n) for n in z.namelist() if n.startswith("binaries/")}
     assert f"binaries/linux64/{model}.so" in shipped
@@ -133,7 +132,7 @@ def test_recipe_rebuilds_the_shipped_binaries_byte_for_byte(native, rebuilt, mod
         assert path.read_bytes() == data, f"{name} rebuilt differs from the shipped one"
 
 
-def test_rebuilt_fmus_walk_as_the_shipped_ones(native, rebuilt, tmp_path):  # noqa: F811
+def test_rebuilt_fmus_walk_as_the_shipped_ones(native, rebuilt, tmp_path):
     fmus = {m: zip_dir(rebuilt[m], tmp_path / f"{m}.fmu") for m in PAIR}
     a, b = Pair(native, v_d=0.4), Pair(fmus, v_d=0.4, names=("c2", "p2"))
     try:
@@ -147,7 +146,7 @@ def test_rebuilt_fmus_walk_as_the_shipped_ones(native, rebuilt, tmp_path):  # no
 
 
 @pytest.fixture(scope="module")
-def fmpy_compiled(native, tmp_path_factory):  # noqa: F811
+def fmpy_compiled(native, tmp_path_factory):
     """`fmpy compile` on a copy of each native FMU whose binaries/ were removed first (so the
     binary is fmpy's build, not the shipped one)."""
     if shutil.which("cmake") is None:
@@ -181,7 +180,7 @@ def test_fmpy_compiled_binary_needs_only_libc(fmpy_compiled, tmp_path, model):
     assert unversioned == [], f"symbols no library provides: {unversioned}"
 
 
-def test_fmpy_compiled_fmus_load_without_libm_and_walk_the_same(native, fmpy_compiled, tmp_path):  # noqa: F811
+def test_fmpy_compiled_fmus_load_without_libm_and_walk_the_same(native, fmpy_compiled, tmp_path):
     """In a C master (no Python, so no libm in the process unless the FMU brings it)."""
     host = nativebuild.build_pair_host(tmp_path / "pair_host")
     out = []
@@ -193,7 +192,7 @@ def test_fmpy_compiled_fmus_load_without_libm_and_walk_the_same(native, fmpy_com
     assert len(out[0]) == 300 and out[0] == out[1]
 
 
-def test_fmpy_compiled_controller_learns_the_same(native, fmpy_compiled):  # noqa: F811
+def test_fmpy_compiled_controller_learns_the_same(native, fmpy_compiled):
     """learning = true calls log, cos, sin, sqrt, exp and pow: found at run time, the same functions."""
     params = {"learning": True, "seed": 5}
     a = Pair(native, controller_parameters=params, v_d=0.4)
@@ -207,7 +206,7 @@ def test_fmpy_compiled_controller_learns_the_same(native, fmpy_compiled):  # noq
         b.close()
 
 
-def test_fmpy_compiled_plant_turns_the_same(native, fmpy_compiled):  # noqa: F811
+def test_fmpy_compiled_plant_turns_the_same(native, fmpy_compiled):
     """Turning calls cos and sin (found at run time): the fmpy-compiled plant's pose is the shipped
     one's, bit for bit, over 600 random gait steps with random turn."""
     import random

@@ -5,8 +5,6 @@ learning from scratch included."""
 from __future__ import annotations
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
 
 from scenarios.runner import FmuCoSimulation, run_scenario
 from scenarios.scenario import library_dir, load_scenario
@@ -20,7 +18,7 @@ def _run(build_dir, scenario):
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_library_scenario_native_equals_pythonfmu(fmus, native, name):  # noqa: F811
+def test_library_scenario_native_equals_pythonfmu(fmus, native, name):
     scenario = load_scenario(library_dir() / f"{name}.toml")
     py = _run(fmus["GaitController"].parent, scenario)
     nat = _run(native["GaitController"].parent, scenario)

@@ -24,13 +24,12 @@ import random
 from pathlib import Path
 
 import pytest
+from conftest_fmu import with_bank
 from test_native_policy import _knife_edge_inputs, _python_refusal, _random_inputs
 
-from fmu_src.native_build import CONTROLLER, build_native, build_native_fmu
 from gait_controller.core.bank import bank_from_dict
 from gait_controller.policy.gait_policy import DECIDED_BY, GaitPolicy
 from gait_controller.policy.lookahead import KinematicModel
-from gait_controller.training.bankbuild_adapt import build_adaptive_bank
 from plant_models.hexapod import HexapodPlant, transition
 from scenarios.master import FmuCallError, FmuInstance
 
@@ -44,15 +43,13 @@ def _records(path):
 
 
 @pytest.fixture(scope="module")
-def banks(tmp_path_factory):
-    """Per policy: the bank file, its records (sorted by v_d, as the controller sorts them) and
-    turn_limits; "straight": the default bank without its turning networks and table (a bank from
-    before turning)."""
-    from conftest_fmu import adaptive_bank_cache
-
+def banks(default_native, tmp_path_factory):
+    """Per policy: the bank file, its records (sorted by v_d, as the controller sorts them),
+    turn_limits and a native controller FMU playing it ("fmu": the session's default native
+    controller with that bank as its resource); "straight": the default bank without its turning
+    networks and table (a bank from before turning)."""
     d = tmp_path_factory.mktemp("turning_policy")
-    base = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
-    data = json.loads(Path(base.path).read_text(encoding="utf-8"))
+    data = json.loads(Path(default_native["bank"]).read_text(encoding="utf-8"))
     assert data["policy"] == "lookahead" and data.get("turn_limits")
     turns = {n.get("turn", 0.0) for n in data["networks"]}
     assert 0.0 in turns and len(turns) >= 3 and any(k < 0 for k in turns) and any(k > 0 for k in turns), turns
@@ -67,7 +64,8 @@ def banks(tmp_path_factory):
         path = d / f"bank-{name}.json"
         path.write_text(json.dumps(variant), encoding="utf-8")
         records, limits = _records(path)
-        out[name] = {"path": path, "records": records, "turn_limits": limits}
+        fmu = with_bank(default_native["GaitController"], d / f"GaitController-{name}.fmu", path)
+        out[name] = {"path": path, "records": records, "turn_limits": limits, "fmu": fmu}
     return out
 
 
@@ -150,8 +148,8 @@ def _profile_inputs(policy: _Driven, profile, stats: dict):
 
 @pytest.mark.parametrize("policy_name", POLICIES)
 @pytest.mark.parametrize("profile", sorted(PROFILES))
-def test_native_equals_python_on_turning_profiles(banks, tmp_path, policy_name, profile):
-    path = build_native_fmu(CONTROLLER, tmp_path, banks[policy_name]["path"])
+def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
+    path = banks[policy_name]["fmu"]
     policy = _policy(banks, policy_name, _Driven)
     stats = {"falls": 0}
     seen = _compare(path, policy, _profile_inputs(policy, PROFILES[profile], stats))
@@ -179,10 +177,10 @@ def _with_turns(rng: random.Random, inputs):
 
 
 @pytest.mark.parametrize("policy_name", ["lookahead", "adaptive"])
-def test_native_equals_python_on_random_turning_inputs(banks, tmp_path, policy_name):
+def test_native_equals_python_on_random_turning_inputs(banks, policy_name):
     """Open loop: the knife-edge and random boundaries of tests/test_native_policy.py with turns
     held and changed (falls, repeats, standstills, failures and repairs, v_d = 0)."""
-    path = build_native_fmu(CONTROLLER, tmp_path, banks[policy_name]["path"])
+    path = banks[policy_name]["fmu"]
     policy = _policy(banks, policy_name)
     rng = random.Random(5)
     inputs = _with_turns(rng, _knife_edge_inputs(random.Random(7), 250)) + _with_turns(rng, _random_inputs(random.Random(11), 250))
@@ -195,7 +193,7 @@ def test_native_equals_python_on_random_turning_inputs(banks, tmp_path, policy_n
         assert c["plan"] + c["recover"] > 5, c
 
 
-def test_straight_walks_ignore_the_turning_networks(banks, tmp_path):
+def test_straight_walks_ignore_the_turning_networks(banks):
     """kappa = 0 plays the straight cell only: with the turning networks and the table in the bank
     a straight walk (a leg failing and repaired) is decided exactly as with the bank from before
     turning, native and Python alike."""
@@ -203,8 +201,7 @@ def test_straight_walks_ignore_the_turning_networks(banks, tmp_path):
     runs = []
     for name in ("lookahead", "straight"):
         policy = _policy(banks, name, _Driven)
-        seen = _compare(build_native_fmu(CONTROLLER, tmp_path / name, banks[name]["path"]), policy,
-                        _profile_inputs(policy, straight, {"falls": 0}))
+        seen = _compare(banks[name]["fmu"], policy, _profile_inputs(policy, straight, {"falls": 0}))
         runs.append(seen["decisions"])
     assert runs[0] == runs[1]
     assert len({d[-1] for d in runs[0]}) > 1  # not only the networks decided (the failure)
@@ -241,7 +238,7 @@ def test_a_turning_bank_the_native_policy_cannot_play_is_refused_as_python_refus
     pythonfmu controller's load: bank.py, then GaitPolicy)."""
     data = json.loads(banks["lookahead"]["path"].read_text(encoding="utf-8"))
     change(data)
-    with FmuInstance(_with_bank(native_controller, data, tmp_path / "GaitController.fmu"), "c") as fmu:
+    with FmuInstance(with_bank(native_controller, tmp_path / "GaitController.fmu", data), "c") as fmu:
         with pytest.raises(FmuCallError) as e:
             fmu.initialize({}, {"v_d": 0.5})
     msg = str(e.value)
@@ -250,28 +247,18 @@ def test_a_turning_bank_the_native_policy_cannot_play_is_refused_as_python_refus
 
 
 @pytest.fixture(scope="module")
-def native_controller(banks, tmp_path_factory) -> Path:
-    return build_native_fmu(CONTROLLER, tmp_path_factory.mktemp("turning_controller"), banks["lookahead"]["path"])
+def native_controller(banks) -> Path:
+    """The native controller of the default bank; each refusal case plays a copy with its bank
+    as the resource (conftest_fmu.with_bank: the binary reads the resource at instantiation)."""
+    return banks["lookahead"]["fmu"]
 
 
-def _with_bank(fmu: Path, data: dict, dest: Path) -> Path:
-    """A copy of the native controller FMU whose bank resource is ``data`` (one build serves the
-    refusal cases: the binary reads the resource at instantiation)."""
-    import zipfile
-
-    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as out:
-        for item in src.infolist():
-            body = json.dumps(data).encode() if item.filename == "resources/gait_bank.json" else src.read(item.filename)
-            out.writestr(item, body)
-    return dest
-
-
-def test_a_bank_from_before_turning_still_loads(banks, tmp_path):
+def test_a_bank_from_before_turning_still_loads(banks):
     """No network has a turn key, no table: the straight cell is the whole bank (test above: the
     same straight walk), and a turn is still played."""
     data = json.loads(banks["straight"]["path"].read_text(encoding="utf-8"))
     assert not any("turn" in n for n in data["networks"]) and "turn_limits" not in data
-    with FmuInstance(build_native_fmu(CONTROLLER, tmp_path, banks["straight"]["path"]), "c") as fmu:
+    with FmuInstance(banks["straight"]["fmu"], "c") as fmu:
         fmu.initialize({}, {"v_d": 0.5, "turn": 0.5})
         fmu.do_step(0.0, 1.0)
         got = fmu.get(["turn_cmd", "v_cmd", "decided_by"])
@@ -292,8 +279,9 @@ def _external(profile):
 
 
 @pytest.fixture(scope="module")
-def native_turning(banks, tmp_path_factory):
-    return build_native(tmp_path_factory.mktemp("turning_native"), banks["lookahead"]["path"])
+def native_turning(default_native):
+    """The native FMUs of the default bank (the session's, tests/conftest.py)."""
+    return default_native
 
 
 def _pair_walk(paths, profile) -> list[dict]:
@@ -352,11 +340,11 @@ def test_hexapod_walk_fmu_walks_the_native_pairs_turning_walk(native_turning, h)
     assert max(abs(b["heading"]) for b in want) > 0.3 and want[-1]["falls"] > 0, want[-1]
 
 
-def test_fmu_state_carries_the_turn_of_the_last_decision(banks, tmp_path):
+def test_fmu_state_carries_the_turn_of_the_last_decision(banks):
     """Saved while turning right after a change of turn (R9's steady test and R2 read the last
     decision's turn), the controller's state restored, and deserialised into a fresh instance,
     decides on as the uninterrupted controller does, and as the Python policy does."""
-    path = build_native_fmu(CONTROLLER, tmp_path, banks["lookahead"]["path"])
+    path = banks["lookahead"]["fmu"]
     policy = _policy(banks, "lookahead", _Driven)
     stats = {"falls": 0}
     inputs = []

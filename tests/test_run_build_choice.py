@@ -40,10 +40,9 @@ def test_native_and_pythonfmu_exclude_each_other(capsys):
 
 
 @pytest.fixture(scope="module")
-def build(tmp_path_factory):
-    from conftest_fmu import default_build_dir
-
-    return default_build_dir(tmp_path_factory, "choice")
+def build(copy_default_build):
+    """A copy of the default build (pythonfmu and native/): `hexgait run` is handed it."""
+    return copy_default_build("choice")
 
 
 def _run(capsys, build, out, *flags):

@@ -18,16 +18,9 @@ TURNING = sorted(p.stem for p in library_dir().glob("*.toml")
 
 
 @pytest.fixture(scope="module")
-def build(tmp_path_factory):
-    from conftest_fmu import default_build_dir
-
-    from fmu_src.native_build import ensure_native
-    from scenarios.runner import default_bank, ensure_fmus
-
-    d = default_build_dir(tmp_path_factory, "paths")
-    ensure_fmus(d, progress=False)
-    ensure_native(d / "native", default_bank(d, progress=False).path)
-    return d
+def build(copy_default_build):
+    """The default build (pythonfmu and native/), a copy for this module (`hexgait run` is handed it)."""
+    return copy_default_build("paths")
 
 
 def test_the_library_has_the_turning_scenarios():

@@ -27,13 +27,17 @@ from scenarios.scenario import library_dir, load_scenario, loads_scenario
 
 
 @pytest.fixture(scope="module")
-def build(tmp_path_factory) -> Path:
-    from conftest_fmu import default_build_dir
+def build(copy_default_build) -> Path:
+    """A copy of the default build (its tests write runs/ and touch the bank's time)."""
+    return copy_default_build("build")
 
-    d = default_build_dir(tmp_path_factory, "build")
-    reasons = ensure_fmus(d, progress=False)
-    assert any("missing" in r for r in reasons)
-    return d
+
+def test_a_fresh_build_folder_gets_both_builds_made(default_build):
+    """What ensure_fmus and ensure_native said when the session's default build was made from a
+    folder holding only the bank cache (tests/conftest.py): every FMU was missing."""
+    d = default_build.dir
+    assert default_build.reasons == [f"{d / 'GaitController.fmu'} is missing", f"{d / 'HexapodPlant.fmu'} is missing"]
+    assert default_build.native_reasons == [f"{d / 'native' / m}.fmu is missing" for m in ("GaitController", "HexapodPlant", "HexapodWalk")]
 
 
 def run_cli(capsys, *args) -> tuple[int, dict]:
@@ -121,12 +125,11 @@ def test_review_of_the_demo_log_names_the_gaits_the_speeds_imply(build, tmp_path
     assert tripod["mean_dx"] == pytest.approx(0.9) and tripod["legs_down"] == 3.0 and tripod["falls"] == 0
 
 
-def test_fmu_trajectory_equals_the_in_process_stand_in(build):
+def test_fmu_trajectory_equals_the_in_process_stand_in(default_build, library_run):
     """The stand-in (benchmark (a), logger tests) is the FMUs' behaviour without FMI."""
     sc = load_scenario(library_dir() / "speed-ramp.toml")
-    (bank,) = (build / "cache").glob("bank-*.json")
-    fmu = run_scenario(sc, FmuCoSimulation(build, sc.algorithm, sc.gait_period, sc.step_size))
-    inproc = run_scenario(sc, InProcessCoSimulation(load_bank(bank)))
+    fmu = library_run(default_build.dir, "speed-ramp")
+    inproc = run_scenario(sc, InProcessCoSimulation(load_bank(default_build.bank_path)))
     assert [s.to_message() for s in fmu.steps] == [s.to_message() for s in inproc.steps]
 
 

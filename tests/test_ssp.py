@@ -12,8 +12,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
 
 from fmu_src.ssp import (
     NS, OMS_ANNOTATION, OSP_ANNOTATION, SHARED_PARAMETERS, SSD_FILE, SSV_FILE, check_ssp, read_ssp, write_ssp,
@@ -26,7 +24,7 @@ PERIOD_NS = 1_000_000_000
 
 
 @pytest.fixture(scope="module")
-def ssps(fmus, native, tmp_path_factory):  # noqa: F811
+def ssps(fmus, native, tmp_path_factory):
     d = tmp_path_factory.mktemp("ssp")
     return {
         "pythonfmu": write_ssp(d / "py" / "HexapodWalk.ssp", fmus["GaitController"], fmus["HexapodPlant"]),
@@ -120,7 +118,7 @@ def test_check_ssp_names_every_problem(ssps, tmp_path):
     assert f"missing [{first!r}]" in text
 
 
-def test_write_ssp_refuses_fmus_that_lack_the_wired_variables(fmus, tmp_path):  # noqa: F811
+def test_write_ssp_refuses_fmus_that_lack_the_wired_variables(fmus, tmp_path):
     from fmu_src.ssp import SspError
 
     # the plant in the controller's place: no p_i outputs, no v_cmd
@@ -203,7 +201,7 @@ def run_libcosim_ssp(ssp: Path, scenario: Scenario, step_ns: int | None) -> dict
 
 
 @pytest.mark.parametrize("scenario", [library("tripod-0.9", 100), SPEED_CHANGE, library("leg-failure-1", 200)], ids=lambda s: s.name)
-def test_libcosim_runs_the_native_ssp_at_half_the_gait_period_like_hexgait_run(ssps, native, scenario):  # noqa: F811
+def test_libcosim_runs_the_native_ssp_at_half_the_gait_period_like_hexgait_run(ssps, native, scenario):
     want = hexgait_run(native["GaitController"].parent, scenario)
     got = run_libcosim_ssp(ssps["native"], scenario, step_ns=None)  # the SSP's own h = T/2
     assert got["error"] is None
@@ -212,7 +210,7 @@ def test_libcosim_runs_the_native_ssp_at_half_the_gait_period_like_hexgait_run(s
     assert want[-1]["x"] > 0.4 * mean_v_d * 10.0 * scenario.steps  # it walks (10 = max_leglim)
 
 
-def test_libcosim_at_the_gait_period_refuses_or_walks_the_same(ssps, native):  # noqa: F811
+def test_libcosim_at_the_gait_period_refuses_or_walks_the_same(ssps, native):
     scenario = library("tripod-0.9", 100)
     want = hexgait_run(native["GaitController"].parent, scenario)
     got = run_libcosim_ssp(ssps["native"], scenario, step_ns=PERIOD_NS)  # h = T: Jacobi delivers late
@@ -268,7 +266,7 @@ def run_fmpy_ssp(ssp: Path, gait_steps: int, h: float) -> dict:
 
 @pytest.mark.parametrize("h", [0.5, 1.0])
 @pytest.mark.parametrize("build", ["native", "pythonfmu"])
-def test_fmpy_ssp_refuses_or_walks_like_hexgait_run(ssps, native, build, h):  # noqa: F811
+def test_fmpy_ssp_refuses_or_walks_like_hexgait_run(ssps, native, build, h):
     """fmpy 0.3.32's simulate_ssp starts every connector at 0.0 and feeds that, not the FMUs'
     initial outputs, into the first doStep: the controller then sees applied = 0 at t = 0 (the
     plant starts at -1) and refuses, at any h.  Without the handshake this was a silently
@@ -285,7 +283,7 @@ def test_fmpy_ssp_refuses_or_walks_like_hexgait_run(ssps, native, build, h):  # 
 
 # -- hexgait run --ssp ---------------------------------------------------------------------------
 
-def test_run_on_the_ssp_walks_like_run_on_its_fmus(ssps, native):  # noqa: F811
+def test_run_on_the_ssp_walks_like_run_on_its_fmus(ssps, native):
     from scenarios.runner import run_with_ssp
 
     want = hexgait_run(native["GaitController"].parent, SPEED_CHANGE)

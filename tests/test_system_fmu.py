@@ -25,8 +25,6 @@ import sys
 import zipfile
 
 import pytest
-from conftest_fmu import fmus  # noqa: F401 - fmus is a fixture
-from test_native_equivalence import native  # noqa: F401 - fixture
 
 from scenarios.master import CoupledSimulation, FmuCallError, FmuInstance
 from scenarios.scenario import Scenario, library_dir, load_scenario
@@ -88,19 +86,13 @@ def walk_steps(walk: FmuInstance, scenario: Scenario, h: float, first: int, last
 
 
 @pytest.fixture(scope="module")
-def lookahead(tmp_path_factory) -> dict:
-    """The native FMUs built from the default bank (trained once per test process, shared)."""
-    from conftest_fmu import adaptive_bank_cache
-
-    from gait_controller.training.bankbuild_adapt import build_adaptive_bank
-    from fmu_src.native_build import build_native
-
-    bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
-    return build_native(tmp_path_factory.mktemp("walk_lookahead"), bank.path)
+def lookahead(default_native) -> dict:
+    """The native FMUs built from the default bank (the session's, tests/conftest.py)."""
+    return default_native
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_system_fmu_walks_the_pairs_walk(native, name):  # noqa: F811
+def test_system_fmu_walks_the_pairs_walk(native, name):
     scenario = load_scenario(library_dir() / f"{name}.toml")
     want = pair_walk(native, scenario)
     assert len(want) == scenario.steps
@@ -116,7 +108,7 @@ def test_system_fmu_walks_the_pairs_walk(native, name):  # noqa: F811
 
 
 @pytest.mark.parametrize("h", [1.0, 0.25])
-def test_fmpys_own_master_walks_it_too(native, h):  # noqa: F811
+def test_fmpys_own_master_walks_it_too(native, h):
     """fmpy.simulate_fmu (a master that knows nothing of hexgait) at h = T and T/4: the pair's walk."""
     from fmpy import simulate_fmu
 
@@ -171,7 +163,7 @@ print(json.dumps({"x": obs.last_real_values(w, [refs["x"]])[0].hex(),
 
 
 @pytest.mark.parametrize("per_gait", [1, 2])
-def test_libcosim_walks_it_at_any_step_size(native, per_gait):  # noqa: F811
+def test_libcosim_walks_it_at_any_step_size(native, per_gait):
     """libcosim's fixed-step master, h = T included (where the pair needs the handshake to stop a
     late master): the pair's walk at v_d 0.4."""
     pytest.importorskip("libcosimpy")
@@ -185,7 +177,7 @@ def test_libcosim_walks_it_at_any_step_size(native, per_gait):  # noqa: F811
     assert got["decisions"] == scenario.steps  # one decision per gait step, none lost or repeated
 
 
-def test_the_walk_is_not_trivial(native):  # noqa: F811
+def test_the_walk_is_not_trivial(native):
     """The comparison above can fail: the leg-failure scenario has falls and a changed gait."""
     steps = pair_walk(native, load_scenario(library_dir() / "leg-failure.toml"))
     falls = [s[COMPARED.index("falls")] for s in steps]
@@ -193,13 +185,13 @@ def test_the_walk_is_not_trivial(native):  # noqa: F811
     assert len({s[:6] for s in steps}) > 2
 
 
-def test_fmpy_validate_is_clean(native):  # noqa: F811
+def test_fmpy_validate_is_clean(native):
     from fmpy.validation import validate_fmu
 
     assert validate_fmu(str(native["HexapodWalk"])) == []
 
 
-def test_interface(native):  # noqa: F811
+def test_interface(native):
     from fmpy import read_model_description
 
     md = read_model_description(str(native["HexapodWalk"]))
@@ -213,7 +205,7 @@ def test_interface(native):  # noqa: F811
 
 
 @pytest.mark.parametrize("h, why", [(0.3, "is not an integer"), (2.0, "exceeds the gait period"), (0.0, "must be positive")])
-def test_bad_step_sizes_are_refused(native, h, why):  # noqa: F811
+def test_bad_step_sizes_are_refused(native, h, why):
     scenario = load_scenario(library_dir() / "tripod-0.9.toml")
     walk = open_walk(native["HexapodWalk"], scenario)
     try:
@@ -223,7 +215,7 @@ def test_bad_step_sizes_are_refused(native, h, why):  # noqa: F811
         walk.close()
 
 
-def test_geometry_is_one_value_for_both_parts(native):  # noqa: F811
+def test_geometry_is_one_value_for_both_parts(native):
     """hip_spacing and max_leglim given to HexapodWalk reach both parts: playing the bank, a foreign
     geometry is the controller's refusal, as for the pair given it on both FMUs; learning, it walks
     what the pair walks with that geometry; a bad value is the plant's refusal."""
@@ -298,7 +290,7 @@ def test_state_round_trip_is_exact(request, bank, h):
         other.close()
 
 
-def test_carried_sources_rebuild_it(native, tmp_path):  # noqa: F811
+def test_carried_sources_rebuild_it(native, tmp_path):
     """sources/ holds what the library is built from (the parts' model files, not their hooks):
     the compile command rebuilds it, the library exports only the FMI API, and it walks the same."""
     from fmpy.model_description import read_build_description

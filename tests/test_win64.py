@@ -65,17 +65,11 @@ def require(tool: str | None, what: str, package: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def native_default(tmp_path_factory) -> dict[str, Path]:
-    """The native FMUs of `hexgait build --native` (default adaptive bank, lookahead policy)."""
-    from conftest_fmu import adaptive_bank_cache
-
-    from gait_controller.training.bankbuild_adapt import build_adaptive_bank
-
+def native_default(default_native) -> dict[str, Path]:
+    """The native FMUs of `hexgait build --native` (default adaptive bank, lookahead policy): the
+    session's (tests/conftest.py), built where the cross compiler is found."""
     require(MINGW, "x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64")
-    bank = build_adaptive_bank(None, adaptive_bank_cache(tmp_path_factory), progress=False)
-    fmus = nativebuild.build_native(tmp_path_factory.mktemp("native_win64"), bank.path)
-    fmus["bank"] = bank.path
-    return fmus
+    return default_native
 
 
 @pytest.fixture(scope="module")
@@ -251,10 +245,8 @@ def test_learning_under_wine_equals_linux(unpacked, hosts, wine_env, seed):
 # -- building without the cross compiler ------------------------------------------------------------
 
 
-def test_build_without_cross_compiler_builds_linux64_and_says_so(tmp_path):
-    from conftest_fmu import build_test_fmus
-
-    bank = build_test_fmus(tmp_path / "fmus")["bank"]
+def test_build_without_cross_compiler_builds_linux64_and_says_so(fmus, tmp_path):
+    bank = fmus["bank"]
     env = dict(os.environ, CC_WIN64="no-such-mingw-gcc")
     proc = subprocess.run(
         [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(bank), "--out", str(tmp_path / "out")],
@@ -271,11 +263,9 @@ def test_build_without_cross_compiler_builds_linux64_and_says_so(tmp_path):
         assert reasons == [f"{m}.fmu lacks binaries/win64 (a compiler for it is installed now)" for m in MODELS]
 
 
-def test_build_says_which_platforms_it_built(tmp_path):
-    from conftest_fmu import build_test_fmus
-
+def test_build_says_which_platforms_it_built(fmus, tmp_path):
     require(MINGW, "x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64")
-    bank = build_test_fmus(tmp_path / "fmus")["bank"]
+    bank = fmus["bank"]
     proc = subprocess.run(
         [sys.executable, "-m", "hexgait.cli", "build", "--native", "--bank", str(bank), "--out", str(tmp_path / "out")],
         capture_output=True, text=True,
