@@ -202,6 +202,9 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
         } else if (dx < v_d - tol && p->short_step_penalty < 0.0) {
             double v = learner_py_min(main, p->short_step_penalty);
             for (j = 0; j < NL; j++) out[j] = v;
+        } else if (turn != 0.0 && p->early_lift_penalty < 0.0 && !(dx < v_d - tol)) {
+            /* py: a full step: a leg lifted with travel for the step gets early_lift_penalty */
+            for (j = 0; j < NL; j++) out[j] = (!st[j] && x[j] >= need[j] - tol) ? p->early_lift_penalty : main;
         } else {
             for (j = 0; j < NL; j++) out[j] = main;
         }
@@ -210,7 +213,7 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
         if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
 }
 
-int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
+int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int stable, double dx, double v_d, const int st[NL],
                      const double x[NL], const int pst[NL], const double px[NL], const double pr[NL], double lb[NL]) {
     const double tol = 1e-9;
     double need[NL], done[NL];
@@ -231,6 +234,34 @@ int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double 
         for (j = 0; j < NL; j++) spent[j] = st[j] && x[j] <= done[j] + tol;
     } else {
         for (j = 0; j < NL; j++) spent[j] = 0;
+    }
+    /* py: lookback_pick "one" / "sync": one of the legs it would charge, idx[min(int(uniform(0, n)), n - 1)]
+     * (a draw only when there are two or more); "sync" draws among those in step with another of
+     * them on their own side (the same whole steps of travel), when there are such legs. */
+    if (p->lookback_pick != 0) {
+        int idx[NL], cnt = 0, cand[NL];
+        for (j = 0; j < NL; j++) cand[j] = spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol;
+        if (p->lookback_pick == 2) { /* "sync": only legs in step with another of them on their side, if any */
+            int synced[NL], anys = 0, m;
+            for (j = 0; j < NL; j++) {
+                synced[j] = 0;
+                if (!cand[j]) continue;
+                for (m = (j < 3 ? 0 : 3); m < (j < 3 ? 3 : 6); m++) /* a side of stride 0 has no whole steps */
+                    if (m != j && cand[m] && need[j] > 0.0 && floor(px[m] / need[m] + 1e-9) == floor(px[j] / need[j] + 1e-9))
+                        synced[j] = 1;
+                anys |= synced[j];
+            }
+            if (anys)
+                for (j = 0; j < NL; j++) cand[j] = synced[j];
+        }
+        for (j = 0; j < NL; j++)
+            if (cand[j]) idx[cnt++] = j;
+        if (cnt >= 2) {
+            double u = pyrandom_uniform(rng, 0.0, (double)cnt);
+            long long m = (long long)u;
+            if (m > cnt - 1) m = cnt - 1;
+            for (j = 0; j < NL; j++) spent[j] = j == idx[m];
+        }
     }
     for (j = 0; j < NL; j++)
         if (spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {

@@ -59,8 +59,9 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
 /* Does the update use norm(W)?  (The per-leg update with gamma_fixed > 0 does not.) */
 /* py: the look-back part of GaitLearner.outcome_reward (lookback_penalty < 0, turn != 0): for the
  * step (stable, dx) of stance st from travel x, the correction lb of the previous decision (stance
- * pst from travel px, credited pr); returns 1 if some lb[j] != 0. */
-int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[RBF_NUM_LEGS],
+ * pst from travel px, credited pr); returns 1 if some lb[j] != 0.  lookback_pick 1: one of the legs,
+ * drawn from rng (uniform(0, n)) when there are two or more. */
+int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int stable, double dx, double v_d, const int st[RBF_NUM_LEGS],
                      const double x[RBF_NUM_LEGS], const int pst[RBF_NUM_LEGS], const double px[RBF_NUM_LEGS],
                      const double pr[RBF_NUM_LEGS], double lb[RBF_NUM_LEGS]);
 int learner_needs_sv(const RbfLearnerParams *p);

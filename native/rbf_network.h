@@ -32,6 +32,8 @@ typedef struct {
     double input_speed;
     double input_turn;         /* the turn whole steps are counted at (each side's stride); 0 straight */
     double lookback_penalty;   /* per_leg, turning only, < 0: look-back credit (learner_lookback) */
+    int lookback_pick;         /* lookback_pick: 0 "all" the legs it finds, 1 "one" of them, 2 "sync" (learner_lookback) */
+    double early_lift_penalty; /* per_leg, turning only, < 0: a full step's credit for a leg lifted with travel for it */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

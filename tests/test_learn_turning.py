@@ -251,10 +251,15 @@ def test_stopping_target_is_the_exact_optimum_where_the_per_side_bound_is_unreac
 
 
 def test_lookback_credit_only_where_the_optimum_is_below_the_bound():
+    """The look-back as first written (every leg it finds, lookback_pick "all"); the bound cells'
+    one-leg look-back: test_bound_cells_keep_the_lookback_only_with_a_one_leg_pick."""
+    import dataclasses
+
     from gait_controller.training.loop import task_params
 
-    assert task_params(IMPROVED, 0.5, 0.25).lookback_penalty == IMPROVED.lookback_penalty < 0.0
-    assert task_params(IMPROVED, 0.2, -0.25).lookback_penalty == 0.0
+    old = dataclasses.replace(IMPROVED, lookback_pick="all", early_lift_penalty=0.0)
+    assert task_params(old, 0.5, 0.25).lookback_penalty == IMPROVED.lookback_penalty < 0.0
+    assert task_params(old, 0.2, -0.25).lookback_penalty == 0.0
     assert task_params(IMPROVED, 0.4) == IMPROVED.for_speed(0.4)  # straight: untouched
     assert task_params(PAPER, 0.5, 0.25) is PAPER
 
@@ -270,7 +275,11 @@ def test_lookback_credit_lets_a_below_bound_cell_converge():
 
 
 def test_lookback_charges_the_previous_rule_for_legs_that_ran_out_together():
-    learner = GaitLearner(IMPROVED.for_speed(0.5, 0.25), SeededRandom(0))
+    from gait_controller.training.loop import task_params
+
+    params = task_params(IMPROVED, 0.5, 0.25)  # below the bound: the look-back charges every leg it finds
+    assert params.lookback_pick == "all"
+    learner = GaitLearner(params, SeededRandom(0))
     # previous decision: legs 1, 3 (left, travel 0.625: one step left) kept down with the right legs 4, 6
     learner.decide([0.625, 1.0, 0.625, 1.0, 0.375, 1.0])
     learner._pending = ([0.0] * (learner.network.rule_count - 1) + [1.0], (True, True, True, True, False, True))
@@ -317,3 +326,86 @@ def test_lookback_state_round_trips():
 def _step(plant, learner, v_d, turn):
     res = plant.step(learner.decide(plant.leglim), v_d, turn)
     return res.stable, res.dx
+
+
+# -- the slow turning cells (optimum = the per-side bound): a one-leg look-back and the early-lift penalty --
+def test_bound_cells_keep_the_lookback_only_with_a_one_leg_pick():
+    import dataclasses
+
+    from gait_controller.training.loop import task_params
+
+    slow = task_params(IMPROVED, 0.2, -0.25)  # optimum = per-side bound
+    assert slow.lookback_penalty == IMPROVED.lookback_penalty < 0.0
+    assert slow.lookback_pick == IMPROVED.lookback_pick == "sync" and slow.early_lift_penalty == IMPROVED.early_lift_penalty < 0.0
+    below = task_params(IMPROVED, 0.5, 0.25)  # optimum below the bound: the look-back as first written
+    assert below.lookback_pick == "all" and below.early_lift_penalty == 0.0 and below.lookback_penalty < 0.0
+    old = dataclasses.replace(IMPROVED, lookback_pick="all", early_lift_penalty=0.0)
+    assert task_params(old, 0.2, -0.25).lookback_penalty == 0.0  # the behaviour before lookback_pick
+    assert task_params(IMPROVED, 0.4) == IMPROVED.for_speed(0.4)  # straight: untouched
+    assert LearnerParams().lookback_pick == "all" and LearnerParams().early_lift_penalty == 0.0  # defaults = before
+
+
+def test_lookback_sync_charges_one_of_the_legs_in_step():
+    """Legs 4 and 6 (right, in step: the same whole steps of travel) and leg 1 run out together:
+    "all" charges the three, "one" one of the three, "sync" one of 4 and 6."""
+    import dataclasses
+
+    charged = {}
+    for pick in ("all", "one", "sync"):
+        params = dataclasses.replace(IMPROVED, lookback_pick=pick).for_speed(0.3, 0.5)  # s_L 0.15, s_R 0.45
+        seen = set()
+        for seed in range(12):
+            learner = GaitLearner(params, SeededRandom(seed))
+            learner.decide([0.2, 1.0, 1.0, 0.5, 1.0, 0.5])  # legs 1 (1 step), 4, 6 (1 step) part-way through
+            learner._pending = ([0.0] * (learner.network.rule_count - 1) + [1.0], (True,) * 6)
+            learner.reinforce(learner.outcome_reward(True, 0.3, 0.3, 0.5))
+            # now 1, 4, 6 have no step left: lifted together, the fall is nobody's choice
+            learner.decide([0.05, 0.85, 0.85, 0.05, 0.55, 0.05])
+            learner._pending = (learner._pending[0], (False, True, True, False, True, False))
+            learner.outcome_reward(False, 0.0, 0.3, 0.5)
+            seen.add(tuple(j for j, v in enumerate(learner._lookback or []) if v != 0.0))
+        charged[pick] = seen
+    assert charged["all"] == {(0, 3, 5)}
+    assert charged["one"] == {(0,), (3,), (5,)}
+    assert charged["sync"] == {(3,), (5,)}
+
+
+def test_early_lift_penalty_replaces_a_full_steps_credit_for_a_leg_lifted_with_travel():
+    import dataclasses
+
+    params = dataclasses.replace(IMPROVED, early_lift_penalty=-1.5)
+    for turn, expect_penalty in ((0.5, True), (0.0, False)):  # straight: never
+        learner = GaitLearner(params.for_speed(0.3, turn), SeededRandom(0))
+        learner.decide([1.0, 0.2, 1.0, 1.0, 1.0, 0.1])
+        learner._pending = (learner._pending[0], (False, True, True, True, True, False))
+        out = learner.outcome_reward(True, 0.3, 0.3, turn)
+        main = 3.0
+        # leg 1 lifted with travel: the penalty (turning) or the main term, less the stance bonus either way
+        assert out[0] == (-1.5 if expect_penalty else main) - IMPROVED.stance_bonus
+        # leg 6 lifted without a step of travel (0.1 < s_R 0.45, or < 0.3 straight): the main term, no bonus
+        assert out[5] == main
+        assert out[1] == main + (IMPROVED.stance_bonus if 0.2 >= (0.15 if turn else 0.3) else 0.0)
+
+
+@pytest.mark.parametrize("v_d,seed,turn", [(0.3, 2, 0.5), (0.2, 1, -0.25), (0.4, 0, 0.25), (0.3, 5, -0.5)])
+def test_bound_cells_python_equals_c(v_d, seed, turn):
+    """The one-leg look-back (its draw), the sync pick and the early-lift penalty: Python <-> C bit for
+    bit at kappa != 0, every decision and the final network; and they change the run (not inert)."""
+    import dataclasses
+
+    from gait_controller.training import fastpath
+
+    if not fastpath.available():
+        pytest.skip("no C compiler for the fast path")
+    runs = []
+    for params in (IMPROVED, dataclasses.replace(IMPROVED, lookback_pick="one"),
+                   dataclasses.replace(IMPROVED, lookback_pick="all", early_lift_penalty=0.0)):
+        core = train(v_d, seed, params, max_steps=500, turn=turn)
+        fast = fastpath.train_fast(v_d, seed, params, max_steps=500, network=True, history=True, turn=turn)
+        assert [r.stance for r in core.history] == fast.stances
+        assert (core.steps, core.converged, core.rules) == (fast.steps, fast.converged, fast.rules)
+        assert core.network.weights == fast.weights and core.network.centres == fast.centres
+        runs.append([r.stance for r in core.history])
+    assert runs[0] != runs[2] and runs[1] != runs[2]
+    if (v_d, seed, turn) in ((0.2, 1, -0.25), (0.3, 5, -0.5)):  # here the sync pick changes the run too
+        assert runs[0] != runs[1]

@@ -127,4 +127,6 @@ IMPROVED = LearnerParams(
     centre_noise_sd=0.0,
     converge_legs_fraction=0.98,
     lookback_penalty=-20.0,
+    lookback_pick="sync",
+    early_lift_penalty=-1.0,
 )

@@ -95,6 +95,20 @@ class LearnerParams:
     # leg down without travel), the previous decision's winning rule is charged for those legs that
     # it kept down while they still had travel: their credit of that step is replaced by this one.
     lookback_penalty: float = 0.0
+    # lookback_penalty: which of the legs it finds it charges: "all", or "one" drawn at random
+    # lookback_penalty: which of the legs it finds are charged.  "all" (as the look-back was first
+    # written); "one": one of them, drawn at random (uniform(0, n), only when there are two or more);
+    # "sync": one of those in step with another of them on their own side (the same whole steps of
+    # travel in the previous decision), or of all of them when none is.  Two legs that run out of
+    # travel together ran out together because they were in step; charging both keeps them in step
+    # (both lift early, together), charging one puts them out of step for good.  (LOOKBACK_PICKS.)
+    lookback_pick: str = "all"
+    # per_leg, turning only (kappa != 0), < 0: on a full step (stable, dx = v_d), a leg lifted while it
+    # still had travel for the step gets this instead of Eq. 13's main term (the stance bonus still
+    # applies).  Without it the sign rule reinforces an early lift on every good step (+3, less the
+    # stance bonus 1), so an early lift the look-back credit set stays for ever, below the legs-down
+    # bound; with it, an early lift no longer needed fades, and a needed one is set again.
+    early_lift_penalty: float = 0.0
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -115,6 +129,9 @@ class LearnerParams:
 
 
 PAPER = LearnerParams()
+
+LOOKBACK_PICKS = ("all", "one", "sync")
+"""The values of LearnerParams.lookback_pick (the C core numbers them 0, 1, 2 in this order)."""
 
 
 def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
@@ -327,6 +344,8 @@ class GaitLearner:
             out = [p.limiter_penalty if (s and x[j] <= done[j] + tol) else 0.0 for j, s in enumerate(stance)]
         elif dx < v_d - tol and p.short_step_penalty < 0.0:
             out = [min(main, p.short_step_penalty)] * NUM_LEGS
+        elif turn != 0.0 and p.early_lift_penalty < 0.0 and not dx < v_d - tol:
+            out = [p.early_lift_penalty if (not s and x[j] >= need[j] - tol) else main for j, s in enumerate(stance)]
         else:
             out = [main] * NUM_LEGS
         for j, s in enumerate(stance):
@@ -343,6 +362,8 @@ class GaitLearner:
             else:
                 spent = [False] * NUM_LEGS
             _, _, pst, px, pr = self._prev
+            if p.lookback_pick != "all":
+                spent = self._lookback_pick(spent, pst, px, need, tol)
             lb = [
                 (p.lookback_penalty - pr[j]) if (spent[j] and pst[j] and need[j] - tol <= px[j] < 1.0 - tol) else 0.0
                 for j in range(NUM_LEGS)
@@ -350,6 +371,30 @@ class GaitLearner:
             if any(v != 0.0 for v in lb):
                 self._lookback = lb
         return out
+
+    def _lookback_pick(self, spent, pst, px, need, tol) -> list[bool]:
+        """lookback_pick "one" / "sync": of the legs the look-back would charge, one (a draw when two or more)."""
+        if self.params.lookback_pick not in LOOKBACK_PICKS:
+            raise LearnerError(f"unknown lookback_pick {self.params.lookback_pick!r}; known: {', '.join(LOOKBACK_PICKS)}")
+        cand = [spent[j] and pst[j] and need[j] - tol <= px[j] < 1.0 - tol for j in range(NUM_LEGS)]
+        if self.params.lookback_pick == "sync":
+
+            def level(j):
+                return math.floor(px[j] / need[j] + 1e-9)
+
+            synced = []
+            for j in range(NUM_LEGS):
+                side = range(0, 3) if j < 3 else range(3, 6)
+                synced.append(
+                    cand[j] and need[j] > 0.0 and any(m != j and cand[m] and level(m) == level(j) for m in side)
+                )
+            if any(synced):
+                cand = synced
+        idx = [j for j in range(NUM_LEGS) if cand[j]]
+        if len(idx) < 2:
+            return cand
+        pick = idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]
+        return [j == pick for j in range(NUM_LEGS)]
 
     @property
     def has_pending_decision(self) -> bool:

@@ -241,7 +241,7 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     if (L->lp->reward_per_leg)
         learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->turn, L->st, L->x, L->rleg);
     if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0)
-        L->has_lb = L->prev_best >= 0 && learner_lookback(L->lp, L->turn, L->stable, L->dx, L->v_d, L->st, L->x, L->prev_st,
+        L->has_lb = L->prev_best >= 0 && learner_lookback(L->lp, &L->rng, L->turn, L->stable, L->dx, L->v_d, L->st, L->x, L->prev_st,
                                                           L->prev_x, L->prev_r, L->lb);
     return 0;
 }

@@ -102,10 +102,13 @@ KERNEL_FIELDS = frozenset(
         "input_speed",
         "input_turn",
         "lookback_penalty",
+        "lookback_pick",
+        "early_lift_penalty",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
+LOOKBACK_PICKS = {"all": 0, "one": 1, "sync": 2}
 
 
 class FastPathError(RuntimeError):
@@ -140,6 +143,8 @@ class LearnerParamsC(ctypes.Structure):
         ("input_speed", ctypes.c_double),
         ("input_turn", ctypes.c_double),
         ("lookback_penalty", ctypes.c_double),
+        ("lookback_pick", ctypes.c_int),
+        ("early_lift_penalty", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -340,6 +345,8 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
             return False, f"the C kernel does not implement LearnerParams.{f.name} = {value!r}"
     if params.new_rule_weights not in NEW_RULE_KINDS:
         return False, f"the C kernel does not implement new_rule_weights = {params.new_rule_weights!r}"
+    if getattr(params, "lookback_pick", "all") not in LOOKBACK_PICKS:
+        return False, f"the C kernel does not implement lookback_pick = {params.lookback_pick!r}"
     reward = getattr(params, "reward", "paper")
     if reward not in REWARDS:
         return False, f"the C kernel does not implement reward = {reward!r}"
@@ -374,6 +381,8 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         input_speed=getattr(params, "input_speed", 0.0),
         input_turn=getattr(params, "input_turn", 0.0),
         lookback_penalty=getattr(params, "lookback_penalty", 0.0),
+        lookback_pick=LOOKBACK_PICKS[getattr(params, "lookback_pick", "all")],
+        early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
     )
 
 

@@ -114,11 +114,29 @@ def legs_target_bound(v_d: float, turn: float = 0.0) -> float:
 
 
 def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> LearnerParams:
-    """The parameters a run at (v_d, kappa) uses: ``params.for_speed(v_d, turn)``, and the look-back
-    credit (``lookback_penalty``) only where the exact optimum is below the per-side bound, i.e.
-    where the best gait must lift a leg that still has travel (elsewhere it is set to 0)."""
+    """The parameters a run at (v_d, kappa) uses: ``params.for_speed(v_d, turn)``, and at a turn:
+
+    - where the exact optimum is below the per-side bound (the best gait must lift a leg that still
+      has travel): the look-back credit as first written (``lookback_pick = "all"``, no
+      ``early_lift_penalty``);
+    - elsewhere (the optimum is the per-side bound): :func:`bound_cell_params`.
+    """
     run = params.for_speed(v_d, turn)
-    if turn != 0.0 and run.lookback_penalty < 0.0 and not legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
+    if turn == 0.0 or not (run.lookback_penalty < 0.0 or run.early_lift_penalty < 0.0):
+        return run
+    if legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
+        if run.lookback_pick != "all" or run.early_lift_penalty != 0.0:
+            run = replace(run, lookback_pick="all", early_lift_penalty=0.0)
+        return run
+    return bound_cell_params(run)
+
+
+def bound_cell_params(run: LearnerParams) -> LearnerParams:
+    """A turning cell whose optimum is the per-side bound (each leg down while it has travel): the
+    look-back credit only with a one-leg pick (``lookback_pick`` "one" / "sync", with the
+    ``early_lift_penalty`` that lets an early lift fade); charging every leg it finds (``"all"``)
+    made these cells worse, so there it is off (``lookback_penalty`` 0), as before ``lookback_pick``."""
+    if run.lookback_penalty < 0.0 and run.lookback_pick == "all":
         run = replace(run, lookback_penalty=0.0)
     return run
 
