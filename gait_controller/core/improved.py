@@ -97,8 +97,29 @@ travel, to keep each other stable; before them none of 100 seeds converged there
   previous decision's winning rule is charged for the legs it kept down part-way through their
   stance (travel below full, at least a step): their credit of that step is replaced by
   ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
-  choice was one step earlier.  Elsewhere it did not help (20 seeds at four slow cells: fewer
-  converged), so it is off there.  Measured: docs/beyond-the-paper.md, "Learning to turn".
+  choice was one step earlier.  Charging every leg it finds (``lookback_pick = "all"``) is kept
+  there; in the other cells it made things worse (20 seeds at the ten slow cells: 76 of 200
+  converged, against 190 without it).
+
+In every other turning cell (the optimum is the per-side bound: each leg down while it has travel)
+the look-back credit stays on with two changes (``training.loop.bound_cell_params``); the slow
+cells there (v_d 0.2 and 0.3 at kappa +-0.25, +-0.5, and 0.4 at +-0.25) are slow because the two
+sides' stance periods differ, their phases drift, and a side whose legs are in step (the same whole
+steps of travel) or in the wrong order meets a step where legs that must lift together cannot:
+
+- ``lookback_pick = "sync"``: the look-back charges ONE of the legs it finds, drawn among those in
+  step with another of them on their own side (if none is, among all).  Two legs that ran out
+  together were in step; charging both lifts both early, together, and they stay in step;
+  charging one puts them out of step for good;
+- ``early_lift_penalty = -1``: on a full step a leg lifted while it had travel for the step gets -1
+  instead of Eq. 13's +3.  Without it the sign rule reinforces on every good step the early lift the
+  look-back set, and the seed settles below the legs-down figure (legs down 4.16-4.26 against the
+  4.31 needed at v_d 0.3, kappa -0.25: these were the seeds that did not converge).
+
+100 seeds at the ten slow cells: 99-100 % converge (before: 82-100 %), medians 294-526 steps
+(before 290-1006), the other 17 cells meeting the goal still meet it.  The look-back alone with a
+random one-leg pick (``"one"``), without the early-lift penalty, and the rest that was tried:
+docs/beyond-the-paper.md, "Learning to turn".
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
