@@ -175,7 +175,7 @@ static void share(PyRandom *rng, int legs[NL], double q) {
 }
 
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
-                            double v_d, double turn, const int st[NL], const double x[NL], double out[NL]) {
+                            double v_d, double turn, const int st[NL], const double x[NL], int stagnating, double out[NL]) {
     double main = reward_main_term(t, stable, dx, v_d, st);
     const double tol = 1e-9;
     double need[NL], done[NL]; /* py: stride_per_leg(v_d, turn), stride_per_leg(dx, turn) */
@@ -208,6 +208,9 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
     }
     for (j = 0; j < NL; j++)
         if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
+    if (stagnating && p->early_lift_penalty < 0.0 && turn != 0.0 && stable && !(dx < v_d - tol))
+        for (j = 0; j < NL; j++) /* py: a good step's leg lifted with travel for it */
+            if (!st[j] && x[j] >= need[j] - tol) out[j] = p->early_lift_penalty;
 }
 
 int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
@@ -238,6 +241,60 @@ int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double 
             any |= lb[j] != 0.0;
         }
     return any;
+}
+
+int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum) {
+    int w = p->early_lift_window, i;
+    double total = 0.0;
+    if (!(p->early_lift_penalty < 0.0) || turn == 0.0 || w <= 0 || good_run < w) return 0;
+    for (i = 0; i < 2; i++) { /* py: metrics.turning_legs_down_bound */
+        double s = i == 0 ? v_d * (1.0 - turn) : v_d * (1.0 + turn), k;
+        if (s <= 0.0) {
+            total += 3.0;
+            continue;
+        }
+        k = floor(1.0 / s + 1e-9);
+        total += 3.0 * k / (k + 1.0);
+    }
+    return (double)down_sum < share * total * (double)w - 1e-9;
+}
+
+int learner_trace_due(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
+                      const double x[NL]) {
+    const double tol = 1e-9;
+    double need[NL], done[NL];
+    int j, forced = 0;
+    if (!(p->trace_penalty < 0.0) || p->trace_steps <= 0 || turn == 0.0) return 0;
+    if (p->trace_on == 0) return !stable || dx < v_d - tol;
+    if (p->trace_on == 1) return !stable;
+    /* "forced": legs ran out of travel together (learner_lookback's condition) */
+    learner_strides(v_d, turn, need);
+    learner_strides(dx, turn, done);
+    if (!stable) {
+        int helped = 0;
+        for (j = 0; j < NL; j++) {
+            forced |= !st[j] && x[j] < need[j] - tol;
+            helped |= !st[j] && !(x[j] < need[j] - tol);
+        }
+        return forced && !helped;
+    }
+    if (dx < v_d - tol)
+        for (j = 0; j < NL; j++) forced |= st[j] && x[j] <= done[j] + tol;
+    return forced;
+}
+
+void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, double turn, int back,
+                          const int pst[NL], const double px[NL], double a, double *w) {
+    const double tol = 1e-9, clip = p->weight_clip;
+    double need[NL], f = p->trace_penalty;
+    int j, t;
+    learner_strides(v_d, turn, need);
+    for (t = 1; t < back; t++) f = f * p->trace_decay; /* py: pen * decay * decay ..., left to right */
+    for (j = 0; j < NL; j++)
+        if (pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {
+            double v = w[j] + gamma * f * a;
+            w[j] = v > clip ? clip : (v < -clip ? -clip : v);
+        }
 }
 
 int learner_needs_sv(const RbfLearnerParams *p) { return !(p->reward_per_leg && p->gamma_fixed > 0.0); }

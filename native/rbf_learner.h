@@ -55,7 +55,12 @@ void learner_decide_rows(const RbfLearnerParams *p, PyRandom *rng, double *c, do
  * the unquantised travel; turn = kappa, 0 straight); the six values go to out. */
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
                             double v_d, double turn, const int stance[RBF_NUM_LEGS], const double x[RBF_NUM_LEGS],
-                            double out[RBF_NUM_LEGS]);
+                            int stagnating, double out[RBF_NUM_LEGS]);
+/* py: GaitLearner._stagnating: early_lift_penalty < 0, turn != 0, and the last early_lift_window
+ * steps were all good (good_run: the current run of good steps) and held down_sum legs down, fewer
+ * than share (LearnerParams.converge_legs_fraction) of the per-side bound 3k_L/(k_L+1) +
+ * 3k_R/(k_R+1) times the window. */
+int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum);
 /* Does the update use norm(W)?  (The per-leg update with gamma_fixed > 0 does not.) */
 /* py: the look-back part of GaitLearner.outcome_reward (lookback_penalty < 0, turn != 0): for the
  * step (stable, dx) of stance st from travel x, the correction lb of the previous decision (stance
@@ -63,6 +68,16 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
 int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[RBF_NUM_LEGS],
                      const double x[RBF_NUM_LEGS], const int pst[RBF_NUM_LEGS], const double px[RBF_NUM_LEGS],
                      const double pr[RBF_NUM_LEGS], double lb[RBF_NUM_LEGS]);
+/* py: GaitLearner._trace_due: does the step (stable, dx) at (v_d, turn) start the failure trace
+ * (trace_penalty < 0, trace_steps > 0, turn != 0, and a fall or a short step)? */
+int learner_trace_due(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[RBF_NUM_LEGS],
+                      const double x[RBF_NUM_LEGS]);
+/* py: GaitLearner._trace_charge: the traced decision (stance pst from travel px, winning rule row
+ * w of activation a), `back` decisions before the failing one (1 = the one before): each leg it
+ * kept down part-way through its stance (s_j <= px_j < 1) gets gamma * trace_penalty *
+ * trace_decay^(back - 1) * a, clipped. */
+void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, double turn, int back,
+                          const int pst[RBF_NUM_LEGS], const double px[RBF_NUM_LEGS], double a, double *w);
 int learner_needs_sv(const RbfLearnerParams *p);
 /* py: GaitLearner.reinforce of a decision (acts, stance) with reward r (per leg: rleg) and
  * gamma = gamma_factor * sv, sv = sv_largest of the weights (singular_value.h) (ignored when

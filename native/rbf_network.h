@@ -32,6 +32,13 @@ typedef struct {
     double input_speed;
     double input_turn;         /* the turn whole steps are counted at (each side's stride); 0 straight */
     double lookback_penalty;   /* per_leg, turning only, < 0: look-back credit (learner_lookback) */
+    int trace_steps;           /* per_leg, turning only: decisions the failure trace reaches back (0 = off) */
+    double trace_penalty;      /* per_leg, turning only, < 0: the trace's credit (learner_trace_due/charge) */
+    double trace_decay;        /* the trace's credit shrinks by this factor per decision further back */
+    int trace_on;              /* which steps start it: 0 "failure" (fall or short), 1 "fall", 2 "forced" */
+    double early_lift_penalty; /* per_leg, turning only, < 0: credit of a leg lifted with travel in a good
+                                * step while the learner stagnates (learner_stagnating) */
+    int early_lift_window;     /* the stagnation window: that many good steps, legs down below the share */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

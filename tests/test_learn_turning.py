@@ -260,12 +260,106 @@ def test_lookback_credit_only_where_the_optimum_is_below_the_bound():
 
 
 def test_lookback_credit_lets_a_below_bound_cell_converge():
-    """(0.5, 0.25), seed 1: converges in 158 steps with the look-back credit, not in 600 without it."""
+    """(0.5, 0.25), seed 1: converges in 158 steps with the look-back credit alone, not in 600
+    without it; with the failure trace too (the mode as it is) in 99."""
     import dataclasses
 
-    r = train(0.5, 1, IMPROVED, max_steps=600, turn=0.25)
+    alone = dataclasses.replace(IMPROVED, trace_steps=0, trace_penalty=0.0)
+    r = train(0.5, 1, alone, max_steps=600, turn=0.25)
     assert r.converged and r.steps == 158 and abs(r.legs_down_mean() - 3.0) < 0.05
-    without = train(0.5, 1, dataclasses.replace(IMPROVED, lookback_penalty=0.0), max_steps=600, turn=0.25)
+    without = train(0.5, 1, dataclasses.replace(alone, lookback_penalty=0.0), max_steps=600, turn=0.25)
+    assert not without.converged
+    both = train(0.5, 1, IMPROVED, max_steps=600, turn=0.25)
+    assert both.converged and both.steps == 99 and abs(both.legs_down_mean() - 3.0) < 0.05
+
+
+def test_failure_trace_only_where_the_optimum_is_below_the_bound():
+    from gait_controller.training.loop import task_params
+
+    below = task_params(IMPROVED, 0.6, -0.25)
+    assert (below.trace_steps, below.trace_penalty) == (IMPROVED.trace_steps, IMPROVED.trace_penalty)
+    assert IMPROVED.trace_steps > 0 and IMPROVED.trace_penalty < 0.0
+    at = task_params(IMPROVED, 0.4, 0.5)  # the optimum 4.0 is the per-side bound there
+    assert (at.trace_steps, at.trace_penalty, at.lookback_penalty) == (0, 0.0, 0.0)
+    assert at.early_lift_penalty == IMPROVED.early_lift_penalty < 0.0  # on at every turn
+    assert PAPER.trace_steps == 0 and PAPER.trace_penalty == 0.0 and PAPER.early_lift_penalty == 0.0
+
+
+def test_failure_trace_charges_the_last_decisions_mid_stance_legs():
+    """A forced fall charges the winning rules of the last trace_steps decisions, the one before
+    first, for the legs they kept down part-way through their stance, trace_decay less per step back."""
+    import dataclasses
+
+    params = dataclasses.replace(IMPROVED.for_speed(0.5, 0.25), lookback_penalty=0.0, trace_decay=0.5,
+                                 weight_noise_sd=0.0)
+    learner = GaitLearner(params, SeededRandom(0))
+    # three stable decisions in three new states (legs 1-3: left, s_L 0.375; 4-6: right, s_R 0.625)
+    inputs = [
+        [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],  # all at full travel: nothing part-way
+        [0.625, 1.0, 0.625, 1.0, 0.375, 1.0],  # legs 1, 3 part-way, a step left
+        [0.625, 0.625, 1.0, 1.0, 1.0, 0.375],  # legs 1, 2 part-way
+    ]
+    rules = []
+    for x in inputs:
+        learner.decide(x)
+        n = learner.network.rule_count
+        learner._pending = ([0.0] * (n - 1) + [1.0], (True,) * 6)
+        rules.append(n - 1)
+        learner.reinforce(learner.outcome_reward(True, 0.5, 0.5, 0.25))
+    before = [list(learner.network.weights[r]) for r in rules]
+    # every lifted leg is out of travel (below a step), the right legs down: a fall nobody chose now
+    learner.decide([0.25, 0.25, 0.25, 1.0, 1.0, 1.0])
+    n = learner.network.rule_count
+    learner._pending = ([0.0] * (n - 1) + [1.0], (False, False, False, True, True, True))
+    learner.reinforce(learner.outcome_reward(False, 0.0, 0.5, 0.25))
+    g = params.gamma_fixed * params.trace_penalty
+    after = [learner.network.weights[r] for r in rules]
+    assert after[0] == before[0]  # back 3: every leg began at full travel
+    assert [a - b for a, b in zip(after[1], before[1])] == pytest.approx([g * 0.5, 0, g * 0.5, 0, 0, 0])  # back 2
+    assert [a - b for a, b in zip(after[2], before[2])] == pytest.approx([g, g, 0, 0, 0, 0])  # back 1
+
+
+def test_early_lift_credit_only_when_a_stable_gait_stagnates():
+    """After early_lift_window good steps with fewer legs down than 98 % of the per-side bound, a
+    leg lifted with travel for the step gets early_lift_penalty; before that, main term - stance bonus."""
+    params = IMPROVED.for_speed(0.5, 0.5)  # bound 3k_L/(k_L+1) + 3k_R/(k_R+1) = 2.4 + 1.5 = 3.9
+    learner = GaitLearner(params, SeededRandom(0))
+    x = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    stance = (True, False, True, True, False, False)  # 3 legs down, legs 2, 5, 6 lifted with travel
+    credits = []
+    for _ in range(params.early_lift_window + 1):
+        learner.decide(x)
+        learner._pending = (learner._pending[0], stance)
+        credits.append(learner.outcome_reward(True, 0.5, 0.5, 0.5))
+        learner.reinforce(credits[-1])
+    assert credits[-2][1] == 3.0 - params.stance_bonus  # 50 good steps seen only after this one
+    assert credits[-1][1] == credits[-1][4] == params.early_lift_penalty  # 3 legs < 0.98 * 3.9: stagnating
+    assert credits[-1][0] == 3.0 + params.stance_bonus  # legs down keep their credit
+    # enough legs down (all six): not stagnating, whatever the window
+    learner2 = GaitLearner(params, SeededRandom(0))
+    for _ in range(params.early_lift_window + 1):
+        learner2.decide(x)
+        learner2._pending = (learner2._pending[0], (True,) * 6)
+        learner2.reinforce(learner2.outcome_reward(True, 0.5, 0.5, 0.5))
+    assert learner2._good_run == params.early_lift_window + 1 and not learner2._stagnating(0.5, 0.5)
+    # going straight it never acts (kappa = 0 is the straight learner, bit for bit)
+    straight = GaitLearner(IMPROVED.for_speed(0.5), SeededRandom(0))
+    for _ in range(params.early_lift_window + 1):
+        straight.decide(x)
+        straight._pending = (straight._pending[0], stance)
+        r = straight.outcome_reward(True, 0.5, 0.5)
+        straight.reinforce(r)
+    assert r[1] == 3.0 - params.stance_bonus and straight._recent_down == []
+
+
+def test_early_lift_lets_a_stagnating_seed_converge():
+    """(0.5, 0.5), seed 16: a stable gait with 3.5 legs down (optimum 3.8) until the early-lift
+    credit moves it; converges in 291 steps with it, not in 1000 without it."""
+    import dataclasses
+
+    r = train(0.5, 16, IMPROVED, max_steps=1000, turn=0.5)
+    assert r.converged and r.steps == 291 and r.legs_down_mean() >= 0.98 * 3.8
+    without = train(0.5, 16, dataclasses.replace(IMPROVED, early_lift_penalty=0.0), max_steps=1000, turn=0.5)
     assert not without.converged
 
 
@@ -301,7 +395,7 @@ def test_lookback_state_round_trips():
     for _ in range(40):
         a.reinforce(a.outcome_reward(*_step(plant, a, 0.5, 0.25), 0.5, 0.25))
     state = copy.deepcopy(a.get_state())
-    assert "previous" in state
+    assert "previous" in state and "trace" in state and "early_lift" in state
     b = GaitLearner(params, SeededRandom(99))
     b.set_state(state)
     pa, pb = copy.deepcopy(plant), copy.deepcopy(plant)

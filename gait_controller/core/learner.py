@@ -15,6 +15,7 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 
 from .network import NUM_LEGS, RBFNetwork, largest_singular_value
+from .reward import DX_TOLERANCE
 from .reward import main_term as _paper_main_term
 from .reward import reward as _paper_reward
 from .rng import RandomSource
@@ -95,6 +96,22 @@ class LearnerParams:
     # leg down without travel), the previous decision's winning rule is charged for those legs that
     # it kept down while they still had travel: their credit of that step is replaced by this one.
     lookback_penalty: float = 0.0
+    # per_leg, turning only (kappa != 0): the failure trace.  With trace_steps > 0 and
+    # trace_penalty < 0, a fall or a short step also charges the winning rules of the last
+    # trace_steps decisions (the one before first) for every leg each kept down part-way through its
+    # stance (s_j <= x_j < full travel): gamma * trace_penalty * trace_decay^(back - 1) * activation
+    # on that leg's weight, towards "lift".  0 = off.
+    trace_steps: int = 0
+    trace_penalty: float = 0.0
+    trace_decay: float = 1.0
+    # Which steps start the trace: "failure" (a fall or a short step), "fall", or "forced" (legs ran
+    # out of travel together, the look-back credit's condition).
+    trace_on: str = "failure"
+    # per_leg, turning only, < 0: in a good step (stable, dx = v_d) a leg lifted that still had
+    # travel for the step gets this credit instead of the main term minus stance_bonus, so that
+    # a stable gait that lifts legs early keeps trying longer stances.  0 = off.
+    early_lift_penalty: float = 0.0
+    early_lift_window: int = 50
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -127,6 +144,19 @@ def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
         return (v_d,) * NUM_LEGS
     left, right = v_d * (1.0 - turn), v_d * (1.0 + turn)
     return (left, left, left, right, right, right)
+
+
+def _per_side_bound(v_d: float, turn: float) -> float:
+    """3k_L/(k_L+1) + 3k_R/(k_R+1), as gait_controller.core.metrics.turning_legs_down_bound (which
+    the FMU runtime does not carry): a side with stride 0 counts 3."""
+    total = 0.0
+    for s in (v_d * (1.0 - turn), v_d * (1.0 + turn)):
+        if s <= 0.0:
+            total += 3.0
+        else:
+            k = math.floor(1.0 / s + 1e-9)
+            total += 3.0 * k / (k + 1)
+    return total
 
 
 def initial_network(params: LearnerParams, rng: RandomSource) -> RBFNetwork:
@@ -164,6 +194,13 @@ class GaitLearner:
         # credit) and the look-back correction the pending credit carries for it.
         self._prev: tuple[int, float, tuple[bool, ...], tuple[float, ...], list[float]] | None = None
         self._lookback: list[float] | None = None
+        # trace_steps: the last decisions (winning rule, its activation, stance, input), oldest
+        # first, and the task (v_d, kappa) of a pending step that starts the trace (else None).
+        self._trace: list[tuple[int, float, tuple[bool, ...], tuple[float, ...]]] = []
+        self._trace_due: tuple[float, float] | None = None
+        # early_lift_penalty: the current run of good steps and the legs down of the last steps.
+        self._good_run = 0
+        self._recent_down: list[int] = []
 
     def decide(self, x) -> tuple[bool, ...]:
         """Next configuration for leg positions x, adding a rule first if no rule covers x."""
@@ -332,6 +369,14 @@ class GaitLearner:
         for j, s in enumerate(stance):
             if x[j] >= need[j] - tol:
                 out[j] += p.stance_bonus if s else -p.stance_bonus
+        if p.early_lift_penalty < 0.0 and turn != 0.0:
+            if stable and not dx < v_d - tol and self._stagnating(v_d, turn):
+                for j, s in enumerate(stance):
+                    if not s and x[j] >= need[j] - tol:
+                        out[j] = p.early_lift_penalty
+            self._recent_down.append(sum(stance))
+            del self._recent_down[: -max(p.early_lift_window, 1)]
+            self._good_run = self._good_run + 1 if stable and abs(dx - v_d) <= DX_TOLERANCE else 0
         self._lookback = None
         if p.lookback_penalty < 0.0 and turn != 0.0 and self._prev is not None:
             if not stable:
@@ -349,7 +394,41 @@ class GaitLearner:
             ]
             if any(v != 0.0 for v in lb):
                 self._lookback = lb
+        self._trace_due = None
+        if p.trace_penalty < 0.0 and p.trace_steps > 0 and turn != 0.0 and self._trace_starts(stable, dx, v_d, turn, stance, x):
+            self._trace_due = (v_d, turn)
         return out
+
+    def _stagnating(self, v_d: float, turn: float) -> bool:
+        """early_lift_penalty: were the last early_lift_window steps all good, with fewer legs down
+        than converge_legs_fraction of the per-side bound?  (A stable gait that lifts legs early.)"""
+        p = self.params
+        w = p.early_lift_window
+        if w <= 0 or self._good_run < w:
+            return False
+        down = 0
+        for d in self._recent_down[-w:]:
+            down += d
+        return down < p.converge_legs_fraction * _per_side_bound(v_d, turn) * w - 1e-9
+
+    def _trace_starts(self, stable: bool, dx: float, v_d: float, turn: float, stance, x) -> bool:
+        """Does this step start the failure trace (``trace_on``)?"""
+        tol = 1e-9
+        kind = self.params.trace_on
+        if kind == "failure":
+            return not stable or dx < v_d - tol
+        if kind == "fall":
+            return not stable
+        if kind != "forced":
+            raise LearnerError(f"unknown trace_on {kind!r}; known: failure, fall, forced")
+        need = stride_per_leg(v_d, turn)
+        if not stable:  # legs out of travel had to lift, and no lifted leg had travel left
+            lifted_spent = [not s and x[j] < need[j] - tol for j, s in enumerate(stance)]
+            return any(lifted_spent) and not any(not s and not sp for s, sp in zip(stance, lifted_spent))
+        if dx < v_d - tol:  # a leg down without travel set the short step
+            done = stride_per_leg(dx, turn)
+            return any(s and x[j] <= done[j] + tol for j, s in enumerate(stance))
+        return False
 
     @property
     def has_pending_decision(self) -> bool:
@@ -432,6 +511,26 @@ class GaitLearner:
                         pw[j] = clip if v > clip else (-clip if v < -clip else v)
             best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
             self._prev = (best, acts[best], stance, x_used, list(r)) if best >= 0 and acts[best] > 0.0 else None
+        if p.trace_steps > 0 and p.trace_penalty < 0.0:
+            due, self._trace_due = self._trace_due, None
+            if due is not None:
+                # The failure trace: the last decisions' winning rules, the one before first, for the
+                # legs each kept down part-way through its stance; no noise, no draw.
+                need = stride_per_leg(*due)
+                tol = 1e-9
+                for back, (rule, a, st, px) in enumerate(reversed(self._trace), 1):
+                    f = p.trace_penalty
+                    for _ in range(back - 1):
+                        f = f * p.trace_decay
+                    w = self.network.weights[rule]
+                    for j in range(NUM_LEGS):
+                        if st[j] and need[j] - tol <= px[j] < 1.0 - tol:
+                            v = w[j] + gamma * f * a
+                            w[j] = clip if v > clip else (-clip if v < -clip else v)
+            best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
+            if best >= 0 and acts[best] > 0.0:
+                self._trace.append((best, acts[best], stance, x_used))
+                del self._trace[: -p.trace_steps]
 
     # -- state (FMU get/set state, saved runs) ----------------------------------------------
     def get_state(self) -> dict:
@@ -452,6 +551,12 @@ class GaitLearner:
             state["previous"] = {"rule": best, "activation": a, "stance": list(st), "x": list(px), "credit": list(pr)}
         if self._lookback is not None:
             state["lookback"] = list(self._lookback)
+        if self._trace:  # trace_steps: the traced decisions
+            state["trace"] = [{"rule": b, "activation": a, "stance": list(st), "x": list(px)} for b, a, st, px in self._trace]
+        if self._trace_due is not None:
+            state["trace_due"] = list(self._trace_due)
+        if self._recent_down:  # early_lift_penalty: the stagnation count
+            state["early_lift"] = {"good_run": self._good_run, "down": list(self._recent_down)}
         return state
 
     def set_state(self, state: dict) -> None:
@@ -467,3 +572,12 @@ class GaitLearner:
         )
         lb = state.get("lookback")
         self._lookback = None if lb is None else list(lb)
+        # absent in older states and without the failure trace / early-lift credit
+        self._trace = [
+            (int(t["rule"]), float(t["activation"]), tuple(t["stance"]), tuple(t["x"])) for t in state.get("trace", [])
+        ]
+        due = state.get("trace_due")
+        self._trace_due = None if due is None else (float(due[0]), float(due[1]))
+        el = state.get("early_lift")
+        self._good_run = 0 if el is None else int(el["good_run"])
+        self._recent_down = [] if el is None else [int(d) for d in el["down"]]

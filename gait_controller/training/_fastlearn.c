@@ -127,6 +127,9 @@ typedef struct {
     int cap_rules;
 } fl_outputs;
 
+#define FL_TRACE_MAX 16  /* fastpath.TRACE_MAX: the longest failure trace the kernel keeps */
+#define FL_EARLY_MAX 256 /* fastpath.EARLY_LIFT_MAX: the longest stagnation window it counts */
+
 typedef struct {
     PyRandom rng;
     net_t net;
@@ -148,6 +151,13 @@ typedef struct {
      * credit) and the pending step's correction for it (py: GaitLearner._prev, _lookback) */
     int prev_best, prev_st[NLEGS], has_lb;
     double prev_a, prev_x[NLEGS], prev_r[NLEGS], lb[NLEGS];
+    /* trace_steps: the last decisions (winning rule, activation, stance, input), a ring, newest at
+     * tr_head - 1, and whether the pending step starts the trace (py: GaitLearner._trace) */
+    int tr_rule[FL_TRACE_MAX], tr_st[FL_TRACE_MAX][NLEGS], tr_head, tr_count, tr_due;
+    double tr_a[FL_TRACE_MAX], tr_x[FL_TRACE_MAX][NLEGS];
+    /* early_lift_penalty: the learner's own count of good steps and legs down of its last steps
+     * (py: GaitLearner._good_run, _recent_down), a ring of FL_EARLY_MAX */
+    int el_run, el_n, el_down[FL_EARLY_MAX];
     double legs_needed;   /* converge_legs_fraction * 6k/(k+1) * window, 0 = paper stopping rule */
     const RbfLearnerParams *lp; /* the learner's parameters (from fl_params) */
     fl_result *res;
@@ -200,8 +210,10 @@ static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp,
         L->legs_needed = P->converge_legs_fraction * total * (double)P->window;
     }
     L->n = L->run = L->wsum = L->converged = L->err = 0;
+    L->el_run = L->el_n = 0;
     L->prev_best = -1;
     L->has_lb = 0;
+    L->tr_head = L->tr_count = L->tr_due = 0;
     L->res = res;
     if (out) L->out = *out;
     else memset(&L->out, 0, sizeof L->out);
@@ -238,11 +250,26 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     L->stable = step.stable;
     L->dx = step.dx;
     L->r = reward_eq13(&P->reward, L->stable, L->dx, L->v_d, L->st);
-    if (L->lp->reward_per_leg)
-        learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->turn, L->st, L->x, L->rleg);
+    if (L->lp->reward_per_leg) {
+        int stag = 0;
+        if (L->lp->early_lift_penalty < 0.0 && L->turn != 0.0) { /* py: GaitLearner._stagnating */
+            int we = L->lp->early_lift_window, sum = 0;
+            if (we > 0 && L->el_run >= we)
+                for (int b = 1; b <= we; b++) sum += L->el_down[(L->el_n - b + FL_EARLY_MAX) % FL_EARLY_MAX];
+            stag = learner_stagnating(L->lp, P->converge_legs_fraction, L->v_d, L->turn, L->el_run, sum);
+        }
+        learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->turn, L->st, L->x, stag, L->rleg);
+        if (L->lp->early_lift_penalty < 0.0 && L->turn != 0.0) { /* py: the end of outcome_reward */
+            L->el_down[L->el_n % FL_EARLY_MAX] = L->down;
+            L->el_n = (L->el_n + 1) % FL_EARLY_MAX;
+            L->el_run = (L->stable && fabs(L->dx - L->v_d) <= P->dx_tolerance) ? L->el_run + 1 : 0;
+        }
+    }
     if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0)
         L->has_lb = L->prev_best >= 0 && learner_lookback(L->lp, L->turn, L->stable, L->dx, L->v_d, L->st, L->x, L->prev_st,
                                                           L->prev_x, L->prev_r, L->lb);
+    if (L->lp->reward_per_leg)
+        L->tr_due = learner_trace_due(L->lp, L->turn, L->stable, L->dx, L->v_d, L->st, L->x);
     return 0;
 }
 
@@ -280,6 +307,31 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
             }
         } else {
             L->prev_best = -1;
+        }
+    }
+    if (L->lp->reward_per_leg && L->lp->trace_steps > 0 && L->lp->trace_penalty < 0.0) {
+        /* py: GaitLearner._reinforce_per_leg's failure trace, then the decision joins the trace */
+        double gamma = L->lp->gamma_fixed > 0.0 ? L->lp->gamma_fixed : L->lp->gamma_factor * sv;
+        int depth = L->lp->trace_steps < FL_TRACE_MAX ? L->lp->trace_steps : FL_TRACE_MAX, best = -1;
+        if (L->tr_due)
+            for (int back = 1; back <= L->tr_count; back++) {
+                int i = (L->tr_head - back + FL_TRACE_MAX) % FL_TRACE_MAX;
+                learner_trace_charge(L->lp, gamma, L->v_d, L->turn, back, L->tr_st[i], L->tr_x[i], L->tr_a[i],
+                                     net->w + (long)L->tr_rule[i] * NLEGS);
+            }
+        L->tr_due = 0;
+        for (int k = 0; k < net->n; k++)
+            if (best < 0 || L->acts[k] > L->acts[best]) best = k;
+        if (best >= 0 && L->acts[best] > 0.0) {
+            int i = L->tr_head;
+            L->tr_rule[i] = best;
+            L->tr_a[i] = L->acts[best];
+            for (int j = 0; j < NLEGS; j++) {
+                L->tr_st[i][j] = L->st[j];
+                L->tr_x[i][j] = L->x[j];
+            }
+            L->tr_head = (i + 1) % FL_TRACE_MAX;
+            if (L->tr_count < depth) L->tr_count++;
         }
     }
     if (L->rng.exhausted) {

@@ -102,9 +102,18 @@ KERNEL_FIELDS = frozenset(
         "input_speed",
         "input_turn",
         "lookback_penalty",
+        "trace_steps",
+        "trace_penalty",
+        "trace_decay",
+        "trace_on",
+        "early_lift_penalty",
+        "early_lift_window",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
+TRACE_ON = {"failure": 0, "fall": 1, "forced": 2}
+TRACE_MAX = 16  # _fastlearn.c FL_TRACE_MAX
+EARLY_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
 
 
@@ -140,6 +149,12 @@ class LearnerParamsC(ctypes.Structure):
         ("input_speed", ctypes.c_double),
         ("input_turn", ctypes.c_double),
         ("lookback_penalty", ctypes.c_double),
+        ("trace_steps", ctypes.c_int),
+        ("trace_penalty", ctypes.c_double),
+        ("trace_decay", ctypes.c_double),
+        ("trace_on", ctypes.c_int),
+        ("early_lift_penalty", ctypes.c_double),
+        ("early_lift_window", ctypes.c_int),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -345,6 +360,12 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
         return False, f"the C kernel does not implement reward = {reward!r}"
     if params.initial_rules < 0:
         return False, f"initial_rules = {params.initial_rules} is negative"
+    if getattr(params, "trace_on", "failure") not in TRACE_ON:
+        return False, f"the C kernel does not implement trace_on = {params.trace_on!r}"
+    if not 0 <= getattr(params, "trace_steps", 0) <= TRACE_MAX:
+        return False, f"trace_steps = {params.trace_steps} is outside 0..{TRACE_MAX} (the kernel's trace)"
+    if not getattr(params, "early_lift_window", 50) <= EARLY_LIFT_MAX:
+        return False, f"early_lift_window = {params.early_lift_window} is above {EARLY_LIFT_MAX} (the kernel's count)"
     return True, None
 
 
@@ -374,6 +395,12 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         input_speed=getattr(params, "input_speed", 0.0),
         input_turn=getattr(params, "input_turn", 0.0),
         lookback_penalty=getattr(params, "lookback_penalty", 0.0),
+        trace_steps=getattr(params, "trace_steps", 0),
+        trace_penalty=getattr(params, "trace_penalty", 0.0),
+        trace_decay=getattr(params, "trace_decay", 1.0),
+        trace_on=TRACE_ON[getattr(params, "trace_on", "failure")],
+        early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
+        early_lift_window=getattr(params, "early_lift_window", 50),
     )
 
 

@@ -115,11 +115,16 @@ def legs_target_bound(v_d: float, turn: float = 0.0) -> float:
 
 def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> LearnerParams:
     """The parameters a run at (v_d, kappa) uses: ``params.for_speed(v_d, turn)``, and the look-back
-    credit (``lookback_penalty``) only where the exact optimum is below the per-side bound, i.e.
-    where the best gait must lift a leg that still has travel (elsewhere it is set to 0)."""
+    credit (``lookback_penalty``) and the failure trace (``trace_steps``, ``trace_penalty``) only
+    where the exact optimum is below the per-side bound, i.e. where the best gait must lift a leg
+    that still has travel (elsewhere at a turn they are set to 0; going straight the parameters are
+    left as given: both act only at a turn).  The early-lift
+    credit (``early_lift_penalty``) is left on at every turn: it acts only when a stable gait keeps
+    fewer legs down than the stopping rule asks of the per-side bound."""
     run = params.for_speed(v_d, turn)
-    if turn != 0.0 and run.lookback_penalty < 0.0 and not legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
-        run = replace(run, lookback_penalty=0.0)
+    special = run.lookback_penalty < 0.0 or (run.trace_steps > 0 and run.trace_penalty < 0.0)
+    if turn != 0.0 and special and not legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
+        run = replace(run, lookback_penalty=0.0, trace_steps=0, trace_penalty=0.0)
     return run
 
 
