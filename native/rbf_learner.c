@@ -292,7 +292,12 @@ void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, d
     for (t = 1; t < back; t++) f = f * p->trace_decay; /* py: pen * decay * decay ..., left to right */
     for (j = 0; j < NL; j++)
         if (pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {
-            double v = w[j] + gamma * f * a;
+            double fj = f, v;
+            if (p->trace_spread) { /* py: spread over the leg's k - 1 mid-stance decisions */
+                double k = floor(1.0 / need[j] + 1e-9);
+                if (k > 2.0) fj = f / (k - 1.0);
+            }
+            v = w[j] + gamma * fj * a;
             w[j] = v > clip ? clip : (v < -clip ? -clip : v);
         }
 }

@@ -422,19 +422,20 @@ def test_lookback_cells_equal_core():
         fast = fastpath.train_fast(v_d, seed, IMPROVED, max_steps=500, network=True, history=True, turn=turn)
         assert_same_run(core, fast)
         assert (b.converged, b.steps, b.rules) == (core.converged, core.steps, core.rules)
-    assert batch[0].converged  # (0.5, 0.25) seed 1: 99 steps, at the optimum's 3 legs down
+    assert batch[0].converged  # (0.5, 0.25) seed 1: 90 steps, at the optimum's 3 legs down
 
 
 def test_failure_trace_and_early_lift_equal_core():
     """The failure trace (every trace_on, with a decay) and the early-lift credit in C give the
-    Python run bit for bit at kappa != 0, alone and in a lockstep batch; (0.5, 0.5) seed 16 goes
+    Python run bit for bit at kappa != 0, alone and in a lockstep batch; (0.5, 0.5) seed 18 goes
     through a stagnating stretch (the early-lift credit acts there)."""
     import dataclasses
 
     variants = [
-        (IMPROVED, [(0.5, 16, 0.5), (0.6, 3, -0.25), (0.4, 1, 0.5)]),
-        (dataclasses.replace(IMPROVED, trace_on="failure", trace_decay=0.7, trace_steps=5), [(0.5, 2, -0.5)]),
-        (dataclasses.replace(IMPROVED, trace_on="fall", trace_penalty=-2.5, early_lift_window=20), [(0.5, 4, 0.25)]),
+        (IMPROVED, [(0.5, 18, 0.5), (0.6, 3, -0.25), (0.4, 1, 0.5)]),
+        (dataclasses.replace(IMPROVED, trace_on="failure", trace_decay=0.7, trace_steps=3), [(0.5, 2, -0.5)]),
+        (dataclasses.replace(IMPROVED, trace_on="fall", trace_penalty=-2.5, trace_spread=False, early_lift_window=20),
+         [(0.5, 4, 0.25), (0.5, 5, -0.5)]),
     ]
     batches = []
     for params, runs in variants:
@@ -445,6 +446,6 @@ def test_failure_trace_and_early_lift_equal_core():
             fast = fastpath.train_fast(v_d, seed, params, max_steps=400, network=True, history=True, turn=turn)
             assert_same_run(core, fast)
             assert (b.converged, b.steps, b.rules) == (core.converged, core.steps, core.rules)
-    assert batches[0][0].converged and batches[0][0].steps == 291  # past its stagnating stretch
+    assert batches[0][0].converged and batches[0][0].steps == 217  # past its stagnating stretch
     with pytest.raises(fastpath.FastPathError, match="trace_steps = 17"):
         fastpath.train_fast(0.5, 0, dataclasses.replace(IMPROVED, trace_steps=17), turn=0.25)

@@ -261,7 +261,7 @@ def test_lookback_credit_only_where_the_optimum_is_below_the_bound():
 
 def test_lookback_credit_lets_a_below_bound_cell_converge():
     """(0.5, 0.25), seed 1: converges in 158 steps with the look-back credit alone, not in 600
-    without it; with the failure trace too (the mode as it is) in 99."""
+    without it; with the failure trace too (the mode as it is) in 90."""
     import dataclasses
 
     alone = dataclasses.replace(IMPROVED, trace_steps=0, trace_penalty=0.0)
@@ -270,7 +270,7 @@ def test_lookback_credit_lets_a_below_bound_cell_converge():
     without = train(0.5, 1, dataclasses.replace(alone, lookback_penalty=0.0), max_steps=600, turn=0.25)
     assert not without.converged
     both = train(0.5, 1, IMPROVED, max_steps=600, turn=0.25)
-    assert both.converged and both.steps == 99 and abs(both.legs_down_mean() - 3.0) < 0.05
+    assert both.converged and both.steps == 90 and abs(both.legs_down_mean() - 3.0) < 0.05
 
 
 def test_failure_trace_only_where_the_optimum_is_below_the_bound():
@@ -293,7 +293,8 @@ def test_failure_trace_charges_the_last_decisions_mid_stance_legs():
     params = dataclasses.replace(IMPROVED.for_speed(0.5, 0.25), lookback_penalty=0.0, trace_decay=0.5,
                                  weight_noise_sd=0.0)
     learner = GaitLearner(params, SeededRandom(0))
-    # three stable decisions in three new states (legs 1-3: left, s_L 0.375; 4-6: right, s_R 0.625)
+    # three stable decisions in three new states (legs 1-3: left, s_L 0.375; 4-6: right, s_R 0.625;
+    # k_L = 2, k_R = 1: trace_spread divides nothing)
     inputs = [
         [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],  # all at full travel: nothing part-way
         [0.625, 1.0, 0.625, 1.0, 0.375, 1.0],  # legs 1, 3 part-way, a step left
@@ -317,6 +318,33 @@ def test_failure_trace_charges_the_last_decisions_mid_stance_legs():
     assert after[0] == before[0]  # back 3: every leg began at full travel
     assert [a - b for a, b in zip(after[1], before[1])] == pytest.approx([g * 0.5, 0, g * 0.5, 0, 0, 0])  # back 2
     assert [a - b for a, b in zip(after[2], before[2])] == pytest.approx([g, g, 0, 0, 0, 0])  # back 1
+
+
+def test_failure_trace_spreads_over_a_long_stance():
+    """trace_spread: at (0.5, 0.5) the left legs have k_L = 4 steps (s_L 0.25), three mid-stance
+    decisions, so each is charged a third; without trace_spread the whole credit."""
+    import dataclasses
+
+    def charge(spread):
+        params = dataclasses.replace(IMPROVED.for_speed(0.5, 0.5), lookback_penalty=0.0, weight_noise_sd=0.0,
+                                     trace_spread=spread)
+        learner = GaitLearner(params, SeededRandom(0))
+        learner.decide([0.5, 1.0, 1.0, 1.0, 1.0, 1.0])  # leg 1 part-way (two steps left), the rest full
+        n = learner.network.rule_count
+        learner._pending = ([0.0] * (n - 1) + [1.0], (True,) * 6)
+        learner.reinforce(learner.outcome_reward(True, 0.5, 0.5, 0.5))
+        before = list(learner.network.weights[n - 1])
+        learner.decide([0.2, 1.0, 1.0, 0.5, 1.0, 1.0])  # leg 1 (0.2 < 0.25) and leg 4 (0.5 < 0.75) spent
+        m = learner.network.rule_count
+        learner._pending = ([0.0] * (m - 1) + [1.0], (False, True, True, False, True, True))
+        learner.reinforce(learner.outcome_reward(False, 0.0, 0.5, 0.5))
+        return [a - b for a, b in zip(learner.network.weights[n - 1], before)], params
+
+    spread, params = charge(True)
+    whole, _ = charge(False)
+    g = params.gamma_fixed * params.trace_penalty
+    assert whole == pytest.approx([g, 0, 0, 0, 0, 0])
+    assert spread == pytest.approx([g / 3, 0, 0, 0, 0, 0])
 
 
 def test_early_lift_credit_only_when_a_stable_gait_stagnates():
@@ -353,13 +381,13 @@ def test_early_lift_credit_only_when_a_stable_gait_stagnates():
 
 
 def test_early_lift_lets_a_stagnating_seed_converge():
-    """(0.5, 0.5), seed 16: a stable gait with 3.5 legs down (optimum 3.8) until the early-lift
-    credit moves it; converges in 291 steps with it, not in 1000 without it."""
+    """(0.5, 0.5), seed 18: a stable gait with too few legs down (optimum 3.8) until the early-lift
+    credit moves it; converges in 217 steps with it, not in 1000 without it."""
     import dataclasses
 
-    r = train(0.5, 16, IMPROVED, max_steps=1000, turn=0.5)
-    assert r.converged and r.steps == 291 and r.legs_down_mean() >= 0.98 * 3.8
-    without = train(0.5, 16, dataclasses.replace(IMPROVED, early_lift_penalty=0.0), max_steps=1000, turn=0.5)
+    r = train(0.5, 18, IMPROVED, max_steps=1000, turn=0.5)
+    assert r.converged and r.steps == 217 and r.legs_down_mean() >= 0.98 * 3.8
+    without = train(0.5, 18, dataclasses.replace(IMPROVED, early_lift_penalty=0.0), max_steps=1000, turn=0.5)
     assert not without.converged
 
 

@@ -127,9 +127,10 @@ IMPROVED = LearnerParams(
     centre_noise_sd=0.0,
     converge_legs_fraction=0.98,
     lookback_penalty=-20.0,
-    trace_steps=3,
-    trace_penalty=-5.0,
+    trace_steps=5,
+    trace_penalty=-7.5,
     trace_on="forced",
+    trace_spread=True,
     early_lift_penalty=-0.5,
     early_lift_window=50,
 )

@@ -107,6 +107,9 @@ class LearnerParams:
     # Which steps start the trace: "failure" (a fall or a short step), "fall", or "forced" (legs ran
     # out of travel together, the look-back credit's condition).
     trace_on: str = "failure"
+    # True: leg j's trace credit is divided by k_j - 1, the mid-stance decisions a stance of k_j =
+    # floor(1 / s_j) steps has (a side with long stances is charged per stance, not per decision).
+    trace_spread: bool = False
     # per_leg, turning only, < 0: in a good step (stable, dx = v_d) a leg lifted that still had
     # travel for the step gets this credit instead of the main term minus stance_bonus, so that
     # a stable gait that lifts legs early keeps trying longer stances.  0 = off.
@@ -525,7 +528,12 @@ class GaitLearner:
                     w = self.network.weights[rule]
                     for j in range(NUM_LEGS):
                         if st[j] and need[j] - tol <= px[j] < 1.0 - tol:
-                            v = w[j] + gamma * f * a
+                            fj = f
+                            if p.trace_spread:  # over the leg's k - 1 mid-stance decisions
+                                k = math.floor(1.0 / need[j] + 1e-9)
+                                if k > 2:
+                                    fj = f / (k - 1)
+                            v = w[j] + gamma * fj * a
                             w[j] = clip if v > clip else (-clip if v < -clip else v)
             best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
             if best >= 0 and acts[best] > 0.0:

@@ -108,6 +108,7 @@ KERNEL_FIELDS = frozenset(
         "trace_on",
         "early_lift_penalty",
         "early_lift_window",
+        "trace_spread",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -153,6 +154,7 @@ class LearnerParamsC(ctypes.Structure):
         ("trace_penalty", ctypes.c_double),
         ("trace_decay", ctypes.c_double),
         ("trace_on", ctypes.c_int),
+        ("trace_spread", ctypes.c_int),
         ("early_lift_penalty", ctypes.c_double),
         ("early_lift_window", ctypes.c_int),
         ("unsupported", ctypes.c_char * 160),
@@ -399,6 +401,7 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         trace_penalty=getattr(params, "trace_penalty", 0.0),
         trace_decay=getattr(params, "trace_decay", 1.0),
         trace_on=TRACE_ON[getattr(params, "trace_on", "failure")],
+        trace_spread=1 if getattr(params, "trace_spread", False) else 0,
         early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
         early_lift_window=getattr(params, "early_lift_window", 50),
     )
