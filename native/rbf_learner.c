@@ -208,9 +208,9 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
     }
     for (j = 0; j < NL; j++)
         if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
-    if (stagnating && p->early_lift_penalty < 0.0 && turn != 0.0 && stable && !(dx < v_d - tol))
+    if (stagnating && p->stagnant_lift_penalty < 0.0 && turn != 0.0 && stable && !(dx < v_d - tol))
         for (j = 0; j < NL; j++) /* py: a good step's leg lifted with travel for it */
-            if (!st[j] && x[j] >= need[j] - tol) out[j] = p->early_lift_penalty;
+            if (!st[j] && x[j] >= need[j] - tol) out[j] = p->stagnant_lift_penalty;
 }
 
 int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
@@ -244,9 +244,9 @@ int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double 
 }
 
 int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum) {
-    int w = p->early_lift_window, i;
+    int w = p->stagnant_lift_window, i;
     double total = 0.0;
-    if (!(p->early_lift_penalty < 0.0) || turn == 0.0 || w <= 0 || good_run < w) return 0;
+    if (!(p->stagnant_lift_penalty < 0.0) || turn == 0.0 || w <= 0 || good_run < w) return 0;
     for (i = 0; i < 2; i++) { /* py: metrics.turning_legs_down_bound */
         double s = i == 0 ? v_d * (1.0 - turn) : v_d * (1.0 + turn), k;
         if (s <= 0.0) {

@@ -56,7 +56,7 @@ void learner_decide_rows(const RbfLearnerParams *p, PyRandom *rng, double *c, do
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
                             double v_d, double turn, const int stance[RBF_NUM_LEGS], const double x[RBF_NUM_LEGS],
                             int stagnating, double out[RBF_NUM_LEGS]);
-/* py: GaitLearner._stagnating: early_lift_penalty < 0, turn != 0, and the last early_lift_window
+/* py: GaitLearner._stagnating: stagnant_lift_penalty < 0, turn != 0, and the last stagnant_lift_window
  * steps were all good (good_run: the current run of good steps) and held down_sum legs down, fewer
  * than share (LearnerParams.converge_legs_fraction) of the per-side bound 3k_L/(k_L+1) +
  * 3k_R/(k_R+1) times the window. */

@@ -37,9 +37,9 @@ typedef struct {
     double trace_decay;        /* the trace's credit shrinks by this factor per decision further back */
     int trace_on;              /* which steps start it: 0 "failure" (fall or short), 1 "fall", 2 "forced" */
     int trace_spread;          /* the trace's credit of leg j divided by k_j - 1 (its mid-stance decisions) */
-    double early_lift_penalty; /* per_leg, turning only, < 0: credit of a leg lifted with travel in a good
+    double stagnant_lift_penalty; /* per_leg, turning only, < 0: credit of a leg lifted with travel in a good
                                 * step while the learner stagnates (learner_stagnating) */
-    int early_lift_window;     /* the stagnation window: that many good steps, legs down below the share */
+    int stagnant_lift_window;     /* the stagnation window: that many good steps, legs down below the share */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

@@ -425,16 +425,16 @@ def test_lookback_cells_equal_core():
     assert batch[0].converged  # (0.5, 0.25) seed 1: 90 steps, at the optimum's 3 legs down
 
 
-def test_failure_trace_and_early_lift_equal_core():
-    """The failure trace (every trace_on, with a decay) and the early-lift credit in C give the
+def test_failure_trace_and_stagnant_lift_equal_core():
+    """The failure trace (every trace_on, with a decay) and the stagnant-lift credit in C give the
     Python run bit for bit at kappa != 0, alone and in a lockstep batch; (0.5, 0.5) seed 18 goes
-    through a stagnating stretch (the early-lift credit acts there)."""
+    through a stagnating stretch (the stagnant-lift credit acts there)."""
     import dataclasses
 
     variants = [
         (IMPROVED, [(0.5, 18, 0.5), (0.6, 3, -0.25), (0.4, 1, 0.5)]),
         (dataclasses.replace(IMPROVED, trace_on="failure", trace_decay=0.7, trace_steps=3), [(0.5, 2, -0.5)]),
-        (dataclasses.replace(IMPROVED, trace_on="fall", trace_penalty=-2.5, trace_spread=False, early_lift_window=20),
+        (dataclasses.replace(IMPROVED, trace_on="fall", trace_penalty=-2.5, trace_spread=False, stagnant_lift_window=20),
          [(0.5, 4, 0.25), (0.5, 5, -0.5)]),
     ]
     batches = []

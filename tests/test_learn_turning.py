@@ -281,8 +281,8 @@ def test_failure_trace_only_where_the_optimum_is_below_the_bound():
     assert IMPROVED.trace_steps > 0 and IMPROVED.trace_penalty < 0.0
     at = task_params(IMPROVED, 0.4, 0.5)  # the optimum 4.0 is the per-side bound there
     assert (at.trace_steps, at.trace_penalty, at.lookback_penalty) == (0, 0.0, 0.0)
-    assert at.early_lift_penalty == IMPROVED.early_lift_penalty < 0.0  # on at every turn
-    assert PAPER.trace_steps == 0 and PAPER.trace_penalty == 0.0 and PAPER.early_lift_penalty == 0.0
+    assert at.stagnant_lift_penalty == IMPROVED.stagnant_lift_penalty < 0.0  # on at every turn
+    assert PAPER.trace_steps == 0 and PAPER.trace_penalty == 0.0 and PAPER.stagnant_lift_penalty == 0.0
 
 
 def test_failure_trace_charges_the_last_decisions_mid_stance_legs():
@@ -347,32 +347,32 @@ def test_failure_trace_spreads_over_a_long_stance():
     assert spread == pytest.approx([g / 3, 0, 0, 0, 0, 0])
 
 
-def test_early_lift_credit_only_when_a_stable_gait_stagnates():
-    """After early_lift_window good steps with fewer legs down than 98 % of the per-side bound, a
-    leg lifted with travel for the step gets early_lift_penalty; before that, main term - stance bonus."""
+def test_stagnant_lift_credit_only_when_a_stable_gait_stagnates():
+    """After stagnant_lift_window good steps with fewer legs down than 98 % of the per-side bound, a
+    leg lifted with travel for the step gets stagnant_lift_penalty; before that, main term - stance bonus."""
     params = IMPROVED.for_speed(0.5, 0.5)  # bound 3k_L/(k_L+1) + 3k_R/(k_R+1) = 2.4 + 1.5 = 3.9
     learner = GaitLearner(params, SeededRandom(0))
     x = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     stance = (True, False, True, True, False, False)  # 3 legs down, legs 2, 5, 6 lifted with travel
     credits = []
-    for _ in range(params.early_lift_window + 1):
+    for _ in range(params.stagnant_lift_window + 1):
         learner.decide(x)
         learner._pending = (learner._pending[0], stance)
         credits.append(learner.outcome_reward(True, 0.5, 0.5, 0.5))
         learner.reinforce(credits[-1])
     assert credits[-2][1] == 3.0 - params.stance_bonus  # 50 good steps seen only after this one
-    assert credits[-1][1] == credits[-1][4] == params.early_lift_penalty  # 3 legs < 0.98 * 3.9: stagnating
+    assert credits[-1][1] == credits[-1][4] == params.stagnant_lift_penalty  # 3 legs < 0.98 * 3.9: stagnating
     assert credits[-1][0] == 3.0 + params.stance_bonus  # legs down keep their credit
     # enough legs down (all six): not stagnating, whatever the window
     learner2 = GaitLearner(params, SeededRandom(0))
-    for _ in range(params.early_lift_window + 1):
+    for _ in range(params.stagnant_lift_window + 1):
         learner2.decide(x)
         learner2._pending = (learner2._pending[0], (True,) * 6)
         learner2.reinforce(learner2.outcome_reward(True, 0.5, 0.5, 0.5))
-    assert learner2._good_run == params.early_lift_window + 1 and not learner2._stagnating(0.5, 0.5)
+    assert learner2._good_run == params.stagnant_lift_window + 1 and not learner2._stagnating(0.5, 0.5)
     # going straight it never acts (kappa = 0 is the straight learner, bit for bit)
     straight = GaitLearner(IMPROVED.for_speed(0.5), SeededRandom(0))
-    for _ in range(params.early_lift_window + 1):
+    for _ in range(params.stagnant_lift_window + 1):
         straight.decide(x)
         straight._pending = (straight._pending[0], stance)
         r = straight.outcome_reward(True, 0.5, 0.5)
@@ -380,14 +380,14 @@ def test_early_lift_credit_only_when_a_stable_gait_stagnates():
     assert r[1] == 3.0 - params.stance_bonus and straight._recent_down == []
 
 
-def test_early_lift_lets_a_stagnating_seed_converge():
-    """(0.5, 0.5), seed 18: a stable gait with too few legs down (optimum 3.8) until the early-lift
+def test_stagnant_lift_lets_a_stagnating_seed_converge():
+    """(0.5, 0.5), seed 18: a stable gait with too few legs down (optimum 3.8) until the stagnant-lift
     credit moves it; converges in 217 steps with it, not in 1000 without it."""
     import dataclasses
 
     r = train(0.5, 18, IMPROVED, max_steps=1000, turn=0.5)
     assert r.converged and r.steps == 217 and r.legs_down_mean() >= 0.98 * 3.8
-    without = train(0.5, 18, dataclasses.replace(IMPROVED, early_lift_penalty=0.0), max_steps=1000, turn=0.5)
+    without = train(0.5, 18, dataclasses.replace(IMPROVED, stagnant_lift_penalty=0.0), max_steps=1000, turn=0.5)
     assert not without.converged
 
 
@@ -423,7 +423,7 @@ def test_lookback_state_round_trips():
     for _ in range(40):
         a.reinforce(a.outcome_reward(*_step(plant, a, 0.5, 0.25), 0.5, 0.25))
     state = copy.deepcopy(a.get_state())
-    assert "previous" in state and "trace" in state and "early_lift" in state
+    assert "previous" in state and "trace" in state and "stagnant_lift" in state
     b = GaitLearner(params, SeededRandom(99))
     b.set_state(state)
     pa, pb = copy.deepcopy(plant), copy.deepcopy(plant)

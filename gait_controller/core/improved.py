@@ -131,6 +131,6 @@ IMPROVED = LearnerParams(
     trace_penalty=-7.5,
     trace_on="forced",
     trace_spread=True,
-    early_lift_penalty=-0.5,
-    early_lift_window=50,
+    stagnant_lift_penalty=-0.5,
+    stagnant_lift_window=50,
 )

@@ -113,8 +113,8 @@ class LearnerParams:
     # per_leg, turning only, < 0: in a good step (stable, dx = v_d) a leg lifted that still had
     # travel for the step gets this credit instead of the main term minus stance_bonus, so that
     # a stable gait that lifts legs early keeps trying longer stances.  0 = off.
-    early_lift_penalty: float = 0.0
-    early_lift_window: int = 50
+    stagnant_lift_penalty: float = 0.0
+    stagnant_lift_window: int = 50
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -201,7 +201,7 @@ class GaitLearner:
         # first, and the task (v_d, kappa) of a pending step that starts the trace (else None).
         self._trace: list[tuple[int, float, tuple[bool, ...], tuple[float, ...]]] = []
         self._trace_due: tuple[float, float] | None = None
-        # early_lift_penalty: the current run of good steps and the legs down of the last steps.
+        # stagnant_lift_penalty: the current run of good steps and the legs down of the last steps.
         self._good_run = 0
         self._recent_down: list[int] = []
 
@@ -372,13 +372,13 @@ class GaitLearner:
         for j, s in enumerate(stance):
             if x[j] >= need[j] - tol:
                 out[j] += p.stance_bonus if s else -p.stance_bonus
-        if p.early_lift_penalty < 0.0 and turn != 0.0:
+        if p.stagnant_lift_penalty < 0.0 and turn != 0.0:
             if stable and not dx < v_d - tol and self._stagnating(v_d, turn):
                 for j, s in enumerate(stance):
                     if not s and x[j] >= need[j] - tol:
-                        out[j] = p.early_lift_penalty
+                        out[j] = p.stagnant_lift_penalty
             self._recent_down.append(sum(stance))
-            del self._recent_down[: -max(p.early_lift_window, 1)]
+            del self._recent_down[: -max(p.stagnant_lift_window, 1)]
             self._good_run = self._good_run + 1 if stable and abs(dx - v_d) <= DX_TOLERANCE else 0
         self._lookback = None
         if p.lookback_penalty < 0.0 and turn != 0.0 and self._prev is not None:
@@ -403,10 +403,10 @@ class GaitLearner:
         return out
 
     def _stagnating(self, v_d: float, turn: float) -> bool:
-        """early_lift_penalty: were the last early_lift_window steps all good, with fewer legs down
+        """stagnant_lift_penalty: were the last stagnant_lift_window steps all good, with fewer legs down
         than converge_legs_fraction of the per-side bound?  (A stable gait that lifts legs early.)"""
         p = self.params
-        w = p.early_lift_window
+        w = p.stagnant_lift_window
         if w <= 0 or self._good_run < w:
             return False
         down = 0
@@ -563,8 +563,8 @@ class GaitLearner:
             state["trace"] = [{"rule": b, "activation": a, "stance": list(st), "x": list(px)} for b, a, st, px in self._trace]
         if self._trace_due is not None:
             state["trace_due"] = list(self._trace_due)
-        if self._recent_down:  # early_lift_penalty: the stagnation count
-            state["early_lift"] = {"good_run": self._good_run, "down": list(self._recent_down)}
+        if self._recent_down:  # stagnant_lift_penalty: the stagnation count
+            state["stagnant_lift"] = {"good_run": self._good_run, "down": list(self._recent_down)}
         return state
 
     def set_state(self, state: dict) -> None:
@@ -580,12 +580,12 @@ class GaitLearner:
         )
         lb = state.get("lookback")
         self._lookback = None if lb is None else list(lb)
-        # absent in older states and without the failure trace / early-lift credit
+        # absent in older states and without the failure trace / stagnant-lift credit
         self._trace = [
             (int(t["rule"]), float(t["activation"]), tuple(t["stance"]), tuple(t["x"])) for t in state.get("trace", [])
         ]
         due = state.get("trace_due")
         self._trace_due = None if due is None else (float(due[0]), float(due[1]))
-        el = state.get("early_lift")
+        el = state.get("stagnant_lift")
         self._good_run = 0 if el is None else int(el["good_run"])
         self._recent_down = [] if el is None else [int(d) for d in el["down"]]

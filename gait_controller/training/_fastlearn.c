@@ -128,7 +128,7 @@ typedef struct {
 } fl_outputs;
 
 #define FL_TRACE_MAX 16  /* fastpath.TRACE_MAX: the longest failure trace the kernel keeps */
-#define FL_EARLY_MAX 256 /* fastpath.EARLY_LIFT_MAX: the longest stagnation window it counts */
+#define FL_EARLY_MAX 256 /* fastpath.STAGNANT_LIFT_MAX: the longest stagnation window it counts */
 
 typedef struct {
     PyRandom rng;
@@ -155,7 +155,7 @@ typedef struct {
      * tr_head - 1, and whether the pending step starts the trace (py: GaitLearner._trace) */
     int tr_rule[FL_TRACE_MAX], tr_st[FL_TRACE_MAX][NLEGS], tr_head, tr_count, tr_due;
     double tr_a[FL_TRACE_MAX], tr_x[FL_TRACE_MAX][NLEGS];
-    /* early_lift_penalty: the learner's own count of good steps and legs down of its last steps
+    /* stagnant_lift_penalty: the learner's own count of good steps and legs down of its last steps
      * (py: GaitLearner._good_run, _recent_down), a ring of FL_EARLY_MAX */
     int el_run, el_n, el_down[FL_EARLY_MAX];
     double legs_needed;   /* converge_legs_fraction * 6k/(k+1) * window, 0 = paper stopping rule */
@@ -252,14 +252,14 @@ static int lane_decide(lane_t *L, const fl_params *P) {
     L->r = reward_eq13(&P->reward, L->stable, L->dx, L->v_d, L->st);
     if (L->lp->reward_per_leg) {
         int stag = 0;
-        if (L->lp->early_lift_penalty < 0.0 && L->turn != 0.0) { /* py: GaitLearner._stagnating */
-            int we = L->lp->early_lift_window, sum = 0;
+        if (L->lp->stagnant_lift_penalty < 0.0 && L->turn != 0.0) { /* py: GaitLearner._stagnating */
+            int we = L->lp->stagnant_lift_window, sum = 0;
             if (we > 0 && L->el_run >= we)
                 for (int b = 1; b <= we; b++) sum += L->el_down[(L->el_n - b + FL_EARLY_MAX) % FL_EARLY_MAX];
             stag = learner_stagnating(L->lp, P->converge_legs_fraction, L->v_d, L->turn, L->el_run, sum);
         }
         learner_per_leg_reward(L->lp, &P->reward, &L->rng, L->stable, L->dx, L->v_d, L->turn, L->st, L->x, stag, L->rleg);
-        if (L->lp->early_lift_penalty < 0.0 && L->turn != 0.0) { /* py: the end of outcome_reward */
+        if (L->lp->stagnant_lift_penalty < 0.0 && L->turn != 0.0) { /* py: the end of outcome_reward */
             L->el_down[L->el_n % FL_EARLY_MAX] = L->down;
             L->el_n = (L->el_n + 1) % FL_EARLY_MAX;
             L->el_run = (L->stable && fabs(L->dx - L->v_d) <= P->dx_tolerance) ? L->el_run + 1 : 0;

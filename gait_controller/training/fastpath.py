@@ -106,15 +106,15 @@ KERNEL_FIELDS = frozenset(
         "trace_penalty",
         "trace_decay",
         "trace_on",
-        "early_lift_penalty",
-        "early_lift_window",
+        "stagnant_lift_penalty",
+        "stagnant_lift_window",
         "trace_spread",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
 TRACE_ON = {"failure": 0, "fall": 1, "forced": 2}
 TRACE_MAX = 16  # _fastlearn.c FL_TRACE_MAX
-EARLY_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
+STAGNANT_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
 
 
@@ -155,8 +155,8 @@ class LearnerParamsC(ctypes.Structure):
         ("trace_decay", ctypes.c_double),
         ("trace_on", ctypes.c_int),
         ("trace_spread", ctypes.c_int),
-        ("early_lift_penalty", ctypes.c_double),
-        ("early_lift_window", ctypes.c_int),
+        ("stagnant_lift_penalty", ctypes.c_double),
+        ("stagnant_lift_window", ctypes.c_int),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -366,8 +366,8 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
         return False, f"the C kernel does not implement trace_on = {params.trace_on!r}"
     if not 0 <= getattr(params, "trace_steps", 0) <= TRACE_MAX:
         return False, f"trace_steps = {params.trace_steps} is outside 0..{TRACE_MAX} (the kernel's trace)"
-    if not getattr(params, "early_lift_window", 50) <= EARLY_LIFT_MAX:
-        return False, f"early_lift_window = {params.early_lift_window} is above {EARLY_LIFT_MAX} (the kernel's count)"
+    if not getattr(params, "stagnant_lift_window", 50) <= STAGNANT_LIFT_MAX:
+        return False, f"stagnant_lift_window = {params.stagnant_lift_window} is above {STAGNANT_LIFT_MAX} (the kernel's count)"
     return True, None
 
 
@@ -402,8 +402,8 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         trace_decay=getattr(params, "trace_decay", 1.0),
         trace_on=TRACE_ON[getattr(params, "trace_on", "failure")],
         trace_spread=1 if getattr(params, "trace_spread", False) else 0,
-        early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
-        early_lift_window=getattr(params, "early_lift_window", 50),
+        stagnant_lift_penalty=getattr(params, "stagnant_lift_penalty", 0.0),
+        stagnant_lift_window=getattr(params, "stagnant_lift_window", 50),
     )
 
 

@@ -118,8 +118,8 @@ def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> Learner
     credit (``lookback_penalty``) and the failure trace (``trace_steps``, ``trace_penalty``) only
     where the exact optimum is below the per-side bound, i.e. where the best gait must lift a leg
     that still has travel (elsewhere at a turn they are set to 0; going straight the parameters are
-    left as given: both act only at a turn).  The early-lift
-    credit (``early_lift_penalty``) is left on at every turn: it acts only when a stable gait keeps
+    left as given: both act only at a turn).  The stagnant-lift
+    credit (``stagnant_lift_penalty``) is left on at every turn: it acts only when a stable gait keeps
     fewer legs down than the stopping rule asks of the per-side bound."""
     run = params.for_speed(v_d, turn)
     special = run.lookback_penalty < 0.0 or (run.trace_steps > 0 and run.trace_penalty < 0.0)
