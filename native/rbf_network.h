@@ -40,6 +40,8 @@ typedef struct {
     double stagnant_lift_penalty; /* per_leg, turning only, < 0: credit of a leg lifted with travel in a good
                                 * step while the learner stagnates (learner_stagnating) */
     int stagnant_lift_window;     /* the stagnation window: that many good steps, legs down below the share */
+    int lookback_pick;         /* lookback_pick: 0 "all" the legs it finds, 1 "one" of them, 2 "sync" (learner_lookback) */
+    double early_lift_penalty; /* per_leg, turning only, < 0: a full step's credit for a leg lifted with travel for it */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

@@ -133,4 +133,6 @@ IMPROVED = LearnerParams(
     trace_spread=True,
     stagnant_lift_penalty=-0.5,
     stagnant_lift_window=50,
+    lookback_pick="sync",
+    early_lift_penalty=-1.0,
 )

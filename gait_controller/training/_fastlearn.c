@@ -266,7 +266,7 @@ static int lane_decide(lane_t *L, const fl_params *P) {
         }
     }
     if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0)
-        L->has_lb = L->prev_best >= 0 && learner_lookback(L->lp, L->turn, L->stable, L->dx, L->v_d, L->st, L->x, L->prev_st,
+        L->has_lb = L->prev_best >= 0 && learner_lookback(L->lp, &L->rng, L->turn, L->stable, L->dx, L->v_d, L->st, L->x, L->prev_st,
                                                           L->prev_x, L->prev_r, L->lb);
     if (L->lp->reward_per_leg)
         L->tr_due = learner_trace_due(L->lp, L->turn, L->stable, L->dx, L->v_d, L->st, L->x);

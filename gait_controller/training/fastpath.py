@@ -109,6 +109,8 @@ KERNEL_FIELDS = frozenset(
         "stagnant_lift_penalty",
         "stagnant_lift_window",
         "trace_spread",
+        "lookback_pick",
+        "early_lift_penalty",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -116,6 +118,7 @@ TRACE_ON = {"failure": 0, "fall": 1, "forced": 2}
 TRACE_MAX = 16  # _fastlearn.c FL_TRACE_MAX
 STAGNANT_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
+LOOKBACK_PICKS = {"all": 0, "one": 1, "sync": 2}
 
 
 class FastPathError(RuntimeError):
@@ -157,6 +160,8 @@ class LearnerParamsC(ctypes.Structure):
         ("trace_spread", ctypes.c_int),
         ("stagnant_lift_penalty", ctypes.c_double),
         ("stagnant_lift_window", ctypes.c_int),
+        ("lookback_pick", ctypes.c_int),
+        ("early_lift_penalty", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -357,6 +362,8 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
             return False, f"the C kernel does not implement LearnerParams.{f.name} = {value!r}"
     if params.new_rule_weights not in NEW_RULE_KINDS:
         return False, f"the C kernel does not implement new_rule_weights = {params.new_rule_weights!r}"
+    if getattr(params, "lookback_pick", "all") not in LOOKBACK_PICKS:
+        return False, f"the C kernel does not implement lookback_pick = {params.lookback_pick!r}"
     reward = getattr(params, "reward", "paper")
     if reward not in REWARDS:
         return False, f"the C kernel does not implement reward = {reward!r}"
@@ -404,6 +411,8 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         trace_spread=1 if getattr(params, "trace_spread", False) else 0,
         stagnant_lift_penalty=getattr(params, "stagnant_lift_penalty", 0.0),
         stagnant_lift_window=getattr(params, "stagnant_lift_window", 50),
+        lookback_pick=LOOKBACK_PICKS[getattr(params, "lookback_pick", "all")],
+        early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
     )
 
 
