@@ -285,7 +285,7 @@ def test_failure_trace_only_where_the_optimum_is_below_the_bound():
     assert (below.trace_steps, below.trace_penalty) == (IMPROVED.trace_steps, IMPROVED.trace_penalty)
     assert IMPROVED.trace_steps > 0 and IMPROVED.trace_penalty < 0.0
     at = task_params(IMPROVED, 0.4, 0.5)  # the optimum 4.0 is the per-side bound there
-    assert (at.trace_steps, at.trace_penalty, at.lookback_penalty) == (0, 0.0, 0.0)
+    assert (at.trace_steps, at.trace_penalty) == (0, 0.0)
     assert at.stagnant_lift_penalty == IMPROVED.stagnant_lift_penalty < 0.0  # on at every turn
     assert PAPER.trace_steps == 0 and PAPER.trace_penalty == 0.0 and PAPER.stagnant_lift_penalty == 0.0
 
@@ -355,7 +355,10 @@ def test_failure_trace_spreads_over_a_long_stance():
 def test_stagnant_lift_credit_only_when_a_stable_gait_stagnates():
     """After stagnant_lift_window good steps with fewer legs down than 98 % of the per-side bound, a
     leg lifted with travel for the step gets stagnant_lift_penalty; before that, main term - stance bonus."""
-    params = IMPROVED.for_speed(0.5, 0.5)  # bound 3k_L/(k_L+1) + 3k_R/(k_R+1) = 2.4 + 1.5 = 3.9
+    from gait_controller.training.loop import task_params
+
+    params = task_params(IMPROVED, 0.5, 0.5)  # bound 3k_L/(k_L+1) + 3k_R/(k_R+1) = 2.4 + 1.5 = 3.9
+    assert params.early_lift_penalty == 0.0  # off in a below-bound cell: the stagnant-lift credit alone
     learner = GaitLearner(params, SeededRandom(0))
     x = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     stance = (True, False, True, True, False, False)  # 3 legs down, legs 2, 5, 6 lifted with travel
