@@ -85,20 +85,36 @@ always a step left), the per-leg credit asks ``x_j >= s_j`` for "had travel for 
 ``x_j <= d_j`` (the side's realised stride) for "limited the step", and the stopping rule's bound is
 the per-side ``3k_L/(k_L+1) + 3k_R/(k_R+1)``.  kappa = 0 is every straight number above, bit for bit.
 
-Two turning-only additions, for the cells where the exact optimum is below that per-side bound
+Turning-only additions for the cells where the exact optimum is below that per-side bound
 (v_d 0.5 and 0.6 at kappa +-0.25, v_d 0.5 at kappa +-0.5: the sides must lift legs that still have
-travel, to keep each other stable; before them none of 100 seeds converged there):
+travel, to keep each other stable; before them none of 100 seeds converged there), switched on
+only there by ``training.loop.task_params`` (the learner is told this much by the exact search):
 
 - the stopping rule's figure is the exact optimum there (``training.loop.legs_target_bound``): no
   gait reaches the per-side bound, so 98 % of it could never be met;
-- a look-back credit (``lookback_penalty = -20``, switched on only in those cells by
-  ``training.loop.task_params``): when a step fails because legs ran out of travel together (a fall
-  no lifted leg could have prevented, or a short step set by a leg down without travel), the
-  previous decision's winning rule is charged for the legs it kept down part-way through their
-  stance (travel below full, at least a step): their credit of that step is replaced by
-  ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
-  choice was one step earlier.  Elsewhere it did not help (20 seeds at four slow cells: fewer
-  converged), so it is off there.  Measured: docs/beyond-the-paper.md, "Learning to turn".
+- a look-back credit (``lookback_penalty = -20``): when a step fails because legs ran out of travel
+  together (a fall no lifted leg could have prevented, or a short step set by a leg down without
+  travel), the previous decision's winning rule is charged for the legs it kept down part-way
+  through their stance (travel below full, at least a step): their credit of that step is replaced
+  by ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
+  choice was earlier;
+- a failure trace (``trace_steps = 5``, ``trace_penalty = -7.5``, ``trace_on = "forced"``,
+  ``trace_spread``): the same failure also charges the winning rules of the last five decisions,
+  gamma * -7.5 * activation on the weight of every leg each kept down part-way through its stance,
+  divided by k_j - 1 for a side whose stance has k_j > 2 steps.  A failing seed's history (v_d 0.6,
+  kappa 0.25) shows the forced fall up to five decisions after the left leg that stayed down.  The
+  six cells went from 31-75 % to 99-100 % converged (medians 91-175 steps, seeds 0-99).  Switched on
+  in every turning cell it breaks those whose optimum is the bound (20 seeds: 0-4 of 20 at v_d 0.1
+  and 0.4), where the best gait keeps every leg down while it has travel.
+
+In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_penalty = -0.5``,
+``stagnant_lift_window = 50``): after 50 good steps in a row whose legs down stay below
+``converge_legs_fraction`` of the per-side bound, a leg lifted with travel for a good step gets
+-0.5 instead of the main term less the stance bonus, so that a stable gait that lifts legs early
+(3.5 legs down at v_d 0.5, kappa 0.5, optimum 3.8) does not stay reinforced for ever.  The cells
+whose optimum is the per-side bound also get a one-leg look-back (``lookback_pick = "sync"``) and
+an ``early_lift_penalty`` (``training.loop.bound_cell_params``).  Measured:
+docs/beyond-the-paper.md, "Learning to turn".
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
