@@ -97,7 +97,9 @@ only there by ``training.loop.task_params`` (the learner is told this much by th
   travel), the previous decision's winning rule is charged for the legs it kept down part-way
   through their stance (travel below full, at least a step): their credit of that step is replaced
   by ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
-  choice was earlier;
+  choice was earlier.  Charging every leg it finds (``lookback_pick = "all"``) is kept there; in
+  the other cells it made things worse (20 seeds at the ten slow cells: 76 of 200 converged,
+  against 190 without it);
 - a failure trace (``trace_steps = 5``, ``trace_penalty = -7.5``, ``trace_on = "forced"``,
   ``trace_spread``): the same failure also charges the winning rules of the last five decisions,
   gamma * -7.5 * activation on the weight of every leg each kept down part-way through its stance,
@@ -107,13 +109,31 @@ only there by ``training.loop.task_params`` (the learner is told this much by th
   in every turning cell it breaks those whose optimum is the bound (20 seeds: 0-4 of 20 at v_d 0.1
   and 0.4), where the best gait keeps every leg down while it has travel.
 
+In every other turning cell (the optimum is the per-side bound: each leg down while it has travel)
+the look-back credit stays on with two changes (``training.loop.bound_cell_params``); the slow
+cells there (v_d 0.2 and 0.3 at kappa +-0.25, +-0.5, and 0.4 at +-0.25) are slow because the two
+sides' stance periods differ, their phases drift, and a side whose legs are in step (the same whole
+steps of travel) or in the wrong order meets a step where legs that must lift together cannot:
+
+- ``lookback_pick = "sync"``: the look-back charges ONE of the legs it finds, drawn among those in
+  step with another of them on their own side (if none is, among all).  Two legs that ran out
+  together were in step; charging both lifts both early, together, and they stay in step;
+  charging one puts them out of step for good;
+- ``early_lift_penalty = -1``: on a full step a leg lifted while it had travel for the step gets -1
+  instead of Eq. 13's +3.  Without it the sign rule reinforces on every good step the early lift the
+  look-back set, and the seed settles below the legs-down figure (legs down 4.16-4.26 against the
+  4.31 needed at v_d 0.3, kappa -0.25: these were the seeds that did not converge).
+
 In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_penalty = -0.5``,
 ``stagnant_lift_window = 50``): after 50 good steps in a row whose legs down stay below
 ``converge_legs_fraction`` of the per-side bound, a leg lifted with travel for a good step gets
 -0.5 instead of the main term less the stance bonus, so that a stable gait that lifts legs early
-(3.5 legs down at v_d 0.5, kappa 0.5, optimum 3.8) does not stay reinforced for ever.  The cells
-whose optimum is the per-side bound also get a one-leg look-back (``lookback_pick = "sync"``) and
-an ``early_lift_penalty`` (``training.loop.bound_cell_params``).  Measured:
+(3.5 legs down at v_d 0.5, kappa 0.5, optimum 3.8) does not stay reinforced for ever.
+
+100 seeds at the ten slow cells: 99-100 % converge (before: 82-100 %), medians 294-526 steps
+(before 290-1006).  With all of these, 23 of the 33 reachable cells of the turning goal meet it
+(the 17 of before and the six below-bound cells); the ten slow cells miss it on the median only.  The look-back alone with a
+random one-leg pick (``"one"``), without the early-lift penalty, and the rest that was tried:
 docs/beyond-the-paper.md, "Learning to turn".
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
