@@ -360,7 +360,7 @@ def test_stagnant_lift_credit_only_when_a_stable_gait_stagnates():
     from gait_controller.training.loop import task_params
 
     params = task_params(IMPROVED, 0.5, 0.5)  # bound 3k_L/(k_L+1) + 3k_R/(k_R+1) = 2.4 + 1.5 = 3.9
-    assert params.early_lift_penalty == 0.0  # below-bound cell: no early-lift penalty beside it
+    assert params.early_lift_penalty == 0.0  # off in a below-bound cell: the stagnant-lift credit alone
     learner = GaitLearner(params, SeededRandom(0))
     x = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     stance = (True, False, True, True, False, False)  # 3 legs down, legs 2, 5, 6 lifted with travel

@@ -85,21 +85,29 @@ always a step left), the per-leg credit asks ``x_j >= s_j`` for "had travel for 
 ``x_j <= d_j`` (the side's realised stride) for "limited the step", and the stopping rule's bound is
 the per-side ``3k_L/(k_L+1) + 3k_R/(k_R+1)``.  kappa = 0 is every straight number above, bit for bit.
 
-Two turning-only additions, for the cells where the exact optimum is below that per-side bound
+Turning-only additions for the cells where the exact optimum is below that per-side bound
 (v_d 0.5 and 0.6 at kappa +-0.25, v_d 0.5 at kappa +-0.5: the sides must lift legs that still have
-travel, to keep each other stable; before them none of 100 seeds converged there):
+travel, to keep each other stable; before them none of 100 seeds converged there), switched on
+only there by ``training.loop.task_params`` (the learner is told this much by the exact search):
 
 - the stopping rule's figure is the exact optimum there (``training.loop.legs_target_bound``): no
   gait reaches the per-side bound, so 98 % of it could never be met;
-- a look-back credit (``lookback_penalty = -20``, switched on only in those cells by
-  ``training.loop.task_params``): when a step fails because legs ran out of travel together (a fall
-  no lifted leg could have prevented, or a short step set by a leg down without travel), the
-  previous decision's winning rule is charged for the legs it kept down part-way through their
-  stance (travel below full, at least a step): their credit of that step is replaced by
-  ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
-  choice was one step earlier.  Charging every leg it finds (``lookback_pick = "all"``) is kept
-  there; in the other cells it made things worse (20 seeds at the ten slow cells: 76 of 200
-  converged, against 190 without it).
+- a look-back credit (``lookback_penalty = -20``): when a step fails because legs ran out of travel
+  together (a fall no lifted leg could have prevented, or a short step set by a leg down without
+  travel), the previous decision's winning rule is charged for the legs it kept down part-way
+  through their stance (travel below full, at least a step): their credit of that step is replaced
+  by ``lookback_penalty``.  The immediate credit blames the step that had no good choice left; the
+  choice was earlier.  Charging every leg it finds (``lookback_pick = "all"``) is kept there; in
+  the other cells it made things worse (20 seeds at the ten slow cells: 76 of 200 converged,
+  against 190 without it);
+- a failure trace (``trace_steps = 5``, ``trace_penalty = -7.5``, ``trace_on = "forced"``,
+  ``trace_spread``): the same failure also charges the winning rules of the last five decisions,
+  gamma * -7.5 * activation on the weight of every leg each kept down part-way through its stance,
+  divided by k_j - 1 for a side whose stance has k_j > 2 steps.  A failing seed's history (v_d 0.6,
+  kappa 0.25) shows the forced fall up to five decisions after the left leg that stayed down.  The
+  six cells went from 31-75 % to 99-100 % converged (medians 91-175 steps, seeds 0-99).  Switched on
+  in every turning cell it breaks those whose optimum is the bound (20 seeds: 0-4 of 20 at v_d 0.1
+  and 0.4), where the best gait keeps every leg down while it has travel.
 
 In every other turning cell (the optimum is the per-side bound: each leg down while it has travel)
 the look-back credit stays on with two changes (``training.loop.bound_cell_params``); the slow
@@ -116,8 +124,15 @@ steps of travel) or in the wrong order meets a step where legs that must lift to
   look-back set, and the seed settles below the legs-down figure (legs down 4.16-4.26 against the
   4.31 needed at v_d 0.3, kappa -0.25: these were the seeds that did not converge).
 
+In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_penalty = -0.5``,
+``stagnant_lift_window = 50``): after 50 good steps in a row whose legs down stay below
+``converge_legs_fraction`` of the per-side bound, a leg lifted with travel for a good step gets
+-0.5 instead of the main term less the stance bonus, so that a stable gait that lifts legs early
+(3.5 legs down at v_d 0.5, kappa 0.5, optimum 3.8) does not stay reinforced for ever.
+
 100 seeds at the ten slow cells: 99-100 % converge (before: 82-100 %), medians 294-526 steps
-(before 290-1006), the other 17 cells meeting the goal still meet it.  The look-back alone with a
+(before 290-1006).  With all of these, 23 of the 33 reachable cells of the turning goal meet it
+(the 17 of before and the six below-bound cells); the ten slow cells miss it on the median only.  The look-back alone with a
 random one-leg pick (``"one"``), without the early-lift penalty, and the rest that was tried:
 docs/beyond-the-paper.md, "Learning to turn".
 
