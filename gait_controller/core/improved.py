@@ -121,8 +121,10 @@ steps of travel) or in the wrong order meets a step where legs that must lift to
   charging one puts them out of step for good;
 - ``early_lift_penalty = -1``: on a full step a leg lifted while it had travel for the step gets -1
   instead of Eq. 13's +3.  Without it the sign rule reinforces on every good step the early lift the
-  look-back set, and the seed settles below the legs-down figure (legs down 4.16-4.26 against the
-  4.31 needed at v_d 0.3, kappa -0.25: these were the seeds that did not converge).
+  look-back set, and the seed settles below the legs-down figure (one-leg look-back of -10 without
+  it, 20 seeds: legs down 4.16-4.26 against the 4.31 needed at v_d 0.3, kappa -0.25, the seeds
+  that did not converge).  The failure trace is off in these cells: switched on there with these
+  two it converged 174 of 200 (20 seeds at the ten slow cells) against 200.
 
 In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_penalty = -0.5``,
 ``stagnant_lift_window = 50``): after 50 good steps in a row whose legs down stay below
