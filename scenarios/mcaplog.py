@@ -13,8 +13,9 @@ topic              schema                     content
                                               coloured), the support polygon and the centre of
                                               gravity; in the ``world`` frame: the path walked so
                                               far (a line strip) and the scenario's waypoints
-``/log``           ``foxglove.Log``           run start/end, speed changes, leg faults, falls,
-                                              warnings and errors
+``/log``           ``foxglove.Log``           run start/end, speed and turn changes, leg faults,
+                                              falls, the path pursuit's turn at its limit, turns
+                                              the controller caps, warnings and errors
 =================  =========================  =================================================
 
 Log times are simulation time in integer nanoseconds (gait step n at ``n * gait_period``), never
@@ -416,6 +417,10 @@ class McapLogger:
         self._prev: GaitStep | None = None
         self._still = 0  # consecutive stable steps without furthering
         self._changing = 0  # consecutive steps whose v_d differs from the step before
+        self._turn_changing = 0  # the same for the turn input ([turn] scenarios)
+        self._pursuit: float | None = None  # a [path] scenario: the pursuit's lookahead (units)
+        self._saturated: tuple[float, int] | None = None  # pursuit turn at ±1: (that value, first step)
+        self._capped: tuple[float, int] | None = None  # turn_cmd != turn: (the capped turn_cmd, first step)
         self._path: WalkedPath | None = None  # made at the start (scene logs only)
         self._waypoints: tuple[tuple[float, float], ...] = ()
         self._closed_path = False
@@ -449,6 +454,8 @@ class McapLogger:
                 "step_size": repr(sc.step_size), "learning": str(sc.learning).lower(), "seed": str(sc.seed),
                 "transient": str(sc.expect.transient)}
         self._waypoints = scenario_waypoints(sc)
+        path = getattr(sc, "path", None)
+        self._pursuit = float(path.lookahead) if path is not None else None
         if self._waypoints:
             self._closed_path = scenario_path_closed(sc)
             meta["path_waypoints"] = json.dumps([list(p) for p in self._waypoints], separators=(",", ":"))
@@ -485,6 +492,8 @@ class McapLogger:
             self._changing = 0
         if prev is None:
             self.log(t0, "info", f"v_d = {s.v_d:g} from gait step 1")
+        if s.turn is not None:
+            self._log_turn(prev, s, t0)
         for i, (a, b) in enumerate(zip(prev_ok, s.leg_ok)):
             if a and not b:
                 self.log(t0, "warning", f"leg {i + 1} failed at gait step {s.step} (leg_ok_{i + 1} = false)")
@@ -517,6 +526,59 @@ class McapLogger:
             self.log(s.t_ns, "warning", f"fall at gait step {s.step} (fall {s.falls}): configuration p = {down} "
                                         f"is not transition-stable; the robot stays where it was")
         self._prev = s
+
+    def _log_turn(self, prev: GaitStep | None, s: GaitStep, t0: int) -> None:
+        """The turn's lines, one per change of the value a reviewer follows (never one per step).
+
+        - ``[turn]`` scenarios: the turn input's changes, like v_d's (a ramp: where it starts and
+          where it settles); a turn of 0 throughout writes nothing, so straight logs are unchanged.
+        - ``[path]`` scenarios: the pursuit sets the turn every step, so only where it reaches its
+          limit ±1 (the path bends more tightly than the robot can turn, or the target is behind)
+          and where it comes back inside.
+        - Both: where the controller walks another turn than asked (``turn_cmd != turn``: a failed
+          leg's cap, policy rule T2, or the last turn held, T5), each new capped value, and where
+          the cap ends.
+        """
+        turn = s.turn
+        prev_turn = prev.turn if prev is not None and prev.turn is not None else 0.0
+        if self._pursuit is not None:
+            if prev is None:
+                self.log(t0, "info", f"turn set every gait step by the path pursuit (lookahead {self._pursuit:g} units)")
+            limit = turn if abs(turn) >= 1.0 else None
+            held = self._saturated[0] if self._saturated is not None else None
+            if limit is not None and limit != held:
+                self.log(t0, "info", f"pursuit turn at its limit at gait step {s.step}: turn {turn:+g} (the path bends more "
+                                     f"tightly than the robot turns, or the target is behind)")
+                self._saturated = (limit, s.step if self._saturated is None else self._saturated[1])
+            elif limit is None and held is not None:
+                self.log(t0, "info", f"pursuit turn back inside (-1, 1) at gait step {s.step}: turn {turn:.4g} "
+                                     f"(after {s.step - self._saturated[1]} steps at the limit)")
+                self._saturated = None
+        elif prev is None:
+            if turn != 0.0:
+                self.log(t0, "info", f"turn = {turn:g} from gait step 1")
+        elif turn != prev_turn:
+            if self._turn_changing == 0:
+                self.log(t0, "info", f"turn change at gait step {s.step}: turn {prev_turn:.4g} -> {turn:.4g}")
+            self._turn_changing += 1
+        elif self._turn_changing:
+            if self._turn_changing > 1:
+                self.log(t0, "info", f"turn ramp done: turn {turn:.4g} from gait step {s.step - 1} on "
+                                     f"({self._turn_changing} steps of changing turn)")
+            self._turn_changing = 0
+        if s.turn_cmd is None:
+            return
+        cap = s.turn_cmd if s.turn_cmd != turn else None
+        held = self._capped[0] if self._capped is not None else None
+        if cap is not None and cap != held:
+            speed = f" at v_cmd {s.v_cmd:.4g}" if s.v_cmd is not None else ""
+            self.log(t0, "info", f"turn capped at gait step {s.step}: the controller walks turn_cmd {cap:.4g}{speed} "
+                                 f"(turn asked {turn:.4g})")
+            self._capped = (cap, s.step if self._capped is None else self._capped[1])
+        elif cap is None and held is not None:
+            self.log(t0, "info", f"turn no longer capped at gait step {s.step}: turn_cmd = turn = {turn:.4g} "
+                                 f"(after {s.step - self._capped[1]} capped steps)")
+            self._capped = None
 
     def message(self, t_ns: int, level: str, text: str) -> None:
         """A line from outside the model (an FMU's own log, a warning of the runner)."""
