@@ -1,7 +1,9 @@
 """The library's turning scenarios through every build (issue 13 point 5, done-means): the
 pythonfmu pair, the native pair, HexapodWalk.fmu (both coupled in one native FMU) and the
 in-process stand-in walk the same gait steps, bit for bit (poses and turns included), the
-runner's pursuit steering all four alike from the pose, and every expectation holds.
+runner's pursuit steering all four alike from the pose, and every expectation holds.  And under
+every master: Jacobi at h = T/2 and T/4, Gauss-Seidel with sub-steps, both SSP packages, and
+libcosim reading the SSP itself walk the path of Gauss-Seidel at h = T (below).
 
 The FMUs are those of `hexgait build` (the default bank, the lookahead policy), built once here.
 """
@@ -71,3 +73,195 @@ def test_hexgait_run_system_follows_a_path_through_hexapodwalk(build, tmp_path, 
     assert s["path_reached"] and s["steps"] < 200 and s["falls"] == 0 and s["max_path_error"] <= 1.5
     names = [c["name"] for c in out["checks"]]
     assert names[:3] == ["path_end", "max_path_error", "returns_within"]
+
+
+# -- the same path under every master (DESIGN 5: "no silent wrong results under any master") ------
+#
+# The pursuit sets the controller's turn before each gait step from the plant's pose after the
+# last one.  Under Jacobi, and under Gauss-Seidel with sub-steps, that pose must still be the one
+# at the gait boundary and the turn must reach the controller in the doStep that starts there:
+# fed a communication step late, the controller would decide from the previous turn and the walk
+# would drift off the reference path without any error.  The reference is the native pair under
+# Gauss-Seidel at h = T; every other setting must give the same gait steps (strokes, pose, turn,
+# turn_cmd: the whole /hexapod/step message), the same expectations and the same end.
+
+MASTER_SCENARIOS = ("circle", "path-with-leg-failure")
+
+
+@pytest.fixture(scope="module")
+def reference(build):
+    """Per scenario: its run on the native pair, Gauss-Seidel, h = T."""
+    out = {}
+    for name in MASTER_SCENARIOS:
+        sc = load_scenario(library_dir() / f"{name}.toml")
+        out[name] = run_scenario(sc, FmuCoSimulation(build / "native", "gauss-seidel", sc.gait_period, sc.gait_period))
+        assert out[name].ok and any(s.turn for s in out[name].steps)
+    return out
+
+
+def master_scenario(name: str, algorithm: str, h: float):
+    import dataclasses
+
+    return dataclasses.replace(load_scenario(library_dir() / f"{name}.toml"), algorithm=algorithm, step_size=h)
+
+
+def assert_walks_like(result, ref, what: str) -> None:
+    assert result.error is None, f"{what}: {result.error}"
+    got, want = [s.to_message() for s in result.steps], [s.to_message() for s in ref.steps]
+    first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
+    assert got == want, (f"{what}: {len(got)} gait steps against {len(want)}, first difference at gait step "
+                         f"{None if first is None else first + 1}: "
+                         f"{None if first is None else {k: (got[first][k], want[first].get(k)) for k in got[first] if got[first][k] != want[first].get(k)}}")
+    assert [(c.name, c.ok, c.detail) for c in result.checks] == [(c.name, c.ok, c.detail) for c in ref.checks]
+    assert result.reached == ref.reached
+
+
+@pytest.mark.parametrize("which, algorithm, h", [
+    ("native", "jacobi", 0.5), ("native", "jacobi", 0.25), ("native", "gauss-seidel", 0.5),
+    ("pythonfmu", "jacobi", 0.5), ("system", "gauss-seidel", 0.5),
+])
+@pytest.mark.parametrize("name", MASTER_SCENARIOS)
+def test_a_turning_walk_is_the_same_under_jacobi_and_with_sub_steps(build, reference, name, which, algorithm, h):
+    sc = master_scenario(name, algorithm, h)
+    if which == "system":  # HexapodWalk.fmu: the pair coupled inside one FMU, stepped at h
+        cosim = SystemFmuCoSimulation(build / "native", sc.gait_period, h)
+    else:
+        cosim = FmuCoSimulation(build / "native" if which == "native" else build, algorithm, sc.gait_period, h)
+    assert cosim.steps_per_gait == round(sc.gait_period / h)
+    assert_walks_like(run_scenario(sc, cosim), reference[name], f"{name}, {which} pair, {algorithm} h = {h:g} s")
+
+
+@pytest.fixture(scope="module")
+def ssps(build, tmp_path_factory):
+    """HexapodWalk.ssp of each build, packed from the FMUs of this module's build."""
+    from fmu_src.ssp import write_ssp
+
+    d = tmp_path_factory.mktemp("paths_ssp")
+    return {which: write_ssp(d / which / "HexapodWalk.ssp", where / "GaitController.fmu", where / "HexapodPlant.fmu")
+            for which, where in (("native", build / "native"), ("pythonfmu", build))}
+
+
+@pytest.mark.parametrize("which", ["native", "pythonfmu"])
+@pytest.mark.parametrize("name", MASTER_SCENARIOS)
+def test_a_turning_walk_is_the_same_through_the_ssp(ssps, reference, name, which):
+    """`hexgait run --ssp` at the package's own step size (its default experiment, h = T/2, Jacobi)."""
+    from fmu_src.ssp import read_ssp
+    from scenarios.runner import run_with_ssp
+
+    h = read_ssp(ssps[which]).step_size
+    assert h == 0.5
+    result = run_with_ssp(master_scenario(name, "jacobi", h), None, ssps[which], progress=False)
+    assert_walks_like(result, reference[name], f"{name} through the {which} SSP, jacobi h = {h:g} s")
+
+
+# libcosim (a third-party master) reads the SSP itself; the script follows the path with the same
+# pursuit law (scenarios/pursuit.py imports only the standard library), reading the pose from
+# libcosim's last-value observer after each gait step and setting the controller's turn through an
+# override manipulator before the next one.
+LIBCOSIM_PATH = r"""
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimManipulator import CosimManipulator
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
+from libcosimpy._internal import get_last_error_message
+
+a = json.loads(sys.argv[1])
+sys.path.insert(0, a["root"])
+from scenarios.pursuit import PathFollower
+
+log_output_level(CosimLogLevel.ERROR)
+ex = CosimExecution.from_ssp_file(a["ssp"]) if a["step_ns"] is None else CosimExecution.from_ssp_file(a["ssp"], a["step_ns"])
+idx = {s.name.decode(): s.index for s in ex.slave_infos()}
+c, p = idx["controller"], idx["plant"]
+vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, p)}
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+manip = CosimManipulator.create_override()
+ex.add_manipulator(manip)
+follower = PathFollower(**a["path"]) if a["path"] else None
+pose, out, error, last = (0.0, 0.0, 0.0), [], None, {}
+for v_d, leg_ok, turn in zip(a["v_d"], a["leg_ok"], a["turn"]):
+    if follower is not None:
+        turn = follower.turn(pose)
+    for name, value in (("v_d", v_d), ("turn", turn)):
+        if last.get(name) != value:
+            assert manip.slave_real_values(c, [vr[c][name]], [value])
+            last[name] = value
+    if last.get("leg_ok") != leg_ok:
+        assert manip.slave_boolean_values(p, [vr[p][f"leg_ok_{i}"] for i in range(1, 7)], leg_ok)
+        last["leg_ok"] = leg_ok
+    if not ex.step(a["per_gait"]):
+        error = get_last_error_message()
+        break
+    stroke = obs.last_boolean_values(c, [vr[c][f"p_{i}"] for i in range(1, 7)])
+    x, wx, wy, heading, turn_cmd = obs.last_real_values(p, [vr[p][n] for n in ("x", "world_x", "world_y", "heading", "turn")])
+    pose = (wx, wy, heading)
+    out.append({"p": [bool(s) for s in stroke], "x": x, "pose": list(pose), "turn": turn, "turn_cmd": turn_cmd})
+    if follower is not None and follower.reached(pose):
+        break
+print(json.dumps({"steps": out, "error": error}))
+"""
+
+
+def run_libcosim_path(ssp, name: str, per_gait: int) -> dict:
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sc = load_scenario(library_dir() / f"{name}.toml")
+    path = None if sc.path is None else {"waypoints": [list(w) for w in sc.path.waypoints], "lookahead": sc.path.lookahead,
+                                         "closed": sc.path.closed, "tolerance": sc.path.tolerance}
+    args = {"root": str(Path(__file__).resolve().parents[1]), "ssp": str(ssp), "per_gait": per_gait,
+            "step_ns": None if per_gait == 2 else 1_000_000_000 // per_gait, "path": path,
+            "v_d": [v for v, _ in sc.profile()], "leg_ok": [list(ok) for _, ok in sc.profile()],
+            "turn": [sc.turn_at(k) for k in range(1, sc.steps + 1)]}
+    proc = subprocess.run([sys.executable, "-c", LIBCOSIM_PATH, json.dumps(args)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"libcosim failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def libcosim_view(result) -> list[dict]:
+    return [{"p": list(s.p), "x": s.x, "pose": list(s.pose), "turn": s.turn, "turn_cmd": s.turn_cmd} for s in result.steps]
+
+
+@pytest.mark.parametrize("name", MASTER_SCENARIOS)
+def test_libcosim_walks_the_path_through_the_native_ssp_like_hexgait_run(ssps, reference, name):
+    pytest.importorskip("libcosimpy")
+    got = run_libcosim_path(ssps["native"], name, per_gait=2)  # the SSP's own h = T/2
+    assert got["error"] is None
+    assert got["steps"] == libcosim_view(reference[name])
+
+
+def test_libcosim_at_the_gait_period_stops_a_path_with_the_handshake(ssps, reference):
+    """Jacobi at h = T delivers every command a step late: the controller refuses at the first
+    gait boundary after the first step, never walks a different path."""
+    pytest.importorskip("libcosimpy")
+    got = run_libcosim_path(ssps["native"], "path-with-leg-failure", per_gait=1)
+    assert len(got["steps"]) <= 1 and "late command at gait boundary 1" in (got["error"] or ""), got
+
+
+def test_the_log_names_each_turn_the_controller_caps_on_the_path_with_a_failed_leg(build, reference, tmp_path):
+    """path-with-leg-failure: after leg 5 fails the controller walks another turn than the pursuit
+    asks in a few stretches (turn_cmd != turn); /log has one line where each stretch (or its capped
+    value) starts and one where it ends, and the pursuit's header line, nothing per step."""
+    import re
+
+    from scenarios.mcaplog import read_log
+
+    sc = load_scenario(library_dir() / "path-with-leg-failure.toml")
+    out = tmp_path / "p.mcap"
+    result = run_scenario(sc, FmuCoSimulation(build / "native", "jacobi", sc.gait_period, sc.gait_period / 2), out=out)
+    assert_walks_like(result, reference["path-with-leg-failure"], "logged under jacobi h = T/2")
+    steps = result.steps
+    starts = [s.step for i, s in enumerate(steps) if s.turn_cmd != s.turn
+              and (i == 0 or steps[i - 1].turn_cmd == steps[i - 1].turn or steps[i - 1].turn_cmd != s.turn_cmd)]
+    ends = [s.step for i, s in enumerate(steps) if i and s.turn_cmd == s.turn and steps[i - 1].turn_cmd != steps[i - 1].turn]
+    assert starts and ends and min(starts) > 40  # leg 5 fails at step 40: six legs walk every turn asked
+    lines = [m for _t, _l, m in read_log(out)["logs"]]
+    capped = [int(re.match(r"turn capped at gait step (\d+):", m)[1]) for m in lines if m.startswith("turn capped")]
+    uncapped = [int(re.match(r"turn no longer capped at gait step (\d+):", m)[1]) for m in lines
+                if m.startswith("turn no longer capped")]
+    assert (capped, uncapped) == (starts, ends)
+    assert sum("turn" in m and not m.startswith("run ") for m in lines) == 1 + len(starts) + len(ends)
