@@ -121,6 +121,16 @@ def test_review_of_the_demo_log_names_the_gaits_the_speeds_imply(build, tmp_path
     assert tripod["mean_dx"] == pytest.approx(0.9) and tripod["legs_down"] == 3.0 and tripod["falls"] == 0
 
 
+def test_demo_names_its_picture_as_the_review_draws_it(build, capsys):
+    """`hexgait demo` prints where its MCAP, review PNG (two panels: gait diagram and X-Y path,
+    as `hexgait review --png` draws it) and Foxglove layout are."""
+    assert main(["demo", "--build-dir", str(build), "--scenario", "circle"]) == 0
+    out = capsys.readouterr().out
+    png = build / "runs" / "circle.png"
+    assert f"review PNG:      {png.resolve()} (the gait diagram beside the X-Y path walked)" in out.splitlines()
+    assert "gait diagram:" not in out and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_fmu_trajectory_equals_the_in_process_stand_in(build):
     """The stand-in (benchmark (a), logger tests) is the FMUs' behaviour without FMI."""
     sc = load_scenario(library_dir() / "speed-ramp.toml")

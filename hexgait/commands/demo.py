@@ -1,4 +1,5 @@
-"""hexgait demo: the main job from nothing: build the FMUs, run the speed ramp, review it."""
+"""hexgait demo: the main job from nothing: build the FMUs, run the speed ramp, review it (text and a PNG:
+the gait diagram beside the X-Y path walked)."""
 
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(f"MCAP log:        {out.resolve()}")
     if report["steps"]:
-        print(f"gait diagram:    {png.resolve()}")
+        print(f"review PNG:      {png.resolve()} (the gait diagram beside the X-Y path walked)")
     print(f"Foxglove layout: {LAYOUT_PATH.resolve()}")
     print("open the log in Foxglove (File > Open local file), then Layouts > Import from file... and pick the layout")
     if result.error:
