@@ -280,6 +280,25 @@ def fmu_metadata(controller: Path, plant: Path) -> dict[str, str]:
     return meta
 
 
+def steps_per_gait(gait_period: float, step_size: float) -> int:
+    """T / h as the integer it must be (DESIGN 5), or ValueError naming the step size.
+
+    The co-simulations below step at h = T / n; a step size they would have to round (T / h not
+    an integer, h > T, h <= 0) is refused rather than silently replaced by another one.  Decimal
+    step sizes such as 0.1 are allowed the scenario loader's rounding tolerance.
+    """
+    from .scenario import _RATIO_TOLERANCE
+
+    if not (math.isfinite(step_size) and step_size > 0.0):
+        raise ValueError(f"step_size must be a positive number of seconds, got {step_size!r}")
+    ratio = gait_period / step_size
+    if step_size > gait_period * (1 + _RATIO_TOLERANCE):
+        raise ValueError(f"step_size must not exceed gait_period {gait_period:g} s (DESIGN 5), got {step_size!r}")
+    if abs(ratio - round(ratio)) > _RATIO_TOLERANCE * max(1.0, ratio):
+        raise ValueError(f"gait_period / step_size must be an integer (DESIGN 5), got {gait_period:g} / {step_size!r} = {ratio:g}")
+    return round(ratio)
+
+
 class FmuCoSimulation:
     """GaitController.fmu + HexapodPlant.fmu through :class:`scenarios.master.CoupledSimulation`.
 
@@ -302,7 +321,7 @@ class FmuCoSimulation:
         self.algorithm = algorithm
         self.gait_period = gait_period
         h = step_size if step_size is not None else (gait_period / 2 if algorithm == "jacobi" else gait_period)
-        self.steps_per_gait = max(1, round(gait_period / h))
+        self.steps_per_gait = steps_per_gait(gait_period, h)
         self.learning = learning
         self.seed = seed
         self.on_fmu_log = on_fmu_log
@@ -375,7 +394,7 @@ class SystemFmuCoSimulation:
             raise FileNotFoundError(f"FMU not found: {self.path} (build it with `hexgait build --native`)")
         self.gait_period = gait_period
         h = step_size if step_size is not None else gait_period
-        self.steps_per_gait = max(1, round(gait_period / h))
+        self.steps_per_gait = steps_per_gait(gait_period, h)
         self.learning, self.seed, self.on_fmu_log = learning, seed, on_fmu_log
         md = read_model_description(str(self.path))
         self.metadata = {"cosimulation": f"fmpy, one FMU ({self.path.name})", "system_fmu": self.path.name,

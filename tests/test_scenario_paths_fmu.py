@@ -265,3 +265,15 @@ def test_the_log_names_each_turn_the_controller_caps_on_the_path_with_a_failed_l
                 if m.startswith("turn no longer capped")]
     assert (capped, uncapped) == (starts, ends)
     assert sum("turn" in m and not m.startswith("run ") for m in lines) == 1 + len(starts) + len(ends)
+
+
+@pytest.mark.parametrize("h", [0.3, 0.7, 1.5, 0.0, -0.5, float("nan")])
+def test_a_step_size_the_co_simulation_would_have_to_round_is_refused(build, h):
+    """T/h must be an integer (DESIGN 5): 0.3 once ran silently at h = T/3, 0.7 and 1.5 at h = T."""
+    import re
+
+    with pytest.raises(ValueError, match=re.escape(repr(h))):
+        FmuCoSimulation(build / "native", "gauss-seidel", 1.0, h)
+    with pytest.raises(ValueError, match=re.escape(repr(h))):
+        SystemFmuCoSimulation(build / "native", 1.0, h)
+    assert FmuCoSimulation(build / "native", "gauss-seidel", 1.0, 0.1).steps_per_gait == 10  # decimal, allowed
