@@ -218,10 +218,14 @@ def test_sigint_to_a_real_run_exits_130_with_a_complete_log_ending_interrupted(b
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        deadline = time.monotonic() + 120
+        # Well into the run: the first chunk of gait steps is on disk (the file grows past its header),
+        # not a fixed wait, which a loaded machine can spend before step 1.
+        deadline = time.monotonic() + 180
         while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
-        time.sleep(1.5)  # well into the run
+        header = out.stat().st_size if out.exists() else 0
+        while proc.poll() is None and time.monotonic() < deadline and out.stat().st_size <= header:
+            time.sleep(0.05)
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
