@@ -569,6 +569,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     for (k = 0; k < RBF_NUM_LEGS; k++) ctx.ok[k] = ok[k];
     /* the plant walks at v (v_cmd), turn_cmd */
     la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v, v, ok, propose, &ctx, turn_cmd);
+    if (failed != 0 && turn_cmd != 0.0) search.max_horizon = LA_TURN_HORIZON; /* T6: a leg lost, turning: a whole (slow) cycle */
     cands = ncand <= 64 ? stack_cands : (int *)malloc(sizeof(int) * (size_t)ncand);
     if (!cands) ncand = 0; /* cannot happen with any real bank */
     for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
@@ -607,6 +608,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         int hhow = LA_PLAN, hc;
         double hv = s->last_walk_v, hk = s->last_walk_turn;
         la_search_init(&held, la_work_memo(bank->lookahead_work, 0), hv, hv, ok, propose, &ctx, hk);
+        if (hk != 0.0) held.max_horizon = LA_TURN_HORIZON; /* T6 */
         hc = la_choose(&held, &s->model_state, cands, ncand, NULL, NULL, &hhow);
         if (hc >= 0) {
             from_mask(reveal(failed, hc), stance);

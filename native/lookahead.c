@@ -232,16 +232,16 @@ int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]) {
     return 1;
 }
 
-int la_horizon(double v, double turn) {
-    /* py: s = v * (1.0 - abs(turn)); MAX_HORIZON for s <= 0; else min(int(math.floor(1.0 / s)) + 2,
-     * MAX_HORIZON) (1.0 / s = inf included).  Without libm's floor: for an integer n, floor(q) < n
+int la_horizon(double v, double turn, int cap) {
+    /* py: s = v * (1.0 - abs(turn)); cap for s <= 0; else min(int(math.floor(1.0 / s)) + 2,
+     * cap) (1.0 / s = inf included).  Without libm's floor: for an integer n, floor(q) < n
      * exactly when q < n, and below that bound q >= 0 truncates to floor(q) (a negative q,
      * impossible here, is rounded down by hand).  At turn 0, s = v * 1.0 = v exactly. */
     double s = v * (1.0 - fabs(turn)), q;
     int f;
-    if (s <= 0.0) return LA_MAX_HORIZON;
+    if (s <= 0.0) return cap;
     q = 1.0 / s;
-    if (!(q < (double)(LA_MAX_HORIZON - 2))) return LA_MAX_HORIZON;
+    if (!(q < (double)(cap - 2))) return cap;
     f = (int)q;
     if ((double)f > q) f -= 1;
     return f + 2;
@@ -259,6 +259,7 @@ void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int l
     s->propose = propose;
     s->ctx = ctx;
     s->budget = LA_NODE_BUDGET;
+    s->max_horizon = LA_MAX_HORIZON;
     s->memo = work;
     s->m = LA_MAX_LEGLIM;
     /* a fresh memo: a new generation of the table */
@@ -355,7 +356,7 @@ static int can_walk(LaSearch *s, const LaState *state, int n) {
 
 /* py: Search.walk_from: the command or -1; *how LA_NETWORK or LA_PLAN. */
 static int walk_from(LaSearch *s, const LaState *state, const int *cands, int ncand, LaAccept accept, void *actx, int *how) {
-    int h = la_horizon(s->v, s->turn) - 1, tried[64], order[64], count, k;
+    int h = la_horizon(s->v, s->turn, s->max_horizon) - 1, tried[64], order[64], count, k;
     LaState nxt;
     memset(tried, 0, sizeof tried);
     for (k = 0; k < ncand; k++) {

@@ -18,6 +18,7 @@
 #define LA_NUM_LEGS HEX_NUM_LEGS
 #define LA_DX_TOLERANCE 1e-9   /* lookahead.DX_TOLERANCE */
 #define LA_MAX_HORIZON 12      /* lookahead.MAX_HORIZON */
+#define LA_TURN_HORIZON 24     /* lookahead.TURN_HORIZON (rule T6) */
 #define LA_NODE_BUDGET 20000   /* lookahead.NODE_BUDGET */
 #define LA_RECOVERY_DEPTH 2    /* lookahead.RECOVERY_DEPTH */
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
@@ -62,6 +63,7 @@ typedef struct {
     LaPropose propose; /* may be NULL */
     void *ctx;
     long budget;
+    int max_horizon; /* py: Search.max_horizon (LA_MAX_HORIZON; LA_TURN_HORIZON in rule T6) */
     LaMemo *memo;
     double m;
 } LaSearch;
@@ -102,6 +104,6 @@ int la_reaches(LaSearch *s, const LaState *state, int depth);
 int la_same_state(const LaState *a, const LaState *b);
 
 /* py: horizon(v, turn) */
-int la_horizon(double v, double turn);
+int la_horizon(double v, double turn, int cap);
 
 #endif

@@ -130,6 +130,9 @@ PROFILES = {
     "speed-changes-while-turning": [(25, v, -0.5, None) for v in (0.2, 0.4, 0.6, 0.9, 0.3)] + [(25, 0.9, 0.5, None)],
     "leg-failure-while-turning": [(40, 0.33, 0.25, None), (60, 0.33, 0.25, 3), (20, 0.33, -0.5, 3), (40, 0.33, -0.5, None)],
     "leg-failure-at-full-turn": [(20, 0.25, 1.0, None), (40, 0.25, 1.0, 5), (20, 0.25, -1.0, 5), (20, 0.25, -1.0, None)],
+    # T6 (the longer horizon with a leg lost, turning) and T5 holding a turn a rear leg cannot enter
+    "rear-leg-failure-turn-steps": [(40, 0.25, 0.5, None), (61, 0.25, 0.0, None), (30, 0.25, 0.0, 4)]
+    + [(30, 0.25, k, 4) for k in (0.5, -0.25, 0.25, 0.0)],
 }
 
 

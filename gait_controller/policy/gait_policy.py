@@ -146,7 +146,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, KinematicModel, Search
+from .lookahead import COMMANDS, TURN_HORIZON, KinematicModel, Search
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -547,6 +547,8 @@ class GaitPolicy:
             return tuple(s and ok[j] for j, s in enumerate(stance))
 
         search = Search(self.model, v, v, ok, propose, turn_cmd)  # the plant walks at v (v_cmd), turn_cmd
+        if failed is not None and turn_cmd != 0.0:
+            search.max_horizon = TURN_HORIZON  # T6: a leg lost, turning: a whole (slow) cycle
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
         # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
@@ -573,7 +575,10 @@ class GaitPolicy:
             # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
             # one) can be reached at from here is not started: the last commanded speed and turn
             # are kept while they walk, and the new turn is tried again at the next decision.
-            held = Search(self.model, hv, hv, ok, propose, hk).choose(state, cands)
+            held_search = Search(self.model, hv, hv, ok, propose, hk)
+            if hk != 0.0:
+                held_search.max_horizon = TURN_HORIZON  # T6
+            held = held_search.choose(state, cands)
             if held is not None:
                 self._hold = (hv, hk)
                 cmd, how = held

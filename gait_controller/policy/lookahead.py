@@ -53,6 +53,11 @@ from ..core.reward import DX_TOLERANCE
 
 NUM_LEGS = 6
 MAX_HORIZON = 12
+# T6: the horizon's cap for a turning walk with a leg believed failed (Search.max_horizon).  There
+# the gaits are slow (0.11 at turn 0.5 with a rear leg lost: the slower side's legs stay down up to
+# 18 steps), and a walk of 12 steps has not come through a whole cycle of its legs: measured, such
+# a walk runs into a dead end two steps later.
+TURN_HORIZON = 24
 NODE_BUDGET = 20000  # model steps per decision
 RECOVERY_DEPTH = 2
 # Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
@@ -154,17 +159,17 @@ class KinematicModel:
         return (tuple(v * m for v in x), tuple(bool(s) for s in stance))
 
 
-def horizon(v: float, turn: float = 0.0) -> int:
+def horizon(v: float, turn: float = 0.0, cap: int = MAX_HORIZON) -> int:
     """Steps a good walk must last at speed v and turn κ: with ``s = v (1 - |κ|)`` (the slower
-    side's stride; ``s = v`` bit for bit at κ = 0), floor(1/s) + 2, at most MAX_HORIZON (also for
-    s so small that 1/s overflows, and for s = 0)."""
+    side's stride; ``s = v`` bit for bit at κ = 0), floor(1/s) + 2, at most ``cap`` (also for
+    s so small that 1/s overflows, and for s = 0); ``cap`` is MAX_HORIZON but in rule T6."""
     s = v * (1.0 - abs(turn))
     if s <= 0.0:
-        return MAX_HORIZON
+        return cap
     k = 1.0 / s
-    if k >= MAX_HORIZON - 2:
-        return MAX_HORIZON
-    return min(int(math.floor(k)) + 2, MAX_HORIZON)
+    if k >= cap - 2:
+        return cap
+    return min(int(math.floor(k)) + 2, cap)
 
 
 class Search:
@@ -178,6 +183,7 @@ class Search:
         self.leg_ok = tuple(leg_ok)
         self.propose = propose  # state -> the network's command there (or None)
         self.budget = NODE_BUDGET
+        self.max_horizon = MAX_HORIZON  # the horizon's cap (TURN_HORIZON in rule T6)
         self.failed: dict = {}  # state -> largest depth it was shown unable to walk
         self.m = model.max_leglim
 
@@ -222,7 +228,7 @@ class Search:
     def walk_from(self, state, candidates=(), accept=None):
         """(command, "network" | "plan") of the first good step to a state that can walk the
         horizon (and that ``accept(state, command, next state)`` accepts, if given)."""
-        h = horizon(self.v, self.turn) - 1
+        h = horizon(self.v, self.turn, self.max_horizon) - 1
         tried = set()
         for c in candidates:
             tried.add(c)
