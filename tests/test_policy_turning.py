@@ -332,8 +332,8 @@ def test_policy_state_round_trip_keeps_the_turn(default_policy):
 @pytest.mark.parametrize("leg", [3, 4])
 def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(default_policy, leg):
     """A rear leg lost at step 101 at its best walkable speed 0.25 (straight, as in leg-failure-3
-    and -4), then the turn steps.  T6's longer horizon: zero falls after the loss (before it: 6
-    falls, braced for good from the first turn on), and every segment ends walking the strides it
+    and -4), then the turn steps.  T6's longer horizon: zero falls after the loss (before it: 5
+    falls for leg 3, 14 for leg 4, braced from the first turn on), and every segment ends walking the strides it
     commands.  The turns a rear leg can enter from its straight gait (±0.25 for the leg on the
     turn's outer side) are walked at T2's cap; the others (±0.5, capped ±1) are held straight by
     T5: no five-legged gait at (0.11, ±0.5) can be reached from the straight gait's states within
@@ -348,3 +348,21 @@ def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(default_policy, 
         assert (v_cmd, turn_cmd) in ((0.25, 0.0), (0.16, 0.25), (0.16, -0.25)), res
     entered = {turn_cmd for _v, turn_cmd, _f, _s in res[1:]} - {0.0}
     assert entered, res  # a turn was walked with the leg lost
+
+
+def test_the_exact_entry_check_finds_where_a_rear_leg_can_start_a_turn(default_policy):
+    """benchmarks/turn_entry.py on leg 3's straight gait at 0.25: κ 0.25 at 0.16 is entered at once
+    from some of its states and not within 2 stable steps from others; at (0.11, 0.5) no good walk
+    of the float plant without end starts from any of them directly (the docs' 2-step figure is the
+    same check with depth 2)."""
+    from benchmarks.turn_entry import entry_steps, straight_states
+
+    bank, _pol = default_policy
+    model = KinematicModel(transition)
+    ok = (True, True, False, True, True, True)
+    starts = straight_states(bank, 3)
+    assert len(starts) == 5
+    steps, size, alive = entry_steps(model, starts, 0.16, 0.25, ok, 1)
+    assert alive > 0 and 0 in steps and None in steps, (steps, size, alive)
+    steps, size, alive = entry_steps(model, starts, 0.11, 0.5, ok, 0)
+    assert size > len(starts) and alive == 0 and steps == [None] * 5, (steps, size, alive)

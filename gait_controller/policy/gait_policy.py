@@ -133,6 +133,12 @@ above operation for operation, so every straight decision is what it was before 
        state it can be reached from, or not at all: with a rear leg lost the robot may keep
        walking straight rather than be steered into a trap.  It never acts while the turn stays
        the same, so straight walking is unchanged.
+    T6 *a whole slow cycle* (with a leg believed failed only): at turn_cmd != 0 the good walk R7-R8
+       look for lasts up to :data:`~gait_controller.policy.lookahead.TURN_HORIZON` steps (24), not
+       MAX_HORIZON (12); so does T5's at a held turn != 0.  With a rear leg lost the turning gaits
+       are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
+       steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
+       end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
     T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
        ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
        (:mod:`gait_controller.policy.lookahead` has the per-side travel a good step needs and the

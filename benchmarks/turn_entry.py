@@ -1,0 +1,123 @@
+"""Can a turn be entered within 3 steps with a rear leg lost?  An exact check on the float plant.
+
+With a leg lost the policy walks the five-legged straight gait at that failure's speed (0.25 for a
+rear leg); a new turn asks for σ = 1 at T2's cap (e.g. 0.11 at κ ±0.5).  "Within 3 steps" means at
+most 2 stable steps (any command, at the new speed and turn, σ < 1 allowed) and then good steps for
+ever.  This module decides that exactly for every state the straight gait passes through:
+
+1. the states the policy walks with the leg lost (a steady stretch of the default bank's walk);
+2. every state reachable from them in up to ``depth`` stable steps at (v, κ);
+3. the graph of *good* steps (stable, σ = 1) from all of those, followed to the end: it is finite,
+   because a good step takes each stance leg's side stride and a lifted leg returns to full travel;
+4. the states with an infinite good walk (dead ends removed until none is left; the exact
+   search's ``_prune`` on the float plant's own states).
+
+A turn can be entered from a state within ``depth + 1`` steps iff step 2 reaches a state of step 4.
+
+    python -m benchmarks.turn_entry BANK.json [--leg 3] [--vd 0.11] [--turn 0.5] [--depth 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from gait_controller.core.bank import load_bank
+from gait_controller.policy.gait_policy import GaitPolicy
+from gait_controller.policy.lookahead import COMMANDS, KinematicModel, Search
+from plant_models import HexapodPlant
+from plant_models.hexapod import transition
+
+MAX_STATES = 2_000_000
+
+
+def straight_states(bank, leg: int, v_d: float = 0.25, lost_at: int = 101, steps: int = 40):
+    """Model states (units, stance) at the decisions of the policy's straight walk with ``leg`` lost
+    at ``lost_at``, from 40 steps after the loss on (its steady gait); ``bank`` a Bank or its path."""
+    if not hasattr(bank, "policy"):
+        bank = load_bank(bank)
+    pol = GaitPolicy(bank, bank.policy, KinematicModel(transition))
+    p = HexapodPlant()
+    last, out = (True, 0.0), []
+    for k in range(lost_at + 40 + steps):
+        p.leg_ok = [not (k >= lost_at and j + 1 == leg) for j in range(6)]
+        d = pol.decide(v_d, p.leglim, *last)
+        if k >= lost_at + 40 and pol._state not in out:
+            out.append(pol._state)
+        res = p.step(d.stance, d.v_cmd, d.turn_cmd)
+        last = (res.stable, res.dx)
+    return out
+
+
+def _stable_next(model, state, v, turn, ok):
+    out = set()
+    for c in COMMANDS:
+        c = tuple(a and ok[j] for j, a in enumerate(c))
+        stable, _dx, nxt = model.step(state, c, v, ok, turn)
+        if stable:
+            out.add(nxt)
+    return out
+
+
+def viable_states(model, starts, v, turn, ok) -> tuple[set, int]:
+    """(states among those reachable from ``starts`` by good steps that have an infinite good walk,
+    size of the good-step graph)."""
+    search = Search(model, v, v, ok, None, turn)
+    search.budget = 1 << 62
+    succ: dict = {}
+    todo = list(starts)
+    while todo:
+        st = todo.pop()
+        if st in succ:
+            continue
+        nxt = [n for n in (search.good(st, c) for c in search.good_commands(st)) if n is not None]
+        succ[st] = nxt
+        todo.extend(n for n in nxt if n not in succ)
+        if len(succ) > MAX_STATES:
+            raise RuntimeError(f"more than {MAX_STATES} states")
+    alive = set(succ)
+    while True:
+        keep = {s for s in alive if any(n in alive for n in succ[s])}
+        if keep == alive:
+            return alive, len(succ)
+        alive = keep
+
+
+def entry_steps(model, starts, v, turn, ok, depth: int):
+    """Per start: the fewest stable steps (0..depth) to a state with an infinite good walk, or None."""
+    layers = []
+    for s0 in starts:
+        seen, layer, per = {s0}, {s0}, [{s0}]
+        for _ in range(depth):
+            layer = {n for s in layer for n in _stable_next(model, s, v, turn, ok)} - seen
+            seen |= layer
+            per.append(layer)
+        layers.append(per)
+    alive, size = viable_states(model, set().union(*(set().union(*p) for p in layers)), v, turn, ok)
+    return [next((d for d, lay in enumerate(per) if lay & alive), None) for per in layers], size, len(alive)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.turn_entry", description=__doc__.splitlines()[0])
+    ap.add_argument("bank")
+    ap.add_argument("--leg", type=int, default=3)
+    ap.add_argument("--vd", type=float, default=0.11)
+    ap.add_argument("--turn", type=float, default=0.5)
+    ap.add_argument("--depth", type=int, default=2)
+    a = ap.parse_args(argv)
+    t = time.perf_counter()
+    ok = tuple(j + 1 != a.leg for j in range(6))
+    model = KinematicModel(transition)
+    starts = straight_states(a.bank, a.leg)
+    steps, size, alive = entry_steps(model, starts, a.vd, a.turn, ok, a.depth)
+    print(f"leg {a.leg} lost, straight gait at 0.25 ({len(starts)} states) -> v {a.vd}, turn {a.turn}: "
+          f"good-step graph {size} states, {alive} with an infinite good walk")
+    for s, d in zip(starts, steps):
+        x = ", ".join(f"{u / 10:g}" for u in s[0])
+        print(f"  leglim ({x}): " + ("no entry within %d stable steps" % a.depth if d is None else f"{d} stable steps"))
+    print(f"{time.perf_counter() - t:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
