@@ -146,7 +146,6 @@ def bound_cell_params(run: LearnerParams) -> LearnerParams:
     if run.lookback_penalty < 0.0 and run.lookback_pick == "all":
         run = replace(run, lookback_penalty=0.0)
     return run
-    return run
 
 
 def good_step(stable: bool, dx: float, v_d: float) -> bool:
