@@ -175,7 +175,7 @@ static void share(PyRandom *rng, int legs[NL], double q) {
 }
 
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
-                            double v_d, double turn, const int st[NL], const double x[NL], double out[NL]) {
+                            double v_d, double turn, const int st[NL], const double x[NL], int stagnating, double out[NL]) {
     double main = reward_main_term(t, stable, dx, v_d, st);
     const double tol = 1e-9;
     double need[NL], done[NL]; /* py: stride_per_leg(v_d, turn), stride_per_leg(dx, turn) */
@@ -202,15 +202,21 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
         } else if (dx < v_d - tol && p->short_step_penalty < 0.0) {
             double v = learner_py_min(main, p->short_step_penalty);
             for (j = 0; j < NL; j++) out[j] = v;
+        } else if (turn != 0.0 && p->early_lift_penalty < 0.0 && !(dx < v_d - tol)) {
+            /* py: a full step: a leg lifted with travel for the step gets early_lift_penalty */
+            for (j = 0; j < NL; j++) out[j] = (!st[j] && x[j] >= need[j] - tol) ? p->early_lift_penalty : main;
         } else {
             for (j = 0; j < NL; j++) out[j] = main;
         }
     }
     for (j = 0; j < NL; j++)
         if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
+    if (stagnating && p->stagnant_lift_penalty < 0.0 && turn != 0.0 && stable && !(dx < v_d - tol))
+        for (j = 0; j < NL; j++) /* py: a good step's leg lifted with travel for it */
+            if (!st[j] && x[j] >= need[j] - tol) out[j] = p->stagnant_lift_penalty;
 }
 
-int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
+int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int stable, double dx, double v_d, const int st[NL],
                      const double x[NL], const int pst[NL], const double px[NL], const double pr[NL], double lb[NL]) {
     const double tol = 1e-9;
     double need[NL], done[NL];
@@ -232,12 +238,99 @@ int learner_lookback(const RbfLearnerParams *p, double turn, int stable, double 
     } else {
         for (j = 0; j < NL; j++) spent[j] = 0;
     }
+    /* py: lookback_pick "one" / "sync": one of the legs it would charge, idx[min(int(uniform(0, n)), n - 1)]
+     * (a draw only when there are two or more); "sync" draws among those in step with another of
+     * them on their own side (the same whole steps of travel), when there are such legs. */
+    if (p->lookback_pick != 0) {
+        int idx[NL], cnt = 0, cand[NL];
+        for (j = 0; j < NL; j++) cand[j] = spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol;
+        if (p->lookback_pick == 2) { /* "sync": only legs in step with another of them on their side, if any */
+            int synced[NL], anys = 0, m;
+            for (j = 0; j < NL; j++) {
+                synced[j] = 0;
+                if (!cand[j]) continue;
+                for (m = (j < 3 ? 0 : 3); m < (j < 3 ? 3 : 6); m++) /* a side of stride 0 has no whole steps */
+                    if (m != j && cand[m] && need[j] > 0.0 && floor(px[m] / need[m] + 1e-9) == floor(px[j] / need[j] + 1e-9))
+                        synced[j] = 1;
+                anys |= synced[j];
+            }
+            if (anys)
+                for (j = 0; j < NL; j++) cand[j] = synced[j];
+        }
+        for (j = 0; j < NL; j++)
+            if (cand[j]) idx[cnt++] = j;
+        if (cnt >= 2) {
+            double u = pyrandom_uniform(rng, 0.0, (double)cnt);
+            long long m = (long long)u;
+            if (m > cnt - 1) m = cnt - 1;
+            for (j = 0; j < NL; j++) spent[j] = j == idx[m];
+        }
+    }
     for (j = 0; j < NL; j++)
         if (spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {
             lb[j] = p->lookback_penalty - pr[j];
             any |= lb[j] != 0.0;
         }
     return any;
+}
+
+int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum) {
+    int w = p->stagnant_lift_window, i;
+    double total = 0.0;
+    if (!(p->stagnant_lift_penalty < 0.0) || turn == 0.0 || w <= 0 || good_run < w) return 0;
+    for (i = 0; i < 2; i++) { /* py: metrics.turning_legs_down_bound */
+        double s = i == 0 ? v_d * (1.0 - turn) : v_d * (1.0 + turn), k;
+        if (s <= 0.0) {
+            total += 3.0;
+            continue;
+        }
+        k = floor(1.0 / s + 1e-9);
+        total += 3.0 * k / (k + 1.0);
+    }
+    return (double)down_sum < share * total * (double)w - 1e-9;
+}
+
+int learner_trace_due(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
+                      const double x[NL]) {
+    const double tol = 1e-9;
+    double need[NL], done[NL];
+    int j, forced = 0;
+    if (!(p->trace_penalty < 0.0) || p->trace_steps <= 0 || turn == 0.0) return 0;
+    if (p->trace_on == 0) return !stable || dx < v_d - tol;
+    if (p->trace_on == 1) return !stable;
+    /* "forced": legs ran out of travel together (learner_lookback's condition) */
+    learner_strides(v_d, turn, need);
+    learner_strides(dx, turn, done);
+    if (!stable) {
+        int helped = 0;
+        for (j = 0; j < NL; j++) {
+            forced |= !st[j] && x[j] < need[j] - tol;
+            helped |= !st[j] && !(x[j] < need[j] - tol);
+        }
+        return forced && !helped;
+    }
+    if (dx < v_d - tol)
+        for (j = 0; j < NL; j++) forced |= st[j] && x[j] <= done[j] + tol;
+    return forced;
+}
+
+void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, double turn, int back,
+                          const int pst[NL], const double px[NL], double a, double *w) {
+    const double tol = 1e-9, clip = p->weight_clip;
+    double need[NL], f = p->trace_penalty;
+    int j, t;
+    learner_strides(v_d, turn, need);
+    for (t = 1; t < back; t++) f = f * p->trace_decay; /* py: pen * decay * decay ..., left to right */
+    for (j = 0; j < NL; j++)
+        if (pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {
+            double fj = f, v;
+            if (p->trace_spread) { /* py: spread over the leg's k - 1 mid-stance decisions */
+                double k = floor(1.0 / need[j] + 1e-9);
+                if (k > 2.0) fj = f / (k - 1.0);
+            }
+            v = w[j] + gamma * fj * a;
+            w[j] = v > clip ? clip : (v < -clip ? -clip : v);
+        }
 }
 
 int learner_needs_sv(const RbfLearnerParams *p) { return !(p->reward_per_leg && p->gamma_fixed > 0.0); }
