@@ -32,6 +32,16 @@ typedef struct {
     double input_speed;
     double input_turn;         /* the turn whole steps are counted at (each side's stride); 0 straight */
     double lookback_penalty;   /* per_leg, turning only, < 0: look-back credit (learner_lookback) */
+    int trace_steps;           /* per_leg, turning only: decisions the failure trace reaches back (0 = off) */
+    double trace_penalty;      /* per_leg, turning only, < 0: the trace's credit (learner_trace_due/charge) */
+    double trace_decay;        /* the trace's credit shrinks by this factor per decision further back */
+    int trace_on;              /* which steps start it: 0 "failure" (fall or short), 1 "fall", 2 "forced" */
+    int trace_spread;          /* the trace's credit of leg j divided by k_j - 1 (its mid-stance decisions) */
+    double stagnant_lift_penalty; /* per_leg, turning only, < 0: credit of a leg lifted with travel in a good
+                                * step while the learner stagnates (learner_stagnating) */
+    int stagnant_lift_window;     /* the stagnation window: that many good steps, legs down below the share */
+    int lookback_pick;         /* lookback_pick: 0 "all" the legs it finds, 1 "one" of them, 2 "sync" (learner_lookback) */
+    double early_lift_penalty; /* per_leg, turning only, < 0: a full step's credit for a leg lifted with travel for it */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

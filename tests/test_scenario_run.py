@@ -125,6 +125,16 @@ def test_review_of_the_demo_log_names_the_gaits_the_speeds_imply(build, tmp_path
     assert tripod["mean_dx"] == pytest.approx(0.9) and tripod["legs_down"] == 3.0 and tripod["falls"] == 0
 
 
+def test_demo_names_its_picture_as_the_review_draws_it(build, capsys):
+    """`hexgait demo` prints where its MCAP, review PNG (two panels: gait diagram and X-Y path,
+    as `hexgait review --png` draws it) and Foxglove layout are."""
+    assert main(["demo", "--build-dir", str(build), "--scenario", "circle"]) == 0
+    out = capsys.readouterr().out
+    png = build / "runs" / "circle.png"
+    assert f"review PNG:      {png.resolve()} (the gait diagram beside the X-Y path walked)" in out.splitlines()
+    assert "gait diagram:" not in out and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_fmu_trajectory_equals_the_in_process_stand_in(default_build, library_run):
     """The stand-in (benchmark (a), logger tests) is the FMUs' behaviour without FMI."""
     sc = load_scenario(library_dir() / "speed-ramp.toml")
@@ -211,10 +221,14 @@ def test_sigint_to_a_real_run_exits_130_with_a_complete_log_ending_interrupted(b
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        deadline = time.monotonic() + 120
+        # Well into the run: the first chunk of gait steps is on disk (the file grows past its header),
+        # not a fixed wait, which a loaded machine can spend before step 1.
+        deadline = time.monotonic() + 180
         while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
-        time.sleep(1.5)  # well into the run
+        header = out.stat().st_size if out.exists() else 0
+        while proc.poll() is None and time.monotonic() < deadline and out.stat().st_size <= header:
+            time.sleep(0.05)
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)

@@ -15,6 +15,7 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 
 from .network import NUM_LEGS, RBFNetwork, largest_singular_value
+from .reward import DX_TOLERANCE
 from .reward import main_term as _paper_main_term
 from .reward import reward as _paper_reward
 from .rng import RandomSource
@@ -95,6 +96,39 @@ class LearnerParams:
     # leg down without travel), the previous decision's winning rule is charged for those legs that
     # it kept down while they still had travel: their credit of that step is replaced by this one.
     lookback_penalty: float = 0.0
+    # per_leg, turning only (kappa != 0): the failure trace.  With trace_steps > 0 and
+    # trace_penalty < 0, a fall or a short step also charges the winning rules of the last
+    # trace_steps decisions (the one before first) for every leg each kept down part-way through its
+    # stance (s_j <= x_j < full travel): gamma * trace_penalty * trace_decay^(back - 1) * activation
+    # on that leg's weight, towards "lift".  0 = off.
+    trace_steps: int = 0
+    trace_penalty: float = 0.0
+    trace_decay: float = 1.0
+    # Which steps start the trace: "failure" (a fall or a short step), "fall", or "forced" (legs ran
+    # out of travel together, the look-back credit's condition).
+    trace_on: str = "failure"
+    # True: leg j's trace credit is divided by k_j - 1, the mid-stance decisions a stance of k_j =
+    # floor(1 / s_j) steps has (a side with long stances is charged per stance, not per decision).
+    trace_spread: bool = False
+    # per_leg, turning only, < 0: in a good step (stable, dx = v_d) a leg lifted that still had
+    # travel for the step gets this credit instead of the main term minus stance_bonus, so that
+    # a stable gait that lifts legs early keeps trying longer stances.  0 = off.
+    stagnant_lift_penalty: float = 0.0
+    stagnant_lift_window: int = 50
+    # lookback_penalty: which of the legs it finds it charges: "all", or "one" drawn at random
+    # lookback_penalty: which of the legs it finds are charged.  "all" (as the look-back was first
+    # written); "one": one of them, drawn at random (uniform(0, n), only when there are two or more);
+    # "sync": one of those in step with another of them on their own side (the same whole steps of
+    # travel in the previous decision), or of all of them when none is.  Two legs that run out of
+    # travel together ran out together because they were in step; charging both keeps them in step
+    # (both lift early, together), charging one puts them out of step for good.  (LOOKBACK_PICKS.)
+    lookback_pick: str = "all"
+    # per_leg, turning only (kappa != 0), < 0: on a full step (stable, dx = v_d), a leg lifted while it
+    # still had travel for the step gets this instead of Eq. 13's main term (the stance bonus still
+    # applies).  Without it the sign rule reinforces an early lift on every good step (+3, less the
+    # stance bonus 1), so an early lift the look-back credit set stays for ever, below the legs-down
+    # bound; with it, an early lift no longer needed fades, and a needed one is set again.
+    early_lift_penalty: float = 0.0
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -116,6 +150,9 @@ class LearnerParams:
 
 PAPER = LearnerParams()
 
+LOOKBACK_PICKS = ("all", "one", "sync")
+"""The values of LearnerParams.lookback_pick (the C core numbers them 0, 1, 2 in this order)."""
+
 
 def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
     """The stride each leg's side is asked for at (v_d, kappa), legs 1-6: v_d (1 - kappa) for the
@@ -127,6 +164,19 @@ def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
         return (v_d,) * NUM_LEGS
     left, right = v_d * (1.0 - turn), v_d * (1.0 + turn)
     return (left, left, left, right, right, right)
+
+
+def _per_side_bound(v_d: float, turn: float) -> float:
+    """3k_L/(k_L+1) + 3k_R/(k_R+1), as gait_controller.core.metrics.turning_legs_down_bound (which
+    the FMU runtime does not carry): a side with stride 0 counts 3."""
+    total = 0.0
+    for s in (v_d * (1.0 - turn), v_d * (1.0 + turn)):
+        if s <= 0.0:
+            total += 3.0
+        else:
+            k = math.floor(1.0 / s + 1e-9)
+            total += 3.0 * k / (k + 1)
+    return total
 
 
 def initial_network(params: LearnerParams, rng: RandomSource) -> RBFNetwork:
@@ -164,6 +214,13 @@ class GaitLearner:
         # credit) and the look-back correction the pending credit carries for it.
         self._prev: tuple[int, float, tuple[bool, ...], tuple[float, ...], list[float]] | None = None
         self._lookback: list[float] | None = None
+        # trace_steps: the last decisions (winning rule, its activation, stance, input), oldest
+        # first, and the task (v_d, kappa) of a pending step that starts the trace (else None).
+        self._trace: list[tuple[int, float, tuple[bool, ...], tuple[float, ...]]] = []
+        self._trace_due: tuple[float, float] | None = None
+        # stagnant_lift_penalty: the current run of good steps and the legs down of the last steps.
+        self._good_run = 0
+        self._recent_down: list[int] = []
 
     def decide(self, x) -> tuple[bool, ...]:
         """Next configuration for leg positions x, adding a rule first if no rule covers x."""
@@ -327,11 +384,21 @@ class GaitLearner:
             out = [p.limiter_penalty if (s and x[j] <= done[j] + tol) else 0.0 for j, s in enumerate(stance)]
         elif dx < v_d - tol and p.short_step_penalty < 0.0:
             out = [min(main, p.short_step_penalty)] * NUM_LEGS
+        elif turn != 0.0 and p.early_lift_penalty < 0.0 and not dx < v_d - tol:
+            out = [p.early_lift_penalty if (not s and x[j] >= need[j] - tol) else main for j, s in enumerate(stance)]
         else:
             out = [main] * NUM_LEGS
         for j, s in enumerate(stance):
             if x[j] >= need[j] - tol:
                 out[j] += p.stance_bonus if s else -p.stance_bonus
+        if p.stagnant_lift_penalty < 0.0 and turn != 0.0:
+            if stable and not dx < v_d - tol and self._stagnating(v_d, turn):
+                for j, s in enumerate(stance):
+                    if not s and x[j] >= need[j] - tol:
+                        out[j] = p.stagnant_lift_penalty
+            self._recent_down.append(sum(stance))
+            del self._recent_down[: -max(p.stagnant_lift_window, 1)]
+            self._good_run = self._good_run + 1 if stable and abs(dx - v_d) <= DX_TOLERANCE else 0
         self._lookback = None
         if p.lookback_penalty < 0.0 and turn != 0.0 and self._prev is not None:
             if not stable:
@@ -343,13 +410,72 @@ class GaitLearner:
             else:
                 spent = [False] * NUM_LEGS
             _, _, pst, px, pr = self._prev
+            if p.lookback_pick != "all":
+                spent = self._lookback_pick(spent, pst, px, need, tol)
             lb = [
                 (p.lookback_penalty - pr[j]) if (spent[j] and pst[j] and need[j] - tol <= px[j] < 1.0 - tol) else 0.0
                 for j in range(NUM_LEGS)
             ]
             if any(v != 0.0 for v in lb):
                 self._lookback = lb
+        self._trace_due = None
+        if p.trace_penalty < 0.0 and p.trace_steps > 0 and turn != 0.0 and self._trace_starts(stable, dx, v_d, turn, stance, x):
+            self._trace_due = (v_d, turn)
         return out
+
+    def _stagnating(self, v_d: float, turn: float) -> bool:
+        """stagnant_lift_penalty: were the last stagnant_lift_window steps all good, with fewer legs down
+        than converge_legs_fraction of the per-side bound?  (A stable gait that lifts legs early.)"""
+        p = self.params
+        w = p.stagnant_lift_window
+        if w <= 0 or self._good_run < w:
+            return False
+        down = 0
+        for d in self._recent_down[-w:]:
+            down += d
+        return down < p.converge_legs_fraction * _per_side_bound(v_d, turn) * w - 1e-9
+
+    def _trace_starts(self, stable: bool, dx: float, v_d: float, turn: float, stance, x) -> bool:
+        """Does this step start the failure trace (``trace_on``)?"""
+        tol = 1e-9
+        kind = self.params.trace_on
+        if kind == "failure":
+            return not stable or dx < v_d - tol
+        if kind == "fall":
+            return not stable
+        if kind != "forced":
+            raise LearnerError(f"unknown trace_on {kind!r}; known: failure, fall, forced")
+        need = stride_per_leg(v_d, turn)
+        if not stable:  # legs out of travel had to lift, and no lifted leg had travel left
+            lifted_spent = [not s and x[j] < need[j] - tol for j, s in enumerate(stance)]
+            return any(lifted_spent) and not any(not s and not sp for s, sp in zip(stance, lifted_spent))
+        if dx < v_d - tol:  # a leg down without travel set the short step
+            done = stride_per_leg(dx, turn)
+            return any(s and x[j] <= done[j] + tol for j, s in enumerate(stance))
+        return False
+    def _lookback_pick(self, spent, pst, px, need, tol) -> list[bool]:
+        """lookback_pick "one" / "sync": of the legs the look-back would charge, one (a draw when two or more)."""
+        if self.params.lookback_pick not in LOOKBACK_PICKS:
+            raise LearnerError(f"unknown lookback_pick {self.params.lookback_pick!r}; known: {', '.join(LOOKBACK_PICKS)}")
+        cand = [spent[j] and pst[j] and need[j] - tol <= px[j] < 1.0 - tol for j in range(NUM_LEGS)]
+        if self.params.lookback_pick == "sync":
+
+            def level(j):
+                return math.floor(px[j] / need[j] + 1e-9)
+
+            synced = []
+            for j in range(NUM_LEGS):
+                side = range(0, 3) if j < 3 else range(3, 6)
+                synced.append(
+                    cand[j] and need[j] > 0.0 and any(m != j and cand[m] and level(m) == level(j) for m in side)
+                )
+            if any(synced):
+                cand = synced
+        idx = [j for j in range(NUM_LEGS) if cand[j]]
+        if len(idx) < 2:
+            return cand
+        pick = idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]
+        return [j == pick for j in range(NUM_LEGS)]
 
     @property
     def has_pending_decision(self) -> bool:
@@ -432,6 +558,31 @@ class GaitLearner:
                         pw[j] = clip if v > clip else (-clip if v < -clip else v)
             best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
             self._prev = (best, acts[best], stance, x_used, list(r)) if best >= 0 and acts[best] > 0.0 else None
+        if p.trace_steps > 0 and p.trace_penalty < 0.0:
+            due, self._trace_due = self._trace_due, None
+            if due is not None:
+                # The failure trace: the last decisions' winning rules, the one before first, for the
+                # legs each kept down part-way through its stance; no noise, no draw.
+                need = stride_per_leg(*due)
+                tol = 1e-9
+                for back, (rule, a, st, px) in enumerate(reversed(self._trace), 1):
+                    f = p.trace_penalty
+                    for _ in range(back - 1):
+                        f = f * p.trace_decay
+                    w = self.network.weights[rule]
+                    for j in range(NUM_LEGS):
+                        if st[j] and need[j] - tol <= px[j] < 1.0 - tol:
+                            fj = f
+                            if p.trace_spread:  # over the leg's k - 1 mid-stance decisions
+                                k = math.floor(1.0 / need[j] + 1e-9)
+                                if k > 2:
+                                    fj = f / (k - 1)
+                            v = w[j] + gamma * fj * a
+                            w[j] = clip if v > clip else (-clip if v < -clip else v)
+            best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
+            if best >= 0 and acts[best] > 0.0:
+                self._trace.append((best, acts[best], stance, x_used))
+                del self._trace[: -p.trace_steps]
 
     # -- state (FMU get/set state, saved runs) ----------------------------------------------
     def get_state(self) -> dict:
@@ -452,6 +603,12 @@ class GaitLearner:
             state["previous"] = {"rule": best, "activation": a, "stance": list(st), "x": list(px), "credit": list(pr)}
         if self._lookback is not None:
             state["lookback"] = list(self._lookback)
+        if self._trace:  # trace_steps: the traced decisions
+            state["trace"] = [{"rule": b, "activation": a, "stance": list(st), "x": list(px)} for b, a, st, px in self._trace]
+        if self._trace_due is not None:
+            state["trace_due"] = list(self._trace_due)
+        if self._recent_down:  # stagnant_lift_penalty: the stagnation count
+            state["stagnant_lift"] = {"good_run": self._good_run, "down": list(self._recent_down)}
         return state
 
     def set_state(self, state: dict) -> None:
@@ -467,3 +624,12 @@ class GaitLearner:
         )
         lb = state.get("lookback")
         self._lookback = None if lb is None else list(lb)
+        # absent in older states and without the failure trace / stagnant-lift credit
+        self._trace = [
+            (int(t["rule"]), float(t["activation"]), tuple(t["stance"]), tuple(t["x"])) for t in state.get("trace", [])
+        ]
+        due = state.get("trace_due")
+        self._trace_due = None if due is None else (float(due[0]), float(due[1]))
+        el = state.get("stagnant_lift")
+        self._good_run = 0 if el is None else int(el["good_run"])
+        self._recent_down = [] if el is None else [int(d) for d in el["down"]]

@@ -133,6 +133,12 @@ above operation for operation, so every straight decision is what it was before 
        state it can be reached from, or not at all: with a rear leg lost the robot may keep
        walking straight rather than be steered into a trap.  It never acts while the turn stays
        the same, so straight walking is unchanged.
+    T6 *a whole slow cycle* (with a leg believed failed only): at turn_cmd != 0 the good walk R7-R8
+       look for lasts up to :data:`~gait_controller.policy.lookahead.TURN_HORIZON` steps (24), not
+       MAX_HORIZON (12); so does T5's at a held turn != 0.  With a rear leg lost the turning gaits
+       are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
+       steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
+       end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
     T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
        ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
        (:mod:`gait_controller.policy.lookahead` has the per-side travel a good step needs and the
@@ -146,7 +152,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, KinematicModel, Search
+from .lookahead import COMMANDS, TURN_HORIZON, KinematicModel, Search
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -547,6 +553,8 @@ class GaitPolicy:
             return tuple(s and ok[j] for j, s in enumerate(stance))
 
         search = Search(self.model, v, v, ok, propose, turn_cmd)  # the plant walks at v (v_cmd), turn_cmd
+        if failed is not None and turn_cmd != 0.0:
+            search.max_horizon = TURN_HORIZON  # T6: a leg lost, turning: a whole (slow) cycle
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
         # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
@@ -573,7 +581,10 @@ class GaitPolicy:
             # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
             # one) can be reached at from here is not started: the last commanded speed and turn
             # are kept while they walk, and the new turn is tried again at the next decision.
-            held = Search(self.model, hv, hv, ok, propose, hk).choose(state, cands)
+            held_search = Search(self.model, hv, hv, ok, propose, hk)
+            if hk != 0.0:
+                held_search.max_horizon = TURN_HORIZON  # T6
+            held = held_search.choose(state, cands)
             if held is not None:
                 self._hold = (hv, hk)
                 cmd, how = held

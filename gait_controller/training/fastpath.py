@@ -102,10 +102,23 @@ KERNEL_FIELDS = frozenset(
         "input_speed",
         "input_turn",
         "lookback_penalty",
+        "trace_steps",
+        "trace_penalty",
+        "trace_decay",
+        "trace_on",
+        "stagnant_lift_penalty",
+        "stagnant_lift_window",
+        "trace_spread",
+        "lookback_pick",
+        "early_lift_penalty",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
+TRACE_ON = {"failure": 0, "fall": 1, "forced": 2}
+TRACE_MAX = 16  # _fastlearn.c FL_TRACE_MAX
+STAGNANT_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
+LOOKBACK_PICKS = {"all": 0, "one": 1, "sync": 2}
 
 
 class FastPathError(RuntimeError):
@@ -140,6 +153,15 @@ class LearnerParamsC(ctypes.Structure):
         ("input_speed", ctypes.c_double),
         ("input_turn", ctypes.c_double),
         ("lookback_penalty", ctypes.c_double),
+        ("trace_steps", ctypes.c_int),
+        ("trace_penalty", ctypes.c_double),
+        ("trace_decay", ctypes.c_double),
+        ("trace_on", ctypes.c_int),
+        ("trace_spread", ctypes.c_int),
+        ("stagnant_lift_penalty", ctypes.c_double),
+        ("stagnant_lift_window", ctypes.c_int),
+        ("lookback_pick", ctypes.c_int),
+        ("early_lift_penalty", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -340,11 +362,19 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
             return False, f"the C kernel does not implement LearnerParams.{f.name} = {value!r}"
     if params.new_rule_weights not in NEW_RULE_KINDS:
         return False, f"the C kernel does not implement new_rule_weights = {params.new_rule_weights!r}"
+    if getattr(params, "lookback_pick", "all") not in LOOKBACK_PICKS:
+        return False, f"the C kernel does not implement lookback_pick = {params.lookback_pick!r}"
     reward = getattr(params, "reward", "paper")
     if reward not in REWARDS:
         return False, f"the C kernel does not implement reward = {reward!r}"
     if params.initial_rules < 0:
         return False, f"initial_rules = {params.initial_rules} is negative"
+    if getattr(params, "trace_on", "failure") not in TRACE_ON:
+        return False, f"the C kernel does not implement trace_on = {params.trace_on!r}"
+    if not 0 <= getattr(params, "trace_steps", 0) <= TRACE_MAX:
+        return False, f"trace_steps = {params.trace_steps} is outside 0..{TRACE_MAX} (the kernel's trace)"
+    if not getattr(params, "stagnant_lift_window", 50) <= STAGNANT_LIFT_MAX:
+        return False, f"stagnant_lift_window = {params.stagnant_lift_window} is above {STAGNANT_LIFT_MAX} (the kernel's count)"
     return True, None
 
 
@@ -374,6 +404,15 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         input_speed=getattr(params, "input_speed", 0.0),
         input_turn=getattr(params, "input_turn", 0.0),
         lookback_penalty=getattr(params, "lookback_penalty", 0.0),
+        trace_steps=getattr(params, "trace_steps", 0),
+        trace_penalty=getattr(params, "trace_penalty", 0.0),
+        trace_decay=getattr(params, "trace_decay", 1.0),
+        trace_on=TRACE_ON[getattr(params, "trace_on", "failure")],
+        trace_spread=1 if getattr(params, "trace_spread", False) else 0,
+        stagnant_lift_penalty=getattr(params, "stagnant_lift_penalty", 0.0),
+        stagnant_lift_window=getattr(params, "stagnant_lift_window", 50),
+        lookback_pick=LOOKBACK_PICKS[getattr(params, "lookback_pick", "all")],
+        early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
     )
 
 
