@@ -122,3 +122,17 @@ def test_the_readme_is_short_and_shows_the_gait_diagram():
     assert len(readme.splitlines()) <= 250
     assert "](docs/speed-ramp-gait.png)" in readme
     assert (ROOT / "docs" / "speed-ramp-gait.png").stat().st_size < 60_000
+
+
+def test_the_readmes_two_commands_are_the_demo_and_what_ci_runs():
+    """Exactly two shell blocks under "Two commands": the first ends in `hexgait demo`, the second is
+    the command `.ci/run` runs (pip's `-q` aside), so the measured CI is the README's second command."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Two commands", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```sh\n(.*?)\n```", section, flags=re.S)
+    assert len(blocks) == 2 and all("\n" not in b for b in blocks), blocks
+    assert blocks[0].endswith(".venv/bin/hexgait demo"), blocks[0]
+    ci = [ln for ln in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+          if ln.startswith("python3 -m venv")]
+    assert len(ci) == 1, ci
+    assert ci[0].replace("pip install -q ", "pip install ") == blocks[1], (ci[0], blocks[1])
