@@ -8,7 +8,7 @@ trained networks as the JSON resource ``gait_bank.json``:
 FMU                    script (module name)         runtime package
 =====================  ==========================  ==============================================
 GaitController.fmu     hexgait_controller_fmu       hexgait_gc_runtime: core/ (rng, network,
-                                                    reward, learner, bank), policy/ (lookahead,
+                                                    reward, metrics, learner, bank), policy/ (lookahead,
                                                     gait_policy), as in gait_controller/, hexapod
                                                     (plant_models/: the look-ahead's model of the
                                                     plant)
@@ -54,7 +54,7 @@ CONTROLLER = FmuRecipe(
     "GaitController",
     "hexgait_controller_fmu.py",
     "hexgait_gc_runtime",
-    tuple(f"gait_controller/core/{m}.py" for m in ("rng", "network", "reward", "learner", "bank"))
+    tuple(f"gait_controller/core/{m}.py" for m in ("rng", "network", "reward", "metrics", "learner", "bank"))
     + tuple(f"gait_controller/policy/{m}.py" for m in ("lookahead", "gait_policy"))
     + ("plant_models/hexapod.py",),
     True,

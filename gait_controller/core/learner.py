@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+from .metrics import turning_legs_down_bound
 from .network import NUM_LEGS, RBFNetwork, largest_singular_value
 from .reward import DX_TOLERANCE
 from .reward import main_term as _paper_main_term
@@ -164,19 +165,6 @@ def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
         return (v_d,) * NUM_LEGS
     left, right = v_d * (1.0 - turn), v_d * (1.0 + turn)
     return (left, left, left, right, right, right)
-
-
-def _per_side_bound(v_d: float, turn: float) -> float:
-    """3k_L/(k_L+1) + 3k_R/(k_R+1), as gait_controller.core.metrics.turning_legs_down_bound (which
-    the FMU runtime does not carry): a side with stride 0 counts 3."""
-    total = 0.0
-    for s in (v_d * (1.0 - turn), v_d * (1.0 + turn)):
-        if s <= 0.0:
-            total += 3.0
-        else:
-            k = math.floor(1.0 / s + 1e-9)
-            total += 3.0 * k / (k + 1)
-    return total
 
 
 def initial_network(params: LearnerParams, rng: RandomSource) -> RBFNetwork:
@@ -433,7 +421,7 @@ class GaitLearner:
         down = 0
         for d in self._recent_down[-w:]:
             down += d
-        return down < p.converge_legs_fraction * _per_side_bound(v_d, turn) * w - 1e-9
+        return down < p.converge_legs_fraction * turning_legs_down_bound(v_d, turn) * w - 1e-9
 
     def _trace_starts(self, stable: bool, dx: float, v_d: float, turn: float, stance, x) -> bool:
         """Does this step start the failure trace (``trace_on``)?"""
