@@ -116,7 +116,6 @@ class LearnerParams:
     # a stable gait that lifts legs early keeps trying longer stances.  0 = off.
     stagnant_lift_penalty: float = 0.0
     stagnant_lift_window: int = 50
-    # lookback_penalty: which of the legs it finds it charges: "all", or "one" drawn at random
     # lookback_penalty: which of the legs it finds are charged.  "all" (as the look-back was first
     # written); "one": one of them, drawn at random (uniform(0, n), only when there are two or more);
     # "sync": one of those in step with another of them on their own side (the same whole steps of
@@ -441,6 +440,7 @@ class GaitLearner:
             done = stride_per_leg(dx, turn)
             return any(s and x[j] <= done[j] + tol for j, s in enumerate(stance))
         return False
+
     def _lookback_pick(self, spent, pst, px, need, tol) -> list[bool]:
         """lookback_pick "one" / "sync": of the legs the look-back would charge, one (a draw when two or more)."""
         if self.params.lookback_pick not in LOOKBACK_PICKS:

@@ -125,6 +125,10 @@ above operation for operation, so every straight decision is what it was before 
        R10 run at a steady (v_d, κ) asked for.  R2's evidence (a stance leg at full travel after a
        furthering step did not bear load) is read only from the sides whose legs pushed: at
        turn_cmd = 1 the left stance legs do not move, at -1 the right ones.
+    T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
+       ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
+       (:mod:`gait_controller.policy.lookahead` has the per-side travel a good step needs and the
+       horizon at a turn).
     T5 *hold the turn* (with a leg believed failed only): where the turn to command changes and
        R7-R8 find neither a good step to a walk of the horizon nor a recovery at the new
        (v_cmd, turn_cmd), but they do at the last commanded ones (of the last decision that was
@@ -139,10 +143,6 @@ above operation for operation, so every straight decision is what it was before 
        are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
        steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
        end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
-    T4 *good step*: R7's good step is ``dx >= v - DX_TOLERANCE`` as before; since the plant's
-       ``dx = σ v_cmd``, at κ != 0 it is the step with σ = 1, d_L = v (1 - κ), d_R = v (1 + κ)
-       (:mod:`gait_controller.policy.lookahead` has the per-side travel a good step needs and the
-       horizon at a turn).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
