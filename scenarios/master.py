@@ -482,7 +482,7 @@ class CoupledSimulation:
         if self.algorithm == "jacobi" and self.steps_per_gait < 2 and self.refuse_late_jacobi:
             raise MasterError(
                 "Jacobi needs h <= T/2 (steps_per_gait >= 2): with h = T the plant would apply the "
-                "previous command, because both FMUs step from the same exchanged values (DESIGN 5)"
+                "previous command, because both FMUs step from the same exchanged values (docs/fmus.md, Behaviour)"
             )
         if not self.gait_period > 0.0:
             raise MasterError(f"gait_period must be positive, got {self.gait_period!r}")

@@ -293,9 +293,9 @@ def steps_per_gait(gait_period: float, step_size: float) -> int:
         raise ValueError(f"step_size must be a positive number of seconds, got {step_size!r}")
     ratio = gait_period / step_size
     if step_size > gait_period * (1 + _RATIO_TOLERANCE):
-        raise ValueError(f"step_size must not exceed gait_period {gait_period:g} s (DESIGN 5), got {step_size!r}")
+        raise ValueError(f"step_size must not exceed gait_period {gait_period:g} s (h = T/n: docs/fmus.md, Behaviour), got {step_size!r}")
     if abs(ratio - round(ratio)) > _RATIO_TOLERANCE * max(1.0, ratio):
-        raise ValueError(f"gait_period / step_size must be an integer (DESIGN 5), got {gait_period:g} / {step_size!r} = {ratio:g}")
+        raise ValueError(f"gait_period / step_size must be an integer (h = T/n: docs/fmus.md, Behaviour), got {gait_period:g} / {step_size!r} = {ratio:g}")
     return round(ratio)
 
 

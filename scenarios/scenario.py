@@ -585,11 +585,11 @@ def parse_scenario(data: dict, source: str = "<scenario>", text: str = "") -> Sc
         if step_size is not None and period is not None:
             ratio = period / step_size
             if step_size > period * (1 + _RATIO_TOLERANCE):
-                c.add("master.step_size", f"must not exceed gait_period {period:g} s (DESIGN 5), got {step_size:g}")
+                c.add("master.step_size", f"must not exceed gait_period {period:g} s (h = T/n: docs/fmus.md, Behaviour), got {step_size:g}")
             elif abs(ratio - round(ratio)) > _RATIO_TOLERANCE * max(1.0, ratio):
-                c.add("master.step_size", f"gait_period / step_size must be an integer (DESIGN 5), got {period:g} / {step_size:g} = {ratio:g}")
+                c.add("master.step_size", f"gait_period / step_size must be an integer (h = T/n: docs/fmus.md, Behaviour), got {period:g} / {step_size:g} = {ratio:g}")
             elif algorithm == "jacobi" and round(ratio) < 2:
-                c.add("master.step_size", f"jacobi needs step_size <= gait_period / 2 (DESIGN 5), got {step_size:g}")
+                c.add("master.step_size", f"jacobi needs step_size <= gait_period / 2 (h = T/n: docs/fmus.md, Behaviour), got {step_size:g}")
     elif period is not None:
         step_size = period / 2.0 if algorithm == "jacobi" else period
 

@@ -113,7 +113,7 @@ gait = "trot"
         "faults[0] leg: must be a leg number 1..6 (the hexapod has six legs), got 7",
         "faults[1] ok: must be true or false, got text ('no')",
         "master.algorithm: must be one of gauss-seidel, jacobi, got 'euler'",
-        "master.step_size: gait_period / step_size must be an integer (DESIGN 5), got 1 / 0.3 = 3.33333",
+        "master.step_size: gait_period / step_size must be an integer (h = T/n: docs/fmus.md, Behaviour), got 1 / 0.3 = 3.33333",
         "speed.constant: must lie in [0, 1], got 1.5",
         "controller.seed: must be at least 0, got -1",
         "controller.learning: must be true or false, got text ('yes')",
