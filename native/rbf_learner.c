@@ -216,17 +216,18 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
             if (!st[j] && x[j] >= need[j] - tol) out[j] = p->stagnant_lift_penalty;
 }
 
-int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int stable, double dx, double v_d, const int st[NL],
-                     const double x[NL], const int pst[NL], const double px[NL], const double pr[NL], double lb[NL]) {
+/* py: GaitLearner._spent_together: the legs that ran out of travel together in a failed step (a
+ * fall no lifted leg with travel could have prevented: the lifted legs without travel; a short step:
+ * the legs down whose travel set it), else none.  The look-back's and the "forced" trace's condition. */
+static int spent_together(double turn, int stable, double dx, double v_d, const int st[NL], const double x[NL],
+                          int spent[NL]) {
     const double tol = 1e-9;
     double need[NL], done[NL];
-    int spent[NL], j, any = 0;
-    for (j = 0; j < NL; j++) lb[j] = 0.0;
-    if (!(p->lookback_penalty < 0.0) || turn == 0.0) return 0;
+    int j, any = 0;
     learner_strides(v_d, turn, need);
     learner_strides(dx, turn, done);
     if (!stable) {
-        int helped = 0; /* some lifted leg could have helped: its own fault, no look-back */
+        int helped = 0; /* some lifted leg could have helped: its own fault */
         for (j = 0; j < NL; j++) {
             spent[j] = !st[j] && x[j] < need[j] - tol;
             helped |= !st[j] && !spent[j];
@@ -238,6 +239,19 @@ int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int 
     } else {
         for (j = 0; j < NL; j++) spent[j] = 0;
     }
+    for (j = 0; j < NL; j++) any |= spent[j];
+    return any;
+}
+
+int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int stable, double dx, double v_d, const int st[NL],
+                     const double x[NL], const int pst[NL], const double px[NL], const double pr[NL], double lb[NL]) {
+    const double tol = 1e-9;
+    double need[NL];
+    int spent[NL], j, any = 0;
+    for (j = 0; j < NL; j++) lb[j] = 0.0;
+    if (!(p->lookback_penalty < 0.0) || turn == 0.0) return 0;
+    learner_strides(v_d, turn, need);
+    spent_together(turn, stable, dx, v_d, st, x, spent);
     /* py: lookback_pick "one" / "sync": one of the legs it would charge, idx[min(int(uniform(0, n)), n - 1)]
      * (a draw only when there are two or more); "sync" draws among those in step with another of
      * them on their own side (the same whole steps of travel), when there are such legs. */
@@ -293,25 +307,12 @@ int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, doub
 int learner_trace_due(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],
                       const double x[NL]) {
     const double tol = 1e-9;
-    double need[NL], done[NL];
-    int j, forced = 0;
+    int spent[NL];
     if (!(p->trace_penalty < 0.0) || p->trace_steps <= 0 || turn == 0.0) return 0;
     if (p->trace_on == 0) return !stable || dx < v_d - tol;
     if (p->trace_on == 1) return !stable;
-    /* "forced": legs ran out of travel together (learner_lookback's condition) */
-    learner_strides(v_d, turn, need);
-    learner_strides(dx, turn, done);
-    if (!stable) {
-        int helped = 0;
-        for (j = 0; j < NL; j++) {
-            forced |= !st[j] && x[j] < need[j] - tol;
-            helped |= !st[j] && !(x[j] < need[j] - tol);
-        }
-        return forced && !helped;
-    }
-    if (dx < v_d - tol)
-        for (j = 0; j < NL; j++) forced |= st[j] && x[j] <= done[j] + tol;
-    return forced;
+    /* "forced": legs ran out of travel together (the look-back's condition) */
+    return spent_together(turn, stable, dx, v_d, st, x, spent);
 }
 
 void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, double turn, int back,

@@ -388,14 +388,7 @@ class GaitLearner:
             self._good_run = self._good_run + 1 if stable and abs(dx - v_d) <= DX_TOLERANCE else 0
         self._lookback = None
         if p.lookback_penalty < 0.0 and turn != 0.0 and self._prev is not None:
-            if not stable:
-                spent = [not s and x[j] < need[j] - tol for j, s in enumerate(stance)]
-                if any(not s and not sp for s, sp in zip(stance, spent)):
-                    spent = [False] * NUM_LEGS  # some lifted leg could have helped: its own fault
-            elif dx < v_d - tol:
-                spent = [s and x[j] <= done[j] + tol for j, s in enumerate(stance)]
-            else:
-                spent = [False] * NUM_LEGS
+            spent = self._spent_together(stable, dx, v_d, turn, stance, x)
             _, _, pst, px, pr = self._prev
             if p.lookback_pick != "all":
                 spent = self._lookback_pick(spent, pst, px, need, tol)
@@ -432,14 +425,24 @@ class GaitLearner:
             return not stable
         if kind != "forced":
             raise LearnerError(f"unknown trace_on {kind!r}; known: failure, fall, forced")
+        return any(self._spent_together(stable, dx, v_d, turn, stance, x))
+
+    @staticmethod
+    def _spent_together(stable: bool, dx: float, v_d: float, turn: float, stance, x) -> list[bool]:
+        """The legs that ran out of travel together in a failed step, else none: in a fall that no
+        lifted leg with travel could have prevented, the lifted legs without travel; in a short
+        step, the legs down whose travel set it.  The look-back's and the "forced" trace's condition."""
+        tol = 1e-9
         need = stride_per_leg(v_d, turn)
-        if not stable:  # legs out of travel had to lift, and no lifted leg had travel left
-            lifted_spent = [not s and x[j] < need[j] - tol for j, s in enumerate(stance)]
-            return any(lifted_spent) and not any(not s and not sp for s, sp in zip(stance, lifted_spent))
-        if dx < v_d - tol:  # a leg down without travel set the short step
+        if not stable:
+            spent = [not s and x[j] < need[j] - tol for j, s in enumerate(stance)]
+            if any(not s and not sp for s, sp in zip(stance, spent)):
+                spent = [False] * NUM_LEGS  # some lifted leg could have helped: its own fault
+            return spent
+        if dx < v_d - tol:
             done = stride_per_leg(dx, turn)
-            return any(s and x[j] <= done[j] + tol for j, s in enumerate(stance))
-        return False
+            return [s and x[j] <= done[j] + tol for j, s in enumerate(stance)]
+        return [False] * NUM_LEGS
 
     def _lookback_pick(self, spent, pst, px, need, tol) -> list[bool]:
         """lookback_pick "one" / "sync": of the legs the look-back would charge, one (a draw when two or more)."""
