@@ -394,6 +394,20 @@ def log_message(t_ns: int, level: str, message: str) -> dict:
 
 # -- the logger ------------------------------------------------------------------------------------
 
+
+def _held_value(held: tuple[float, int] | None, value: float | None, step: int):
+    """One /log condition that holds a value for a stretch of gait steps (the pursuit's turn at its
+    limit, the controller's capped turn_cmd): ``held`` is (its value, the step the stretch began) or
+    None, ``value`` this step's value or None when the condition is off.  Returns the new held state,
+    "new" (a stretch starts, or its value changes: the first step is kept), "ended" or None, and the
+    stretch's first step."""
+    if value is not None and (held is None or value != held[0]):
+        since = step if held is None else held[1]
+        return (value, since), "new", since
+    if value is None and held is not None:
+        return None, "ended", held[1]
+    return held, None, None if held is None else held[1]
+
 class McapLogger:
     """Observer that writes a run to one MCAP file (see the module docstring).
 
@@ -544,16 +558,13 @@ class McapLogger:
         if self._pursuit is not None:
             if prev is None:
                 self.log(t0, "info", f"turn set every gait step by the path pursuit (lookahead {self._pursuit:g} units)")
-            limit = turn if abs(turn) >= 1.0 else None
-            held = self._saturated[0] if self._saturated is not None else None
-            if limit is not None and limit != held:
+            self._saturated, change, since = _held_value(self._saturated, turn if abs(turn) >= 1.0 else None, s.step)
+            if change == "new":
                 self.log(t0, "info", f"pursuit turn at its limit at gait step {s.step}: turn {turn:+g} (the path bends more "
                                      f"tightly than the robot turns, or the target is behind)")
-                self._saturated = (limit, s.step if self._saturated is None else self._saturated[1])
-            elif limit is None and held is not None:
+            elif change == "ended":
                 self.log(t0, "info", f"pursuit turn back inside (-1, 1) at gait step {s.step}: turn {turn:.4g} "
-                                     f"(after {s.step - self._saturated[1]} steps at the limit)")
-                self._saturated = None
+                                     f"(after {s.step - since} steps at the limit)")
         elif prev is None:
             if turn != 0.0:
                 self.log(t0, "info", f"turn = {turn:g} from gait step 1")
@@ -568,17 +579,14 @@ class McapLogger:
             self._turn_changing = 0
         if s.turn_cmd is None:
             return
-        cap = s.turn_cmd if s.turn_cmd != turn else None
-        held = self._capped[0] if self._capped is not None else None
-        if cap is not None and cap != held:
+        self._capped, change, since = _held_value(self._capped, s.turn_cmd if s.turn_cmd != turn else None, s.step)
+        if change == "new":
             speed = f" at v_cmd {s.v_cmd:.4g}" if s.v_cmd is not None else ""
-            self.log(t0, "info", f"turn capped at gait step {s.step}: the controller walks turn_cmd {cap:.4g}{speed} "
+            self.log(t0, "info", f"turn capped at gait step {s.step}: the controller walks turn_cmd {s.turn_cmd:.4g}{speed} "
                                  f"(turn asked {turn:.4g})")
-            self._capped = (cap, s.step if self._capped is None else self._capped[1])
-        elif cap is None and held is not None:
+        elif change == "ended":
             self.log(t0, "info", f"turn no longer capped at gait step {s.step}: turn_cmd = turn = {turn:.4g} "
-                                 f"(after {s.step - self._capped[1]} capped steps)")
-            self._capped = None
+                                 f"(after {s.step - since} capped steps)")
 
     def message(self, t_ns: int, level: str, text: str) -> None:
         """A line from outside the model (an FMU's own log, a warning of the runner)."""
