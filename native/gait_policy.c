@@ -307,6 +307,7 @@ static void set_decision(PolicyDecision *d, const int stance[RBF_NUM_LEGS], int 
     d->failed_leg = failed_leg;
     d->alternative = alternative;
     d->held = 0;
+    d->spun = 0;
 }
 
 static const int ALL_DOWN[RBF_NUM_LEGS] = {1, 1, 1, 1, 1, 1};
@@ -556,6 +557,32 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
+/* py: _spin(state, v, turn_cmd, ok): T7's (command, turn) or -1: the first stable step at turn +1,
+ * then -1 (-1 first where turn_cmd < 0), speed v, that changes the state (furthest first) and after
+ * which a good walk at (v, turn_cmd) starts within LA_RECOVERY_DEPTH stable steps (a fresh search
+ * with LA_NODE_BUDGET per turn tried, no network proposal).  Python memoises it (a pure function);
+ * here it is recomputed, a few milliseconds at most. */
+static int spin(const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS], LaWork *work, double *turn_out) {
+    int side, n, k, commands[64];
+    LaState nexts[64];
+    for (side = 0; side < 2; side++) {
+        double kap = (side == 0) == (turn_cmd < 0.0) ? -1.0 : 1.0;
+        LaSearch moves, target;
+        la_search_init(&moves, la_work_memo(work, 0), v, v, ok, NULL, NULL, kap);
+        n = la_stable_moves(&moves, state, commands, nexts);
+        la_search_init(&target, la_work_memo(work, 0), v, v, ok, NULL, NULL, turn_cmd); /* a budget per side */
+        if (turn_cmd != 0.0) target.max_horizon = LA_TURN_HORIZON; /* T6 (T7 acts with a leg believed failed only) */
+        for (k = 0; k < n; k++) {
+            if (target.budget <= 0) break;
+            if (la_reaches(&target, &nexts[k], LA_RECOVERY_DEPTH)) {
+                *turn_out = kap;
+                return commands[k];
+            }
+        }
+    }
+    return -1;
+}
+
 /* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
  * turn_cmd; R9 and R10 at the turn asked for */
 static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, double turn, double turn_cmd, int pick,
@@ -617,6 +644,22 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             d->held = 1;
             d->v_cmd = hv;
             d->turn_cmd = hk;
+            if (cands != stack_cands) free(cands);
+            return;
+        }
+    }
+    if (found < 0 && failed != 0) {
+        /* T7 turn on the spot out of a trap: a step at turn +-1 after which a good walk at
+         * (v, turn_cmd) is reached within LA_RECOVERY_DEPTH stable steps. */
+        double k;
+        int sc = spin(&s->model_state, v, turn_cmd, ok, bank->lookahead_work, &k);
+        if (sc >= 0) {
+            from_mask(reveal(failed, sc), stance);
+            set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
+            d->held = 1;
+            d->spun = 1;
+            d->v_cmd = v;
+            d->turn_cmd = k;
             if (cands != stack_cands) free(cands);
             return;
         }
@@ -791,7 +834,7 @@ void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double 
         s->last_v = v_d;
         s->last_v_cmd = d->v_cmd;
     }
-    if (d->source != SOURCE_PROBE) { /* T5: what the plant was last told to walk */
+    if (d->source != SOURCE_PROBE && !d->spun) { /* T5: what the plant was last told to walk (T7's spin is not) */
         s->last_walk_v = d->v_cmd;
         s->last_walk_turn = d->turn_cmd;
     }

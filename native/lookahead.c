@@ -426,6 +426,16 @@ int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void
 
 int la_reaches(LaSearch *s, const LaState *state, int depth) { return reaches(s, state, depth); }
 
+int la_stable_moves(LaSearch *s, const LaState *state, int commands[64], LaState nexts[64]) {
+    LaMove moves[64];
+    int n = stable_moves(s, state, moves), k;
+    for (k = 0; k < n; k++) {
+        commands[k] = moves[k].command;
+        nexts[k] = moves[k].next;
+    }
+    return n;
+}
+
 int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how) {
     LaMove moves[64];
     int found, depth, n, k;

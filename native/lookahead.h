@@ -100,6 +100,10 @@ int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void
 /* py: Search.reaches(state, depth) */
 int la_reaches(LaSearch *s, const LaState *state, int depth);
 
+/* py: Search._stable_moves(state): the commands of the stable steps that change the state
+ * (furthest first, then COMMANDS order) and their next states; returns the count. */
+int la_stable_moves(LaSearch *s, const LaState *state, int commands[64], LaState nexts[64]);
+
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);
 

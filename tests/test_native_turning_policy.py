@@ -131,6 +131,10 @@ PROFILES = {
     # T6 (the longer horizon with a leg lost, turning) and T5 holding a turn a rear leg cannot enter
     "rear-leg-failure-turn-steps": [(40, 0.25, 0.5, None), (61, 0.25, 0.0, None), (30, 0.25, 0.0, 4)]
     + [(30, 0.25, k, 4) for k in (0.5, -0.25, 0.25, 0.0)],
+    # T7: leg 3 lost at speed 0.5 ends in a trap (legs 4 and 6 without travel) that one step at turn
+    # -1 leaves; then turn steps with the leg out, and the repair
+    "rear-leg-lost-at-speed": [(60, 0.5, 0.0, None), (40, 0.5, 0.0, 3), (30, 0.5, 0.25, 3), (30, 0.5, -0.25, 3),
+                                  (30, 0.5, 0.0, None)],
 }
 
 
@@ -159,9 +163,15 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
     assert seen["boundaries"] == sum(s for s, *_ in PROFILES[profile])
     # Teeth: the walk turned (the plant's heading moved), and the turns asked for reached the
     # networks: a network of a turning cell decided.
-    assert stats["heading"] > 0.1, stats
-    assert seen["cells"] - {0.0}, seen["cells"]
+    if profile != "rear-leg-lost-at-speed":  # its teeth are T7's spins, below
+        assert stats["heading"] > 0.1, stats
+        assert seen["cells"] - {0.0}, seen["cells"]
     if policy_name != "nearest" and "failure" in profile:
+        assert seen["failed"] > 0, seen  # R2 believed the failure
+    if policy_name == "lookahead" and profile == "rear-leg-lost-at-speed":
+        # T7 turned on the spot (turn_cmd -1 while straight was asked): the walk went on after it
+        spins = [k for k, d in enumerate(seen["decisions"]) if abs(d[3]) == 1.0]
+        assert spins and all(60 <= k < 100 for k in spins), spins
         assert seen["failed"] > 0, seen  # R2 believed the failure
     if policy_name != "nearest" and profile == "speed-changes-while-turning":
         assert seen["capped"] > 0, seen  # T2: v_d 0.9 at kappa -0.5 is walked at 0.9 / 1.5 at most
@@ -338,8 +348,10 @@ def test_hexapod_walk_fmu_walks_the_native_pairs_turning_walk(native_turning, h)
     assert {"turn_cmd", "v_cmd", "heading", "world_x", "world_y", "decided_by", "p_1", "x"} <= set(compared), compared
     for k, (a, b) in enumerate(zip(got, want), start=1):
         assert _hex({n: a[n] for n in compared}) == _hex({n: b[n] for n in compared}), f"h = {h} T: gait step {k} differs"
-    # Teeth: it turned both ways (turn_cmd followed turn), and the leg failure made a fall.
-    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5}
+    # Teeth: it turned both ways (turn_cmd followed turn, and -1 once: T7's turn on the spot out of
+    # the trap leg 3's loss at 0.33 leads to), and the leg failure made a fall.
+    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5, -1.0}
+    assert sum(b["turn_cmd"] == -1.0 for b in want) == 1
     assert max(abs(b["heading"]) for b in want) > 0.3 and want[-1]["falls"] > 0, want[-1]
 
 

@@ -274,6 +274,7 @@ class GaitPolicy:
         # the model and the bank's failure groups, fixed for the policy's life, so they outlive
         # reset(): a second run of the same policy finds its searches' results.
         self._recover_memo: dict = {}  # R9's results
+        self._spin_memo: dict = {}  # T7's results (a pure cache, like R9's)
         self._stance_memo: dict = {}  # (entry, x) -> the network's command (None: R5)
         self.reset()
 
@@ -292,6 +293,7 @@ class GaitPolicy:
         self._last_turn = 0.0  # the turn asked for at the last decision (R9: a steady turn)
         self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
         self._hold = None  # T5: (v_cmd, turn_cmd) kept by this decision (not state: set and used in decide)
+        self._spun = False  # T7: this decision turns on the spot (its _hold is the spin; not state either)
         self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
@@ -318,10 +320,11 @@ class GaitPolicy:
             v_cmd, turn_cmd = self._hold  # T5
         else:
             _, v_cmd, turn_cmd = self._group(v_d, turn)
+        spun, self._spun = self._spun, False
         self._hold = None
         d = replace(d, v_cmd=v_cmd, turn_cmd=turn_cmd)
-        if d.source != "probe":
-            self._last_walk = (v_cmd, turn_cmd)  # T5: what the plant was last told to walk
+        if d.source != "probe" and not spun:
+            self._last_walk = (v_cmd, turn_cmd)  # T5: what the plant was last told to walk (T7's spin is not)
         if self.name == "lookahead":  # predict the state this command leads to (R7)
             hypothesis = None if d.source == "probe" else self.failed_leg
             self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn_cmd)
@@ -589,6 +592,14 @@ class GaitPolicy:
                 self._hold = (hv, hk)
                 cmd, how = held
                 return Decision(self._reveal(cmd), 0, how if how != "network" else "plan", None, failed)
+        if found is None and failed is not None:
+            spin = self._spin(state, v, turn_cmd, ok)
+            if spin is not None:
+                # T7 *turn on the spot out of a trap*: a step at turn ±1 after which a good walk at
+                # (v, turn_cmd) is reached within RECOVERY_DEPTH stable steps.
+                cmd, k = spin
+                self._hold, self._spun = (v, k), True
+                return Decision(self._reveal(cmd), 0, "recover", None, failed)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
                 # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
@@ -607,6 +618,34 @@ class GaitPolicy:
             i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
+
+    def _spin(self, state, v: float, turn_cmd: float, ok):
+        """T7: ``(command, κ)`` of the first stable step at turn κ = +1, then -1 (-1 first where
+        turn_cmd < 0), speed v, that changes the state (furthest first, as R8's recovery orders
+        them) and after which a good walk at (v, turn_cmd) starts within RECOVERY_DEPTH stable
+        steps; None if there is none within the searches' budget (NODE_BUDGET per turn tried).  A pure function of its
+        arguments (the target search has no network proposal, so that it is): memoised."""
+        key = (state, v, turn_cmd, tuple(ok))
+        memo = self._spin_memo
+        if key in memo:
+            return memo[key]
+        if len(memo) >= RECOVER_MEMO:
+            memo.clear()
+        out = None
+        for k in (-1.0, 1.0) if turn_cmd < 0.0 else (1.0, -1.0):
+            target = Search(self.model, v, v, ok, None, turn_cmd)  # a budget per side
+            if turn_cmd != 0.0:
+                target.max_horizon = TURN_HORIZON  # T6 (T7 acts with a leg believed failed only)
+            for c, nxt in Search(self.model, v, v, ok, None, k)._stable_moves(state):
+                if target.budget <= 0:
+                    break
+                if target.reaches(nxt):
+                    out = (c, k)
+                    break
+            if out is not None:
+                break
+        memo[key] = out
+        return out
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
         """R9 *failure tolerance*: command c from st0 leads to st; were any one leg to fail now
