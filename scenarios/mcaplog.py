@@ -551,7 +551,8 @@ class McapLogger:
           and where it comes back inside.
         - Both: where the controller walks another turn than asked (``turn_cmd != turn``: a failed
           leg's cap, policy rule T2, or the last turn held, T5), each new capped value, and where
-          the cap ends.
+          the cap ends; a step at ±1 where less was asked, not walked the step before, is a turn on
+          the spot out of a trap (T7), with the heading it changed.
         """
         turn = s.turn
         prev_turn = prev.turn if prev is not None and prev.turn is not None else 0.0
@@ -582,8 +583,18 @@ class McapLogger:
         self._capped, change, since = _held_value(self._capped, s.turn_cmd if s.turn_cmd != turn else None, s.step)
         if change == "new":
             speed = f" at v_cmd {s.v_cmd:.4g}" if s.v_cmd is not None else ""
-            self.log(t0, "info", f"turn capped at gait step {s.step}: the controller walks turn_cmd {s.turn_cmd:.4g}{speed} "
-                                 f"(turn asked {turn:.4g})")
+            # policy rule T7: ±1 where less was asked, not walked the step before (T2's caps are nearer 0,
+            # and T5 holds a turn walked before)
+            if abs(s.turn_cmd) == 1.0 and abs(turn) < 1.0 and (prev is None or prev.turn_cmd != s.turn_cmd):
+                heading = ""
+                if s.heading is not None and prev is not None and prev.heading is not None:
+                    heading = f"; the heading changed by {math.degrees(s.heading - prev.heading):+.1f} degrees"
+                self.log(t0, "info", f"turn on the spot at gait step {s.step}: the controller walks turn_cmd {s.turn_cmd:+g}"
+                                     f"{speed} (turn asked {turn:.4g}), one side standing, to leave a trap a lost leg "
+                                     f"left{heading}")
+            else:
+                self.log(t0, "info", f"turn capped at gait step {s.step}: the controller walks turn_cmd {s.turn_cmd:.4g}{speed} "
+                                     f"(turn asked {turn:.4g})")
         elif change == "ended":
             self.log(t0, "info", f"turn no longer capped at gait step {s.step}: turn_cmd = turn = {turn:.4g} "
                                  f"(after {s.step - since} capped steps)")

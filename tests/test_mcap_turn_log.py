@@ -1,7 +1,8 @@
 """The turn in the MCAP ``/log`` channel (scenarios/mcaplog.py), like speed changes and leg faults:
 a ``[turn]`` table's changes (a ramp: where it starts and where it settles), a ``[path]`` pursuit's
 turn where it reaches its limit ±1 and where it comes back, and every stretch where the controller
-walks another turn than asked (``turn_cmd != turn``), one line per change of that capped value.
+walks another turn than asked (``turn_cmd != turn``), one line per change of that capped value,
+and a turn on the spot out of a trap (policy rule T7) named as such, with its heading change.
 Never one line per gait step.
 
 The walks are scripted (the turning plant of DESIGN 2b under alternating tripods, no controller):
@@ -9,6 +10,8 @@ the script chooses ``turn_cmd``, so each line is known in advance.
 """
 
 from __future__ import annotations
+
+import math
 
 import pytest
 from conftest_turning import TRIPODS
@@ -136,3 +139,25 @@ def test_a_paths_pursuit_logs_only_where_its_turn_reaches_the_limit_and_comes_ba
     assert at_limit[0][0] <= 5 <= at_limit[0][1]
     assert lines == want
     assert len(lines) < len(set(turns)) / 2  # a few lines, not one per turn the pursuit sets
+
+
+def test_a_turn_on_the_spot_is_named_with_its_heading_change_and_a_held_full_turn_is_a_cap(tmp_path):
+    # step 8: turn_cmd -1 where 0 is asked (T7's spin); steps 21-23: +1 asked, then 0 asked at
+    # 24-25 while +1 is still walked (T5 holding the turn walked before: a cap, not a spin)
+    toml = 'name = "turn-log"\nsteps = 30\n[speed]\nconstant = 0.4\n[turn]\nsteps = [[1, 0.0], [21, 1.0], [24, 0.0]]\n'
+
+    def cap(k, turn):
+        return -1.0 if k == 8 else 1.0 if 24 <= k <= 25 else turn
+
+    result, lines = logged(tmp_path, toml, CappingScript(cap))
+    dpsi = result.steps[7].heading - result.steps[6].heading
+    assert dpsi < -0.5  # the script's plant turned right on the spot (-1 at v 0.4: 0.8 of travel, w = 6)
+    assert lines == [
+        (7, 2, "turn on the spot at gait step 8: the controller walks turn_cmd -1 at v_cmd 0.4 (turn asked 0), one "
+               f"side standing, to leave a trap a lost leg left; the heading changed by {math.degrees(dpsi):+.1f} degrees"),
+        (8, 2, "turn no longer capped at gait step 9: turn_cmd = turn = 0 (after 1 capped steps)"),
+        (20, 2, "turn change at gait step 21: turn 0 -> 1"),
+        (23, 2, "turn change at gait step 24: turn 1 -> 0"),
+        (23, 2, "turn capped at gait step 24: the controller walks turn_cmd 1 at v_cmd 0.4 (turn asked 0)"),
+        (25, 2, "turn no longer capped at gait step 26: turn_cmd = turn = 0 (after 2 capped steps)"),
+    ]
