@@ -150,6 +150,8 @@ def _profile_inputs(policy: _Driven, profile, stats: dict):
             res = plant.step(policy.last.stance, policy.last.v_cmd, policy.last.turn_cmd)
             stable, dx = res.stable, res.dx
             stats["falls"] += not stable
+            good = stable and dx == policy.last.v_cmd > 0.0
+            stats["good_with_leg_out"] = stats.get("good_with_leg_out", 0) + (good and leg is not None)
             stats["heading"] = max(stats.get("heading", 0.0), abs(plant.pose[2]))  # the most it turned
 
 
@@ -173,6 +175,9 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
         spins = [k for k, d in enumerate(seen["decisions"]) if abs(d[3]) == 1.0]
         assert spins and all(60 <= k < 100 for k in spins), spins
         assert seen["failed"] > 0, seen  # R2 believed the failure
+        # the loss's fall and one more, then it walks: good steps at 0.25 and through both turns
+        # (without T7: 6 falls and braced from the loss to the repair, no good step)
+        assert stats["falls"] <= 2 and stats["good_with_leg_out"] >= 90, stats
     if policy_name != "nearest" and profile == "speed-changes-while-turning":
         assert seen["capped"] > 0, seen  # T2: v_d 0.9 at kappa -0.5 is walked at 0.9 / 1.5 at most
 
