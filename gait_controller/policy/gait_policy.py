@@ -143,6 +143,19 @@ above operation for operation, so every straight decision is what it was before 
        are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
        steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
        end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
+    T7 *turn on the spot out of a trap* (with a leg believed failed only): where R7-R8 and T5 find
+       nothing (the robot would brace, or R10 probe), the policy looks for one step at turn ±1 at
+       the speed v_cmd: one side's stance legs stand still and need no travel, the other side's
+       push 2 v.  The first stable command (R8's recovery order: furthest first) after which a good
+       walk at (v_cmd, turn_cmd) starts within RECOVERY_DEPTH stable steps decides (source
+       "recover"; its turn_cmd is ±1, +1 first unless turn_cmd < 0; a fresh search of NODE_BUDGET
+       per side, no network proposal, memoised as a pure function).  A rear leg lost at speed
+       leaves the last able legs of the other side without travel: a straight step can neither
+       lift them (no support on that side) nor push them, so no straight command furthers; with
+       that side standing, the legs of the lost leg's side push, and the robot walks again at
+       once.  The step turns the robot by 2 σ v max_leglim / (2 w) radians (24 degrees at v 0.25);
+       a path pursuit steers that back, a walk told to go straight goes on in the new direction.
+       The spin is not what the plant was "last told to walk" (T5 never holds it).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
