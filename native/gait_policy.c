@@ -557,30 +557,32 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
-/* py: _spin(state, v, turn_cmd, ok): T7's (command, turn) or -1: the first stable step at turn +1,
- * then -1 (-1 first where turn_cmd < 0), speed v, that changes the state (furthest first) and after
- * which a good walk at (v, turn_cmd) starts within LA_RECOVERY_DEPTH stable steps (a fresh search
- * with LA_NODE_BUDGET per turn tried, no network proposal).  Python memoises it (a pure function);
- * here it is recomputed, a few milliseconds at most. */
-static int spin(const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS], LaWork *work, double *turn_out) {
-    int side, n, k, commands[64];
-    LaState nexts[64];
-    for (side = 0; side < 2; side++) {
-        double kap = (side == 0) == (turn_cmd < 0.0) ? -1.0 : 1.0;
-        LaSearch moves, target;
-        la_search_init(&moves, la_work_memo(work, 0), v, v, ok, NULL, NULL, kap);
-        n = la_stable_moves(&moves, state, commands, nexts);
-        la_search_init(&target, la_work_memo(work, 0), v, v, ok, NULL, NULL, turn_cmd); /* a budget per side */
-        if (turn_cmd != 0.0) target.max_horizon = LA_TURN_HORIZON; /* T6 (T7 acts with a leg believed failed only) */
-        for (k = 0; k < n; k++) {
-            if (target.budget <= 0) break;
-            if (la_reaches(&target, &nexts[k], LA_RECOVERY_DEPTH)) {
-                *turn_out = kap;
-                return commands[k];
+/* py: _escape(state, v, turn_cmd, ok): T7's (command, turn) or -1, memoised in R9's cache (a pure
+ * cache) under leg -failed: result 0 = none, else 1 + command + 64 * (index of the turn in
+ * (turn_cmd, +1, -1) without repeats) */
+static int escape_memo(const RbfBank *bank, int failed, const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS],
+                       double *turn_out) {
+    int r = la_cache_get(bank->lookahead_work, state, v, v, -failed, turn_cmd), c;
+    double turns[3];
+    int nturns = 0;
+    turns[nturns++] = turn_cmd;
+    if (1.0 != turn_cmd) turns[nturns++] = 1.0;
+    if (-1.0 != turn_cmd) turns[nturns++] = -1.0;
+    if (r < 0) {
+        double k = 0.0;
+        int t;
+        c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, turn_cmd != 0.0 ? LA_TURN_HORIZON : LA_MAX_HORIZON, &k);
+        r = 0;
+        if (c >= 0) {
+            for (t = 0; t < nturns && turns[t] != k; t++) {
             }
+            r = 1 + c + 64 * t;
         }
+        la_cache_set(bank->lookahead_work, state, v, v, -failed, turn_cmd, r);
     }
-    return -1;
+    if (r == 0) return -1;
+    *turn_out = turns[(r - 1) / 64];
+    return (r - 1) % 64;
 }
 
 /* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
@@ -649,15 +651,15 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         }
     }
     if (found < 0 && failed != 0) {
-        /* T7 turn on the spot out of a trap: a step at turn +-1 after which a good walk at
-         * (v, turn_cmd) is reached within LA_RECOVERY_DEPTH stable steps. */
-        double k;
-        int sc = spin(&s->model_state, v, turn_cmd, ok, bank->lookahead_work, &k);
+        /* T7 a way out of a trap: the first step of the shortest way (at turn_cmd, or on the spot)
+         * to a good walk at (v, turn_cmd) */
+        double k = 0.0;
+        int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, &k);
         if (sc >= 0) {
             from_mask(reveal(failed, sc), stance);
             set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
             d->held = 1;
-            d->spun = 1;
+            d->spun = k != turn_cmd;
             d->v_cmd = v;
             d->turn_cmd = k;
             if (cands != stack_cands) free(cands);

@@ -426,14 +426,78 @@ int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void
 
 int la_reaches(LaSearch *s, const LaState *state, int depth) { return reaches(s, state, depth); }
 
-int la_stable_moves(LaSearch *s, const LaState *state, int commands[64], LaState nexts[64]) {
+typedef struct {
+    LaState state;
+    int first, first_turn, depth; /* first: the way's first command (-1 at the start), first_turn its index */
+} LaEscapeNode;
+
+int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon,
+              double *turn_out) {
+    /* py: turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn) */
+    double turns[3];
+    int nturns = 0, t, k, n, how, result = -1;
+    long left = LA_ESCAPE_NODE_BUDGET;
+    size_t head = 0, tail = 0, seen_count = 1;
+    LaMemo *seen = la_work_memo(work, 1);
+    LaEscapeNode *queue = (LaEscapeNode *)malloc(sizeof(LaEscapeNode) * (size_t)LA_ESCAPE_STATES);
+    LaSearch moves_search, goal;
     LaMove moves[64];
-    int n = stable_moves(s, state, moves), k;
-    for (k = 0; k < n; k++) {
-        commands[k] = moves[k].command;
-        nexts[k] = moves[k].next;
+    if (!queue) return -1; /* cannot happen: 0.8 MB */
+    turns[nturns++] = turn;
+    if (1.0 != turn) turns[nturns++] = 1.0;
+    if (-1.0 != turn) turns[nturns++] = -1.0;
+    /* py: seen = {state} (a fresh generation of memo 1: depth 1 = seen) */
+    seen->gen++;
+    if (seen->gen == 0) {
+        memset(seen->table, 0, seen->cap * sizeof(LaEntry));
+        seen->gen = 1;
     }
-    return n;
+    seen->count = 0;
+    memo_set(seen, state, 1);
+    queue[tail].state = *state;
+    queue[tail].first = -1;
+    queue[tail].first_turn = 0;
+    queue[tail].depth = 0;
+    tail++;
+    while (head < tail) {
+        LaEscapeNode node = queue[head++];
+        if (node.depth >= LA_ESCAPE_DEPTH) break;
+        for (t = 0; t < nturns; t++) {
+            la_search_init(&moves_search, la_work_memo(work, 2), v, v, leg_ok, NULL, NULL, turns[t]);
+            n = stable_moves(&moves_search, &node.state, moves);
+            left -= LA_NODE_BUDGET - moves_search.budget;
+            for (k = 0; k < n; k++) {
+                long b0;
+                int f, ft, walk;
+                if (memo_get(seen, &moves[k].next) >= 1) continue;
+                if (seen_count >= LA_ESCAPE_STATES || left <= 0) goto done;
+                memo_set(seen, &moves[k].next, 1);
+                seen_count++;
+                f = node.first >= 0 ? node.first : moves[k].command;
+                ft = node.first >= 0 ? node.first_turn : t;
+                la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
+                b0 = left < LA_ESCAPE_BUDGET ? left : LA_ESCAPE_BUDGET; /* py: min(ESCAPE_BUDGET, left) */
+                goal.budget = b0;
+                goal.max_horizon = max_horizon;
+                walk = walk_from(&goal, &moves[k].next, NULL, 0, NULL, NULL, &how);
+                left -= b0 - goal.budget;
+                if (walk >= 0) {
+                    result = f;
+                    *turn_out = turns[ft];
+                    goto done;
+                }
+                /* seen_count <= LA_ESCAPE_STATES - 1 here, and tail < seen_count: room in the queue */
+                queue[tail].state = moves[k].next;
+                queue[tail].first = f;
+                queue[tail].first_turn = ft;
+                queue[tail].depth = node.depth + 1;
+                tail++;
+            }
+        }
+    }
+done:
+    free(queue);
+    return result;
 }
 
 int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how) {

@@ -21,6 +21,10 @@
 #define LA_TURN_HORIZON 24     /* lookahead.TURN_HORIZON (rule T6) */
 #define LA_NODE_BUDGET 20000   /* lookahead.NODE_BUDGET */
 #define LA_RECOVERY_DEPTH 2    /* lookahead.RECOVERY_DEPTH */
+#define LA_ESCAPE_DEPTH 5          /* lookahead.ESCAPE_DEPTH (rule T7) */
+#define LA_ESCAPE_STATES 10000     /* lookahead.ESCAPE_STATES */
+#define LA_ESCAPE_BUDGET 2000      /* lookahead.ESCAPE_BUDGET */
+#define LA_ESCAPE_NODE_BUDGET 300000L /* lookahead.ESCAPE_NODE_BUDGET */
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
 #define LA_MAX_LEGLIM 10.0
 #define LA_ALL_DOWN 63
@@ -100,9 +104,11 @@ int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void
 /* py: Search.reaches(state, depth) */
 int la_reaches(LaSearch *s, const LaState *state, int depth);
 
-/* py: Search._stable_moves(state): the commands of the stable steps that change the state
- * (furthest first, then COMMANDS order) and their next states; returns the count. */
-int la_stable_moves(LaSearch *s, const LaState *state, int commands[64], LaState nexts[64]);
+/* py: lookahead.escape(model, state, v, turn, leg_ok, max_horizon) (rule T7): the first step of the
+ * shortest way out of a trap, its command returned (-1: none) and its turn in *turn_out.  Uses the
+ * work's memos 0 (the checks), 1 (the states seen) and 2 (the moves). */
+int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon,
+              double *turn_out);
 
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);

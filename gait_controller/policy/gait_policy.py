@@ -165,7 +165,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, TURN_HORIZON, KinematicModel, Search
+from .lookahead import COMMANDS, MAX_HORIZON, TURN_HORIZON, KinematicModel, Search, escape
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -287,7 +287,7 @@ class GaitPolicy:
         # the model and the bank's failure groups, fixed for the policy's life, so they outlive
         # reset(): a second run of the same policy finds its searches' results.
         self._recover_memo: dict = {}  # R9's results
-        self._spin_memo: dict = {}  # T7's results (a pure cache, like R9's)
+        self._escape_memo: dict = {}  # T7's results (a pure cache, like R9's)
         self._stance_memo: dict = {}  # (entry, x) -> the network's command (None: R5)
         self.reset()
 
@@ -306,7 +306,7 @@ class GaitPolicy:
         self._last_turn = 0.0  # the turn asked for at the last decision (R9: a steady turn)
         self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
         self._hold = None  # T5: (v_cmd, turn_cmd) kept by this decision (not state: set and used in decide)
-        self._spun = False  # T7: this decision turns on the spot (its _hold is the spin; not state either)
+        self._spun = False  # T7: this decision turns on the spot (_hold is its turn; not state either)
         self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
@@ -606,12 +606,12 @@ class GaitPolicy:
                 cmd, how = held
                 return Decision(self._reveal(cmd), 0, how if how != "network" else "plan", None, failed)
         if found is None and failed is not None:
-            spin = self._spin(state, v, turn_cmd, ok)
-            if spin is not None:
-                # T7 *turn on the spot out of a trap*: a step at turn ±1 after which a good walk at
-                # (v, turn_cmd) is reached within RECOVERY_DEPTH stable steps.
-                cmd, k = spin
-                self._hold, self._spun = (v, k), True
+            way = self._escape(state, v, turn_cmd, ok)
+            if way is not None:
+                # T7 *a way out of a trap*: the first step of the shortest way (at turn_cmd, or on
+                # the spot) to a good walk at (v, turn_cmd)
+                cmd, k = way
+                self._hold, self._spun = (v, k), k != turn_cmd
                 return Decision(self._reveal(cmd), 0, "recover", None, failed)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
@@ -632,33 +632,16 @@ class GaitPolicy:
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
 
-    def _spin(self, state, v: float, turn_cmd: float, ok):
-        """T7: ``(command, κ)`` of the first stable step at turn κ = +1, then -1 (-1 first where
-        turn_cmd < 0), speed v, that changes the state (furthest first, as R8's recovery orders
-        them) and after which a good walk at (v, turn_cmd) starts within RECOVERY_DEPTH stable
-        steps; None if there is none within the searches' budget (NODE_BUDGET per turn tried).  A pure function of its
-        arguments (the target search has no network proposal, so that it is): memoised."""
+    def _escape(self, state, v: float, turn_cmd: float, ok):
+        """T7: :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's cap
+        T6's (T7 acts with a leg believed failed only); memoised (a pure function)."""
         key = (state, v, turn_cmd, tuple(ok))
-        memo = self._spin_memo
-        if key in memo:
-            return memo[key]
-        if len(memo) >= RECOVER_MEMO:
-            memo.clear()
-        out = None
-        for k in (-1.0, 1.0) if turn_cmd < 0.0 else (1.0, -1.0):
-            target = Search(self.model, v, v, ok, None, turn_cmd)  # a budget per side
-            if turn_cmd != 0.0:
-                target.max_horizon = TURN_HORIZON  # T6 (T7 acts with a leg believed failed only)
-            for c, nxt in Search(self.model, v, v, ok, None, k)._stable_moves(state):
-                if target.budget <= 0:
-                    break
-                if target.reaches(nxt):
-                    out = (c, k)
-                    break
-            if out is not None:
-                break
-        memo[key] = out
-        return out
+        memo = self._escape_memo
+        if key not in memo:
+            if len(memo) >= RECOVER_MEMO:
+                memo.clear()
+            memo[key] = escape(self.model, state, v, turn_cmd, ok, TURN_HORIZON if turn_cmd != 0.0 else MAX_HORIZON)
+        return memo[key]
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
         """R9 *failure tolerance*: command c from st0 leads to st; were any one leg to fail now

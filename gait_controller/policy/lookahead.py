@@ -60,6 +60,14 @@ MAX_HORIZON = 12
 TURN_HORIZON = 24
 NODE_BUDGET = 20000  # model steps per decision
 RECOVERY_DEPTH = 2
+# T7 (gait_policy): a way out of a trap may take up to ESCAPE_DEPTH stable steps; its search visits
+# at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET model steps and stops after
+# ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg lost at speed leaves take
+# 2 to 5 steps, found within 3 000 to 243 000 model steps (0-2.6 s in Python, the first time).
+ESCAPE_DEPTH = 5
+ESCAPE_STATES = 10_000
+ESCAPE_BUDGET = 2000
+ESCAPE_NODE_BUDGET = 300_000
 # Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
 # same commands again and again: one speed-steps run makes 1.4 million model steps, 0.23 million
@@ -282,3 +290,45 @@ class Search:
         if depth <= 0 or self.budget <= 0:
             return False
         return any(self._reaches(nxt, depth - 1) for _, nxt in self._stable_moves(state))
+
+
+def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_horizon: int = MAX_HORIZON):
+    """T7's search: ``(command, κ)``, the first step of the shortest way out of ``state`` to a state
+    from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap) starts: at most
+    ESCAPE_DEPTH stable steps at speed ``v``, each at ``turn`` or on the spot (κ = +1 or -1, one side
+    standing; a step at κ = ±1 needs no travel of that side's legs).  Breadth first, each state once,
+    its moves in the order: turn, then +1, then -1 (without repeating ``turn``), each by R8's recovery
+    order (furthest first, then COMMANDS); a state's check is a search of at most ESCAPE_BUDGET model
+    steps.  None when no such way is found within ESCAPE_STATES visited states and
+    ESCAPE_NODE_BUDGET model steps (the moves' steps and the checks' together).  A pure function of
+    its arguments (native/lookahead.c ``la_escape`` is its twin)."""
+    turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn)
+    seen = {state}
+    queue = [(state, None, 0)]
+    left = ESCAPE_NODE_BUDGET
+    i = 0
+    while i < len(queue):
+        st, first, depth = queue[i]
+        i += 1
+        if depth >= ESCAPE_DEPTH:
+            break
+        for k in turns:
+            moves = Search(model, v, v, leg_ok, None, k)
+            found = moves._stable_moves(st)
+            left -= NODE_BUDGET - moves.budget
+            for c, nxt in found:
+                if nxt in seen:
+                    continue
+                if len(seen) >= ESCAPE_STATES or left <= 0:
+                    return None
+                seen.add(nxt)
+                f = first if first is not None else (c, k)
+                goal = Search(model, v, v, leg_ok, None, turn)
+                goal.budget = min(ESCAPE_BUDGET, left)
+                goal.max_horizon = max_horizon
+                walk = goal.walk_from(nxt)
+                left -= min(ESCAPE_BUDGET, left) - goal.budget
+                if walk is not None:
+                    return f
+                queue.append((nxt, f, depth + 1))
+    return None
