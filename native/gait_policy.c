@@ -588,7 +588,7 @@ static int escape_memo(const RbfBank *bank, int failed, const LaState *state, do
 /* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
  * turn_cmd; R9 and R10 at the turn asked for */
 static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, double turn, double turn_cmd, int pick,
-                       const int *cand_rank, const int *cand_net, const int *cand_cmd, int ncand, PolicyDecision *d) {
+                       const int *cand_rank, const int *cand_net, const int *cand_cmd, int ncand, int stayed, PolicyDecision *d) {
     LaSearch search;
     ProposeCtx ctx;
     int ok[RBF_NUM_LEGS], stance[RBF_NUM_LEGS], stack_cands[64], *cands, k, found, how = LA_PLAN, failed = s->failed_leg;
@@ -650,8 +650,8 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             return;
         }
     }
-    if (found < 0 && failed != 0) {
-        /* T7 a way out of a trap: the first step of the shortest way (at turn_cmd, or on the spot)
+    if (found < 0 && failed != 0 && stayed) {
+        /* T7 a way out of a trap (the robot is where it was at the last decision): the first step of the shortest way (at turn_cmd, or on the spot)
          * to a good walk at (v, turn_cmd) */
         double k = 0.0;
         int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, &k);
@@ -713,7 +713,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
 static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, double turn, const double x[RBF_NUM_LEGS], int stable,
                             double dx, PolicyDecision *d) {
     int lookahead = bank->policy == BANK_POLICY_LOOKAHEAD;
-    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, n = 0, i, nc = 0, explained = 0, is_cell;
+    int fell = 0, stuck = 0, unload[RBF_NUM_LEGS], j, n = 0, i, nc = 0, explained = 0, is_cell, stayed = 0;
     double turn_cmd;
     Group group;
     int *ranked_nets, *cand_rank, *cand_net, *cand_cmd, *heap = NULL;
@@ -738,9 +738,13 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, dou
         }
     }
     if (lookahead) {
-        /* py: self._state = explained if explained is not None else self._model_state(x, stable) */
-        if (explained) s->model_state = explained_state;
-        else model_state(s, x, stable, &s->model_state);
+        /* py: state = explained if explained is not None else self._model_state(x, stable);
+         * self._stayed = state == self._state (T7); self._state = state */
+        LaState state;
+        if (explained) state = explained_state;
+        else model_state(s, x, stable, &state);
+        stayed = s->has_model_state && la_same_state(&state, &s->model_state);
+        s->model_state = state;
         s->has_model_state = 1;
     }
     if (v_d == 0.0) {
@@ -792,7 +796,7 @@ static void decide_adaptive(const RbfBank *bank, PolicyState *s, double v_d, dou
         }
     }
     if (lookahead) { /* py: _look_ahead(v_d, v, group, candidates); pick = _ranked(group, v)[0] */
-        look_ahead(bank, s, v_d, v, turn, turn_cmd, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, d);
+        look_ahead(bank, s, v_d, v, turn, turn_cmd, ranked_nets[0], cand_rank, cand_net, cand_cmd, nc, stayed, d);
         free(heap);
         return;
     }

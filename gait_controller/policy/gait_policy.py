@@ -143,19 +143,22 @@ above operation for operation, so every straight decision is what it was before 
        are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
        steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
        end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
-    T7 *turn on the spot out of a trap* (with a leg believed failed only): where R7-R8 and T5 find
-       nothing (the robot would brace, or R10 probe), the policy looks for one step at turn ±1 at
-       the speed v_cmd: one side's stance legs stand still and need no travel, the other side's
-       push 2 v.  The first stable command (R8's recovery order: furthest first) after which a good
-       walk at (v_cmd, turn_cmd) starts within RECOVERY_DEPTH stable steps decides (source
-       "recover"; its turn_cmd is ±1, +1 first unless turn_cmd < 0; a fresh search of NODE_BUDGET
-       per side, no network proposal, memoised as a pure function).  A rear leg lost at speed
-       leaves the last able legs of the other side without travel: a straight step can neither
-       lift them (no support on that side) nor push them, so no straight command furthers; with
-       that side standing, the legs of the lost leg's side push, and the robot walks again at
-       once.  The step turns the robot by 2 σ v max_leglim / (2 w) radians (24 degrees at v 0.25);
-       a path pursuit steers that back, a walk told to go straight goes on in the new direction.
-       The spin is not what the plant was "last told to walk" (T5 never holds it).
+    T7 *a way out of a trap* (with a leg believed failed only): where R7-R8 and T5 find nothing
+       (the robot would brace, or R10 probe) and the robot is where it was at the last decision
+       (that step fell or stood still: a trap holds it), the policy looks for the shortest way, of at most
+       ESCAPE_DEPTH (5) stable steps at the speed v_cmd, each at turn_cmd or *on the spot* (turn
+       ±1: one side's stance legs stand still and need no travel, the other side's push 2 v), to a
+       state from which a good walk at (v_cmd, turn_cmd) starts
+       (:func:`~gait_controller.policy.lookahead.escape`: breadth first, bounded in states and
+       model steps; memoised as a pure function).  Its first step decides (source "recover"; the
+       controller's turn_cmd is that step's turn).  A rear leg lost at speed leaves the last able
+       legs of the other side without travel: a straight step can neither lift them (no support on
+       that side) nor push them, so no straight command furthers, and no straight recovery of 2
+       steps reaches a walk; with that side standing, the lost leg's side pushes and the others
+       are set free.  A step on the spot turns the robot by 2 σ v max_leglim / (2 w) radians
+       (24 degrees at v 0.25); a path pursuit steers that back, a walk told to go straight goes on
+       in the new direction.  A step on the spot is not what the plant was "last told to walk"
+       (T5 never holds it).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -307,6 +310,7 @@ class GaitPolicy:
         self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
         self._hold = None  # T5: (v_cmd, turn_cmd) kept by this decision (not state: set and used in decide)
         self._spun = False  # T7: this decision turns on the spot (_hold is its turn; not state either)
+        self._stayed = False  # T7: this decision's model state is the last one's (not state: set in decide)
         self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
@@ -385,7 +389,9 @@ class GaitPolicy:
                 self._remember((last_x, last_cmd))
                 stuck = True
         if self.name == "lookahead":
-            self._state = explained if explained is not None else self._model_state(x, stable)
+            state = explained if explained is not None else self._model_state(x, stable)
+            self._stayed = state == self._state  # T7: the robot is where it was at the last decision
+            self._state = state
         if v_d == 0.0:
             return Decision(ALL_DOWN, 0, "stand", None, self.failed_leg)
         if fell and (self.name != "lookahead" or explained is None):  # R3
@@ -605,7 +611,7 @@ class GaitPolicy:
                 self._hold = (hv, hk)
                 cmd, how = held
                 return Decision(self._reveal(cmd), 0, how if how != "network" else "plan", None, failed)
-        if found is None and failed is not None:
+        if found is None and failed is not None and self._stayed:
             way = self._escape(state, v, turn_cmd, ok)
             if way is not None:
                 # T7 *a way out of a trap*: the first step of the shortest way (at turn_cmd, or on
