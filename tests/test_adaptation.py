@@ -61,15 +61,18 @@ def test_issue5_scenario_passes_through_the_fmus_and_equals_the_stand_in(build, 
     assert [s.to_message() for s in fmu.steps] == [s.to_message() for s in ref.steps]
     counts = stand_in.policy.counts
     # The learned networks make most decisions; the look-ahead's search (plan, recover), the
-    # vetted brace and the repair probe the rest.  Not so in "leg-failure": at v_d 0.7 with leg 3
-    # out (five legs walk at most 0.25) the robot stands braced until the leg is repaired.
-    if name != "leg-failure":
-        assert counts["network"] >= 0.65 * sc.steps, counts
-    else:
-        # v_cmd (issue 10): braced with leg 3 believed out, the plant is commanded that failure's
-        # best walkable speed; the repair probes try v_d.
+    # vetted brace and the repair probe the rest.
+    assert counts["network"] >= 0.65 * sc.steps, counts
+    if name == "leg-failure":
+        # v_cmd (issue 10): with leg 3 believed out the plant is commanded that failure's best
+        # walkable speed, 0.25.  The loss at 0.7 leaves a trap, which T7 leaves by two steps on the
+        # spot (turn_cmd +1 where 0 is asked, decided_by 3); then it walks 0.25 (before T7 it stood
+        # braced until the repair, its probes falling every 10 steps).
         out = [s for s in fmu.steps if 104 <= s.step < 201]
-        assert {(s.v_cmd, s.decided_by) for s in out} == {(0.25, 4), (0.7, 5)}
+        assert {s.v_cmd for s in out} == {0.25}
+        spins = [s for s in out if s.turn_cmd != 0.0]
+        assert [(s.turn_cmd, s.decided_by) for s in spins] == [(1.0, 3), (1.0, 3)] and spins[-1].step <= 110, spins
+        assert sum(s.dx == 0.25 for s in out) >= 85 and not any(s.decided_by == 5 for s in out)
 
 
 @pytest.mark.parametrize("leg", LEGS)

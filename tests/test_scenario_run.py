@@ -371,9 +371,13 @@ def test_a_run_from_a_temporary_folder_through_the_installed_command(build, tmp_
 
 
 def test_leg_failure_logs_that_the_robot_stands_still_and_when_it_walks_again(build, tmp_path):
-    """Issue 11 point 6: with leg 3 out at v_d 0.7 the robot stands braced, probing for a repair
-    (a fall every 10 steps); /log says so once, and again when it walks after the repair."""
-    sc = load_scenario(library_dir() / "leg-failure.toml")
+    """Issue 11 point 6: with legs 1 and 3 out at v_d 0.7 (two legs of one side: the bank has no
+    network for that, and leg 2 alone cannot hold the left side up) the robot stands braced,
+    probing for a repair (a fall every 10 steps); /log says so once, and again when it walks after
+    the repair.  (The library's leg-failure, leg 3 alone, walks on since policy rule T7.)"""
+    sc = loads_scenario('name = "two-legs-out"\nsteps = 300\n'
+                        'faults = [[101, 1, false], [101, 3, false], [201, 1, true], [201, 3, true]]\n'
+                        '[speed]\nconstant = 0.7\n', "two-legs-out.toml")
     out = tmp_path / "lf.mcap"
     run_scenario(sc, FmuCoSimulation(build, sc.algorithm, sc.gait_period, sc.step_size), out=out)
     log = read_log(out)
