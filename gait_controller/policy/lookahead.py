@@ -63,7 +63,7 @@ RECOVERY_DEPTH = 2
 # T7 (gait_policy): a way out of a trap may take up to ESCAPE_DEPTH stable steps; its search visits
 # at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET model steps and stops after
 # ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg lost at speed leaves take
-# 2 to 5 steps, found within 3 000 to 243 000 model steps (0-2.6 s in Python, the first time).
+# 2 to 5 steps, found within 3 119 to 107 690 model steps (0.02-0.75 s in Python, the first time).
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
 ESCAPE_BUDGET = 2000
