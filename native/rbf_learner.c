@@ -87,7 +87,8 @@ static void new_rule_row(const RbfLearnerParams *p, const double *c, const doubl
     if (p->new_rule_kind == 3) {
         /* GaitLearner._leg_level_row(z): per leg, the mean of w[j] over the rules with
          * |c[j] - z[j]| < 1e-9, summed left to right from 0.0 in rule order, divided by the count;
-         * new_rule_weight where no rule matches. */
+         * new_rule_weight where no rule matches; at a turn at least new_rule_stance_floor (> 0) for
+         * a leg with a step of travel (z[j] > 0). */
         for (j = 0; j < NL; j++) {
             double total = 0.0;
             int cnt = 0;
@@ -98,6 +99,8 @@ static void new_rule_row(const RbfLearnerParams *p, const double *c, const doubl
                 }
             }
             row[j] = cnt ? total / (double)cnt : p->new_rule_weight;
+            if (p->new_rule_stance_floor > 0.0 && p->input_turn != 0.0 && z[j] > 0.0 && row[j] < p->new_rule_stance_floor)
+                row[j] = p->new_rule_stance_floor;
         }
         return;
     }
@@ -174,6 +177,31 @@ static void share(PyRandom *rng, int legs[NL], double q) {
     for (j = 0; j < NL; j++) legs[j] = keep[j];
 }
 
+/* py: GaitLearner._pick_one_lifted (forced_blame_pick 1 "sync", 2 "one"): of the given legs, one
+ * becomes the only leg given: drawn (idx[min(int(uniform(0, n)), n - 1)], only when n >= 2) among
+ * those with a partner among them on their own side at the same travel (to 1e-9) ("sync", when
+ * there are such legs), else among all of them. */
+static void pick_one_lifted(PyRandom *rng, int kind, int legs[NL], const double x[NL]) {
+    int idx[NL], n = 0, j, m;
+    if (kind == 1)
+        for (j = 0; j < NL; j++) {
+            int in_step = 0;
+            if (!legs[j]) continue;
+            for (m = (j < 3 ? 0 : 3); m < (j < 3 ? 3 : 6); m++)
+                if (m != j && legs[m] && fabs(x[m] - x[j]) <= 1e-9) in_step = 1;
+            if (in_step) idx[n++] = j;
+        }
+    if (n == 0)
+        for (j = 0; j < NL; j++)
+            if (legs[j]) idx[n++] = j;
+    if (n >= 2) {
+        double u = pyrandom_uniform(rng, 0.0, (double)n);
+        long long k = (long long)u;
+        if (k > n - 1) k = n - 1;
+        for (j = 0; j < NL; j++) legs[j] = j == idx[k];
+    }
+}
+
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
                             double v_d, double turn, const int st[NL], const double x[NL], int stagnating, double out[NL]) {
     double main = reward_main_term(t, stable, dx, v_d, st);
@@ -190,7 +218,8 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
         }
         if (!any) {
             for (j = 0; j < NL; j++) could[j] = !st[j];
-            share(rng, could, p->fall_blame_share);
+            if (turn != 0.0 && p->forced_blame_pick != 0) pick_one_lifted(rng, p->forced_blame_pick, could, x);
+            else share(rng, could, p->fall_blame_share);
         }
         for (j = 0; j < NL; j++) out[j] = could[j] ? main : (st[j] ? main * p->fall_blame_down : 0.0);
     } else {
@@ -332,6 +361,14 @@ void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, d
             v = w[j] + gamma * fj * a;
             w[j] = v > clip ? clip : (v < -clip ? -clip : v);
         }
+}
+
+void learner_fall_flip(const RbfLearnerParams *p, double turn, int stable, const int st[NL], const double r[NL], double a,
+                       double *w) {
+    int j;
+    if (!(p->fall_flip > 0.0) || turn == 0.0 || stable || !(a > 0.0)) return;
+    for (j = 0; j < NL; j++) /* py: a blamed leg (credit < 0) whose weight still gives its stroke */
+        if (r[j] < 0.0 && (st[j] ? w[j] > 0.0 : !(w[j] > 0.0))) w[j] = st[j] ? -p->fall_flip : p->fall_flip;
 }
 
 int learner_needs_sv(const RbfLearnerParams *p) { return !(p->reward_per_leg && p->gamma_fixed > 0.0); }

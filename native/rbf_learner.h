@@ -79,6 +79,11 @@ int learner_trace_due(const RbfLearnerParams *p, double turn, int stable, double
  * trace_decay^(back - 1) * a, clipped. */
 void learner_trace_charge(const RbfLearnerParams *p, double gamma, double v_d, double turn, int back,
                           const int pst[RBF_NUM_LEGS], const double px[RBF_NUM_LEGS], double a, double *w);
+/* py: the fall flip of GaitLearner._reinforce_per_leg (fall_flip > 0, turn != 0, a fall): in the
+ * winning rule's row w (activation a > 0), each leg whose credit r_j < 0 and whose weight still gives
+ * the stroke st_j it tried is set to fall_flip on the other side (-fall_flip for a leg down). */
+void learner_fall_flip(const RbfLearnerParams *p, double turn, int stable, const int st[RBF_NUM_LEGS],
+                       const double r[RBF_NUM_LEGS], double a, double *w);
 int learner_needs_sv(const RbfLearnerParams *p);
 /* py: GaitLearner.reinforce of a decision (acts, stance) with reward r (per leg: rleg) and
  * gamma = gamma_factor * sv, sv = sv_largest of the weights (singular_value.h) (ignored when

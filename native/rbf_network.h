@@ -42,6 +42,10 @@ typedef struct {
     int stagnant_lift_window;     /* the stagnation window: that many good steps, legs down below the share */
     int lookback_pick;         /* lookback_pick: 0 "all" the legs it finds, 1 "one" of them, 2 "sync" (learner_lookback) */
     double early_lift_penalty; /* per_leg, turning only, < 0: a full step's credit for a leg lifted with travel for it */
+    double fall_flip;          /* per_leg, turning only, > 0: a fall's blamed legs flip in the winning rule (learner_fall_flip) */
+    int forced_blame_pick;     /* per_leg, turning only: a forced fall blames 0 a random share of the lifted legs ("share"),
+                                * 1 one of them, in step with another if any ("sync"), 2 one of them ("one") */
+    double new_rule_stance_floor; /* leg_level, turning only (input_turn != 0), > 0: a new rule's least weight for a leg with a step of travel */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

@@ -514,7 +514,7 @@ def test_early_lift_penalty_replaces_a_full_steps_credit_for_a_leg_lifted_with_t
         assert out[1] == main + (IMPROVED.stance_bonus if 0.2 >= (0.15 if turn else 0.3) else 0.0)
 
 
-@pytest.mark.parametrize("v_d,seed,turn", [(0.3, 2, 0.5), (0.2, 1, -0.25), (0.4, 0, 0.25), (0.3, 5, -0.5)])
+@pytest.mark.parametrize("v_d,seed,turn", [(0.3, 2, 0.5), (0.2, 1, -0.25), (0.4, 0, 0.25), (0.3, 5, 0.5), (0.2, 5, -0.25)])
 def test_bound_cells_python_equals_c(v_d, seed, turn):
     """The one-leg look-back (its draw), the sync pick and the early-lift penalty: Python <-> C bit for
     bit at kappa != 0, every decision and the final network; and they change the run (not inert)."""
@@ -534,5 +534,142 @@ def test_bound_cells_python_equals_c(v_d, seed, turn):
         assert core.network.weights == fast.weights and core.network.centres == fast.centres
         runs.append([r.stance for r in core.history])
     assert runs[0] != runs[2] and runs[1] != runs[2]
-    if (v_d, seed, turn) in ((0.2, 1, -0.25), (0.3, 5, -0.5)):  # here the sync pick changes the run too
+    if (v_d, seed, turn) in ((0.3, 5, 0.5), (0.2, 5, -0.25)):  # here the sync pick changes the run too
         assert runs[0] != runs[1]
+
+
+# -- the slow turning cells: leaving a dead end in fewer steps (fall flip, one-leg forced blame, stance floor) --
+def test_dead_end_fields_only_in_the_bound_cells_and_never_straight():
+    import dataclasses
+
+    from gait_controller.training.loop import task_params
+
+    slow = task_params(IMPROVED, 0.3, 0.5)  # optimum = per-side bound
+    assert (slow.fall_flip, slow.forced_blame_pick, slow.new_rule_stance_floor) == (0.05, "sync", 0.05)
+    below = task_params(IMPROVED, 0.5, 0.25)  # optimum below the bound: off there
+    assert (below.fall_flip, below.forced_blame_pick, below.new_rule_stance_floor) == (0.0, "share", 0.0)
+    assert task_params(IMPROVED, 0.3) == IMPROVED.for_speed(0.3)  # straight: left as given ...
+    off = dataclasses.replace(IMPROVED, fall_flip=0.0, forced_blame_pick="share", new_rule_stance_floor=0.0)
+    for v_d, seed in ((0.3, 1), (0.1, 4)):  # ... and inert: the straight run is the one without them
+        a, b = train(v_d, seed, IMPROVED), train(v_d, seed, off)
+        assert [r.stance for r in a.history] == [r.stance for r in b.history] and a.network.weights == b.network.weights
+    d = LearnerParams()
+    assert (d.fall_flip, d.forced_blame_pick, d.new_rule_stance_floor) == (0.0, "share", 0.0)  # defaults = before
+    old = {k: v for k, v in IMPROVED.to_dict().items() if k not in ("fall_flip", "forced_blame_pick", "new_rule_stance_floor")}
+    assert LearnerParams.from_dict(old).fall_flip == 0.0  # records without the fields load, as before them
+
+
+def _forced_fall(params, seed=0):
+    """v_d 0.3, kappa 0.5 (s_L 0.15, s_R 0.45): legs 1, 3 (0.1) and 4 (0.4) lifted without a step of
+    travel, legs 2, 5, 6 down: the fall is nobody's choice (a forced fall); legs 1 and 3 are in step."""
+    learner = GaitLearner(params.for_speed(0.3, 0.5), SeededRandom(seed))
+    x = [0.1, 0.85, 0.1, 0.4, 1.0, 0.55]
+    learner.decide(x)
+    learner._pending = (learner._pending[0], (False, True, False, False, True, True))
+    return learner, learner.outcome_reward(False, 0.0, 0.3, 0.5)
+
+
+def test_forced_blame_sync_blames_one_of_the_legs_in_step():
+    import dataclasses
+
+    blamed = {}
+    for pick in ("share", "one", "sync"):
+        seen = set()
+        for seed in range(16):
+            _, out = _forced_fall(dataclasses.replace(IMPROVED, forced_blame_pick=pick), seed)
+            seen.add(tuple(j for j in range(6) if out[j] < 0.0))
+        blamed[pick] = seen
+    assert blamed["sync"] == {(0,), (2,)}  # one of the in-step legs 1 and 3, never 4
+    assert blamed["one"] == {(0,), (2,), (3,)}
+    assert any(len(b) > 1 for b in blamed["share"])  # the 70 % share: several at once
+    # straight, the pick is never used: the share as before, draw for draw
+    straight = []
+    for pick in ("sync", "share"):
+        seen = []
+        for seed in range(16):
+            learner = GaitLearner(dataclasses.replace(IMPROVED, forced_blame_pick=pick).for_speed(0.3), SeededRandom(seed))
+            learner.decide([0.1, 0.85, 0.1, 0.1, 1.0, 0.55])
+            learner._pending = (learner._pending[0], (False, True, False, False, True, True))
+            seen.append(learner.outcome_reward(False, 0.0, 0.3, 0.0))
+        straight.append(seen)
+    assert straight[0] == straight[1] and any(sum(v < 0.0 for v in out) > 1 for out in straight[0])
+
+
+def test_fall_flip_turns_a_blamed_leg_at_once():
+    import dataclasses
+
+    for flip in (0.05, 0.0):
+        learner, out = _forced_fall(dataclasses.replace(IMPROVED, fall_flip=flip))
+        rule = learner.network.rule_count - 1
+        w = learner.network.weights[rule]
+        w[:] = [-0.9, 0.8, -0.9, -0.9, 0.8, 0.8]  # strongly "lift" for legs 1, 3, 4
+        j = next(j for j in range(6) if out[j] < 0.0)  # the blamed leg (sync: 1 or 3)
+        learner.reinforce(out)
+        if flip:
+            assert w[j] == flip  # down at the next decision from this same state
+            assert all(w[m] < 0.0 for m in (0, 2, 3) if m != j)  # the lifted legs not blamed keep their lift
+        else:
+            assert -0.9 < w[j] < 0.0  # one step of the sign rule: still "lift"
+    # a step that did not fall flips nothing
+    learner = GaitLearner(IMPROVED.for_speed(0.3, 0.5), SeededRandom(0))
+    learner.decide([1.0] * 6)
+    learner.reinforce(learner.outcome_reward(True, 0.3, 0.3, 0.5))
+    assert not learner._flip_due
+
+
+def test_fall_flip_state_round_trips():
+    import copy
+
+    learner, out = _forced_fall(IMPROVED)
+    state = copy.deepcopy(learner.get_state())
+    assert state["fall_flip_due"] is True
+    other = GaitLearner(IMPROVED.for_speed(0.3, 0.5), SeededRandom(5))
+    other.set_state(state)
+    learner.reinforce(out)
+    other.reinforce(out)
+    assert learner.network.weights == other.network.weights
+    del state["fall_flip_due"]  # an older state: no flip pending
+    other.set_state(state)
+    assert not other._flip_due
+
+
+def test_stance_floor_starts_a_leg_with_travel_down_in_a_new_rule():
+    import dataclasses
+
+    for floor, turn in ((0.05, 0.5), (0.0, 0.5), (0.05, 0.0)):
+        params = dataclasses.replace(IMPROVED, new_rule_stance_floor=floor).for_speed(0.3, turn)
+        learner = GaitLearner(params, SeededRandom(0))
+        learner.decide([0.5, 0.5, 1.0, 0.5, 0.0, 1.0])
+        learner.network.weights[-1][:] = [-1.0, -1.0, 1.0, -1.0, -1.0, 1.0]  # charged: lift legs 1, 2, 4, 5
+        learner._pending = None
+        learner.decide([0.5, 0.5, 0.2, 0.5, 0.0, 0.7])  # a new state, the same levels for legs 1, 2, 4, 5
+        row = learner.network.weights[-1]
+        if floor and turn:
+            # legs 1, 2 (0.5 >= s_L 0.15) and 4 (0.5 >= s_R 0.45) have a step: at least the floor;
+            # leg 5 (no travel) keeps the leg-level mean
+            assert row[0] == row[1] == row[3] == floor and row[4] == -1.0
+        else:
+            assert row[0] == row[1] == row[3] == row[4] == -1.0
+
+
+@pytest.mark.parametrize("v_d,seed,turn", [(0.3, 2, 0.5), (0.2, 1, -0.25), (0.4, 0, 0.25), (0.3, 5, -0.5)])
+def test_dead_end_fields_python_equals_c(v_d, seed, turn):
+    """The fall flip, the one-leg forced blame (its draw) and the stance floor: Python <-> C bit for
+    bit at kappa != 0, every decision and the final network; and each changes the run."""
+    import dataclasses
+
+    from gait_controller.training import fastpath
+
+    if not fastpath.available():
+        pytest.skip("no C compiler for the fast path")
+    runs = []
+    for params in (IMPROVED, dataclasses.replace(IMPROVED, fall_flip=0.0),
+                   dataclasses.replace(IMPROVED, forced_blame_pick="share"), dataclasses.replace(IMPROVED, forced_blame_pick="one"),
+                   dataclasses.replace(IMPROVED, new_rule_stance_floor=0.0)):
+        core = train(v_d, seed, params, max_steps=400, turn=turn)
+        fast = fastpath.train_fast(v_d, seed, params, max_steps=400, network=True, history=True, turn=turn)
+        assert [r.stance for r in core.history] == fast.stances
+        assert (core.steps, core.converged, core.rules) == (fast.steps, fast.converged, fast.rules)
+        assert core.network.weights == fast.weights and core.network.centres == fast.centres
+        runs.append([r.stance for r in core.history])
+    assert all(r != runs[0] for r in runs[1:])

@@ -173,4 +173,7 @@ IMPROVED = LearnerParams(
     stagnant_lift_window=50,
     lookback_pick="sync",
     early_lift_penalty=-1.0,
+    fall_flip=0.05,
+    forced_blame_pick="sync",
+    new_rule_stance_floor=0.05,
 )

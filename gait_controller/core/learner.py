@@ -129,6 +129,25 @@ class LearnerParams:
     # stance bonus 1), so an early lift the look-back credit set stays for ever, below the legs-down
     # bound; with it, an early lift no longer needed fades, and a needed one is set again.
     early_lift_penalty: float = 0.0
+    # per_leg, turning only (kappa != 0), > 0: the fall flip.  After a fall, each leg the credit
+    # blamed (credit < 0) whose weight in the winning rule still gives the stroke it tried is set to
+    # this value on the other side of 0, so that the next decision from the same state (a fall leaves
+    # the plant as it was) differs in that leg at once instead of repeating the fall until the
+    # weights have moved far enough.  0 = off.
+    fall_flip: float = 0.0
+    # per_leg, turning only: who takes the blame of a forced fall (no lifted leg had travel for the
+    # step).  "share": a random share of the lifted legs (fall_blame_share); "one": one lifted leg,
+    # drawn with uniform(0, n); "sync": the same, drawn among the lifted legs in step with another
+    # lifted leg of their side (the same travel, to 1e-9) when there are such legs, so that one of
+    # the legs that ran out together stays down and the others lift: they leave the dead end out of
+    # step.  The blamed leg is pushed to stay down; the others keep their lift.  (FORCED_BLAME_PICKS.)
+    forced_blame_pick: str = "share"
+    # new_rule_weights "leg_level", turning only (input_turn != 0), > 0: a new rule's weight for a leg
+    # with a step of travel (z_j > 0) is at least this, i.e. a leg with travel starts down in a state
+    # never seen, whatever early lifts the rules with that leg at that level were charged with
+    # (the look-back credit sets early lifts for one state; the leg-level mean spread them to
+    # every new state).  0 = off (the plain mean).
+    new_rule_stance_floor: float = 0.0
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -152,6 +171,9 @@ PAPER = LearnerParams()
 
 LOOKBACK_PICKS = ("all", "one", "sync")
 """The values of LearnerParams.lookback_pick (the C core numbers them 0, 1, 2 in this order)."""
+
+FORCED_BLAME_PICKS = ("share", "sync", "one")
+"""The values of LearnerParams.forced_blame_pick (the C core numbers them 0, 1, 2 in this order)."""
 
 
 def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
@@ -208,6 +230,8 @@ class GaitLearner:
         # stagnant_lift_penalty: the current run of good steps and the legs down of the last steps.
         self._good_run = 0
         self._recent_down: list[int] = []
+        # fall_flip: the pending credit is a fall's at a turn (the flip follows the update)
+        self._flip_due = False
 
     def decide(self, x) -> tuple[bool, ...]:
         """Next configuration for leg positions x, adding a rule first if no rule covers x."""
@@ -326,6 +350,9 @@ class GaitLearner:
             for v in vals:
                 total += v
             row.append(total / len(vals))
+        floor = self.params.new_rule_stance_floor
+        if floor > 0.0 and self.params.input_turn != 0.0:
+            row = [floor if (z[j] > 0.0 and row[j] < floor) else row[j] for j in range(NUM_LEGS)]
         return row
 
     def outcome_reward(self, stable: bool, dx: float, v_d: float, turn: float = 0.0) -> float | list[float]:
@@ -365,7 +392,11 @@ class GaitLearner:
             # is blamed (the way out is then a step with a short leg down, not a good step).
             could = [not s and x[j] >= need[j] - tol for j, s in enumerate(stance)]
             if not any(could):
-                could = self._share([not s for s in stance], p.fall_blame_share)
+                lifted = [not s for s in stance]
+                if turn != 0.0 and self._forced_pick() != "share":
+                    could = self._pick_one_lifted(lifted, x)
+                else:
+                    could = self._share(lifted, p.fall_blame_share)
             out = [main if c else (main * p.fall_blame_down if s else 0.0) for c, s in zip(could, stance)]
         elif dx < v_d - tol and any(s and x[j] <= done[j] + tol for j, s in enumerate(stance)):
             out = [p.limiter_penalty if (s and x[j] <= done[j] + tol) else 0.0 for j, s in enumerate(stance)]
@@ -386,6 +417,7 @@ class GaitLearner:
             self._recent_down.append(sum(stance))
             del self._recent_down[: -max(p.stagnant_lift_window, 1)]
             self._good_run = self._good_run + 1 if stable and abs(dx - v_d) <= DX_TOLERANCE else 0
+        self._flip_due = p.fall_flip > 0.0 and turn != 0.0 and not stable
         self._lookback = None
         if p.lookback_penalty < 0.0 and turn != 0.0 and self._prev is not None:
             spent = self._spent_together(stable, dx, v_d, turn, stance, x)
@@ -402,6 +434,29 @@ class GaitLearner:
         if p.trace_penalty < 0.0 and p.trace_steps > 0 and turn != 0.0 and self._trace_starts(stable, dx, v_d, turn, stance, x):
             self._trace_due = (v_d, turn)
         return out
+
+    def _forced_pick(self) -> str:
+        kind = self.params.forced_blame_pick
+        if kind not in FORCED_BLAME_PICKS:
+            raise LearnerError(f"unknown forced_blame_pick {kind!r}; known: {', '.join(FORCED_BLAME_PICKS)}")
+        return kind
+
+    def _pick_one_lifted(self, legs: list[bool], x) -> list[bool]:
+        """forced_blame_pick "sync" / "one": of the given legs, one, drawn with uniform(0, n) (only when
+        n >= 2) among those in step with another of them on their own side (the same travel, to
+        1e-9; "sync", when there are such legs), else among all of them."""
+        idx = []
+        if self._forced_pick() == "sync":
+            for j in range(NUM_LEGS):
+                side = range(0, 3) if j < 3 else range(3, 6)
+                if legs[j] and any(m != j and legs[m] and abs(x[m] - x[j]) <= 1e-9 for m in side):
+                    idx.append(j)
+        if not idx:
+            idx = [j for j in range(NUM_LEGS) if legs[j]]
+        if len(idx) < 2:
+            return list(legs)
+        pick = idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]
+        return [j == pick for j in range(NUM_LEGS)]
 
     def _stagnating(self, v_d: float, turn: float) -> bool:
         """stagnant_lift_penalty: were the last stagnant_lift_window steps all good, with fewer legs down
@@ -537,6 +592,16 @@ class GaitLearner:
             for j in range(NUM_LEGS):
                 v = w[j] + g[j] * a + (normal(sd) if sd > 0.0 else 0.0)
                 w[j] = clip if v > clip else (-clip if v < -clip else v)
+        flip, self._flip_due = self._flip_due, False
+        if flip and acts:
+            # The fall flip: in the winning rule, a blamed leg whose weight still gives the stroke
+            # it tried is set just past 0 on the other side; no noise, no draw.
+            best = max(range(len(acts)), key=acts.__getitem__)
+            if acts[best] > 0.0:
+                w = self.network.weights[best]
+                for j in range(NUM_LEGS):
+                    if r[j] < 0.0 and ((w[j] > 0.0) if stance[j] else not (w[j] > 0.0)):
+                        w[j] = -p.fall_flip if stance[j] else p.fall_flip
         if p.lookback_penalty < 0.0:
             lb, self._lookback = self._lookback, None
             if lb is not None and self._prev is not None:
@@ -598,6 +663,8 @@ class GaitLearner:
             state["trace"] = [{"rule": b, "activation": a, "stance": list(st), "x": list(px)} for b, a, st, px in self._trace]
         if self._trace_due is not None:
             state["trace_due"] = list(self._trace_due)
+        if self._flip_due:  # fall_flip: the pending credit is a fall's
+            state["fall_flip_due"] = True
         if self._recent_down:  # stagnant_lift_penalty: the stagnation count
             state["stagnant_lift"] = {"good_run": self._good_run, "down": list(self._recent_down)}
         return state
@@ -621,6 +688,7 @@ class GaitLearner:
         ]
         due = state.get("trace_due")
         self._trace_due = None if due is None else (float(due[0]), float(due[1]))
+        self._flip_due = bool(state.get("fall_flip_due", False))  # absent in older states
         el = state.get("stagnant_lift")
         self._good_run = 0 if el is None else int(el["good_run"])
         self._recent_down = [] if el is None else [int(d) for d in el["down"]]

@@ -282,6 +282,12 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
         return 1;
     }
     learner_reinforce_rows(L->lp, &L->rng, net->w, net->n, L->acts, L->st, L->r, L->rleg, sv, L->noise);
+    if (L->lp->reward_per_leg && L->lp->fall_flip > 0.0 && !L->stable) { /* py: the fall flip, the winning rule */
+        int b = -1;
+        for (int k = 0; k < net->n; k++)
+            if (b < 0 || L->acts[k] > L->acts[b]) b = k;
+        if (b >= 0) learner_fall_flip(L->lp, L->turn, L->stable, L->st, L->rleg, L->acts[b], net->w + (long)b * NLEGS);
+    }
     if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0) {
         /* py: GaitLearner._reinforce_per_leg's look-back: the previous rule, legs it kept down */
         double gamma = L->lp->gamma_fixed > 0.0 ? L->lp->gamma_fixed : L->lp->gamma_factor * sv, clip = L->lp->weight_clip;

@@ -111,6 +111,9 @@ KERNEL_FIELDS = frozenset(
         "trace_spread",
         "lookback_pick",
         "early_lift_penalty",
+        "fall_flip",
+        "forced_blame_pick",
+        "new_rule_stance_floor",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -119,6 +122,7 @@ TRACE_MAX = 16  # _fastlearn.c FL_TRACE_MAX
 STAGNANT_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
 LOOKBACK_PICKS = {"all": 0, "one": 1, "sync": 2}
+FORCED_BLAME_PICKS = {"share": 0, "sync": 1, "one": 2}
 
 
 class FastPathError(RuntimeError):
@@ -162,6 +166,9 @@ class LearnerParamsC(ctypes.Structure):
         ("stagnant_lift_window", ctypes.c_int),
         ("lookback_pick", ctypes.c_int),
         ("early_lift_penalty", ctypes.c_double),
+        ("fall_flip", ctypes.c_double),
+        ("forced_blame_pick", ctypes.c_int),
+        ("new_rule_stance_floor", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -364,6 +371,8 @@ def supports(params: LearnerParams) -> tuple[bool, str | None]:
         return False, f"the C kernel does not implement new_rule_weights = {params.new_rule_weights!r}"
     if getattr(params, "lookback_pick", "all") not in LOOKBACK_PICKS:
         return False, f"the C kernel does not implement lookback_pick = {params.lookback_pick!r}"
+    if getattr(params, "forced_blame_pick", "share") not in FORCED_BLAME_PICKS:
+        return False, f"the C kernel does not implement forced_blame_pick = {params.forced_blame_pick!r}"
     reward = getattr(params, "reward", "paper")
     if reward not in REWARDS:
         return False, f"the C kernel does not implement reward = {reward!r}"
@@ -413,6 +422,9 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         stagnant_lift_window=getattr(params, "stagnant_lift_window", 50),
         lookback_pick=LOOKBACK_PICKS[getattr(params, "lookback_pick", "all")],
         early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
+        fall_flip=getattr(params, "fall_flip", 0.0),
+        forced_blame_pick=FORCED_BLAME_PICKS[getattr(params, "forced_blame_pick", "share")],
+        new_rule_stance_floor=getattr(params, "new_rule_stance_floor", 0.0),
     )
 
 
