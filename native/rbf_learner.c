@@ -87,8 +87,7 @@ static void new_rule_row(const RbfLearnerParams *p, const double *c, const doubl
     if (p->new_rule_kind == 3) {
         /* GaitLearner._leg_level_row(z): per leg, the mean of w[j] over the rules with
          * |c[j] - z[j]| < 1e-9, summed left to right from 0.0 in rule order, divided by the count;
-         * new_rule_weight where no rule matches; at a turn at least new_rule_stance_floor (> 0) for
-         * a leg with a step of travel (z[j] > 0). */
+         * new_rule_weight where no rule matches. */
         for (j = 0; j < NL; j++) {
             double total = 0.0;
             int cnt = 0;
@@ -99,8 +98,6 @@ static void new_rule_row(const RbfLearnerParams *p, const double *c, const doubl
                 }
             }
             row[j] = cnt ? total / (double)cnt : p->new_rule_weight;
-            if (p->new_rule_stance_floor > 0.0 && p->input_turn != 0.0 && z[j] > 0.0 && row[j] < p->new_rule_stance_floor)
-                row[j] = p->new_rule_stance_floor;
         }
         return;
     }

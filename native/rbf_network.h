@@ -45,7 +45,6 @@ typedef struct {
     double fall_flip;          /* per_leg, turning only, > 0: a fall's blamed legs flip in the winning rule (learner_fall_flip) */
     int forced_blame_pick;     /* per_leg, turning only: a forced fall blames 0 a random share of the lifted legs ("share"),
                                 * 1 one of them, in step with another if any ("sync"), 2 one of them ("one") */
-    double new_rule_stance_floor; /* leg_level, turning only (input_turn != 0), > 0: a new rule's least weight for a leg with a step of travel */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

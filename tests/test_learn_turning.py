@@ -538,24 +538,24 @@ def test_bound_cells_python_equals_c(v_d, seed, turn):
         assert runs[0] != runs[1]
 
 
-# -- the slow turning cells: leaving a dead end in fewer steps (fall flip, one-leg forced blame, stance floor) --
+# -- the slow turning cells: leaving a dead end in fewer steps (fall flip, one-leg forced blame) --
 def test_dead_end_fields_only_in_the_bound_cells_and_never_straight():
     import dataclasses
 
     from gait_controller.training.loop import task_params
 
     slow = task_params(IMPROVED, 0.3, 0.5)  # optimum = per-side bound
-    assert (slow.fall_flip, slow.forced_blame_pick, slow.new_rule_stance_floor) == (0.05, "sync", 0.05)
+    assert (slow.fall_flip, slow.forced_blame_pick) == (0.05, "sync")
     below = task_params(IMPROVED, 0.5, 0.25)  # optimum below the bound: off there
-    assert (below.fall_flip, below.forced_blame_pick, below.new_rule_stance_floor) == (0.0, "share", 0.0)
+    assert (below.fall_flip, below.forced_blame_pick) == (0.0, "share")
     assert task_params(IMPROVED, 0.3) == IMPROVED.for_speed(0.3)  # straight: left as given ...
-    off = dataclasses.replace(IMPROVED, fall_flip=0.0, forced_blame_pick="share", new_rule_stance_floor=0.0)
+    off = dataclasses.replace(IMPROVED, fall_flip=0.0, forced_blame_pick="share")
     for v_d, seed in ((0.3, 1), (0.1, 4)):  # ... and inert: the straight run is the one without them
         a, b = train(v_d, seed, IMPROVED), train(v_d, seed, off)
         assert [r.stance for r in a.history] == [r.stance for r in b.history] and a.network.weights == b.network.weights
     d = LearnerParams()
-    assert (d.fall_flip, d.forced_blame_pick, d.new_rule_stance_floor) == (0.0, "share", 0.0)  # defaults = before
-    old = {k: v for k, v in IMPROVED.to_dict().items() if k not in ("fall_flip", "forced_blame_pick", "new_rule_stance_floor")}
+    assert (d.fall_flip, d.forced_blame_pick) == (0.0, "share")  # defaults = before
+    old = {k: v for k, v in IMPROVED.to_dict().items() if k not in ("fall_flip", "forced_blame_pick")}
     assert LearnerParams.from_dict(old).fall_flip == 0.0  # records without the fields load, as before them
 
 
@@ -633,28 +633,9 @@ def test_fall_flip_state_round_trips():
     assert not other._flip_due
 
 
-def test_stance_floor_starts_a_leg_with_travel_down_in_a_new_rule():
-    import dataclasses
-
-    for floor, turn in ((0.05, 0.5), (0.0, 0.5), (0.05, 0.0)):
-        params = dataclasses.replace(IMPROVED, new_rule_stance_floor=floor).for_speed(0.3, turn)
-        learner = GaitLearner(params, SeededRandom(0))
-        learner.decide([0.5, 0.5, 1.0, 0.5, 0.0, 1.0])
-        learner.network.weights[-1][:] = [-1.0, -1.0, 1.0, -1.0, -1.0, 1.0]  # charged: lift legs 1, 2, 4, 5
-        learner._pending = None
-        learner.decide([0.5, 0.5, 0.2, 0.5, 0.0, 0.7])  # a new state, the same levels for legs 1, 2, 4, 5
-        row = learner.network.weights[-1]
-        if floor and turn:
-            # legs 1, 2 (0.5 >= s_L 0.15) and 4 (0.5 >= s_R 0.45) have a step: at least the floor;
-            # leg 5 (no travel) keeps the leg-level mean
-            assert row[0] == row[1] == row[3] == floor and row[4] == -1.0
-        else:
-            assert row[0] == row[1] == row[3] == row[4] == -1.0
-
-
-@pytest.mark.parametrize("v_d,seed,turn", [(0.3, 2, 0.5), (0.2, 1, -0.25), (0.4, 0, 0.25), (0.3, 5, -0.5)])
+@pytest.mark.parametrize("v_d,seed,turn", [(0.3, 0, 0.5), (0.2, 1, -0.25), (0.4, 1, 0.25), (0.3, 0, -0.5)])
 def test_dead_end_fields_python_equals_c(v_d, seed, turn):
-    """The fall flip, the one-leg forced blame (its draw) and the stance floor: Python <-> C bit for
+    """The fall flip and the one-leg forced blame (its draw): Python <-> C bit for
     bit at kappa != 0, every decision and the final network; and each changes the run."""
     import dataclasses
 
@@ -664,8 +645,7 @@ def test_dead_end_fields_python_equals_c(v_d, seed, turn):
         pytest.skip("no C compiler for the fast path")
     runs = []
     for params in (IMPROVED, dataclasses.replace(IMPROVED, fall_flip=0.0),
-                   dataclasses.replace(IMPROVED, forced_blame_pick="share"), dataclasses.replace(IMPROVED, forced_blame_pick="one"),
-                   dataclasses.replace(IMPROVED, new_rule_stance_floor=0.0)):
+                   dataclasses.replace(IMPROVED, forced_blame_pick="share"), dataclasses.replace(IMPROVED, forced_blame_pick="one")):
         core = train(v_d, seed, params, max_steps=400, turn=turn)
         fast = fastpath.train_fast(v_d, seed, params, max_steps=400, network=True, history=True, turn=turn)
         assert [r.stance for r in core.history] == fast.stances

@@ -175,5 +175,4 @@ IMPROVED = LearnerParams(
     early_lift_penalty=-1.0,
     fall_flip=0.05,
     forced_blame_pick="sync",
-    new_rule_stance_floor=0.05,
 )

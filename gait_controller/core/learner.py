@@ -142,12 +142,6 @@ class LearnerParams:
     # the legs that ran out together stays down and the others lift: they leave the dead end out of
     # step.  The blamed leg is pushed to stay down; the others keep their lift.  (FORCED_BLAME_PICKS.)
     forced_blame_pick: str = "share"
-    # new_rule_weights "leg_level", turning only (input_turn != 0), > 0: a new rule's weight for a leg
-    # with a step of travel (z_j > 0) is at least this, i.e. a leg with travel starts down in a state
-    # never seen, whatever early lifts the rules with that leg at that level were charged with
-    # (the look-back credit sets early lifts for one state; the leg-level mean spread them to
-    # every new state).  0 = off (the plain mean).
-    new_rule_stance_floor: float = 0.0
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -350,9 +344,6 @@ class GaitLearner:
             for v in vals:
                 total += v
             row.append(total / len(vals))
-        floor = self.params.new_rule_stance_floor
-        if floor > 0.0 and self.params.input_turn != 0.0:
-            row = [floor if (z[j] > 0.0 and row[j] < floor) else row[j] for j in range(NUM_LEGS)]
         return row
 
     def outcome_reward(self, stable: bool, dx: float, v_d: float, turn: float = 0.0) -> float | list[float]:

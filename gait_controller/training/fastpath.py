@@ -113,7 +113,6 @@ KERNEL_FIELDS = frozenset(
         "early_lift_penalty",
         "fall_flip",
         "forced_blame_pick",
-        "new_rule_stance_floor",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -168,7 +167,6 @@ class LearnerParamsC(ctypes.Structure):
         ("early_lift_penalty", ctypes.c_double),
         ("fall_flip", ctypes.c_double),
         ("forced_blame_pick", ctypes.c_int),
-        ("new_rule_stance_floor", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -424,7 +422,6 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
         fall_flip=getattr(params, "fall_flip", 0.0),
         forced_blame_pick=FORCED_BLAME_PICKS[getattr(params, "forced_blame_pick", "share")],
-        new_rule_stance_floor=getattr(params, "new_rule_stance_floor", 0.0),
     )
 
 

@@ -127,13 +127,12 @@ def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> Learner
     """
     run = params.for_speed(v_d, turn)
     traced = run.trace_steps > 0 and run.trace_penalty < 0.0
-    dead_end = run.fall_flip > 0.0 or run.forced_blame_pick != "share" or run.new_rule_stance_floor > 0.0
+    dead_end = run.fall_flip > 0.0 or run.forced_blame_pick != "share"
     if turn == 0.0 or not (run.lookback_penalty < 0.0 or run.early_lift_penalty < 0.0 or traced or dead_end):
         return run
     if legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
         if run.lookback_pick != "all" or run.early_lift_penalty != 0.0 or dead_end:
-            run = replace(run, lookback_pick="all", early_lift_penalty=0.0, fall_flip=0.0, forced_blame_pick="share",
-                          new_rule_stance_floor=0.0)
+            run = replace(run, lookback_pick="all", early_lift_penalty=0.0, fall_flip=0.0, forced_blame_pick="share")
         return run
     if traced:
         run = replace(run, trace_steps=0, trace_penalty=0.0)
