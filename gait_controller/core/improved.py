@@ -110,7 +110,8 @@ only there by ``training.loop.task_params`` (the learner is told this much by th
   and 0.4), where the best gait keeps every leg down while it has travel.
 
 In every other turning cell (the optimum is the per-side bound: each leg down while it has travel)
-the look-back credit stays on with two changes (``training.loop.bound_cell_params``); the slow
+the look-back credit stays on with two changes, and two more help leave a dead end (all four off
+where the optimum is below the bound, ``training.loop.task_params``); the slow
 cells there (v_d 0.2 and 0.3 at kappa +-0.25, +-0.5, and 0.4 at +-0.25) are slow because the two
 sides' stance periods differ, their phases drift, and a side whose legs are in step (the same whole
 steps of travel) or in the wrong order meets a step where legs that must lift together cannot:
@@ -124,7 +125,20 @@ steps of travel) or in the wrong order meets a step where legs that must lift to
   look-back set, and the seed settles below the legs-down figure (one-leg look-back of -10 without
   it, 20 seeds: legs down 4.16-4.26 against the 4.31 needed at v_d 0.3, kappa -0.25, the seeds
   that did not converge).  The failure trace is off in these cells: switched on there with these
-  two it converged 174 of 200 (20 seeds at the ten slow cells) against 200.
+  two it converged 174 of 200 (20 seeds at the ten slow cells) against 200;
+- ``fall_flip = 0.05``: a fall leaves the plant as it was, so the next decision is made from the same
+  state, and the sign rule's step (0.25 for a fall) repeated the same fall 1-4 times until the
+  blamed weights crossed 0.  After a fall, a blamed leg whose weight in the winning rule still gives
+  the stroke it tried is set to 0.05 on the other side, so the next decision differs at once;
+- ``forced_blame_pick = "sync"``: in a fall no lifted leg could have prevented (none had a step of
+  travel), one lifted leg is blamed (pushed to stay down) instead of a random 70 % of them, drawn
+  among those in step with another lifted leg of their side (the same travel) when there are such.
+  The way out of such a fall is a short step with one spent leg down; it then lifts a step after its
+  partners, out of step with them, where the share brought most of them down and up together.
+  With both, the mean bad episode (falls and short steps in a row) is 1.8 instead of 3.0 steps at
+  v_d 0.3, kappa 0.5 (seeds 0-29), and the median seed meets 32 dead ends instead of 55.5.  Each alone
+  is a small gain (seeds 0-99 at the ten slow cells, sum of the ten medians 4072 before: the one-leg
+  blame alone 3853, the flip alone 4054; both 3075).
 
 In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_penalty = -0.5``,
 ``stagnant_lift_window = 50``): after 50 good steps in a row whose legs down stay below
@@ -132,11 +146,16 @@ In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_pena
 -0.5 instead of the main term less the stance bonus, so that a stable gait that lifts legs early
 (3.5 legs down at v_d 0.5, kappa 0.5, optimum 3.8) does not stay reinforced for ever.
 
-100 seeds at the ten slow cells: 99-100 % converge (before: 82-100 %), medians 294-526 steps
-(before 290-1006).  With all of these, 23 of the 33 reachable cells of the turning goal meet it
-(the 17 of before and the six below-bound cells); the ten slow cells miss it on the median only.  The look-back alone with a
-random one-leg pick (``"one"``), without the early-lift penalty, and the rest that was tried:
-docs/beyond-the-paper.md, "Learning to turn".
+100 seeds at the ten slow cells: 100 % converge (82-100 % before the look-back changes),
+medians 245.5-385 steps (294-526 before the two dead-end changes, 290-1006 before the look-back
+changes); seeds 0-199: 2000 of 2000, medians 276-369.5 (1993 of 2000, 321.5-506 before the dead-end
+changes).  With all of these, 23 of the 33 reachable cells of the turning goal meet it (the 17 of
+before and the six below-bound cells); the ten slow cells miss it on the median only: in the exact
+lattice states only 0.7-5.5 % of the phase pairings of the two sides walk for ever (one at v_d 0.4,
+kappa +-0.25), and the learner still meets 22-44 dead ends, about a random search's count, before it
+finds one.  The look-back alone with a random one-leg pick (``"one"``), without the early-lift
+penalty, the ablations of the dead-end changes and the rest that was tried (a new-rule floor, the
+look-back over a side's rules, a side-age pick...): docs/beyond-the-paper.md, "Learning to turn".
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with

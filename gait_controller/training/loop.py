@@ -118,7 +118,8 @@ def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> Learner
 
     - where the exact optimum is below the per-side bound (the best gait must lift a leg that still
       has travel): the look-back credit as first written (``lookback_pick = "all"``, no
-      ``early_lift_penalty``) and the failure trace (``trace_steps``, ``trace_penalty``);
+      ``early_lift_penalty``, no ``fall_flip``, the ``forced_blame_pick`` share) and the failure
+      trace (``trace_steps``, ``trace_penalty``);
     - elsewhere (the optimum is the per-side bound): :func:`bound_cell_params`, no failure trace.
 
     Going straight the parameters are left as given (all of these act only at a turn).  The
