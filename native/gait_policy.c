@@ -307,6 +307,7 @@ static void set_decision(PolicyDecision *d, const int stance[RBF_NUM_LEGS], int 
     d->failed_leg = failed_leg;
     d->alternative = alternative;
     d->held = 0;
+    d->spun = 0;
 }
 
 static const int ALL_DOWN[RBF_NUM_LEGS] = {1, 1, 1, 1, 1, 1};
@@ -556,6 +557,34 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
+/* py: _escape(state, v, turn_cmd, ok): T7's (command, turn) or -1, memoised in R9's cache (a pure
+ * cache) under leg -failed: result 0 = none, else 1 + command + 64 * (index of the turn in
+ * (turn_cmd, +1, -1) without repeats) */
+static int escape_memo(const RbfBank *bank, int failed, const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS],
+                       double *turn_out) {
+    int r = la_cache_get(bank->lookahead_work, state, v, v, -failed, turn_cmd), c;
+    double turns[3];
+    int nturns = 0;
+    turns[nturns++] = turn_cmd;
+    if (1.0 != turn_cmd) turns[nturns++] = 1.0;
+    if (-1.0 != turn_cmd) turns[nturns++] = -1.0;
+    if (r < 0) {
+        double k = 0.0;
+        int t;
+        c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, turn_cmd != 0.0 ? LA_TURN_HORIZON : LA_MAX_HORIZON, &k);
+        r = 0;
+        if (c >= 0) {
+            for (t = 0; t < nturns && turns[t] != k; t++) {
+            }
+            r = 1 + c + 64 * t;
+        }
+        la_cache_set(bank->lookahead_work, state, v, v, -failed, turn_cmd, r);
+    }
+    if (r == 0) return -1;
+    *turn_out = turns[(r - 1) / 64];
+    return (r - 1) % 64;
+}
+
 /* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
  * turn_cmd; R9 and R10 at the turn asked for */
 static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v, double turn, double turn_cmd, int pick,
@@ -617,6 +646,22 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             d->held = 1;
             d->v_cmd = hv;
             d->turn_cmd = hk;
+            if (cands != stack_cands) free(cands);
+            return;
+        }
+    }
+    if (found < 0 && failed != 0) {
+        /* T7 a way out of a trap: the first step of the shortest way (at turn_cmd, or on the spot)
+         * to a good walk at (v, turn_cmd) */
+        double k = 0.0;
+        int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, &k);
+        if (sc >= 0) {
+            from_mask(reveal(failed, sc), stance);
+            set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
+            d->held = 1;
+            d->spun = k != turn_cmd;
+            d->v_cmd = v;
+            d->turn_cmd = k;
             if (cands != stack_cands) free(cands);
             return;
         }
@@ -791,7 +836,7 @@ void policy_decide_turn(const RbfBank *bank, PolicyState *s, double v_d, double 
         s->last_v = v_d;
         s->last_v_cmd = d->v_cmd;
     }
-    if (d->source != SOURCE_PROBE) { /* T5: what the plant was last told to walk */
+    if (d->source != SOURCE_PROBE && !d->spun) { /* T5: what the plant was last told to walk (T7's spin is not) */
         s->last_walk_v = d->v_cmd;
         s->last_walk_turn = d->turn_cmd;
     }

@@ -143,6 +143,19 @@ above operation for operation, so every straight decision is what it was before 
        are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
        steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
        end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
+    T7 *turn on the spot out of a trap* (with a leg believed failed only): where R7-R8 and T5 find
+       nothing (the robot would brace, or R10 probe), the policy looks for one step at turn ±1 at
+       the speed v_cmd: one side's stance legs stand still and need no travel, the other side's
+       push 2 v.  The first stable command (R8's recovery order: furthest first) after which a good
+       walk at (v_cmd, turn_cmd) starts within RECOVERY_DEPTH stable steps decides (source
+       "recover"; its turn_cmd is ±1, +1 first unless turn_cmd < 0; a fresh search of NODE_BUDGET
+       per side, no network proposal, memoised as a pure function).  A rear leg lost at speed
+       leaves the last able legs of the other side without travel: a straight step can neither
+       lift them (no support on that side) nor push them, so no straight command furthers; with
+       that side standing, the legs of the lost leg's side push, and the robot walks again at
+       once.  The step turns the robot by 2 σ v max_leglim / (2 w) radians (24 degrees at v 0.25);
+       a path pursuit steers that back, a walk told to go straight goes on in the new direction.
+       The spin is not what the plant was "last told to walk" (T5 never holds it).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -152,7 +165,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, TURN_HORIZON, KinematicModel, Search
+from .lookahead import COMMANDS, MAX_HORIZON, TURN_HORIZON, KinematicModel, Search, escape
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -274,6 +287,7 @@ class GaitPolicy:
         # the model and the bank's failure groups, fixed for the policy's life, so they outlive
         # reset(): a second run of the same policy finds its searches' results.
         self._recover_memo: dict = {}  # R9's results
+        self._escape_memo: dict = {}  # T7's results (a pure cache, like R9's)
         self._stance_memo: dict = {}  # (entry, x) -> the network's command (None: R5)
         self.reset()
 
@@ -292,6 +306,7 @@ class GaitPolicy:
         self._last_turn = 0.0  # the turn asked for at the last decision (R9: a steady turn)
         self._last_turn_cmd = 0.0  # and the turn it commanded (T2; what the plant walked at)
         self._hold = None  # T5: (v_cmd, turn_cmd) kept by this decision (not state: set and used in decide)
+        self._spun = False  # T7: this decision turns on the spot (_hold is its turn; not state either)
         self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
@@ -318,10 +333,11 @@ class GaitPolicy:
             v_cmd, turn_cmd = self._hold  # T5
         else:
             _, v_cmd, turn_cmd = self._group(v_d, turn)
+        spun, self._spun = self._spun, False
         self._hold = None
         d = replace(d, v_cmd=v_cmd, turn_cmd=turn_cmd)
-        if d.source != "probe":
-            self._last_walk = (v_cmd, turn_cmd)  # T5: what the plant was last told to walk
+        if d.source != "probe" and not spun:
+            self._last_walk = (v_cmd, turn_cmd)  # T5: what the plant was last told to walk (T7's spin is not)
         if self.name == "lookahead":  # predict the state this command leads to (R7)
             hypothesis = None if d.source == "probe" else self.failed_leg
             self._pred_stable, _, self._pred = self.model.step(self._state, d.stance, v_cmd, self._leg_ok(hypothesis), turn_cmd)
@@ -589,6 +605,14 @@ class GaitPolicy:
                 self._hold = (hv, hk)
                 cmd, how = held
                 return Decision(self._reveal(cmd), 0, how if how != "network" else "plan", None, failed)
+        if found is None and failed is not None:
+            way = self._escape(state, v, turn_cmd, ok)
+            if way is not None:
+                # T7 *a way out of a trap*: the first step of the shortest way (at turn_cmd, or on
+                # the spot) to a good walk at (v, turn_cmd)
+                cmd, k = way
+                self._hold, self._spun = (v, k), k != turn_cmd
+                return Decision(self._reveal(cmd), 0, "recover", None, failed)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
                 # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
@@ -607,6 +631,17 @@ class GaitPolicy:
             i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
+
+    def _escape(self, state, v: float, turn_cmd: float, ok):
+        """T7: :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's cap
+        T6's (T7 acts with a leg believed failed only); memoised (a pure function)."""
+        key = (state, v, turn_cmd, tuple(ok))
+        memo = self._escape_memo
+        if key not in memo:
+            if len(memo) >= RECOVER_MEMO:
+                memo.clear()
+            memo[key] = escape(self.model, state, v, turn_cmd, ok, TURN_HORIZON if turn_cmd != 0.0 else MAX_HORIZON)
+        return memo[key]
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
         """R9 *failure tolerance*: command c from st0 leads to st; were any one leg to fail now
