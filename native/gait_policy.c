@@ -651,8 +651,8 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         }
     }
     if (found < 0 && failed != 0 && stayed) {
-        /* T7 a way out of a trap (the robot is where it was at the last decision): the first step of the shortest way (at turn_cmd, or on the spot)
-         * to a good walk at (v, turn_cmd) */
+        /* T7 a way out of a trap (the robot is where it was at the last decision): the first step
+         * of the shortest way (at turn_cmd, or on the spot) to a good walk at (v, turn_cmd) */
         double k = 0.0;
         int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, &k);
         if (sc >= 0) {

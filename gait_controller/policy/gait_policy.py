@@ -145,8 +145,8 @@ above operation for operation, so every straight decision is what it was before 
        end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
     T7 *a way out of a trap* (with a leg believed failed only): where R7-R8 and T5 find nothing
        (the robot would brace, or R10 probe) and the robot is where it was at the last decision
-       (that step fell or stood still: a trap holds it), the policy looks for the shortest way, of at most
-       ESCAPE_DEPTH (5) stable steps at the speed v_cmd, each at turn_cmd or *on the spot* (turn
+       (that step fell or stood still: a trap holds it), the policy looks for the shortest way, of
+       at most ESCAPE_DEPTH (5) stable steps at the speed v_cmd, each at turn_cmd or *on the spot* (turn
        ±1: one side's stance legs stand still and need no travel, the other side's push 2 v), to a
        state from which a good walk at (v_cmd, turn_cmd) starts
        (:func:`~gait_controller.policy.lookahead.escape`: breadth first, bounded in states and
