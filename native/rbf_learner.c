@@ -174,6 +174,20 @@ static void share(PyRandom *rng, int legs[NL], double q) {
     for (j = 0; j < NL; j++) legs[j] = keep[j];
 }
 
+/* py: GaitLearner._draw_one: of the given legs, one, idx[min(int(uniform(0, n)), n - 1)] (a draw only
+ * when there are two or more; else the legs are left as they are) */
+static void draw_one(PyRandom *rng, int legs[NL]) {
+    int idx[NL], n = 0, j;
+    for (j = 0; j < NL; j++)
+        if (legs[j]) idx[n++] = j;
+    if (n >= 2) {
+        double u = pyrandom_uniform(rng, 0.0, (double)n);
+        long long k = (long long)u;
+        if (k > n - 1) k = n - 1;
+        for (j = 0; j < NL; j++) legs[j] = j == idx[k];
+    }
+}
+
 /* py: GaitLearner._pick_one_lifted (forced_blame_pick 1 "sync", 2 "one"): of the given legs, one
  * becomes the only leg given: drawn (idx[min(int(uniform(0, n)), n - 1)], only when n >= 2) among
  * those with a partner among them on their own side at the same travel (to 1e-9) ("sync", when
@@ -188,15 +202,10 @@ static void pick_one_lifted(PyRandom *rng, int kind, int legs[NL], const double 
                 if (m != j && legs[m] && fabs(x[m] - x[j]) <= 1e-9) in_step = 1;
             if (in_step) idx[n++] = j;
         }
-    if (n == 0)
-        for (j = 0; j < NL; j++)
-            if (legs[j]) idx[n++] = j;
-    if (n >= 2) {
-        double u = pyrandom_uniform(rng, 0.0, (double)n);
-        long long k = (long long)u;
-        if (k > n - 1) k = n - 1;
-        for (j = 0; j < NL; j++) legs[j] = j == idx[k];
-    }
+    if (n > 0) /* the legs in step, else all the given legs */
+        for (j = 0; j < NL; j++) legs[j] = 0;
+    for (j = 0; j < n; j++) legs[idx[j]] = 1;
+    draw_one(rng, legs);
 }
 
 void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyRandom *rng, int stable, double dx,
@@ -297,14 +306,8 @@ int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int 
             if (anys)
                 for (j = 0; j < NL; j++) cand[j] = synced[j];
         }
-        for (j = 0; j < NL; j++)
-            if (cand[j]) idx[cnt++] = j;
-        if (cnt >= 2) {
-            double u = pyrandom_uniform(rng, 0.0, (double)cnt);
-            long long m = (long long)u;
-            if (m > cnt - 1) m = cnt - 1;
-            for (j = 0; j < NL; j++) spent[j] = j == idx[m];
-        }
+        draw_one(rng, cand);
+        for (j = 0; j < NL; j++) spent[j] = cand[j];
     }
     for (j = 0; j < NL; j++)
         if (spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol) {

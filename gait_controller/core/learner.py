@@ -436,18 +436,12 @@ class GaitLearner:
         """forced_blame_pick "sync" / "one": of the given legs, one, drawn with uniform(0, n) (only when
         n >= 2) among those in step with another of them on their own side (the same travel, to
         1e-9; "sync", when there are such legs), else among all of them."""
-        idx = []
+        synced = [False] * NUM_LEGS
         if self._forced_pick() == "sync":
             for j in range(NUM_LEGS):
                 side = range(0, 3) if j < 3 else range(3, 6)
-                if legs[j] and any(m != j and legs[m] and abs(x[m] - x[j]) <= 1e-9 for m in side):
-                    idx.append(j)
-        if not idx:
-            idx = [j for j in range(NUM_LEGS) if legs[j]]
-        if len(idx) < 2:
-            return list(legs)
-        pick = idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]
-        return [j == pick for j in range(NUM_LEGS)]
+                synced[j] = legs[j] and any(m != j and legs[m] and abs(x[m] - x[j]) <= 1e-9 for m in side)
+        return self._draw_one(synced if any(synced) else legs)
 
     def _stagnating(self, v_d: float, turn: float) -> bool:
         """stagnant_lift_penalty: were the last stagnant_lift_window steps all good, with fewer legs down
@@ -508,9 +502,14 @@ class GaitLearner:
                 )
             if any(synced):
                 cand = synced
-        idx = [j for j in range(NUM_LEGS) if cand[j]]
+        return self._draw_one(cand)
+
+    def _draw_one(self, legs) -> list[bool]:
+        """Of the given legs, one: idx[min(int(uniform(0, n)), n - 1)] (a draw only when there are two
+        or more; else the legs as given).  The look-back's and the forced blame's pick."""
+        idx = [j for j in range(NUM_LEGS) if legs[j]]
         if len(idx) < 2:
-            return cand
+            return list(legs)
         pick = idx[min(int(self.rng.uniform(0.0, len(idx))), len(idx) - 1)]
         return [j == pick for j in range(NUM_LEGS)]
 
