@@ -514,6 +514,19 @@ def test_early_lift_penalty_replaces_a_full_steps_credit_for_a_leg_lifted_with_t
         assert out[1] == main + (IMPROVED.stance_bonus if 0.2 >= (0.15 if turn else 0.3) else 0.0)
 
 
+def _python_equals_c(v_d, seed, params, turn, max_steps):
+    """A run of the Python core and of the C fast path, equal bit for bit (every decision, the
+    counts, the final network); returns its decisions."""
+    from gait_controller.training import fastpath
+
+    core = train(v_d, seed, params, max_steps=max_steps, turn=turn)
+    fast = fastpath.train_fast(v_d, seed, params, max_steps=max_steps, network=True, history=True, turn=turn)
+    assert [r.stance for r in core.history] == fast.stances
+    assert (core.steps, core.converged, core.rules) == (fast.steps, fast.converged, fast.rules)
+    assert core.network.weights == fast.weights and core.network.centres == fast.centres
+    return [r.stance for r in core.history]
+
+
 @pytest.mark.parametrize("v_d,seed,turn", [(0.3, 2, 0.5), (0.2, 1, -0.25), (0.4, 0, 0.25), (0.3, 5, 0.5), (0.2, 5, -0.25)])
 def test_bound_cells_python_equals_c(v_d, seed, turn):
     """The one-leg look-back (its draw), the sync pick and the early-lift penalty: Python <-> C bit for
@@ -524,15 +537,9 @@ def test_bound_cells_python_equals_c(v_d, seed, turn):
 
     if not fastpath.available():
         pytest.skip("no C compiler for the fast path")
-    runs = []
-    for params in (IMPROVED, dataclasses.replace(IMPROVED, lookback_pick="one"),
-                   dataclasses.replace(IMPROVED, lookback_pick="all", early_lift_penalty=0.0)):
-        core = train(v_d, seed, params, max_steps=500, turn=turn)
-        fast = fastpath.train_fast(v_d, seed, params, max_steps=500, network=True, history=True, turn=turn)
-        assert [r.stance for r in core.history] == fast.stances
-        assert (core.steps, core.converged, core.rules) == (fast.steps, fast.converged, fast.rules)
-        assert core.network.weights == fast.weights and core.network.centres == fast.centres
-        runs.append([r.stance for r in core.history])
+    runs = [_python_equals_c(v_d, seed, params, turn, 500) for params in (
+        IMPROVED, dataclasses.replace(IMPROVED, lookback_pick="one"),
+        dataclasses.replace(IMPROVED, lookback_pick="all", early_lift_penalty=0.0))]
     assert runs[0] != runs[2] and runs[1] != runs[2]
     if (v_d, seed, turn) in ((0.3, 5, 0.5), (0.2, 5, -0.25)):  # here the sync pick changes the run too
         assert runs[0] != runs[1]
@@ -643,13 +650,7 @@ def test_dead_end_fields_python_equals_c(v_d, seed, turn):
 
     if not fastpath.available():
         pytest.skip("no C compiler for the fast path")
-    runs = []
-    for params in (IMPROVED, dataclasses.replace(IMPROVED, fall_flip=0.0),
-                   dataclasses.replace(IMPROVED, forced_blame_pick="share"), dataclasses.replace(IMPROVED, forced_blame_pick="one")):
-        core = train(v_d, seed, params, max_steps=400, turn=turn)
-        fast = fastpath.train_fast(v_d, seed, params, max_steps=400, network=True, history=True, turn=turn)
-        assert [r.stance for r in core.history] == fast.stances
-        assert (core.steps, core.converged, core.rules) == (fast.steps, fast.converged, fast.rules)
-        assert core.network.weights == fast.weights and core.network.centres == fast.centres
-        runs.append([r.stance for r in core.history])
+    runs = [_python_equals_c(v_d, seed, params, turn, 400) for params in (
+        IMPROVED, dataclasses.replace(IMPROVED, fall_flip=0.0), dataclasses.replace(IMPROVED, forced_blame_pick="share"),
+        dataclasses.replace(IMPROVED, forced_blame_pick="one"))]
     assert all(r != runs[0] for r in runs[1:])
