@@ -128,12 +128,25 @@ def test_a_lost_leg_is_known_at_the_first_surprise_and_a_wrong_guess_corrected()
     assert beliefs[33:] == [2] * 27
 
 
-def test_a_repaired_leg_is_found_by_the_probe():
+def test_a_lost_leg_is_walked_out_of_its_trap_and_its_repair_found():
+    """Leg 3 lost at 0.7 (steps 60-119), the plant wired as the FMUs are (it walks the controller's
+    v_cmd and turn_cmd): the loss leaves a trap that T7 leaves on the spot (turn_cmd 1), the robot
+    walks 0.25 with the leg out, and the repair is found at the first step after it (R2: the leg,
+    commanded down, bore load); then the tripod at 0.7 again."""
     bank = [rec(TRI_A, 0.7), rec(TRI_A, 0.25, failed_leg=3)]
     pol = GaitPolicy(bank, "lookahead", MODEL)
     plant = HexapodPlant()
-    res = walk(pol, plant, [0.7] * 200, lambda k: tuple(not (60 <= k < 120 and j == 2) for j in range(6)))
-    assert pol.failed_leg is None and pol.counts["probe"] >= 1
+    last, res, cmds = (True, 0.0), [], []
+    for k in range(200):
+        plant.leg_ok = [not (60 <= k < 120 and j == 2) for j in range(6)]
+        d = pol.decide(0.7, plant.leglim, *last)
+        r = plant.step(d.stance, d.v_cmd, d.turn_cmd)
+        last = (r.stable, r.dx)
+        res.append(r)
+        cmds.append((d.v_cmd, d.turn_cmd, pol.failed_leg))
+    assert any(k == 1.0 for _v, k, _f in cmds[60:80]), cmds[60:80]  # a step on the spot
+    assert all(r.stable and abs(r.dx - 0.25) <= 1e-9 for r in res[80:120])  # walking with the leg out
+    assert [f for _v, _k, f in cmds[110:121]] == [3] * 11 and cmds[121][2] is None
     assert all(r.stable and abs(r.dx - 0.7) <= 1e-9 for r in res[140:])
 
 
