@@ -251,7 +251,12 @@ if r is not None:
     # row n holds the values after communication step n (time column = its start)
     for n in range(per_gait - 1, len(r), per_gait):
         steps.append({"p": [bool(r["controller.p_%d" % i][n]) for i in range(1, 7)], "x": float(r["plant.x"][n])})
-print(json.dumps({"steps": steps, "error": error}))
+print(json.dumps({"steps": steps, "error": error}), flush=True)
+# After a refused run fmpy leaves the pythonfmu instances unfreed, and pythonfmu 0.6's teardown at
+# interpreter exit can abort ("corrupted double-linked list"; PythonFMU issue 228): seen once, in a
+# full CI run, after the answer was printed.  Leave without that teardown.
+import os
+os._exit(0)
 """
 
 
