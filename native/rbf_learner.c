@@ -291,7 +291,7 @@ int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int 
      * (a draw only when there are two or more); "sync" draws among those in step with another of
      * them on their own side (the same whole steps of travel), when there are such legs. */
     if (p->lookback_pick != 0) {
-        int idx[NL], cnt = 0, cand[NL];
+        int cand[NL];
         for (j = 0; j < NL; j++) cand[j] = spent[j] && pst[j] && need[j] - tol <= px[j] && px[j] < 1.0 - tol;
         if (p->lookback_pick == 2) { /* "sync": only legs in step with another of them on their side, if any */
             int synced[NL], anys = 0, m;

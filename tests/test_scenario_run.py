@@ -275,10 +275,16 @@ def test_ctrl_c_in_process_stops_between_gait_steps(build, tmp_path):
 
     sc = loads_scenario(LONG, "long.toml")
     out = tmp_path / "inproc.mcap"
-    before = signal.getsignal(signal.SIGINT)
-    with pytest.raises(RunInterrupted) as info:
-        run_scenario(sc, SignalAt(load_bank(bank)), out=out)
-    assert signal.getsignal(signal.SIGINT) is before  # the previous handler is back
+    # The runner's guard takes over from Python's default handler only (another one it leaves
+    # alone); a test worker may have been left with another by an earlier test's library (seen
+    # once in CI: the run then went on to its end).  Give this test the default handler.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(RunInterrupted) as info:
+            run_scenario(sc, SignalAt(load_bank(bank)), out=out)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the previous handler is back
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert len(info.value.result.steps) == 30 and info.value.result.checks == []
     assert read_log(out)["logs"][-1][1:] == (4, "interrupted (Ctrl-C) after gait step 30 of 400000")
 
