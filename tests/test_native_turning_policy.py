@@ -132,9 +132,10 @@ PROFILES = {
     "rear-leg-failure-turn-steps": [(40, 0.25, 0.5, None), (61, 0.25, 0.0, None), (30, 0.25, 0.0, 4)]
     + [(30, 0.25, k, 4) for k in (0.5, -0.25, 0.25, 0.0)],
     # T7: leg 3 lost at speed 0.5 ends in a trap (legs 4 and 6 without travel) that one step at turn
-    # -1 leaves; then turn steps with the leg out, and the repair
+    # -1 leaves; then turn steps with the leg out, and the repair; then leg 3 lost at 0.7, whose trap
+    # takes a way of 5 steps, two of them at +1
     "rear-leg-lost-at-speed": [(60, 0.5, 0.0, None), (40, 0.5, 0.0, 3), (30, 0.5, 0.25, 3), (30, 0.5, -0.25, 3),
-                                  (30, 0.5, 0.0, None)],
+                               (30, 0.5, 0.0, None), (40, 0.7, 0.0, None), (40, 0.7, 0.0, 3), (20, 0.7, 0.0, None)],
 }
 
 
@@ -172,12 +173,13 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
         assert seen["failed"] > 0, seen  # R2 believed the failure
     if policy_name == "lookahead" and profile == "rear-leg-lost-at-speed":
         # T7 turned on the spot (turn_cmd -1 while straight was asked): the walk went on after it
-        spins = [k for k, d in enumerate(seen["decisions"]) if abs(d[3]) == 1.0]
-        assert spins and all(60 <= k < 100 for k in spins), spins
+        spins = [(k, d[3]) for k, d in enumerate(seen["decisions"]) if abs(d[3]) == 1.0]
+        assert [t for k, t in spins if 60 <= k < 100] == [-1.0] and [t for k, t in spins if 230 <= k < 250] == [1.0, 1.0]
+        assert len(spins) == 3, spins
         assert seen["failed"] > 0, seen  # R2 believed the failure
-        # the loss's fall and one more, then it walks: good steps at 0.25 and through both turns
-        # (without T7: 6 falls and braced from the loss to the repair, no good step)
-        assert stats["falls"] <= 2 and stats["good_with_leg_out"] >= 90, stats
+        # each loss's fall and one more, then it walks: good steps at 0.25 and through both turns
+        # (without T7: braced from each loss to its repair, no good step)
+        assert stats["falls"] <= 4 and stats["good_with_leg_out"] >= 120, stats
     if policy_name != "nearest" and profile == "speed-changes-while-turning":
         assert seen["capped"] > 0, seen  # T2: v_d 0.9 at kappa -0.5 is walked at 0.9 / 1.5 at most
 
