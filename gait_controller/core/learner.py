@@ -582,16 +582,16 @@ class GaitLearner:
             for j in range(NUM_LEGS):
                 v = w[j] + g[j] * a + (normal(sd) if sd > 0.0 else 0.0)
                 w[j] = clip if v > clip else (-clip if v < -clip else v)
+        # the winning rule of this decision (the fall flip, the look-back and the trace remember it)
+        best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
         flip, self._flip_due = self._flip_due, False
-        if flip and acts:
+        if flip and best >= 0 and acts[best] > 0.0:
             # The fall flip: in the winning rule, a blamed leg whose weight still gives the stroke
             # it tried is set just past 0 on the other side; no noise, no draw.
-            best = max(range(len(acts)), key=acts.__getitem__)
-            if acts[best] > 0.0:
-                w = self.network.weights[best]
-                for j in range(NUM_LEGS):
-                    if r[j] < 0.0 and ((w[j] > 0.0) if stance[j] else not (w[j] > 0.0)):
-                        w[j] = -p.fall_flip if stance[j] else p.fall_flip
+            w = self.network.weights[best]
+            for j in range(NUM_LEGS):
+                if r[j] < 0.0 and ((w[j] > 0.0) if stance[j] else not (w[j] > 0.0)):
+                    w[j] = -p.fall_flip if stance[j] else p.fall_flip
         if p.lookback_penalty < 0.0:
             lb, self._lookback = self._lookback, None
             if lb is not None and self._prev is not None:
@@ -602,7 +602,6 @@ class GaitLearner:
                     if lb[j] != 0.0:
                         v = pw[j] + gamma * lb[j] * pa
                         pw[j] = clip if v > clip else (-clip if v < -clip else v)
-            best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
             self._prev = (best, acts[best], stance, x_used, list(r)) if best >= 0 and acts[best] > 0.0 else None
         if p.trace_steps > 0 and p.trace_penalty < 0.0:
             due, self._trace_due = self._trace_due, None
@@ -625,7 +624,6 @@ class GaitLearner:
                                     fj = f / (k - 1)
                             v = w[j] + gamma * fj * a
                             w[j] = clip if v > clip else (-clip if v < -clip else v)
-            best = max(range(len(acts)), key=acts.__getitem__) if acts else -1
             if best >= 0 and acts[best] > 0.0:
                 self._trace.append((best, acts[best], stance, x_used))
                 del self._trace[: -p.trace_steps]

@@ -282,16 +282,18 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
         return 1;
     }
     learner_reinforce_rows(L->lp, &L->rng, net->w, net->n, L->acts, L->st, L->r, L->rleg, sv, L->noise);
-    if (L->lp->reward_per_leg && L->lp->fall_flip > 0.0 && !L->stable) { /* py: the fall flip, the winning rule */
-        int b = -1;
+    /* py: best, the winning rule of this decision (the first of equals; the fall flip, the look-back
+     * and the trace remember it) */
+    int best = -1;
+    if (L->lp->reward_per_leg)
         for (int k = 0; k < net->n; k++)
-            if (b < 0 || L->acts[k] > L->acts[b]) b = k;
-        if (b >= 0) learner_fall_flip(L->lp, L->turn, L->stable, L->st, L->rleg, L->acts[b], net->w + (long)b * NLEGS);
+            if (best < 0 || L->acts[k] > L->acts[best]) best = k;
+    if (L->lp->reward_per_leg && L->lp->fall_flip > 0.0 && !L->stable) { /* py: the fall flip, the winning rule */
+        if (best >= 0) learner_fall_flip(L->lp, L->turn, L->stable, L->st, L->rleg, L->acts[best], net->w + (long)best * NLEGS);
     }
     if (L->lp->reward_per_leg && L->lp->lookback_penalty < 0.0) {
         /* py: GaitLearner._reinforce_per_leg's look-back: the previous rule, legs it kept down */
         double gamma = L->lp->gamma_fixed > 0.0 ? L->lp->gamma_fixed : L->lp->gamma_factor * sv, clip = L->lp->weight_clip;
-        int best = -1;
         if (L->has_lb && L->prev_best >= 0) {
             double *pw = net->w + (long)L->prev_best * NLEGS;
             for (int j = 0; j < NLEGS; j++)
@@ -301,8 +303,6 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
                 }
         }
         L->has_lb = 0;
-        for (int k = 0; k < net->n; k++)
-            if (best < 0 || L->acts[k] > L->acts[best]) best = k;
         if (best >= 0 && L->acts[best] > 0.0) {
             L->prev_best = best;
             L->prev_a = L->acts[best];
@@ -318,7 +318,7 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
     if (L->lp->reward_per_leg && L->lp->trace_steps > 0 && L->lp->trace_penalty < 0.0) {
         /* py: GaitLearner._reinforce_per_leg's failure trace, then the decision joins the trace */
         double gamma = L->lp->gamma_fixed > 0.0 ? L->lp->gamma_fixed : L->lp->gamma_factor * sv;
-        int depth = L->lp->trace_steps < FL_TRACE_MAX ? L->lp->trace_steps : FL_TRACE_MAX, best = -1;
+        int depth = L->lp->trace_steps < FL_TRACE_MAX ? L->lp->trace_steps : FL_TRACE_MAX;
         if (L->tr_due)
             for (int back = 1; back <= L->tr_count; back++) {
                 int i = (L->tr_head - back + FL_TRACE_MAX) % FL_TRACE_MAX;
@@ -326,8 +326,6 @@ static int lane_update(lane_t *L, const fl_params *P, double sv) {
                                      net->w + (long)L->tr_rule[i] * NLEGS);
             }
         L->tr_due = 0;
-        for (int k = 0; k < net->n; k++)
-            if (best < 0 || L->acts[k] > L->acts[best]) best = k;
         if (best >= 0 && L->acts[best] > 0.0) {
             int i = L->tr_head;
             L->tr_rule[i] = best;
