@@ -558,30 +558,20 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
 }
 
 /* py: _escape(state, v, turn_cmd, ok): T7's (command, turn) or -1, memoised in R9's cache (a pure
- * cache) under leg -failed: result 0 = none, else 1 + command + 64 * (index of the turn in
- * (turn_cmd, +1, -1) without repeats) */
+ * cache) under leg -failed: result 0 = none, else 1 + command + 64 * t, t = 0 for turn_cmd, 1 for
+ * +1, 2 for -1 */
 static int escape_memo(const RbfBank *bank, int failed, const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS],
                        double *turn_out) {
-    int r = la_cache_get(bank->lookahead_work, state, v, v, -failed, turn_cmd), c;
-    double turns[3];
-    int nturns = 0;
-    turns[nturns++] = turn_cmd;
-    if (1.0 != turn_cmd) turns[nturns++] = 1.0;
-    if (-1.0 != turn_cmd) turns[nturns++] = -1.0;
+    static const double SPIN[3] = {0.0, 1.0, -1.0}; /* t = 1, 2 */
+    int r = la_cache_get(bank->lookahead_work, state, v, v, -failed, turn_cmd);
     if (r < 0) {
         double k = 0.0;
-        int t;
-        c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, turn_cmd != 0.0 ? LA_TURN_HORIZON : LA_MAX_HORIZON, &k);
-        r = 0;
-        if (c >= 0) {
-            for (t = 0; t < nturns && turns[t] != k; t++) {
-            }
-            r = 1 + c + 64 * t;
-        }
+        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, turn_cmd != 0.0 ? LA_TURN_HORIZON : LA_MAX_HORIZON, &k);
+        r = c < 0 ? 0 : 1 + c + 64 * (k == turn_cmd ? 0 : k == 1.0 ? 1 : 2);
         la_cache_set(bank->lookahead_work, state, v, v, -failed, turn_cmd, r);
     }
     if (r == 0) return -1;
-    *turn_out = turns[(r - 1) / 64];
+    *turn_out = (r - 1) / 64 == 0 ? turn_cmd : SPIN[(r - 1) / 64];
     return (r - 1) % 64;
 }
 

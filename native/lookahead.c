@@ -116,6 +116,16 @@ static LaEntry *memo_slot(LaMemo *w, const LaState *s) {
     }
 }
 
+/* An empty memo (py: a new dict): a new generation of the table. */
+static void memo_clear(LaMemo *w) {
+    w->gen++;
+    if (w->gen == 0) {
+        memset(w->table, 0, w->cap * sizeof(LaEntry));
+        w->gen = 1;
+    }
+    w->count = 0;
+}
+
 /* py: self.failed.get(state, 0) */
 static int memo_get(LaMemo *w, const LaState *s) {
     LaEntry *e = memo_slot(w, s);
@@ -262,13 +272,7 @@ void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int l
     s->max_horizon = LA_MAX_HORIZON;
     s->memo = work;
     s->m = LA_MAX_LEGLIM;
-    /* a fresh memo: a new generation of the table */
-    work->gen++;
-    if (work->gen == 0) {
-        memset(work->table, 0, work->cap * sizeof(LaEntry));
-        work->gen = 1;
-    }
-    work->count = 0;
+    memo_clear(work);
 }
 
 /* py: Search._step */
@@ -446,13 +450,8 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
     turns[nturns++] = turn;
     if (1.0 != turn) turns[nturns++] = 1.0;
     if (-1.0 != turn) turns[nturns++] = -1.0;
-    /* py: seen = {state} (a fresh generation of memo 1: depth 1 = seen) */
-    seen->gen++;
-    if (seen->gen == 0) {
-        memset(seen->table, 0, seen->cap * sizeof(LaEntry));
-        seen->gen = 1;
-    }
-    seen->count = 0;
+    /* py: seen = {state} (memo 1 emptied: depth 1 = seen) */
+    memo_clear(seen);
     memo_set(seen, state, 1);
     queue[tail].state = *state;
     queue[tail].first = -1;
