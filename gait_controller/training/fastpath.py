@@ -56,6 +56,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core import learner as _learner
 from ..core import reward as _reward
 from ..core.learner import PAPER, LearnerParams
 from ..core.network import NUM_LEGS, RBFNetwork
@@ -120,8 +121,9 @@ TRACE_ON = {"failure": 0, "fall": 1, "forced": 2}
 TRACE_MAX = 16  # _fastlearn.c FL_TRACE_MAX
 STAGNANT_LIFT_MAX = 256  # _fastlearn.c FL_EARLY_MAX
 NEW_RULE_KINDS = {"zero": 0, "stance": 1, "nearest": 2, "leg_level": 3}
-LOOKBACK_PICKS = {"all": 0, "one": 1, "sync": 2}
-FORCED_BLAME_PICKS = {"share": 0, "sync": 1, "one": 2}
+# the C kernel numbers these in the learner's order
+LOOKBACK_PICKS = {name: i for i, name in enumerate(_learner.LOOKBACK_PICKS)}
+FORCED_BLAME_PICKS = {name: i for i, name in enumerate(_learner.FORCED_BLAME_PICKS)}
 
 
 class FastPathError(RuntimeError):
