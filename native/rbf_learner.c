@@ -317,11 +317,10 @@ int learner_lookback(const RbfLearnerParams *p, PyRandom *rng, double turn, int 
     return any;
 }
 
-int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum) {
-    int w = p->stagnant_lift_window, i;
+double learner_turning_bound(double v_d, double turn) {
     double total = 0.0;
-    if (!(p->stagnant_lift_penalty < 0.0) || turn == 0.0 || w <= 0 || good_run < w) return 0;
-    for (i = 0; i < 2; i++) { /* py: metrics.turning_legs_down_bound */
+    int i;
+    for (i = 0; i < 2; i++) { /* py: for s in (v_d (1 - turn), v_d (1 + turn)), summed left to right */
         double s = i == 0 ? v_d * (1.0 - turn) : v_d * (1.0 + turn), k;
         if (s <= 0.0) {
             total += 3.0;
@@ -330,7 +329,13 @@ int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, doub
         k = floor(1.0 / s + 1e-9);
         total += 3.0 * k / (k + 1.0);
     }
-    return (double)down_sum < share * total * (double)w - 1e-9;
+    return total;
+}
+
+int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum) {
+    int w = p->stagnant_lift_window;
+    if (!(p->stagnant_lift_penalty < 0.0) || turn == 0.0 || w <= 0 || good_run < w) return 0;
+    return (double)down_sum < share * learner_turning_bound(v_d, turn) * (double)w - 1e-9;
 }
 
 int learner_trace_due(const RbfLearnerParams *p, double turn, int stable, double dx, double v_d, const int st[NL],

@@ -61,6 +61,10 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
  * than share (LearnerParams.converge_legs_fraction) of the per-side bound 3k_L/(k_L+1) +
  * 3k_R/(k_R+1) times the window. */
 int learner_stagnating(const RbfLearnerParams *p, double share, double v_d, double turn, int good_run, int down_sum);
+
+/* py: metrics.turning_legs_down_bound(v_d, turn) at turn != 0: 3k_L/(k_L+1) + 3k_R/(k_R+1), a side
+ * with no stride 3. */
+double learner_turning_bound(double v_d, double turn);
 /* Does the update use norm(W)?  (The per-leg update with gamma_fixed > 0 does not.) */
 /* py: the look-back part of GaitLearner.outcome_reward (lookback_penalty < 0, turn != 0): for the
  * step (stable, dx) of stance st from travel x, the correction lb of the previous decision (stance

@@ -202,12 +202,7 @@ static int lane_start(lane_t *L, const fl_params *P, const RbfLearnerParams *lp,
     } else if (P->converge_legs_fraction != 0.0 && P->legs_bound > 0.0) { /* loop.legs_target_bound, given */
         L->legs_needed = P->converge_legs_fraction * P->legs_bound * (double)P->window;
     } else if (P->converge_legs_fraction != 0.0) { /* metrics.turning_legs_down_bound: per side */
-        double sides[2] = {v_d * (1.0 - turn), v_d * (1.0 + turn)}, total = 0.0;
-        for (int i = 0; i < 2; i++) {
-            double k = floor(1.0 / sides[i] + 1e-9);
-            total += sides[i] <= 0.0 ? 3.0 : 3.0 * k / (k + 1.0);
-        }
-        L->legs_needed = P->converge_legs_fraction * total * (double)P->window;
+        L->legs_needed = P->converge_legs_fraction * learner_turning_bound(v_d, turn) * (double)P->window;
     }
     L->n = L->run = L->wsum = L->converged = L->err = 0;
     L->el_run = L->el_n = 0;
