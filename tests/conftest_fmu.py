@@ -191,6 +191,76 @@ def run_libcosim(fmus: dict[str, Path], v_d: float, gait_steps: int, per_gait: i
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+# libcosim reading an SSP itself (CosimExecution.from_ssp_file), in a child process as above.  Inputs
+# from outside (controller v_d and turn, plant leg_ok_i) go through an override manipulator, set
+# before the gait step they belong to; with a path, the turn is the pursuit's (scenarios/pursuit.py
+# imports only the standard library), steered from the pose libcosim's last-value observer shows
+# after each gait step.
+LIBCOSIM_SSP_SCRIPT = r"""
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimManipulator import CosimManipulator
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
+from libcosimpy._internal import get_last_error_message
+
+a = json.loads(sys.argv[1])
+follower = None
+if a["path"]:
+    sys.path.insert(0, a["root"])
+    from scenarios.pursuit import PathFollower
+    follower = PathFollower(**a["path"])
+
+log_output_level(CosimLogLevel.ERROR)
+# step_ns None: the SSP's own default experiment (osp:FixedStepAlgorithm)
+ex = CosimExecution.from_ssp_file(a["ssp"]) if a["step_ns"] is None else CosimExecution.from_ssp_file(a["ssp"], a["step_ns"])
+idx = {s.name.decode(): s.index for s in ex.slave_infos()}
+c, p = idx["controller"], idx["plant"]
+vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, p)}
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+manip = CosimManipulator.create_override()
+ex.add_manipulator(manip)
+pose, out, error, last = (0.0, 0.0, 0.0), [], None, {}
+for v_d, leg_ok, turn in zip(a["v_d"], a["leg_ok"], a["turn"] or [None] * len(a["v_d"])):
+    if follower is not None:
+        turn = follower.turn(pose)
+    for name, value in (("v_d", v_d), ("turn", turn)):
+        if value is not None and last.get(name) != value:
+            assert manip.slave_real_values(c, [vr[c][name]], [value])
+            last[name] = value
+    if last.get("leg_ok") != leg_ok:
+        assert manip.slave_boolean_values(p, [vr[p][f"leg_ok_{i}"] for i in range(1, 7)], leg_ok)
+        last["leg_ok"] = leg_ok
+    if not ex.step(a["per_gait"]):
+        error = get_last_error_message()
+        break
+    stroke = obs.last_boolean_values(c, [vr[c][f"p_{i}"] for i in range(1, 7)])
+    x, wx, wy, heading, turn_cmd = obs.last_real_values(p, [vr[p][n] for n in ("x", "world_x", "world_y", "heading", "turn")])
+    pose = (wx, wy, heading)
+    out.append({"p": [bool(s) for s in stroke], "x": x, "pose": list(pose), "turn": turn, "turn_cmd": turn_cmd})
+    if follower is not None and follower.reached(pose):
+        break
+print(json.dumps({"steps": out, "error": error}))
+"""
+
+
+def run_libcosim_ssp(ssp: Path, scenario, step_ns: int | None, per_gait: int, steer: bool = False) -> dict:
+    """libcosim runs ``scenario`` (a scenarios.scenario.Scenario) from the SSP at ``step_ns`` (None:
+    the SSP's own step size), ``per_gait`` communication steps a gait step.  ``steer``: also set the
+    controller's turn, the [turn] profile's or the [path] pursuit's (which stops the run at the goal).
+    Returns ``{"steps": [{"p", "x", "pose", "turn", "turn_cmd"} a gait step], "error"}``."""
+    path = scenario.path if steer else None
+    args = {"root": str(Path(__file__).resolve().parents[1]), "ssp": str(ssp), "step_ns": step_ns, "per_gait": per_gait,
+            "path": None if path is None else {"waypoints": [list(w) for w in path.waypoints], "lookahead": path.lookahead,
+                                               "closed": path.closed, "tolerance": path.tolerance},
+            "v_d": [v for v, _ in scenario.profile()], "leg_ok": [list(ok) for _, ok in scenario.profile()],
+            "turn": [scenario.turn_at(k) for k in range(1, scenario.steps + 1)] if steer else None}
+    proc = subprocess.run([sys.executable, "-c", LIBCOSIM_SSP_SCRIPT, json.dumps(args)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"libcosim failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def state_roundtrip_after_leg_failure(paths: dict[str, Path], v_d: float = 0.33, leg: int = 1) -> list[dict]:
     """Walk 100 gait steps, fail `leg`, walk 4 (a fall must follow), save the pair's FMU states, walk 60;
     then restore and walk 60 again, and deserialise into a fresh pair and walk 60: both must equal

@@ -147,72 +147,13 @@ def test_a_turning_walk_is_the_same_through_the_ssp(ssps, reference, name, which
     assert_walks_like(result, reference[name], f"{name} through the {which} SSP, jacobi h = {h:g} s")
 
 
-# libcosim (a third-party master) reads the SSP itself; the script follows the path with the same
-# pursuit law (scenarios/pursuit.py imports only the standard library), reading the pose from
-# libcosim's last-value observer after each gait step and setting the controller's turn through an
-# override manipulator before the next one.
-LIBCOSIM_PATH = r"""
-import json, sys
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimManipulator import CosimManipulator
-from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
-from libcosimpy._internal import get_last_error_message
-
-a = json.loads(sys.argv[1])
-sys.path.insert(0, a["root"])
-from scenarios.pursuit import PathFollower
-
-log_output_level(CosimLogLevel.ERROR)
-ex = CosimExecution.from_ssp_file(a["ssp"]) if a["step_ns"] is None else CosimExecution.from_ssp_file(a["ssp"], a["step_ns"])
-idx = {s.name.decode(): s.index for s in ex.slave_infos()}
-c, p = idx["controller"], idx["plant"]
-vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, p)}
-obs = CosimObserver.create_last_value()
-ex.add_observer(obs)
-manip = CosimManipulator.create_override()
-ex.add_manipulator(manip)
-follower = PathFollower(**a["path"]) if a["path"] else None
-pose, out, error, last = (0.0, 0.0, 0.0), [], None, {}
-for v_d, leg_ok, turn in zip(a["v_d"], a["leg_ok"], a["turn"]):
-    if follower is not None:
-        turn = follower.turn(pose)
-    for name, value in (("v_d", v_d), ("turn", turn)):
-        if last.get(name) != value:
-            assert manip.slave_real_values(c, [vr[c][name]], [value])
-            last[name] = value
-    if last.get("leg_ok") != leg_ok:
-        assert manip.slave_boolean_values(p, [vr[p][f"leg_ok_{i}"] for i in range(1, 7)], leg_ok)
-        last["leg_ok"] = leg_ok
-    if not ex.step(a["per_gait"]):
-        error = get_last_error_message()
-        break
-    stroke = obs.last_boolean_values(c, [vr[c][f"p_{i}"] for i in range(1, 7)])
-    x, wx, wy, heading, turn_cmd = obs.last_real_values(p, [vr[p][n] for n in ("x", "world_x", "world_y", "heading", "turn")])
-    pose = (wx, wy, heading)
-    out.append({"p": [bool(s) for s in stroke], "x": x, "pose": list(pose), "turn": turn, "turn_cmd": turn_cmd})
-    if follower is not None and follower.reached(pose):
-        break
-print(json.dumps({"steps": out, "error": error}))
-"""
-
-
+# libcosim (a third-party master) reads the SSP itself and follows the path with the same pursuit
+# law (conftest_fmu.run_libcosim_ssp, steering).
 def run_libcosim_path(ssp, name: str, per_gait: int) -> dict:
-    import json
-    import subprocess
-    import sys
-    from pathlib import Path
+    from conftest_fmu import run_libcosim_ssp
 
     sc = load_scenario(library_dir() / f"{name}.toml")
-    path = None if sc.path is None else {"waypoints": [list(w) for w in sc.path.waypoints], "lookahead": sc.path.lookahead,
-                                         "closed": sc.path.closed, "tolerance": sc.path.tolerance}
-    args = {"root": str(Path(__file__).resolve().parents[1]), "ssp": str(ssp), "per_gait": per_gait,
-            "step_ns": None if per_gait == 2 else 1_000_000_000 // per_gait, "path": path,
-            "v_d": [v for v, _ in sc.profile()], "leg_ok": [list(ok) for _, ok in sc.profile()],
-            "turn": [sc.turn_at(k) for k in range(1, sc.steps + 1)]}
-    proc = subprocess.run([sys.executable, "-c", LIBCOSIM_PATH, json.dumps(args)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, f"libcosim failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_libcosim_ssp(ssp, sc, None if per_gait == 2 else 1_000_000_000 // per_gait, per_gait, steer=True)
 
 
 def libcosim_view(result) -> list[dict]:

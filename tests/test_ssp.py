@@ -16,6 +16,7 @@ import pytest
 from fmu_src.ssp import (
     NS, OMS_ANNOTATION, OSP_ANNOTATION, SHARED_PARAMETERS, SSD_FILE, SSV_FILE, check_ssp, read_ssp, write_ssp,
 )
+from conftest_fmu import run_libcosim_ssp as libcosim_ssp
 from fmu_src.wiring import CONNECTIONS, CONTROLLER, PLANT
 from scenarios.runner import FmuCoSimulation, run_scenario
 from scenarios.scenario import Expectations, Scenario, load_scenario, resolve_scenario_path
@@ -148,55 +149,13 @@ def library(name: str, steps: int | None = None) -> Scenario:
 
 SPEED_CHANGE = Scenario(name="ssp-speed-change", steps=200, speed_kind="steps", speed_points=((1, 0.9), (101, 0.4)))
 
-# libcosim runs in a child process (it loads the FMUs with its own FMI library: a crash there
-# fails one test).  Inputs from outside (controller v_d, plant leg_ok_i) go through an override
-# manipulator, set before the gait step they belong to.
-LIBCOSIM_SSP = r"""
-import json, sys
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimManipulator import CosimManipulator
-from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
-from libcosimpy._internal import get_last_error_message
-
-a = json.loads(sys.argv[1])
-log_output_level(CosimLogLevel.ERROR)
-# step_ns None: the SSP's own default experiment (osp:FixedStepAlgorithm)
-ex = CosimExecution.from_ssp_file(a["ssp"]) if a["step_ns"] is None else CosimExecution.from_ssp_file(a["ssp"], a["step_ns"])
-idx = {s.name.decode(): s.index for s in ex.slave_infos()}
-c, p = idx["controller"], idx["plant"]
-vr = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (c, p)}
-obs = CosimObserver.create_last_value()
-ex.add_observer(obs)
-manip = CosimManipulator.create_override()
-ex.add_manipulator(manip)
-per_gait = a["period_ns"] // (a["step_ns"] or a["ssp_step_ns"])
-out, error, last, last_ok = [], None, None, None
-for k, (v_d, leg_ok) in enumerate(zip(a["v_d"], a["leg_ok"]), start=1):
-    if v_d != last:
-        assert manip.slave_real_values(c, [vr[c]["v_d"]], [v_d])
-        last = v_d
-    if leg_ok != last_ok:
-        assert manip.slave_boolean_values(p, [vr[p][f"leg_ok_{i}"] for i in range(1, 7)], leg_ok)
-        last_ok = leg_ok
-    if not ex.step(per_gait):
-        error = get_last_error_message()
-        break
-    stroke = obs.last_boolean_values(c, [vr[c][f"p_{i}"] for i in range(1, 7)])
-    x = obs.last_real_values(p, [vr[p]["x"]])[0]
-    out.append({"p": [bool(s) for s in stroke], "x": x})
-print(json.dumps({"steps": out, "error": error}))
-"""
-
 
 def run_libcosim_ssp(ssp: Path, scenario: Scenario, step_ns: int | None) -> dict:
-    args = {"ssp": str(ssp), "step_ns": step_ns, "ssp_step_ns": int(read_ssp(ssp).step_size * PERIOD_NS),
-            "period_ns": PERIOD_NS, "v_d": [v for v, _ in scenario.profile()],
-            "leg_ok": [list(ok) for _, ok in scenario.profile()]}
-    proc = subprocess.run([sys.executable, "-c", LIBCOSIM_SSP, json.dumps(args)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, f"libcosim failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
-    got = json.loads(proc.stdout.strip().splitlines()[-1])
-    got["stderr"] = proc.stderr
+    """libcosim runs the scenario from the SSP (conftest_fmu.run_libcosim_ssp) at step_ns (None: the
+    SSP's own step size); its gait steps as hexgait_run shows them."""
+    per_gait = PERIOD_NS // (step_ns or int(read_ssp(ssp).step_size * PERIOD_NS))
+    got = libcosim_ssp(ssp, scenario, step_ns, per_gait)
+    got["steps"] = [{"p": s["p"], "x": s["x"]} for s in got["steps"]]
     return got
 
 
