@@ -80,14 +80,16 @@ print(json.dumps(out))
 """
 
 
-def _args(native, v_d, steps, per_gait):
-    return json.dumps({"controller": str(native["GaitController"]), "plant": str(native["HexapodPlant"]), "v_d": v_d, "gait_steps": steps, "per_gait": per_gait})
+def clean_walk(script: str, native, v_d: float, steps: int, per_gait: int) -> list:
+    """The walk a host script (FMPY_SCRIPT, LIBCOSIM_SCRIPT) prints, run in a clean environment."""
+    args = json.dumps({"controller": str(native["GaitController"]), "plant": str(native["HexapodPlant"]), "v_d": v_d, "gait_steps": steps, "per_gait": per_gait})
+    proc = run_clean([sys.executable, "-c", script, args])
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.parametrize("v_d,per_gait", [(0.9, 1), (0.4, 3)])
 def test_fmpy_clean_environment(native, fmus, v_d, per_gait):
-    proc = run_clean([sys.executable, "-c", FMPY_SCRIPT, _args(native, v_d, 300, per_gait)])
-    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    got = clean_walk(FMPY_SCRIPT, native, v_d, 300, per_gait)
     want = reference_walk(fmus["bank"], v_d, 300)
     assert got == want  # strokes applied, leglim, x, dx, stable: JSON floats round-trip exactly
     assert got[-1][2] > 0.0
@@ -96,8 +98,7 @@ def test_fmpy_clean_environment(native, fmus, v_d, per_gait):
 @pytest.mark.parametrize("v_d,per_gait", [(0.9, 2), (0.1, 4)])
 def test_libcosim_clean_environment(native, fmus, v_d, per_gait):
     """libcosim (C++ master, Jacobi) loads the native FMUs with its own FMI library."""
-    proc = run_clean([sys.executable, "-c", LIBCOSIM_SCRIPT, _args(native, v_d, 300, per_gait)])
-    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    got = clean_walk(LIBCOSIM_SCRIPT, native, v_d, 300, per_gait)
     want = reference_walk(fmus["bank"], v_d, 300)
     assert got == want  # strokes applied, leglim, x, dx, stable: JSON floats round-trip exactly
 
