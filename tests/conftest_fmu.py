@@ -98,6 +98,7 @@ class Pair:
     """Controller + plant stepped by hand, Gauss-Seidel with h = T (for state and learning tests)."""
 
     def __init__(self, fmus: dict[str, Path], controller_parameters=None, v_d: float = 0.9, names=("controller", "plant")):
+        self.fmus = fmus
         self.c = FmuInstance(fmus["GaitController"], names[0])
         self.p = FmuInstance(fmus["HexapodPlant"], names[1])
         self.v_d = v_d
@@ -123,6 +124,31 @@ class Pair:
             out.append({"controller": ctl, "plant": self.p.get(self.p_out)})
             self.n += 1
         return out
+
+    def replay_from_saved_state(self, count: int, fresh_v_d: float) -> list[dict]:
+        """Save both FMU states, walk ``count`` gait steps (A); restore, walk them again (B);
+        deserialise the states into a fresh pair (other instance names, no parameters, v_d =
+        ``fresh_v_d``: the state must override them) and walk them (C).  Asserts A == B == C, frees
+        the saved states and returns A; this pair is left where B ended."""
+        cs, ps = self.c.get_state(), self.p.get_state()
+        blobs = self.c.serialize_state(cs), self.p.serialize_state(ps)
+        n = self.n
+        after = self.step(count)
+        self.c.set_state(cs)
+        self.p.set_state(ps)
+        self.n = n
+        assert self.step(count) == after
+        fresh = Pair(self.fmus, {}, v_d=fresh_v_d, names=("c2", "p2"))
+        try:
+            fresh.c.set_state(fresh.c.deserialize_state(blobs[0]))
+            fresh.p.set_state(fresh.p.deserialize_state(blobs[1]))
+            fresh.n = n
+            assert fresh.step(count) == after
+        finally:
+            fresh.close()
+        self.c.free_state(cs)
+        self.p.free_state(ps)
+        return after
 
     def close(self) -> None:
         self.c.close()
@@ -266,27 +292,11 @@ def state_roundtrip_after_leg_failure(paths: dict[str, Path], v_d: float = 0.33,
     then restore and walk 60 again, and deserialise into a fresh pair and walk 60: both must equal
     the first 60.  Returns those 60 steps (the policy's memory is what such a state must carry)."""
     pair = Pair(paths, {}, v_d=v_d)
-    fresh = None
     try:
         pair.step(100)
         pair.p.set({f"leg_ok_{leg}": False})
         recovery = pair.step(4)
         assert any(not s["plant"]["stable"] for s in recovery), "the failure should have caused a fall by now"
-        cs, ps = pair.c.get_state(), pair.p.get_state()
-        blobs = pair.c.serialize_state(cs), pair.p.serialize_state(ps)
-        n = pair.n
-        after = pair.step(60)
-        pair.c.set_state(cs)
-        pair.p.set_state(ps)
-        pair.n = n
-        assert pair.step(60) == after
-        fresh = Pair(paths, {}, v_d=v_d, names=("c2", "p2"))
-        fresh.c.set_state(fresh.c.deserialize_state(blobs[0]))
-        fresh.p.set_state(fresh.p.deserialize_state(blobs[1]))
-        fresh.n = n
-        assert fresh.step(60) == after
-        return after
+        return pair.replay_from_saved_state(60, v_d)
     finally:
         pair.close()
-        if fresh is not None:
-            fresh.close()

@@ -6,10 +6,6 @@ import pytest
 from conftest_fmu import Pair
 
 
-def snapshot(pair: Pair):
-    return pair.c.get_state(), pair.p.get_state()
-
-
 @pytest.mark.parametrize("learning", [False, True])
 def test_save_run_restore_run_is_identical_also_in_a_fresh_instance(fmus, learning):
     """100 steps, save; 100 steps (A); restore, 100 steps (B); fresh instances from the serialized
@@ -17,32 +13,13 @@ def test_save_run_restore_run_is_identical_also_in_a_fresh_instance(fmus, learni
     pending decision: any of them lost would change the decisions after the restore."""
     params = {"learning": True, "seed": 4} if learning else {}
     pair = Pair(fmus, params, v_d=0.9 if learning else 0.4)
-    fresh = None
     try:
         pair.step(100)
-        cs, ps = snapshot(pair)
-        blobs = pair.c.serialize_state(cs), pair.p.serialize_state(ps)
-        n_saved = pair.n
-        a = pair.step(100)
-        pair.c.set_state(cs)
-        pair.p.set_state(ps)
-        pair.n = n_saved
-        b = pair.step(100)
-        assert a == b
-        fresh = Pair(fmus, {}, v_d=0.0, names=("c2", "p2"))  # different parameters: the state must override them
-        fresh.c.set_state(fresh.c.deserialize_state(blobs[0]))
-        fresh.p.set_state(fresh.p.deserialize_state(blobs[1]))
-        fresh.n = n_saved
-        c = fresh.step(100)
-        assert a == c
+        a = pair.replay_from_saved_state(100, 0.0)  # v_d 0 in the fresh pair: the state must override it
         if learning:  # the network did keep changing after the save, so the test has teeth
             assert a[0]["controller"]["rule_count"] >= 2 and a != pair.step(100)
-        pair.c.free_state(cs)
-        pair.p.free_state(ps)
     finally:
         pair.close()
-        if fresh is not None:
-            fresh.close()
 
 
 def test_state_saved_before_a_boundary_keeps_the_pending_decision(fmus):
