@@ -18,17 +18,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-fast", action="store_true", help="train on the Python learner core, not the C fast path (same results, slower)")
 
 
+def num(v, fmt: str) -> str:
+    """A table cell: ``v`` formatted, "-" where there is none (no seed converged)."""
+    return format(v, fmt) if v is not None else "-"
+
+
+def steps_cell(s: dict) -> str:
+    """The "steps q1/med/q3" cell of a row of the report (quartiles over converged seeds)."""
+    return f"{num(s['steps_q1'], '.0f')}/{num(s['steps_median'], '.0f')}/{num(s['steps_q3'], '.0f')}"
+
+
 def format_table(report: dict) -> str:
     rows = [
         f"hexgait reproduce, {report['mode']} mode",
         f"{'v_d':>5} {'seeds':>5} {'conv.':>6} {'steps q1/med/q3':>17} {'rules':>6} {'legs down':>9} {'bound':>6} | paper: steps rules",
     ]
-
-    def num(v, fmt):
-        return format(v, fmt) if v is not None else "-"
-
     for s in report["speeds"]:
-        steps = f"{num(s['steps_q1'], '.0f')}/{num(s['steps_median'], '.0f')}/{num(s['steps_q3'], '.0f')}"
+        steps = steps_cell(s)
         paper = s["paper"]
         ptxt = f"{paper['steps']:>5} {paper['rules']:>5}  ({paper['gait']})" if paper else "    -     -"
         rows.append(

@@ -85,9 +85,7 @@ def parse_turns(text: str) -> list[float]:
 
 def turning_table(report: dict) -> str:
     """Per turn, one line per speed: converged, median steps, legs down beside the exact optimum."""
-
-    def num(v, fmt):
-        return format(v, fmt) if v is not None else "-"
+    from .reproduce import num, steps_cell
 
     rows = [f"hexgait sweep, {report['mode']} mode, turning",
             f"{'turn':>6} {'v_d':>5} {'seeds':>5} {'conv.':>6} {'steps q1/med/q3':>17} {'rules':>6} {'legs down':>9}"
@@ -96,7 +94,7 @@ def turning_table(report: dict) -> str:
         if not s["reachable"]:
             rows.append(f"{s['turn']:>6g} {s['v_d']:>5.2f}  sigma = 1 unreachable (no gait holds both strides): not trained")
             continue
-        steps = f"{num(s['steps_q1'], '.0f')}/{num(s['steps_median'], '.0f')}/{num(s['steps_q3'], '.0f')}"
+        steps = steps_cell(s)
         ratio = f"{s['optimum_ratio']:.1%}" if s["optimum_ratio"] is not None else "-"
         rows.append(
             f"{s['turn']:>6g} {s['v_d']:>5.2f} {s['seeds']:>5} {s['converged_share']:>6.0%} {steps:>17}"
