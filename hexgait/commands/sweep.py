@@ -27,26 +27,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to wait for a Dask scheduler (default 10)")
 
 
+def whole_steps(text: str, label: str, example: str) -> tuple[float, float, int]:
+    """``(start, step, n)`` of a 'start:stop:step' range that lands on stop after n whole steps; else a
+    CliError naming ``label`` (a ValueError where a part is not a number: the caller words it)."""
+    from ..cli import CliError
+
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise CliError(f"{label} {text!r}: give start:stop:step, e.g. {example}")
+    start, stop, step = (float(x) for x in parts)
+    if not step > 0:
+        raise CliError(f"{label} {text!r}: step must be positive, got {parts[2]}")
+    if stop < start:
+        raise CliError(f"{label} {text!r}: stop {parts[1]} is below start {parts[0]}")
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-6:
+        raise CliError(f"{label} {text!r}: stop is not start plus a whole number of steps ({n:.3g} steps)")
+    return start, step, int(round(n))
+
+
 def check_range(text: str) -> None:
     """Refuse 'start:stop:step' ranges that do not land on stop (parse_speeds would round)."""
     from ..cli import CliError
 
     if ":" not in text:
         return
-    parts = text.split(":")
-    if len(parts) != 3:
-        raise CliError(f"speed range {text!r}: give start:stop:step, e.g. 0.05:0.95:0.05")
     try:
-        start, stop, step = (float(x) for x in parts)
+        whole_steps(text, "speed range", "0.05:0.95:0.05")
     except ValueError:
         raise CliError(f"speed range {text!r}: start, stop and step must be numbers") from None
-    if not step > 0:
-        raise CliError(f"speed range {text!r}: step must be positive, got {parts[2]}")
-    if stop < start:
-        raise CliError(f"speed range {text!r}: stop {parts[1]} is below start {parts[0]}")
-    n = (stop - start) / step
-    if abs(n - round(n)) > 1e-6:
-        raise CliError(f"speed range {text!r}: stop is not start plus a whole number of steps ({n:.3g} steps)")
 
 
 def parse_turns(text: str) -> list[float]:
@@ -58,18 +67,8 @@ def parse_turns(text: str) -> list[float]:
     text = text.strip()
     try:
         if ":" in text:
-            parts = text.split(":")
-            if len(parts) != 3:
-                raise CliError(f"--turn {text!r}: give start:stop:step, e.g. -0.5:0.5:0.25")
-            start, stop, step = (float(x) for x in parts)
-            if not step > 0:
-                raise CliError(f"--turn {text!r}: step must be positive, got {parts[2]}")
-            if stop < start:
-                raise CliError(f"--turn {text!r}: stop {parts[1]} is below start {parts[0]}")
-            n = (stop - start) / step
-            if abs(n - round(n)) > 1e-6:
-                raise CliError(f"--turn {text!r}: stop is not start plus a whole number of steps ({n:.3g} steps)")
-            turns = [round(start + i * step, 10) for i in range(int(round(n)) + 1)]
+            start, step, n = whole_steps(text, "--turn", "-0.5:0.5:0.25")
+            turns = [round(start + i * step, 10) for i in range(n + 1)]
         else:
             turns = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
