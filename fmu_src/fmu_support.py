@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
 # Lifecycle phases (FMI 2.0 co-simulation state machine, the part the slaves need to police).
@@ -397,12 +398,27 @@ class GuardedSlave:
     answers with an error status or a default instead.
 
     Mixed in before Fmi2Slave: ``class X(GuardedSlave, Fmi2Slave)``.  A slave sets ``MODEL`` (its
-    model identifier, also the tag of its FMU state) and ``self.core``, and implements
-    ``_exit_initialization()``, ``_step(t, h)``, ``_snapshot() -> dict`` and ``_restore(state)``.
+    model identifier, also the tag of its FMU state) and ``TABLE`` (its variable table: ``self.core``
+    is made from it, with ``self.clock``, a :class:`GaitClock` until initialisation sets the
+    period), and implements ``_exit_initialization()``, ``_gait_step(starts, ends, k)`` (the model's
+    part of a doStep, see :meth:`_step`), ``_snapshot() -> dict`` (:meth:`state_of` its parts) and
+    ``_restore(state)``.
     """
 
     MODEL: str
+    TABLE: "list[VarSpec]"
     core: "SlaveCore"
+    clock: GaitClock
+
+    author = "hexgait"
+    version = "1.0"
+    # one gait step per T = 1 s by default, communication steps of T/2 (Jacobi delivers in time)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.5)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.core = SlaveCore(self, self.TABLE, self.MODEL)
+        self.clock = GaitClock(1.0)
 
     def get_real(self, vrs):
         return self.core.get_values(vrs, Real, float, 0.0)
@@ -451,12 +467,28 @@ class GuardedSlave:
     def do_step(self, current_time, step_size):
         return bool(self.core.guarded("fmi2DoStep", lambda: self._step(current_time, step_size), False))
 
+    def _step(self, t: float, h: float) -> bool:
+        """The common refusals, then the model's ``_gait_step(starts, ends, k)`` (starts / ends: the
+        step starts / ends at a gait boundary, k: the gait index it starts in); the clock moves on
+        only if neither refuses."""
+        self.core.begin_step(t, h)
+        starts, ends, k = self.clock.begin(t, h)
+        self._gait_step(starts, ends, k)
+        self.clock.commit()
+        return True
+
     # -- FMU state: plain JSON, tagged with the model --------------------------------------------
     def _get_fmu_state(self):
         return self.core.guarded("fmi2GetFMUstate", self._snapshot, {})
 
     def _set_fmu_state(self, state):
         self.core.guarded("fmi2SetFMUstate", lambda: self._restore(state))
+
+    def state_of(self, **parts) -> dict:
+        """The FMU state: model tag, version, core and clock, then the model's ``parts``, as a private copy."""
+        return deep_copy_json(
+            {"model": self.MODEL, "state_version": 1, "core": self.core.get_state(), "clock": self.clock.get_state(), **parts}
+        )
 
     def checked_state(self, state) -> dict:
         """A private copy of a state saved by this model (else a Refusal naming what it is)."""

@@ -41,20 +41,11 @@ from __future__ import annotations
 import os
 
 from pythonfmu import Fmi2Slave
-from pythonfmu.default_experiment import DefaultExperiment
 
 from hexgait_gc_runtime.core.bank import TRAINED_HIP_SPACING as BANK_HIP_SPACING
 from hexgait_gc_runtime.core.bank import TRAINED_MAX_LEGLIM as BANK_MAX_LEGLIM
 from hexgait_gc_runtime.core.bank import BankError, bank_from_dict, bank_policy
-from hexgait_gc_runtime.fmu_support import (
-    GuardedSlave,
-    STEPPING,
-    GaitClock,
-    Refusal,
-    SlaveCore,
-    VarSpec,
-    deep_copy_json,
-)
+from hexgait_gc_runtime.fmu_support import STEPPING, GuardedSlave, Refusal, VarSpec
 from hexgait_gc_runtime.hexapod import transition
 from hexgait_gc_runtime.core.learner import GaitLearner, LearnerParams
 from hexgait_gc_runtime.policy.lookahead import KinematicModel
@@ -162,16 +153,11 @@ class GaitController(GuardedSlave, Fmi2Slave):
     """RBF-network gait generator with optional online learning.  Variables: ``CONTROLLER_TABLE``."""
 
     MODEL = "GaitController"
-
-    author = "hexgait"
+    TABLE = CONTROLLER_TABLE
     description = "Learned gait generator of Dynamic gait pattern generation with reinforcement learning (IFAC 2005): RBF network, bank of trained networks, optional online RL"
-    version = "1.0"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.5)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.core = SlaveCore(self, CONTROLLER_TABLE, self.MODEL)
-        self.clock = GaitClock(1.0)
         self.policy, self.bank_error = load_bank_resource(self.resources)
         self.learner: GaitLearner | None = None
         # (v_d, strokes) of the decision being carried out now: the reward read at the next
@@ -209,10 +195,8 @@ class GaitController(GuardedSlave, Fmi2Slave):
         return self.policy.params
 
     # -- stepping -------------------------------------------------------------------------------
-    def _step(self, t: float, h: float) -> bool:
+    def _gait_step(self, starts: bool, _ends: bool, k: int) -> None:
         core = self.core
-        core.begin_step(t, h)
-        starts, _ends, k = self.clock.begin(t, h)
         if starts:
             # DESIGN 5's handshake: at boundary k >= 1 the plant must report the decision shown
             # since boundary k-1; at boundary 0 it must not have stepped yet (a plant stepped
@@ -220,10 +204,7 @@ class GaitController(GuardedSlave, Fmi2Slave):
             applied, shown = int(core.get("applied")), int(core.get("decisions"))
             if applied != NOT_CONNECTED and (k == 0 or applied != shown):
                 raise Refusal(late_command_refusal(k, applied, shown))
-        if starts:
             self._decide(k)
-        self.clock.commit()
-        return True
 
     def _decide(self, k: int) -> None:
         core = self.core
@@ -257,16 +238,10 @@ class GaitController(GuardedSlave, Fmi2Slave):
     # -- FMU state: network, RNG, phase, counters, pending decision, as plain JSON ---------------------
     def _snapshot(self) -> dict:
         last = None if self.last_decision is None else {"v_d": self.last_decision[0], "stance": list(self.last_decision[1])}
-        return deep_copy_json(
-            {
-                "model": "GaitController",
-                "state_version": 1,
-                "core": self.core.get_state(),
-                "clock": self.clock.get_state(),
-                "learner": None if self.learner is None else self.learner.get_state(),
-                "last_decision": last,
-                "policy": self.policy.get_state() if self.policy is not None else None,
-            }
+        return self.state_of(
+            learner=None if self.learner is None else self.learner.get_state(),
+            last_decision=last,
+            policy=self.policy.get_state() if self.policy is not None else None,
         )
 
     def _restore(self, state) -> None:

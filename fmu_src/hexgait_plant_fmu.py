@@ -12,17 +12,8 @@ that doStep.  Every other doStep holds the outputs.  The step size h must divide
 from __future__ import annotations
 
 from pythonfmu import Fmi2Slave
-from pythonfmu.default_experiment import DefaultExperiment
 
-from hexgait_plant_runtime.fmu_support import (
-    GuardedSlave,
-    STEPPING,
-    GaitClock,
-    Refusal,
-    SlaveCore,
-    VarSpec,
-    deep_copy_json,
-)
+from hexgait_plant_runtime.fmu_support import STEPPING, GuardedSlave, Refusal, VarSpec
 from hexgait_plant_runtime.hexapod import HexapodPlant as PlantModel
 
 LEGS = range(1, 7)
@@ -64,16 +55,11 @@ class HexapodPlant(GuardedSlave, Fmi2Slave):
     """Six-legged robot, one gait step per gait period.  Variables: ``PLANT_TABLE``."""
 
     MODEL = "HexapodPlant"
-
-    author = "hexgait"
+    TABLE = PLANT_TABLE
     description = "Static-stability hexapod of Dynamic gait pattern generation with reinforcement learning (IFAC 2005), one gait step per gait_period"
-    version = "1.0"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.5)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.core = SlaveCore(self, PLANT_TABLE, self.MODEL)
-        self.clock = GaitClock(1.0)
         self.plant = PlantModel()
 
     def _exit_initialization(self):
@@ -87,18 +73,14 @@ class HexapodPlant(GuardedSlave, Fmi2Slave):
             core.latch(str(e))
 
     # -- stepping -------------------------------------------------------------------------------
-    def _step(self, t: float, h: float) -> bool:
+    def _gait_step(self, _starts: bool, ends: bool, _k: int) -> None:
         core = self.core
-        core.begin_step(t, h)
-        _starts, ends, _k = self.clock.begin(t, h)
         if ends:
             stance = [bool(core.get(f"p_{i}")) for i in LEGS]
             self.plant.leg_ok = [bool(core.get(f"leg_ok_{i}")) for i in LEGS]
             res = self.plant.step(stance, float(core.get("v_d")), float(core.get("turn")))
             core.set_output("applied", int(core.get("decision")))
             self._show(res)
-        self.clock.commit()
-        return True
 
     def _show(self, res) -> None:
         core, plant = self.core, self.plant
@@ -120,9 +102,7 @@ class HexapodPlant(GuardedSlave, Fmi2Slave):
 
     # -- FMU state: everything, as plain JSON ----------------------------------------------------------
     def _snapshot(self) -> dict:
-        return deep_copy_json(
-            {"model": "HexapodPlant", "state_version": 1, "core": self.core.get_state(), "clock": self.clock.get_state(), "plant": self.plant.get_state()}
-        )
+        return self.state_of(plant=self.plant.get_state())
 
     def _restore(self, state) -> None:
         s = self.checked_state(state)
