@@ -342,7 +342,7 @@ static const char *value_text(VarType type, double v, char *buf) {
 /* 0 if vr may be set to v now; otherwise the refusal is latched (as the Python setter does). */
 static int refuse_set(Instance *inst, fmi2ValueReference vr, VarType type, double v) {
     CommonState *s = COMMON(inst);
-    char tv[40], cur[40], msg[FMU_MESSAGE_SIZE];
+    char tv[40], cur[40];
     const VarInfo *spec;
     if (vr >= (fmi2ValueReference)MODEL_NUM_VARS || MODEL_VARS[vr].type != type) {
         fmu_latch(inst, "value reference %u is not a %s variable of %s (tried %s)", (unsigned)vr, KIND_NAMES[type], MODEL_ID,
@@ -357,10 +357,6 @@ static int refuse_set(Instance *inst, fmi2ValueReference vr, VarType type, doubl
     if (spec->causality == CAUS_PARAMETER && s->phase != PHASE_INSTANTIATED && s->phase != PHASE_INITIALISING) {
         fmu_latch(inst, "parameter %s cannot be changed after initialisation (tried %s, keeps %s); set it before fmi2ExitInitializationMode",
                   spec->name, value_text(type, v, tv), value_text(type, type == VT_REAL ? s->r[vr] : (double)s->iv[vr], cur));
-        return 1;
-    }
-    if (model_refuse_value(inst, (int)vr, v, msg, sizeof msg)) {
-        fmu_latch(inst, "%s", msg);
         return 1;
     }
     return 0;

@@ -104,8 +104,6 @@ extern const size_t MODEL_STATE_SIZE;  /* sizeof the model's state struct (a Com
  * slave does. */
 void model_instantiate(Instance *inst, const char *resource_dir);
 void model_free_resources(Instance *inst);
-/* Refuse a value before it is stored (e.g. learning = true natively): NULL, or a refusal message. */
-const char *model_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size);
 /* Parameters are final and in range: put the model in its start state.  0, or a refusal message
  * written into buf (latched by the caller). */
 int model_exit_initialization(Instance *inst, char *buf, size_t size);

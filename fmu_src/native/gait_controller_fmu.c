@@ -97,15 +97,6 @@ void controller_free_resources(Instance *inst) {
     }
 }
 
-const char *controller_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size) {
-    (void)inst;
-    (void)vr;
-    (void)value;
-    (void)buf;
-    (void)size;
-    return NULL;
-}
-
 int controller_exit_initialization(Instance *inst, char *buf, size_t size) {
     ControllerState *s = (ControllerState *)inst->state;
     const RbfBank *bank = (const RbfBank *)inst->resources;

@@ -30,7 +30,6 @@ extern const int CONTROLLER_NUM_VARS;
 /* The fmu_common.h hooks of GaitController.fmu, under their own names. */
 void controller_instantiate(Instance *inst, const char *resource_dir);
 void controller_free_resources(Instance *inst);
-const char *controller_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size);
 int controller_exit_initialization(Instance *inst, char *buf, size_t size);
 int controller_do_step(Instance *inst, int starts, int ends, long long k, char *buf, size_t size);
 

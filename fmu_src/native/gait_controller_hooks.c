@@ -12,9 +12,6 @@ const size_t MODEL_STATE_SIZE = sizeof(ControllerState);
 
 void model_instantiate(Instance *inst, const char *resource_dir) { controller_instantiate(inst, resource_dir); }
 void model_free_resources(Instance *inst) { controller_free_resources(inst); }
-const char *model_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size) {
-    return controller_refuse_value(inst, vr, value, buf, size);
-}
 int model_exit_initialization(Instance *inst, char *buf, size_t size) { return controller_exit_initialization(inst, buf, size); }
 int model_do_step(Instance *inst, int starts, int ends, long long k, char *buf, size_t size) {
     return controller_do_step(inst, starts, ends, k, buf, size);

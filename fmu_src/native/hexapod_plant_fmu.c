@@ -32,15 +32,6 @@ void plant_instantiate(Instance *inst, const char *resource_dir) {
 
 void plant_free_resources(Instance *inst) { (void)inst; }
 
-const char *plant_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size) {
-    (void)inst;
-    (void)vr;
-    (void)value;
-    (void)buf;
-    (void)size;
-    return NULL;
-}
-
 int plant_exit_initialization(Instance *inst, char *buf, size_t size) {
     PlantState *s = (PlantState *)inst->state;
     double m = s->c.r[VR_max_leglim];

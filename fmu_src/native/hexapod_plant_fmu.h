@@ -18,7 +18,6 @@ extern const int PLANT_NUM_VARS;
 /* The fmu_common.h hooks of HexapodPlant.fmu, under their own names. */
 void plant_instantiate(Instance *inst, const char *resource_dir);
 void plant_free_resources(Instance *inst);
-const char *plant_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size);
 int plant_exit_initialization(Instance *inst, char *buf, size_t size);
 int plant_do_step(Instance *inst, int starts, int ends, long long k, char *buf, size_t size);
 

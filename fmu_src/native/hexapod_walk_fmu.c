@@ -157,24 +157,6 @@ void model_free_resources(Instance *inst) {
     inst->resources = NULL;
 }
 
-/* A value is refused if a part it goes to refuses it (e.g. learning = true with a bank the native
- * learner cannot learn with), in the part's words. */
-const char *model_refuse_value(Instance *inst, int vr, double value, char *buf, size_t size) {
-    Instance *part;
-    int i;
-    if (!inst->resources) return NULL; /* out of memory at instantiation: reported at initialisation */
-    part = parts(inst);
-    for (i = 0; i < NUM_ROUTES; i++) {
-        const SystemRoute *r = &ROUTES[i];
-        const char *why = NULL;
-        if (r->vr != vr) continue;
-        if (r->part == PART_CONTROLLER) why = controller_refuse_value(&part[r->part], r->part_vr, value, buf, size);
-        else why = plant_refuse_value(&part[r->part], r->part_vr, value, buf, size);
-        if (why) return why;
-    }
-    return NULL;
-}
-
 int model_exit_initialization(Instance *inst, char *buf, size_t size) {
     Instance *part = parts(inst);
     part_start_values(&part[PART_CONTROLLER], PART_CONTROLLER);
