@@ -42,16 +42,17 @@ DEFAULT_MAX_TRIES = 20
 # Steps a frozen network must walk from the start state (the last CONVERGENCE_WINDOW all good).
 REPLAY_STEPS = 200
 
-# Source files whose change must invalidate a cached bank.
-_FINGERPRINT_FILES = (
+# The learner and the plant it learns on: a change to any of them must invalidate every cached
+# network (the straight bank's and the turning ones'), as must a change to the builder itself.
+LEARNER_SOURCES = (
     "gait_controller/core/rng.py",
     "gait_controller/core/network.py",
     "gait_controller/core/reward.py",
     "gait_controller/core/learner.py",
     "gait_controller/training/loop.py",
     "plant_models/hexapod.py",
-    "gait_controller/training/bankbuild.py",
 )
+_FINGERPRINT_FILES = LEARNER_SOURCES + ("gait_controller/training/bankbuild.py",)
 
 
 class BankBuildError(RuntimeError):

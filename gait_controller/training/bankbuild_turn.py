@@ -34,7 +34,7 @@ from pathlib import Path
 
 from ..core.bank import NetworkRecord, load_bank, save_bank
 from ..core.modes import params_for
-from .bankbuild import _config_bytes, good_tail_from_start, mirror_network, source_key
+from .bankbuild import LEARNER_SOURCES, _config_bytes, good_tail_from_start, mirror_network, source_key
 from .loop import MAX_STEPS, CONVERGENCE_WINDOW, train
 
 TURNS: tuple[float, ...] = (0.25, 0.5, 1.0)  # trained; -0.25, -0.5, -1 are their mirror images
@@ -42,15 +42,7 @@ SPEEDS: tuple[float, ...] = (0.3, 0.5)
 MAX_TRIES = 4
 REPLAY_STEPS = 200
 
-_FINGERPRINT_FILES = (
-    "gait_controller/core/rng.py",
-    "gait_controller/core/network.py",
-    "gait_controller/core/reward.py",
-    "gait_controller/core/learner.py",
-    "gait_controller/training/loop.py",
-    "plant_models/hexapod.py",
-    "gait_controller/training/bankbuild_turn.py",
-)
+_FINGERPRINT_FILES = LEARNER_SOURCES + ("gait_controller/training/bankbuild_turn.py",)
 
 
 class TurnBuildError(ValueError):
