@@ -216,6 +216,19 @@ def prebuild_fastpath():
     return t
 
 
+def progress_bar(total: int, desc: str, progress: bool, unit: str = "net"):
+    """A tqdm bar on stderr for a stage of a bank build, or None (``progress`` off, or no tqdm:
+    progress is a nicety, never a reason to fail)."""
+    if not progress:
+        return None
+    try:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr)
+    except ImportError:
+        return None
+
+
 def train_bank(config: BankConfig, progress: bool = True) -> list[NetworkRecord]:
     """Train every speed of the grid, in order (deterministic; a tqdm bar on stderr).
 
@@ -231,14 +244,7 @@ def train_bank(config: BankConfig, progress: bool = True) -> list[NetworkRecord]
         how = "in C (gait_controller/training/fastpath.py)" if fast else "in Python"
         print(f"hexgait: six-legged networks: one learnt per speed of the grid ({len(speeds)} speeds, the first seed "
               f"that converges and walks from the start state, {how})", file=sys.stderr, flush=True)
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(speeds), desc=f"training bank ({config.mode})", unit="speed", file=sys.stderr)
-        except ImportError:  # progress is a nicety, never a reason to fail
-            bar = None
+    bar = progress_bar(len(speeds), f"training bank ({config.mode})", progress, "speed")
     records = []
     try:
         for v in speeds:

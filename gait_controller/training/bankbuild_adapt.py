@@ -60,7 +60,7 @@ from pathlib import Path
 from plant_models import HexapodPlant
 
 from ..core.bank import NetworkRecord, load_bank, save_bank
-from .bankbuild import MIRROR, BankConfig, build_bank, fastpath_needs_compiling, mirror_network, source_key
+from .bankbuild import MIRROR, BankConfig, build_bank, fastpath_needs_compiling, mirror_network, progress_bar, source_key
 from .bankbuild_turn import TurnConfig, build_turning
 from ..core.learner import GaitLearner, LearnerParams
 from ..core.modes import params_for
@@ -228,17 +228,6 @@ def adapt_network(net: RBFNetwork, params: LearnerParams, rng: SeededRandom, cas
 
 
 # -- the build ---------------------------------------------------------------------------------------
-
-
-def _bar(total: int, desc: str, progress: bool, unit: str = "net"):
-    if not progress:
-        return None
-    try:
-        from tqdm import tqdm
-
-        return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr)
-    except ImportError:
-        return None
 
 
 def _say(progress: bool, line: str) -> None:
@@ -470,7 +459,7 @@ def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool =
     _say(progress, f"failure networks: for legs {', '.join(map(str, legs))} a gait learnt on five legs, adapted to the "
                    f"states where the policy notices the failure ({how}); legs {', '.join(str(7 - l) for l in legs)} "
                    "get their mirror images")
-    bar = _bar(len(legs), "failure networks", progress, "leg")
+    bar = progress_bar(len(legs), "failure networks", progress, "leg")
     trained: list[tuple[NetworkRecord, NetworkRecord]] = []
     try:
         for leg in legs:
@@ -488,7 +477,7 @@ def train_adaptive_bank(config: "AdaptConfig", cache_dir: Path, progress: bool =
     total = sum(len(failure_candidates(r, healthy)) for pair in trained for r in pair)
     _say(progress, f"choosing which network serves each failed leg: {total} trials, the leg lost at "
                    f"{DETECT_PHASES} instants of the gait each ({how})")
-    bar = _bar(total, "failed-leg trials", progress, "trial")
+    bar = progress_bar(total, "failed-leg trials", progress, "trial")
     failures: list[NetworkRecord] = []
     try:
         for rec, twin in trained:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 from ..core.bank import NetworkRecord, load_bank, save_bank
 from ..core.modes import params_for
-from .bankbuild import LEARNER_SOURCES, _config_bytes, good_tail_from_start, mirror_network, source_key
+from .bankbuild import LEARNER_SOURCES, _config_bytes, good_tail_from_start, mirror_network, progress_bar, source_key
 from .loop import MAX_STEPS, CONVERGENCE_WINDOW, train
 
 TURNS: tuple[float, ...] = (0.25, 0.5, 1.0)  # trained; -0.25, -0.5, -1 are their mirror images
@@ -127,14 +127,7 @@ def train_turning(config: TurnConfig, progress: bool = True) -> tuple[list[Netwo
               f"{', '.join(f'{k:g}' for k in config.turns)}, the negative turns get their mirror images; "
               f"{'in C (gait_controller/training/fastpath.py)' if fast else 'in Python'})",
               file=sys.stderr, flush=True)
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(cells), desc="turning networks", unit="cell", file=sys.stderr)
-        except ImportError:
-            bar = None
+    bar = progress_bar(len(cells), "turning networks", progress, "cell")
     records, missing = [], []
     try:
         for k, v in cells:
