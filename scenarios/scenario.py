@@ -84,7 +84,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 NUM_LEGS = 6
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -363,6 +363,16 @@ class _Checker:
             return None
         return value
 
+    def entry(self, key: str, value: Any, shape: str, *readers: Callable[[Any], Any]) -> tuple | None:
+        """A list entry of ``len(readers)`` values (``shape`` names it: "a [step, v_d] pair"), each read
+        and checked by its reader (which adds its own problems); None where the entry is not such a
+        list or a value is bad."""
+        if not isinstance(value, list) or len(value) != len(readers):
+            self.add(key, f"must be {shape}, got {value!r}")
+            return None
+        got = tuple(read(v) for read, v in zip(readers, value))
+        return None if any(g is None for g in got) else got
+
     def boolean(self, key: str, value: Any) -> bool | None:
         if not isinstance(value, bool):
             self.add(key, f"must be true or false, got {_type_name(value)} ({value!r})")
@@ -412,15 +422,12 @@ def _profile(c: _Checker, raw: Any, steps: int | None, table: str, value: str, l
     ok = True
     for i, p in enumerate(pts):
         key = f"{table}.{kind}[{i}]"
-        if not isinstance(p, list) or len(p) != 2:
-            c.add(key, f"must be a [step, {value}] pair, got {p!r}")
+        got = c.entry(key, p, f"a [step, {value}] pair",
+                      lambda a: c.integer(f"{key} step", a, 1, steps), lambda b: c.number(f"{key} {value}", b, lo, hi))
+        if got is None:
             ok = False
             continue
-        s = c.integer(f"{key} step", p[0], 1, steps)
-        v = c.number(f"{key} {value}", p[1], lo, hi)
-        if s is None or v is None:
-            ok = False
-            continue
+        s, v = got
         if out and s <= out[-1][0]:
             c.add(f"{key} step", f"steps must ascend, got {s} after {out[-1][0]}")
             ok = False
@@ -465,15 +472,11 @@ def _path(c: _Checker, raw: Any) -> tuple["PathSpec | None", float | None]:
     ok = True
     for i, p in enumerate(raw_pts):
         key = f"path.waypoints[{i}]"
-        if not isinstance(p, list) or len(p) != 2:
-            c.add(key, f"must be an [X, Y] point, got {p!r}")
+        got = c.entry(key, p, "an [X, Y] point", lambda a: c.number(f"{key} X", a), lambda b: c.number(f"{key} Y", b))
+        if got is None:
             ok = False
             continue
-        x = c.number(f"{key} X", p[0])
-        y = c.number(f"{key} Y", p[1])
-        if x is None or y is None:
-            ok = False
-            continue
+        x, y = got
         if pts and (x, y) == pts[-1]:
             c.add(key, f"repeats the point before it ({x:g}, {y:g}); neighbouring waypoints must differ")
             ok = False
@@ -494,20 +497,19 @@ def _faults(c: _Checker, raw: Any, steps: int | None) -> tuple[tuple[int, int, b
     if not isinstance(raw, list):
         c.add("faults", f"must be a list of [step, leg, ok] triples, got {_type_name(raw)}")
         return ()
+    def leg_number(key: str, leg: Any) -> int | None:
+        if isinstance(leg, bool) or not isinstance(leg, int) or not 1 <= leg <= NUM_LEGS:
+            c.add(key, f"must be a leg number 1..6 (the hexapod has six legs), got {leg!r}")
+            return None
+        return leg
+
     out = []
     for i, f in enumerate(raw):
         key = f"faults[{i}]"
-        if not isinstance(f, list) or len(f) != 3:
-            c.add(key, f"must be a [step, leg, ok] triple, got {f!r}")
-            continue
-        s = c.integer(f"{key} step", f[0], 1, steps)
-        leg = f[1]
-        if isinstance(leg, bool) or not isinstance(leg, int) or not 1 <= leg <= NUM_LEGS:
-            c.add(f"{key} leg", f"must be a leg number 1..6 (the hexapod has six legs), got {leg!r}")
-            leg = None
-        ok = c.boolean(f"{key} ok", f[2])
-        if s is not None and leg is not None and ok is not None:
-            out.append((s, leg, ok))
+        got = c.entry(key, f, "a [step, leg, ok] triple", lambda a: c.integer(f"{key} step", a, 1, steps),
+                      lambda b: leg_number(f"{key} leg", b), lambda d: c.boolean(f"{key} ok", d))
+        if got is not None:
+            out.append(got)
     # Stable sort: entries at the same step apply in file order.
     return tuple(sorted(out, key=lambda f: f[0]))
 
