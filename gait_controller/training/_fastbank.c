@@ -277,9 +277,17 @@ int fb_adapt_network(const RbfLearnerParams *P, long long seed, const double *ce
 
 /* ---- the adaptive policy over a bank (detection_states, failure_score) ------------------------- */
 
-/* A bank from flat arrays: network k has rules[k] rows starting at row offset[k]. */
-static int fb_bank(RbfBank *bank, int count, const double *v_d, const double *floor, const int *rules, const int *failed_leg,
-                   const double *centres, const double *weights) {
+static void fb_bank_free(RbfBank *bank, PolicyState *s) {
+    free(s);
+    free(bank->networks);
+    free(bank->groups);
+}
+
+/* A bank from flat arrays (network k has rules[k] rows starting at row offset[k]) and a policy
+ * state to play it with (*s, on the heap; fb_bank_free frees both).  FB_OK or an error code, with
+ * nothing left allocated. */
+static int fb_bank(RbfBank *bank, PolicyState **s, int count, const double *v_d, const double *floor, const int *rules,
+                   const int *failed_leg, const double *centres, const double *weights) {
     int k, off = 0;
     char err[200];
     memset(bank, 0, sizeof *bank);
@@ -295,16 +303,15 @@ static int fb_bank(RbfBank *bank, int count, const double *v_d, const double *fl
         off += rules[k];
     }
     if (policy_prepare(bank, err, (int)sizeof err) != 0) {
-        free(bank->networks);
-        free(bank->groups);
+        fb_bank_free(bank, NULL);
         return FB_BAD_BANK;
     }
+    *s = (PolicyState *)malloc(sizeof(PolicyState));
+    if (!*s) {
+        fb_bank_free(bank, NULL);
+        return FB_OUT_OF_MEMORY;
+    }
     return FB_OK;
-}
-
-static void fb_bank_free(RbfBank *bank) {
-    free(bank->networks);
-    free(bank->groups);
 }
 
 /* Writes up to `phases` states (phase order; Python drops repeats), returns how many or -code. */
@@ -317,13 +324,8 @@ int fb_detection_states(int count, const double *nv, const double *nfloor, const
     HexStepResult res;
     static const int all_ok[NL] = {1, 1, 1, 1, 1, 1};
     double x[NL];
-    int phase, n, found = 0, i, rc = fb_bank(&bank, count, nv, nfloor, nrules, nleg, centres, weights);
+    int phase, n, found = 0, i, rc = fb_bank(&bank, &s, count, nv, nfloor, nrules, nleg, centres, weights);
     if (rc != FB_OK) return -rc;
-    s = (PolicyState *)malloc(sizeof(PolicyState));
-    if (!s) {
-        fb_bank_free(&bank);
-        return -FB_OUT_OF_MEMORY;
-    }
     for (phase = 0; phase < phases; phase++) {
         int stable = 1, fail_at = steady - phases + phase;
         double dx = 0.0;
@@ -350,8 +352,7 @@ int fb_detection_states(int count, const double *nv, const double *nfloor, const
             dx = res.dx;
         }
     }
-    free(s);
-    fb_bank_free(&bank);
+    fb_bank_free(&bank, s);
     return found;
 }
 
@@ -368,13 +369,8 @@ int fb_failure_score(int count, const double *nv, const double *nfloor, const in
     static const int all_ok[NL] = {1, 1, 1, 1, 1, 1};
     double x[NL];
     long long falls = 0, good = 0;
-    int phase, n, rc = fb_bank(&bank, count, nv, nfloor, nrules, nleg, centres, weights);
+    int phase, n, rc = fb_bank(&bank, &s, count, nv, nfloor, nrules, nleg, centres, weights);
     if (rc != FB_OK) return rc;
-    s = (PolicyState *)malloc(sizeof(PolicyState));
-    if (!s) {
-        fb_bank_free(&bank);
-        return FB_OUT_OF_MEMORY;
-    }
     for (phase = 0; phase < phases; phase++) {
         int stable = 1, fail_at = steady - phases + phase;
         double dx = 0.0;
@@ -393,8 +389,7 @@ int fb_failure_score(int count, const double *nv, const double *nfloor, const in
             }
         }
     }
-    free(s);
-    fb_bank_free(&bank);
+    fb_bank_free(&bank, s);
     out[0] = falls;
     out[1] = good;
     return FB_OK;
