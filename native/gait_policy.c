@@ -557,22 +557,34 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
-/* py: _escape(state, v, turn_cmd, ok): T7's (command, turn) or -1, memoised in R9's cache (a pure
- * cache) under leg -failed: result 0 = none, else 1 + command + 64 * t, t = 0 for turn_cmd, 1 for
- * +1, 2 for -1 */
+/* py: _escape(state, v, turn_cmd, ok, held): T7's (has_held 0: held None) or T8's (command, turn)
+ * or -1, memoised in R9's cache (a pure cache) under leg -failed (T7) or -failed - 6 with vf = held
+ * (T8): result 0 = none, else 1 + command + 64 * t, t = 0 for turn_cmd, 1 for +1, 2 for -1, 3 for
+ * held */
 static int escape_memo(const RbfBank *bank, int failed, const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS],
-                       double *turn_out) {
-    static const double SPIN[3] = {0.0, 1.0, -1.0}; /* t = 1, 2 */
-    int r = la_cache_get(bank->lookahead_work, state, v, v, -failed, turn_cmd);
+                       int has_held, double held, double *turn_out) {
+    double spin[4] = {0.0, 1.0, -1.0, 0.0}; /* t = 1, 2, 3 */
+    double vf = has_held ? held : v;
+    int leg = has_held ? -failed - RBF_NUM_LEGS : -failed, t6 = turn_cmd != 0.0;
+    int r = la_cache_get(bank->lookahead_work, state, v, vf, leg, turn_cmd);
+    spin[3] = held;
     if (r < 0) {
         double k = 0.0;
-        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, turn_cmd != 0.0 ? LA_TURN_HORIZON : LA_MAX_HORIZON, &k);
-        r = c < 0 ? 0 : 1 + c + 64 * (k == turn_cmd ? 0 : k == 1.0 ? 1 : 2);
-        la_cache_set(bank->lookahead_work, state, v, v, -failed, turn_cmd, r);
+        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, t6 ? LA_TURN_HORIZON : LA_MAX_HORIZON, has_held, held,
+                          t6 ? LA_TURN_CYCLES : 1, &k);
+        r = c < 0 ? 0 : 1 + c + 64 * (k == turn_cmd ? 0 : (has_held && k == held) ? 3 : k == 1.0 ? 1 : 2);
+        la_cache_set(bank->lookahead_work, state, v, vf, leg, turn_cmd, r);
     }
     if (r == 0) return -1;
-    *turn_out = (r - 1) / 64 == 0 ? turn_cmd : SPIN[(r - 1) / 64];
+    *turn_out = (r - 1) / 64 == 0 ? turn_cmd : spin[(r - 1) / 64];
     return (r - 1) % 64;
+}
+
+/* T6: the good walk of a turning search with a leg believed failed lasts LA_TURN_CYCLES whole
+ * cycles of the slower side's legs, up to LA_TURN_HORIZON steps (py: _t6) */
+static void t6(LaSearch *search) {
+    search->max_horizon = LA_TURN_HORIZON;
+    search->cycles = LA_TURN_CYCLES;
 }
 
 /* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
@@ -588,7 +600,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     for (k = 0; k < RBF_NUM_LEGS; k++) ctx.ok[k] = ok[k];
     /* the plant walks at v (v_cmd), turn_cmd */
     la_search_init(&search, la_work_memo(bank->lookahead_work, 0), v, v, ok, propose, &ctx, turn_cmd);
-    if (failed != 0 && turn_cmd != 0.0) search.max_horizon = LA_TURN_HORIZON; /* T6: a leg lost, turning: a whole (slow) cycle */
+    if (failed != 0 && turn_cmd != 0.0) t6(&search); /* T6: a leg lost, turning: whole (slow) cycles */
     cands = ncand <= 64 ? stack_cands : (int *)malloc(sizeof(int) * (size_t)ncand);
     if (!cands) ncand = 0; /* cannot happen with any real bank */
     for (k = 0; k < ncand; k++) cands[k] = cand_cmd[k] & to_mask(ok);
@@ -620,6 +632,22 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }
     if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
+        /* T8 a way into a turn: the first step of the shortest way (at turn_cmd, at the held turn,
+         * or on the spot) to a good walk at (v, turn_cmd); not a walk T5 holds */
+        double wk = 0.0;
+        int wc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 1, s->last_walk_turn, &wk);
+        if (wc >= 0) {
+            from_mask(reveal(failed, wc), stance);
+            set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
+            d->held = 1;
+            d->spun = 1;
+            d->v_cmd = v;
+            d->turn_cmd = wk;
+            if (cands != stack_cands) free(cands);
+            return;
+        }
+    }
+    if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
         /* T5 hold the turn: with a leg lost, a new turn that no good walk (nor a recovery to one)
          * can be reached at from here is not started: the last commanded speed and turn are kept
          * while they walk, and the new turn is tried again at the next decision. */
@@ -627,7 +655,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         int hhow = LA_PLAN, hc;
         double hv = s->last_walk_v, hk = s->last_walk_turn;
         la_search_init(&held, la_work_memo(bank->lookahead_work, 0), hv, hv, ok, propose, &ctx, hk);
-        if (hk != 0.0) held.max_horizon = LA_TURN_HORIZON; /* T6 */
+        if (hk != 0.0) t6(&held); /* T6 */
         hc = la_choose(&held, &s->model_state, cands, ncand, NULL, NULL, &hhow);
         if (hc >= 0) {
             from_mask(reveal(failed, hc), stance);
@@ -644,7 +672,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         /* T7 a way out of a trap (the robot is where it was at the last decision): the first step
          * of the shortest way (at turn_cmd, or on the spot) to a good walk at (v, turn_cmd) */
         double k = 0.0;
-        int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, &k);
+        int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 0, 0.0, &k);
         if (sc >= 0) {
             from_mask(reveal(failed, sc), stance);
             set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);

@@ -242,8 +242,8 @@ int la_state_shows(const LaState *state, const double x[LA_NUM_LEGS]) {
     return 1;
 }
 
-int la_horizon(double v, double turn, int cap) {
-    /* py: s = v * (1.0 - abs(turn)); cap for s <= 0; else min(int(math.floor(1.0 / s)) + 2,
+int la_horizon(double v, double turn, int cap, int cycles) {
+    /* py: s = v * (1.0 - abs(turn)); cap for s <= 0; else min(cycles * (int(math.floor(1.0 / s)) + 2),
      * cap) (1.0 / s = inf included).  Without libm's floor: for an integer n, floor(q) < n
      * exactly when q < n, and below that bound q >= 0 truncates to floor(q) (a negative q,
      * impossible here, is rounded down by hand).  At turn 0, s = v * 1.0 = v exactly. */
@@ -254,7 +254,7 @@ int la_horizon(double v, double turn, int cap) {
     if (!(q < (double)(cap - 2))) return cap;
     f = (int)q;
     if ((double)f > q) f -= 1;
-    return f + 2;
+    return cycles * (f + 2) < cap ? cycles * (f + 2) : cap;
 }
 
 /* ---- the search (Search) ------------------------------------------------------------------- */
@@ -270,6 +270,7 @@ void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int l
     s->ctx = ctx;
     s->budget = LA_NODE_BUDGET;
     s->max_horizon = LA_MAX_HORIZON;
+    s->cycles = 1;
     s->memo = work;
     s->m = LA_MAX_LEGLIM;
     memo_clear(work);
@@ -360,7 +361,7 @@ static int can_walk(LaSearch *s, const LaState *state, int n) {
 
 /* py: Search.walk_from: the command or -1; *how LA_NETWORK or LA_PLAN. */
 static int walk_from(LaSearch *s, const LaState *state, const int *cands, int ncand, LaAccept accept, void *actx, int *how) {
-    int h = la_horizon(s->v, s->turn, s->max_horizon) - 1, tried[64], order[64], count, k;
+    int h = la_horizon(s->v, s->turn, s->max_horizon, s->cycles) - 1, tried[64], order[64], count, k;
     LaState nxt;
     memset(tried, 0, sizeof tried);
     for (k = 0; k < ncand; k++) {
@@ -436,9 +437,10 @@ typedef struct {
 } LaEscapeNode;
 
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon,
-              double *turn_out) {
-    /* py: turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn) */
-    double turns[3];
+              int has_held, double held, int cycles, double *turn_out) {
+    /* py: turns = (turn,) + ((held,) if held is not None and held != turn else ());
+     * turns += tuple(k for k in (1.0, -1.0) if k not in turns) */
+    double turns[4];
     int nturns = 0, t, k, n, how, result = -1;
     long left = LA_ESCAPE_NODE_BUDGET;
     size_t head = 0, tail = 0, seen_count = 1;
@@ -448,8 +450,13 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
     LaMove moves[64];
     if (!queue) return -1; /* cannot happen: 0.8 MB */
     turns[nturns++] = turn;
-    if (1.0 != turn) turns[nturns++] = 1.0;
-    if (-1.0 != turn) turns[nturns++] = -1.0;
+    if (has_held && held != turn) turns[nturns++] = held;
+    for (t = 0; t < 2; t++) {
+        double spin = t == 0 ? 1.0 : -1.0;
+        int known = 0;
+        for (k = 0; k < nturns; k++) known |= turns[k] == spin;
+        if (!known) turns[nturns++] = spin;
+    }
     /* py: seen = {state} (memo 1 emptied: depth 1 = seen) */
     memo_clear(seen);
     memo_set(seen, state, 1);
@@ -478,6 +485,7 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
                 b0 = left < LA_ESCAPE_BUDGET ? left : LA_ESCAPE_BUDGET; /* py: min(ESCAPE_BUDGET, left) */
                 goal.budget = b0;
                 goal.max_horizon = max_horizon;
+                goal.cycles = cycles;
                 walk = walk_from(&goal, &moves[k].next, NULL, 0, NULL, NULL, &how);
                 left -= b0 - goal.budget;
                 if (walk >= 0) {

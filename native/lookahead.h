@@ -18,12 +18,13 @@
 #define LA_NUM_LEGS HEX_NUM_LEGS
 #define LA_DX_TOLERANCE 1e-9   /* lookahead.DX_TOLERANCE */
 #define LA_MAX_HORIZON 12      /* lookahead.MAX_HORIZON */
-#define LA_TURN_HORIZON 24     /* lookahead.TURN_HORIZON (rule T6) */
+#define LA_TURN_HORIZON 48     /* lookahead.TURN_HORIZON (rule T6) */
+#define LA_TURN_CYCLES 2       /* lookahead.TURN_CYCLES (rule T6) */
 #define LA_NODE_BUDGET 20000   /* lookahead.NODE_BUDGET */
 #define LA_RECOVERY_DEPTH 2    /* lookahead.RECOVERY_DEPTH */
 #define LA_ESCAPE_DEPTH 5          /* lookahead.ESCAPE_DEPTH (rule T7) */
 #define LA_ESCAPE_STATES 10000     /* lookahead.ESCAPE_STATES */
-#define LA_ESCAPE_BUDGET 2000      /* lookahead.ESCAPE_BUDGET */
+#define LA_ESCAPE_BUDGET 20000     /* lookahead.ESCAPE_BUDGET */
 #define LA_ESCAPE_NODE_BUDGET 300000L /* lookahead.ESCAPE_NODE_BUDGET */
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
 #define LA_MAX_LEGLIM 10.0
@@ -68,6 +69,7 @@ typedef struct {
     void *ctx;
     long budget;
     int max_horizon; /* py: Search.max_horizon (LA_MAX_HORIZON; LA_TURN_HORIZON in rule T6) */
+    int cycles;      /* py: Search.cycles (1; LA_TURN_CYCLES in rule T6) */
     LaMemo *memo;
     double m;
 } LaSearch;
@@ -104,16 +106,17 @@ int la_walk_from_accept(LaSearch *s, const LaState *state, LaAccept accept, void
 /* py: Search.reaches(state, depth) */
 int la_reaches(LaSearch *s, const LaState *state, int depth);
 
-/* py: lookahead.escape(model, state, v, turn, leg_ok, max_horizon) (rule T7): the first step of the
- * shortest way out of a trap, its command returned (-1: none) and its turn in *turn_out.  Uses the
- * work's memos 0 (the checks), 1 (the states seen) and 2 (the moves). */
+/* py: lookahead.escape(model, state, v, turn, leg_ok, max_horizon, held, cycles) (rules T7, T8;
+ * has_held = 0 for held None): the first step of the shortest way out of a trap or into a turn, its
+ * command returned (-1: none) and its turn in *turn_out.  Uses the work's memos 0 (the checks), 1
+ * (the states seen) and 2 (the moves). */
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon,
-              double *turn_out);
+              int has_held, double held, int cycles, double *turn_out);
 
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);
 
-/* py: horizon(v, turn) */
-int la_horizon(double v, double turn, int cap);
+/* py: horizon(v, turn, cap, cycles) */
+int la_horizon(double v, double turn, int cap, int cycles);
 
 #endif

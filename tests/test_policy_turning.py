@@ -333,21 +333,20 @@ def test_policy_state_round_trip_keeps_the_turn(default_policy):
 def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(default_policy, leg):
     """A rear leg lost at step 101 at its best walkable speed 0.25 (straight, as in leg-failure-3
     and -4), then the turn steps.  T6's longer horizon: zero falls after the loss (before it: 5
-    falls for leg 3, 14 for leg 4, braced from the first turn on), and every segment ends walking the strides it
-    commands.  The turns a rear leg can enter from its straight gait (±0.25 for the leg on the
-    turn's outer side) are walked at T2's cap; the others (±0.5, capped ±1) are held straight by
-    T5: no five-legged gait at (0.11, ±0.5) can be reached from the straight gait's states within
-    3 steps (benchmarks/turn_entry.py)."""
+    falls for leg 3, 14 for leg 4, braced from the first turn on), and every segment ends walking the
+    strides it commands, at T2's cap of the turn asked: ±0.25 at 0.16, ±0.5 and the capped ±1 at
+    0.11.  No five-legged gait at (0.11, ±0.5) starts from the straight gait's states within 3 steps
+    at that turn (benchmarks/turn_entry.py): T8 walks a way into it (steps at the turn, straight or
+    on the spot), which T5 alone held straight (that failed with T8 off)."""
     _bank, pol = default_policy
     segs = [(101, 0.25, 0.0)] + [(30, 0.25, k) for k in STEPS[0]]
     res = walk(pol, segs, leg=leg, leg_at=101)
     assert all(falls == 0 for _v, _k, falls, _s in res[2:]), res
-    for v_cmd, turn_cmd, falls, settle in res[1:]:
-        assert settle is not None and settle <= 7, (leg, v_cmd, turn_cmd, settle)
-        # the strides commanded are T2's at the turn walked: straight 0.25, or the table's speed
-        assert (v_cmd, turn_cmd) in ((0.25, 0.0), (0.16, 0.25), (0.16, -0.25)), res
-    entered = {turn_cmd for _v, turn_cmd, _f, _s in res[1:]} - {0.0}
-    assert entered, res  # a turn was walked with the leg lost
+    for (v_cmd, turn_cmd, falls, settle), asked in zip(res[1:], STEPS[0]):
+        assert settle is not None and settle <= 14, (leg, v_cmd, turn_cmd, settle)
+        # the strides commanded are T2's at the turn asked: straight 0.25, or the table's speed
+        want = {0.0: (0.25, 0.0), 0.25: (0.16, 0.25), -0.25: (0.16, -0.25)}.get(asked, (0.11, 0.5 if asked > 0 else -0.5))
+        assert (v_cmd, turn_cmd) == want, (asked, res)
 
 
 def test_the_exact_entry_check_finds_where_a_rear_leg_can_start_a_turn(default_policy):

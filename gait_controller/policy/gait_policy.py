@@ -137,12 +137,16 @@ above operation for operation, so every straight decision is what it was before 
        state it can be reached from, or not at all: with a rear leg lost the robot may keep
        walking straight rather than be steered into a trap.  It never acts while the turn stays
        the same, so straight walking is unchanged.
-    T6 *a whole slow cycle* (with a leg believed failed only): at turn_cmd != 0 the good walk R7-R8
-       look for lasts up to :data:`~gait_controller.policy.lookahead.TURN_HORIZON` steps (24), not
-       MAX_HORIZON (12); so does T5's at a held turn != 0.  With a rear leg lost the turning gaits
-       are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps), and a walk of 12
-       steps there has not come through a whole cycle of its legs: it was entered, ran into a dead
-       end two steps later, and the robot braced.  Straight and six-legged searches are unchanged.
+    T6 *whole slow cycles* (with a leg believed failed only): at turn_cmd != 0 the good walk R7-R8
+       look for lasts :data:`~gait_controller.policy.lookahead.TURN_CYCLES` (2) whole cycles of the
+       slower side's legs, 2 (floor(1/s) + 2) steps, at most
+       :data:`~gait_controller.policy.lookahead.TURN_HORIZON` (48), not one cycle capped at
+       MAX_HORIZON (12); so do T5's at a held turn != 0 and T7's and T8's checks.  With a rear leg
+       lost the turning gaits are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps);
+       a walk of 12 steps there has not come through a whole cycle of its legs (it was entered, ran
+       into a dead end two steps later, and the robot braced), and one of a single cycle may still
+       leave the lost leg's side with its two legs in step, a dead end a few steps further.
+       Straight and six-legged searches are unchanged.
     T7 *a way out of a trap* (with a leg believed failed only): where R7-R8 and T5 find nothing
        (the robot would brace, or R10 probe) and the robot is where it was at the last decision
        (that step fell or stood still: a trap holds it), the policy looks for the shortest way, of
@@ -159,6 +163,15 @@ above operation for operation, so every straight decision is what it was before 
        (24 degrees at v 0.25); a path pursuit steers that back, a walk told to go straight goes on
        in the new direction.  A step on the spot is not what the plant was "last told to walk"
        (T5 never holds it).
+    T8 *a way into a turn* (with a leg believed failed only): where T5 would act (the turn to
+       command changed and R7-R8 find nothing at it), the policy first looks for the shortest way
+       into the new turn with T7's search, its steps at turn_cmd, at the turn T5 would hold, or on
+       the spot (:func:`~gait_controller.policy.lookahead.escape` with ``held``).  Its first step
+       decides (source "recover"); no step of the way is what the plant was "last told to walk",
+       so the next decision tries the new turn again, and T5 holds the old walk only where no way
+       is found.  With a rear leg lost no gait at (0.11, ±0.5) starts within 3 steps at that turn
+       from the straight gait's states (benchmarks/turn_entry.py), and T5 alone kept the robot
+       straight through every ±0.5 asked; with T8 it walks them (docs/beyond-the-paper.md).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -168,7 +181,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, MAX_HORIZON, TURN_HORIZON, KinematicModel, Search, escape
+from .lookahead import COMMANDS, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -576,7 +589,7 @@ class GaitPolicy:
 
         search = Search(self.model, v, v, ok, propose, turn_cmd)  # the plant walks at v (v_cmd), turn_cmd
         if failed is not None and turn_cmd != 0.0:
-            search.max_horizon = TURN_HORIZON  # T6: a leg lost, turning: a whole (slow) cycle
+            _t6(search)  # T6: a leg lost, turning: whole (slow) cycles
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
         accept = None
         # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
@@ -600,12 +613,19 @@ class GaitPolicy:
         found = search.choose(state, cands, accept)
         hv, hk = self._last_walk
         if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
+            way = self._escape(state, v, turn_cmd, ok, hk)
+            if way is not None:
+                # T8 *a way into a turn*: the first step of the shortest way (at turn_cmd, at the
+                # held turn, or on the spot) to a good walk at (v, turn_cmd); not a walk T5 holds
+                cmd, k = way
+                self._hold, self._spun = (v, k), True
+                return Decision(self._reveal(cmd), 0, "recover", None, failed)
             # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
             # one) can be reached at from here is not started: the last commanded speed and turn
             # are kept while they walk, and the new turn is tried again at the next decision.
             held_search = Search(self.model, hv, hv, ok, propose, hk)
             if hk != 0.0:
-                held_search.max_horizon = TURN_HORIZON  # T6
+                _t6(held_search)
             held = held_search.choose(state, cands)
             if held is not None:
                 self._hold = (hv, hk)
@@ -638,15 +658,17 @@ class GaitPolicy:
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
 
-    def _escape(self, state, v: float, turn_cmd: float, ok):
-        """T7: :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's cap
-        T6's (T7 acts with a leg believed failed only); memoised (a pure function)."""
-        key = (state, v, turn_cmd, tuple(ok))
+    def _escape(self, state, v: float, turn_cmd: float, ok, held: float | None = None):
+        """T7 (``held`` None) and T8 (``held`` the turn T5 would hold):
+        :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's cap T6's (both
+        act with a leg believed failed only); memoised (a pure function)."""
+        key = (state, v, turn_cmd, tuple(ok), held)
         memo = self._escape_memo
         if key not in memo:
             if len(memo) >= RECOVER_MEMO:
                 memo.clear()
-            memo[key] = escape(self.model, state, v, turn_cmd, ok, TURN_HORIZON if turn_cmd != 0.0 else MAX_HORIZON)
+            t6 = turn_cmd != 0.0
+            memo[key] = escape(self.model, state, v, turn_cmd, ok, TURN_HORIZON if t6 else MAX_HORIZON, held, TURN_CYCLES if t6 else 1)
         return memo[key]
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
@@ -762,6 +784,13 @@ class GaitPolicy:
         self._evidence = [0] * NUM_LEGS if model is None else [int(v) for v in model["evidence"]]
         self._suspects = () if model is None else tuple(int(v) for v in model["suspects"])
         self.counts = {k: int(v) for k, v in state["counts"].items()}
+
+
+def _t6(search: Search) -> None:
+    """T6: the good walk of a turning search with a leg believed failed lasts TURN_CYCLES whole
+    cycles of the slower side's legs, up to TURN_HORIZON steps."""
+    search.max_horizon = TURN_HORIZON
+    search.cycles = TURN_CYCLES
 
 
 def _state_json(state) -> dict:

@@ -53,20 +53,26 @@ from ..core.reward import DX_TOLERANCE
 
 NUM_LEGS = 6
 MAX_HORIZON = 12
-# T6: the horizon's cap for a turning walk with a leg believed failed (Search.max_horizon).  There
-# the gaits are slow (0.11 at turn 0.5 with a rear leg lost: the slower side's legs stay down up to
-# 18 steps), and a walk of 12 steps has not come through a whole cycle of its legs: measured, such
-# a walk runs into a dead end two steps later.
-TURN_HORIZON = 24
+# T6: a turning walk with a leg believed failed must last TURN_CYCLES whole cycles of the slower
+# side's legs (Search.cycles), at most TURN_HORIZON steps (Search.max_horizon).  There the gaits are
+# slow (0.11 at turn 0.5 with a rear leg lost: the slower side's legs stay down up to 18 steps): a
+# walk of 12 steps has not come through one cycle of its legs (measured, such a walk ran into a dead
+# end two steps later), and one of a single cycle (20 steps there) may still leave the two legs of
+# the lost leg's side in step, a dead end a few steps further (measured: rule T8's ways into such
+# walks fell and braced; with two cycles they walk on).
+TURN_HORIZON = 48
+TURN_CYCLES = 2
 NODE_BUDGET = 20000  # model steps per decision
 RECOVERY_DEPTH = 2
-# T7 (gait_policy): a way out of a trap may take up to ESCAPE_DEPTH stable steps; its search visits
-# at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET model steps and stops after
-# ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg lost at speed leaves take
-# 2 to 5 steps, found within 3 119 to 107 690 model steps (0.02-0.75 s in Python, the first time).
+# T7 and T8 (gait_policy): a way out of a trap or into a turn may take up to ESCAPE_DEPTH stable
+# steps; its search visits at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET
+# model steps and stops after ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg
+# lost at speed leaves take 2 to 5 steps, found (with a check of 2 000, before T8) within 3 119 to
+# 107 690 model steps (0.02-0.75 s in Python, the first time).  T6's walks of two slow cycles (40 steps at (0.11, ±0.5)) need the
+# per-state check of 20 000: with 2 000 no way into ±0.5 was found from a rear leg's straight gait.
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
-ESCAPE_BUDGET = 2000
+ESCAPE_BUDGET = 20_000
 ESCAPE_NODE_BUDGET = 300_000
 # Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
@@ -167,17 +173,18 @@ class KinematicModel:
         return (tuple(v * m for v in x), tuple(bool(s) for s in stance))
 
 
-def horizon(v: float, turn: float = 0.0, cap: int = MAX_HORIZON) -> int:
+def horizon(v: float, turn: float = 0.0, cap: int = MAX_HORIZON, cycles: int = 1) -> int:
     """Steps a good walk must last at speed v and turn κ: with ``s = v (1 - |κ|)`` (the slower
-    side's stride; ``s = v`` bit for bit at κ = 0), floor(1/s) + 2, at most ``cap`` (also for
-    s so small that 1/s overflows, and for s = 0); ``cap`` is MAX_HORIZON but in rule T6."""
+    side's stride; ``s = v`` bit for bit at κ = 0), ``cycles`` (floor(1/s) + 2), at most ``cap``
+    (also for s so small that 1/s overflows, and for s = 0); ``cap`` is MAX_HORIZON and ``cycles``
+    1 but in rule T6 (TURN_HORIZON, TURN_CYCLES)."""
     s = v * (1.0 - abs(turn))
     if s <= 0.0:
         return cap
     k = 1.0 / s
     if k >= cap - 2:
         return cap
-    return min(int(math.floor(k)) + 2, cap)
+    return min(cycles * (int(math.floor(k)) + 2), cap)
 
 
 class Search:
@@ -192,6 +199,7 @@ class Search:
         self.propose = propose  # state -> the network's command there (or None)
         self.budget = NODE_BUDGET
         self.max_horizon = MAX_HORIZON  # the horizon's cap (TURN_HORIZON in rule T6)
+        self.cycles = 1  # the slower side's cycles a good walk must last (TURN_CYCLES in rule T6)
         self.failed: dict = {}  # state -> largest depth it was shown unable to walk
         self.m = model.max_leglim
 
@@ -236,7 +244,7 @@ class Search:
     def walk_from(self, state, candidates=(), accept=None):
         """(command, "network" | "plan") of the first good step to a state that can walk the
         horizon (and that ``accept(state, command, next state)`` accepts, if given)."""
-        h = horizon(self.v, self.turn, self.max_horizon) - 1
+        h = horizon(self.v, self.turn, self.max_horizon, self.cycles) - 1
         tried = set()
         for c in candidates:
             tried.add(c)
@@ -292,17 +300,20 @@ class Search:
         return any(self._reaches(nxt, depth - 1) for _, nxt in self._stable_moves(state))
 
 
-def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_horizon: int = MAX_HORIZON):
-    """T7's search: ``(command, κ)``, the first step of the shortest way out of ``state`` to a state
-    from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap) starts: at most
-    ESCAPE_DEPTH stable steps at speed ``v``, each at ``turn`` or on the spot (κ = +1 or -1, one side
-    standing; a step at κ = ±1 needs no travel of that side's legs).  Breadth first, each state once,
-    its moves in the order: turn, then +1, then -1 (without repeating ``turn``), each by R8's recovery
-    order (furthest first, then COMMANDS); a state's check is a search of at most ESCAPE_BUDGET model
-    steps.  None when no such way is found within ESCAPE_STATES visited states and
-    ESCAPE_NODE_BUDGET model steps (the moves' steps and the checks' together).  A pure function of
-    its arguments (native/lookahead.c ``la_escape`` is its twin)."""
-    turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn)
+def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_horizon: int = MAX_HORIZON,
+           held: float | None = None, cycles: int = 1):
+    """T7's and T8's search: ``(command, κ)``, the first step of the shortest way out of ``state`` to a
+    state from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap,
+    ``cycles`` its cycles) starts: at most ESCAPE_DEPTH stable steps at speed ``v``, each at
+    ``turn``, at ``held`` (T8: the turn the plant was last told to walk, when given) or on the spot
+    (κ = +1 or -1, one side standing; a step at κ = ±1 needs no travel of that side's legs).
+    Breadth first, each state once, its moves in the order: turn, held, then +1, then -1 (each turn
+    once), each by R8's recovery order (furthest first, then COMMANDS); a state's check is a search
+    of at most ESCAPE_BUDGET model steps.  None when no such way is found within ESCAPE_STATES
+    visited states and ESCAPE_NODE_BUDGET model steps (the moves' steps and the checks' together).
+    A pure function of its arguments (native/lookahead.c ``la_escape`` is its twin)."""
+    turns = (turn,) + ((held,) if held is not None and held != turn else ())
+    turns += tuple(k for k in (1.0, -1.0) if k not in turns)
     seen = {state}
     queue = [(state, None, 0)]
     left = ESCAPE_NODE_BUDGET
@@ -326,6 +337,7 @@ def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_hori
                 goal = Search(model, v, v, leg_ok, None, turn)
                 goal.budget = min(ESCAPE_BUDGET, left)
                 goal.max_horizon = max_horizon
+                goal.cycles = cycles
                 walk = goal.walk_from(nxt)
                 left -= min(ESCAPE_BUDGET, left) - goal.budget
                 if walk is not None:
