@@ -213,7 +213,12 @@ def test_native_equals_python_on_random_turning_inputs(banks, policy_name):
     inputs = _with_turns(rng, _knife_edge_inputs(random.Random(7), 250)) + _with_turns(rng, _random_inputs(random.Random(11), 250))
     seen = _compare(path, policy, inputs)
     c = policy.counts
-    assert len(seen["turns"]) >= 6 and len(seen["cells"]) >= 2, seen
+    assert len(seen["turns"]) >= 6, seen
+    # a turning cell's network decided (adaptive); the look-ahead, whose turns here mostly come with a
+    # failure believed, walks them by T8's ways and R8's plans instead (its profiles above check
+    # the turning cells: turn-changes, turn-sweep)
+    if policy_name == "adaptive":
+        assert len(seen["cells"]) >= 2, seen
     assert c["network"] > 20 and c["brace"] > 5 and c["stand"] > 0, c
     assert 10 < seen["failed"] < 490, seen
     if policy_name == "lookahead":
