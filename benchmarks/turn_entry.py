@@ -13,8 +13,10 @@ ever.  This module decides that exactly for every state the straight gait passes
    search's ``_prune`` on the float plant's own states).
 
 A turn can be entered from a state within ``depth + 1`` steps iff step 2 reaches a state of step 4.
+``--moves`` lets step 2's steps be taken at other turns too (at the same speed), e.g. the ones policy
+rule T8's ways use: the new turn, straight (the walk held) and on the spot (±1).
 
-    python -m benchmarks.turn_entry BANK.json [--leg 3] [--vd 0.11] [--turn 0.5] [--depth 2]
+    python -m benchmarks.turn_entry BANK.json [--leg 3] [--vd 0.11] [--turn 0.5] [--depth 2] [--moves 0.5,0,1,-1]
 """
 
 from __future__ import annotations
@@ -83,13 +85,15 @@ def viable_states(model, starts, v, turn, ok) -> tuple[set, int]:
         alive = keep
 
 
-def entry_steps(model, starts, v, turn, ok, depth: int):
-    """Per start: the fewest stable steps (0..depth) to a state with an infinite good walk, or None."""
+def entry_steps(model, starts, v, turn, ok, depth: int, moves=None):
+    """Per start: the fewest stable steps (0..depth, each at one of the turns ``moves``, default
+    ``turn`` alone) to a state with an infinite good walk at (v, turn), or None."""
+    moves = (turn,) if moves is None else tuple(moves)
     layers = []
     for s0 in starts:
         seen, layer, per = {s0}, {s0}, [{s0}]
         for _ in range(depth):
-            layer = {n for s in layer for n in _stable_next(model, s, v, turn, ok)} - seen
+            layer = {n for s in layer for k in moves for n in _stable_next(model, s, v, k, ok)} - seen
             seen |= layer
             per.append(layer)
         layers.append(per)
@@ -104,12 +108,14 @@ def main(argv=None) -> int:
     ap.add_argument("--vd", type=float, default=0.11)
     ap.add_argument("--turn", type=float, default=0.5)
     ap.add_argument("--depth", type=int, default=2)
+    ap.add_argument("--moves", default=None, help="turns the stable steps may take, comma-separated (default: --turn)")
     a = ap.parse_args(argv)
+    moves = None if a.moves is None else [float(k) for k in a.moves.split(",")]
     t = time.perf_counter()
     ok = tuple(j + 1 != a.leg for j in range(6))
     model = KinematicModel(transition)
     starts = straight_states(a.bank, a.leg)
-    steps, size, alive = entry_steps(model, starts, a.vd, a.turn, ok, a.depth)
+    steps, size, alive = entry_steps(model, starts, a.vd, a.turn, ok, a.depth, moves)
     print(f"leg {a.leg} lost, straight gait at 0.25 ({len(starts)} states) -> v {a.vd}, turn {a.turn}: "
           f"good-step graph {size} states, {alive} with an infinite good walk")
     for s, d in zip(starts, steps):

@@ -583,15 +583,15 @@ class McapLogger:
         self._capped, change, since = _held_value(self._capped, s.turn_cmd if s.turn_cmd != turn else None, s.step)
         if change == "new":
             speed = f" at v_cmd {s.v_cmd:.4g}" if s.v_cmd is not None else ""
-            # policy rule T7: ±1 where less was asked, not walked the step before (T2's caps are nearer 0,
-            # and T5 holds a turn walked before)
+            # policy rules T7 and T8: ±1 where less was asked, not walked the step before (T2's caps are
+            # nearer 0, and T5 holds a turn walked before)
             if abs(s.turn_cmd) == 1.0 and abs(turn) < 1.0 and (prev is None or prev.turn_cmd != s.turn_cmd):
                 heading = ""
                 if s.heading is not None and prev is not None and prev.heading is not None:
                     heading = f"; the heading changed by {math.degrees(s.heading - prev.heading):+.1f} degrees"
                 self.log(t0, "info", f"turn on the spot at gait step {s.step}: the controller walks turn_cmd {s.turn_cmd:+g}"
-                                     f"{speed} (turn asked {turn:.4g}), one side standing, to leave a trap a lost leg "
-                                     f"left{heading}")
+                                     f"{speed} (turn asked {turn:.4g}), one side standing, on a way a lost leg needs (out of "
+                                     f"a trap, or into the turn asked){heading}")
             else:
                 self.log(t0, "info", f"turn capped at gait step {s.step}: the controller walks turn_cmd {s.turn_cmd:.4g}{speed} "
                                      f"(turn asked {turn:.4g})")

@@ -154,7 +154,8 @@ def test_a_turn_on_the_spot_is_named_with_its_heading_change_and_a_held_full_tur
     assert dpsi < -0.5  # the script's plant turned right on the spot (-1 at v 0.4: 0.8 of travel, w = 6)
     assert lines == [
         (7, 2, "turn on the spot at gait step 8: the controller walks turn_cmd -1 at v_cmd 0.4 (turn asked 0), one "
-               f"side standing, to leave a trap a lost leg left; the heading changed by {math.degrees(dpsi):+.1f} degrees"),
+               "side standing, on a way a lost leg needs (out of a trap, or into the turn asked); the heading "
+               f"changed by {math.degrees(dpsi):+.1f} degrees"),
         (8, 2, "turn no longer capped at gait step 9: turn_cmd = turn = 0 (after 1 capped steps)"),
         (20, 2, "turn change at gait step 21: turn 0 -> 1"),
         (23, 2, "turn change at gait step 24: turn 1 -> 0"),
