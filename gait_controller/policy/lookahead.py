@@ -68,8 +68,9 @@ RECOVERY_DEPTH = 2
 # steps; its search visits at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET
 # model steps and stops after ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg
 # lost at speed leaves take 2 to 5 steps, found (with a check of 2 000, before T8) within 3 119 to
-# 107 690 model steps (0.02-0.75 s in Python, the first time).  T6's walks of two slow cycles (40 steps at (0.11, ±0.5)) need the
-# per-state check of 20 000: with 2 000 no way into ±0.5 was found from a rear leg's straight gait.
+# 107 690 model steps (0.02-0.75 s in Python, the first time).  T6's walks of two slow cycles (40
+# steps at (0.11, ±0.5)) need the per-state check of 20 000: with 2 000 no way into ±0.5 was found
+# from a rear leg's straight gait.  The ways into ±0.5 found used up to 299 218 model steps.
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
 ESCAPE_BUDGET = 20_000
