@@ -442,7 +442,7 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
      * turns += tuple(k for k in (1.0, -1.0) if k not in turns) */
     double turns[4];
     int nturns = 0, t, k, n, how, result = -1;
-    long left = LA_ESCAPE_NODE_BUDGET;
+    long left = LA_ESCAPE_NODE_BUDGET, check = has_held ? LA_ENTRY_BUDGET : LA_ESCAPE_BUDGET; /* py: check */
     size_t head = 0, tail = 0, seen_count = 1;
     LaMemo *seen = la_work_memo(work, 1);
     LaEscapeNode *queue = (LaEscapeNode *)malloc(sizeof(LaEscapeNode) * (size_t)LA_ESCAPE_STATES);
@@ -482,7 +482,7 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
                 f = node.first >= 0 ? node.first : moves[k].command;
                 ft = node.first >= 0 ? node.first_turn : t;
                 la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
-                b0 = left < LA_ESCAPE_BUDGET ? left : LA_ESCAPE_BUDGET; /* py: min(ESCAPE_BUDGET, left) */
+                b0 = left < check ? left : check; /* py: min(check, left) */
                 goal.budget = b0;
                 goal.max_horizon = max_horizon;
                 goal.cycles = cycles;

@@ -68,12 +68,13 @@ RECOVERY_DEPTH = 2
 # steps; its search visits at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET
 # model steps and stops after ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg
 # lost at speed leaves take 2 to 5 steps, found (with a check of 2 000, before T8) within 3 119 to
-# 107 690 model steps (0.02-0.75 s in Python, the first time).  T6's walks of two slow cycles (40
-# steps at (0.11, ±0.5)) need the per-state check of 20 000: with 2 000 no way into ±0.5 was found
-# from a rear leg's straight gait.  The ways into ±0.5 found used up to 299 218 model steps.
+# 107 690 model steps (0.02-0.75 s in Python, the first time).  T8's checks are of T6's walks of two
+# slow cycles (40 steps at (0.11, ±0.5)) and need ENTRY_BUDGET: with 2 000 no way into ±0.5 was
+# found from a rear leg's straight gait.  The ways into ±0.5 found used up to 299 218 model steps.
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
-ESCAPE_BUDGET = 20_000
+ESCAPE_BUDGET = 2000
+ENTRY_BUDGET = 20_000
 ESCAPE_NODE_BUDGET = 300_000
 # Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
@@ -310,11 +311,12 @@ def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_hori
     (κ = +1 or -1, one side standing; a step at κ = ±1 needs no travel of that side's legs).
     Breadth first, each state once, its moves in the order: turn, held, then +1, then -1 (each turn
     once), each by R8's recovery order (furthest first, then COMMANDS); a state's check is a search
-    of at most ESCAPE_BUDGET model steps.  None when no such way is found within ESCAPE_STATES
+    of at most ESCAPE_BUDGET model steps (ENTRY_BUDGET with ``held``: T8's).  None when no such way is found within ESCAPE_STATES
     visited states and ESCAPE_NODE_BUDGET model steps (the moves' steps and the checks' together).
     A pure function of its arguments (native/lookahead.c ``la_escape`` is its twin)."""
     turns = (turn,) + ((held,) if held is not None and held != turn else ())
     turns += tuple(k for k in (1.0, -1.0) if k not in turns)
+    check = ESCAPE_BUDGET if held is None else ENTRY_BUDGET
     seen = {state}
     queue = [(state, None, 0)]
     left = ESCAPE_NODE_BUDGET
@@ -336,11 +338,11 @@ def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_hori
                 seen.add(nxt)
                 f = first if first is not None else (c, k)
                 goal = Search(model, v, v, leg_ok, None, turn)
-                goal.budget = min(ESCAPE_BUDGET, left)
+                goal.budget = min(check, left)
                 goal.max_horizon = max_horizon
                 goal.cycles = cycles
                 walk = goal.walk_from(nxt)
-                left -= min(ESCAPE_BUDGET, left) - goal.budget
+                left -= min(check, left) - goal.budget
                 if walk is not None:
                     return f
                 queue.append((nxt, f, depth + 1))
