@@ -563,11 +563,10 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
  * held */
 static int escape_memo(const RbfBank *bank, int failed, const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS],
                        int has_held, double held, double *turn_out) {
-    double spin[4] = {0.0, 1.0, -1.0, 0.0}; /* t = 1, 2, 3 */
+    double spin[4] = {0.0, 1.0, -1.0, held}; /* t = 1, 2, 3 */
     double vf = has_held ? held : v;
     int leg = has_held ? -failed - RBF_NUM_LEGS : -failed, t6 = turn_cmd != 0.0;
     int r = la_cache_get(bank->lookahead_work, state, v, vf, leg, turn_cmd);
-    spin[3] = held;
     if (r < 0) {
         double k = 0.0;
         int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, t6 ? LA_TURN_HORIZON : LA_MAX_HORIZON, has_held, held,
@@ -578,6 +577,18 @@ static int escape_memo(const RbfBank *bank, int failed, const LaState *state, do
     if (r == 0) return -1;
     *turn_out = (r - 1) / 64 == 0 ? turn_cmd : spin[(r - 1) / 64];
     return (r - 1) % 64;
+}
+
+/* T7's and T8's decision: the first step (cmd) of a way, walked at (v, k); not a walk T5 holds
+ * where spun (py: _take_way) */
+static void way_decision(PolicyDecision *d, int failed, int cmd, double v, double k, int spun) {
+    int stance[RBF_NUM_LEGS];
+    from_mask(reveal(failed, cmd), stance);
+    set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
+    d->held = 1;
+    d->spun = spun;
+    d->v_cmd = v;
+    d->turn_cmd = k;
 }
 
 /* T6: the good walk of a turning search with a leg believed failed lasts LA_TURN_CYCLES whole
@@ -634,26 +645,18 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
     if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
         /* T8 a way into a turn: the first step of the shortest way (at turn_cmd, at the held turn,
          * or on the spot) to a good walk at (v, turn_cmd); not a walk T5 holds */
-        double wk = 0.0;
-        int wc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 1, s->last_walk_turn, &wk);
+        LaSearch held;
+        int hhow = LA_PLAN, hc, wc;
+        double hv = s->last_walk_v, hk = s->last_walk_turn, wk = 0.0;
+        wc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 1, hk, &wk);
         if (wc >= 0) {
-            from_mask(reveal(failed, wc), stance);
-            set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
-            d->held = 1;
-            d->spun = 1;
-            d->v_cmd = v;
-            d->turn_cmd = wk;
+            way_decision(d, failed, wc, v, wk, 1);
             if (cands != stack_cands) free(cands);
             return;
         }
-    }
-    if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
         /* T5 hold the turn: with a leg lost, a new turn that no good walk (nor a recovery to one)
          * can be reached at from here is not started: the last commanded speed and turn are kept
          * while they walk, and the new turn is tried again at the next decision. */
-        LaSearch held;
-        int hhow = LA_PLAN, hc;
-        double hv = s->last_walk_v, hk = s->last_walk_turn;
         la_search_init(&held, la_work_memo(bank->lookahead_work, 0), hv, hv, ok, propose, &ctx, hk);
         if (hk != 0.0) t6(&held); /* T6 */
         hc = la_choose(&held, &s->model_state, cands, ncand, NULL, NULL, &hhow);
@@ -674,12 +677,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         double k = 0.0;
         int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 0, 0.0, &k);
         if (sc >= 0) {
-            from_mask(reveal(failed, sc), stance);
-            set_decision(d, stance, 0, SOURCE_RECOVER, -1, failed, 0);
-            d->held = 1;
-            d->spun = k != turn_cmd;
-            d->v_cmd = v;
-            d->turn_cmd = k;
+            way_decision(d, failed, sc, v, k, k != turn_cmd);
             if (cands != stack_cands) free(cands);
             return;
         }

@@ -617,9 +617,7 @@ class GaitPolicy:
             if way is not None:
                 # T8 *a way into a turn*: the first step of the shortest way (at turn_cmd, at the
                 # held turn, or on the spot) to a good walk at (v, turn_cmd); not a walk T5 holds
-                cmd, k = way
-                self._hold, self._spun = (v, k), True
-                return Decision(self._reveal(cmd), 0, "recover", None, failed)
+                return self._take_way(way, v, failed, True)
             # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
             # one) can be reached at from here is not started: the last commanded speed and turn
             # are kept while they walk, and the new turn is tried again at the next decision.
@@ -636,9 +634,7 @@ class GaitPolicy:
             if way is not None:
                 # T7 *a way out of a trap*: the first step of the shortest way (at turn_cmd, or on
                 # the spot) to a good walk at (v, turn_cmd)
-                cmd, k = way
-                self._hold, self._spun = (v, k), k != turn_cmd
-                return Decision(self._reveal(cmd), 0, "recover", None, failed)
+                return self._take_way(way, v, failed, way[1] != turn_cmd)
         if found is None:
             if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
                 # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
@@ -657,6 +653,13 @@ class GaitPolicy:
             i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
+
+    def _take_way(self, way, v: float, failed: int, spun: bool) -> Decision:
+        """T7's and T8's decision: the way's first step (command, κ), walked at (v, κ); where
+        ``spun``, not a walk T5 holds."""
+        cmd, k = way
+        self._hold, self._spun = (v, k), spun
+        return Decision(self._reveal(cmd), 0, "recover", None, failed)
 
     def _escape(self, state, v: float, turn_cmd: float, ok, held: float | None = None):
         """T7 (``held`` None) and T8 (``held`` the turn T5 would hold):
