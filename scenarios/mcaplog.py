@@ -552,7 +552,7 @@ class McapLogger:
         - Both: where the controller walks another turn than asked (``turn_cmd != turn``: a failed
           leg's cap, policy rule T2, or the last turn held, T5), each new capped value, and where
           the cap ends; a step at ±1 where less was asked, not walked the step before, is a turn on
-          the spot out of a trap (T7), with the heading it changed.
+          the spot out of a trap (T7) or into the turn asked (T8), with the heading it changed.
         """
         turn = s.turn
         prev_turn = prev.turn if prev is not None and prev.turn is not None else 0.0
