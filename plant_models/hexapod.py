@@ -62,7 +62,7 @@ checks this against a general convex-hull containment test.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 LEG_NAMES = ("left-front", "left-middle", "left-rear", "right-rear", "right-middle", "right-front")
 LEFT_LEGS = (0, 1, 2)
@@ -75,9 +75,10 @@ class PlantError(ValueError):
     """A command or parameter the plant refuses; the message names the value."""
 
 
-@dataclass(frozen=True)
-class StepResult:
-    """Outcome of one gait step.
+class StepResult(NamedTuple):
+    """Outcome of one gait step (an immutable record; a named tuple because the controller's
+    look-ahead makes millions of them, and a frozen dataclass costs about three times as much to
+    build).
 
     ``dx``, ``lim_p`` and ``lim_l`` are normalised by ``max_leglim``.  Where a limit is undefined
     (no trace, no stance leg) it is reported as 0.0 rather than NaN, so that logs stay finite.
@@ -105,13 +106,40 @@ class StepResult:
         return sum(self.stance)
 
 
+def _side_span(a: float, b: float, c: float, sa, sb, sc):
+    """(min, max) of the feet a, b, c whose stance flag is set, or None: ``min()``/``max()`` of
+    them in leg order (the first of equal values), written out because the controller's look-ahead
+    steps the plant millions of times."""
+    if sa:
+        lo = hi = a
+        if sb:
+            if b < lo:
+                lo = b
+            if b > hi:
+                hi = b
+    elif sb:
+        lo = hi = b
+    elif sc:
+        return c, c
+    else:
+        return None
+    if sc:
+        if c < lo:
+            lo = c
+        if c > hi:
+            hi = c
+    return lo, hi
+
+
 def centre_line_trace(foot_x: list[float], stance: list[bool] | tuple[bool, ...]):
     """Interval ``(lo, hi)`` where the stance feet's convex hull crosses the centre line, or None."""
-    left = [foot_x[i] for i in LEFT_LEGS if stance[i]]
-    right = [foot_x[i] for i in RIGHT_LEGS if stance[i]]
-    if not left or not right:
+    left = _side_span(foot_x[0], foot_x[1], foot_x[2], stance[0], stance[1], stance[2])
+    if left is None:
         return None
-    return ((min(left) + min(right)) / 2.0, (max(left) + max(right)) / 2.0)
+    right = _side_span(foot_x[3], foot_x[4], foot_x[5], stance[3], stance[4], stance[5])
+    if right is None:
+        return None
+    return ((left[0] + right[0]) / 2.0, (left[1] + right[1]) / 2.0)
 
 
 def _check_real(name: str, value: float, lo: float | None = None, hi: float | None = None) -> float:
@@ -279,10 +307,18 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
     plus its counters; the controller's look-ahead (:mod:`gait_controller.policy.gait_policy`) calls it too, so
     the plant and the controller's model of it are one code.
     """
-    new = [bool(s) and ok for s, ok in zip(command, leg_ok)]
+    # Written out leg by leg (the look-ahead steps it millions of times); the operations and their
+    # order are those of Eq. 2-6 as stated, min/max taking the first of equal values.
+    c0, c1, c2, c3, c4, c5 = command
+    o0, o1, o2, o3, o4, o5 = leg_ok
+    n0, n1, n2, n3, n4, n5 = (bool(c0) and o0, bool(c1) and o1, bool(c2) and o2, bool(c3) and o3, bool(c4) and o4, bool(c5) and o5)
+    new = (n0, n1, n2, n3, n4, n5)
     m = max_leglim
     half = m / 2.0
-    feet = [hx + lim - half for hx, lim in zip(hip_x, leglim)]  # swing legs sit at their foremost position
+    l0, l1, l2, l3, l4, l5 = leglim
+    h0, h1, h2, h3, h4, h5 = hip_x
+    # swing legs sit at their foremost position
+    feet = (h0 + l0 - half, h1 + l1 - half, h2 + l2 - half, h3 + l3 - half, h4 + l4 - half, h5 + l5 - half)
     old_trace = centre_line_trace(feet, stance_now)
     new_trace = centre_line_trace(feet, new)
 
@@ -293,25 +329,38 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
         and max(old_trace[0], new_trace[0]) <= min(old_trace[1], new_trace[1])
     )
     lim_p = max(new_trace[1], 0.0) / m if new_trace is not None else 0.0
-    down = [leglim[i] for i in range(NUM_LEGS) if new[i]]
-    lim_l = min(down) / m if down else 0.0
+    down_left = _side_span(l0, l1, l2, n0, n1, n2)
+    down_right = _side_span(l3, l4, l5, n3, n4, n5)
+    if down_left is None:
+        lim_l = down_right[0] / m if down_right is not None else 0.0
+    elif down_right is None:
+        lim_l = down_left[0] / m
+    else:
+        lim_l = min(down_left[0], down_right[0]) / m
 
     if not (sply and overlap):
-        return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, tuple(new), 0.0, 0.0), leglim
+        return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, new, 0.0, 0.0), leglim
 
     if turn == 0.0:
         dx = min(v_d, lim_p, lim_l)
         travel = dx * m
         # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
-        after = [max(leglim[i] - travel, 0.0) if new[i] else m for i in range(NUM_LEGS)]
-        return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new), dx, dx), after
+        after = [
+            max(l0 - travel, 0.0) if n0 else m,
+            max(l1 - travel, 0.0) if n1 else m,
+            max(l2 - travel, 0.0) if n2 else m,
+            max(l3 - travel, 0.0) if n3 else m,
+            max(l4 - travel, 0.0) if n4 else m,
+            max(l5 - travel, 0.0) if n5 else m,
+        ]
+        return StepResult(True, dx, lim_p, lim_l, sply, overlap, new, dx, dx), after
 
     # Turning: one scale factor sigma on both sides' strides (a stable step has stance legs on
     # both sides, so lim_L and lim_R exist).
     s_left = v_d * (1.0 - turn)
     s_right = v_d * (1.0 + turn)
-    lim_left = min(leglim[i] for i in LEFT_LEGS if new[i]) / m
-    lim_right = min(leglim[i] for i in RIGHT_LEGS if new[i]) / m
+    lim_left = down_left[0] / m
+    lim_right = down_right[0] / m
     if v_d == 0.0:
         sigma = 0.0
     else:
@@ -323,10 +372,14 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
     d_left = sigma * s_left
     d_right = sigma * s_right
     dx = sigma * v_d
-    travel_left = d_left * m
-    travel_right = d_right * m
+    tl = d_left * m
+    tr = d_right * m
     after = [
-        (max(leglim[i] - (travel_left if i in LEFT_LEGS else travel_right), 0.0) if new[i] else m)
-        for i in range(NUM_LEGS)
+        max(l0 - tl, 0.0) if n0 else m,
+        max(l1 - tl, 0.0) if n1 else m,
+        max(l2 - tl, 0.0) if n2 else m,
+        max(l3 - tr, 0.0) if n3 else m,
+        max(l4 - tr, 0.0) if n4 else m,
+        max(l5 - tr, 0.0) if n5 else m,
     ]
-    return StepResult(True, dx, lim_p, lim_l, sply, overlap, tuple(new), d_left, d_right), after
+    return StepResult(True, dx, lim_p, lim_l, sply, overlap, new, d_left, d_right), after

@@ -73,3 +73,22 @@ def test_the_step_memo_is_bounded_and_returns_what_the_plant_step_gives(monkeypa
         assert got == model._step(state, cmd, v, ok)
         assert model.step(state, cmd, v, ok) is got or len(model._memo) == 1
         assert len(model._memo) <= 10
+
+
+def test_a_fall_is_remembered_for_every_speed_and_turn_and_only_for_its_legs():
+    """The step memo's fall set: a command that fell from a state falls there at any speed and
+    turn, so later steps at other speeds and turns answer from it; what they answer is what the
+    plant's step gives (at every speed and turn, with other legs able to bear load too)."""
+    model = KinematicModel(transition)
+    rnd = random.Random(9)
+    states = [(tuple(rnd.choice((0.0, 1.5, 2.5, 5.0, 10.0)) for _ in range(6)), tuple(rnd.random() < 0.5 for _ in range(6)))
+              for _ in range(60)]
+    oks = [(True,) * 6, (True, True, False, True, True, True), (True, True, True, True, False, True)]
+    remembered = 0
+    for state in states:
+        for cmd in rnd.sample(la.COMMANDS, 20):
+            for ok in oks:
+                for v, k in ((0.5, 0.0), (0.11, 0.5), (0.3, -1.0), (0.9, 0.25)):
+                    remembered += (state, cmd, ok) in model._falls
+                    assert model.step(state, cmd, v, ok, k) == model._step(state, cmd, v, ok, k), (state, cmd, ok, v, k)
+    assert remembered > 1000 and model._falls  # falls were answered from the set

@@ -80,7 +80,7 @@ ESCAPE_NODE_BUDGET = 300_000
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
 # same commands again and again: one speed-steps run makes 1.4 million model steps, 0.23 million
 # of them distinct.
-STEP_MEMO = 1 << 16  # about 40 MB when full; a bigger memo measured no faster
+STEP_MEMO = 1 << 16  # about 40 MB when full (and its fall set, cleared with it); a bigger memo measured no faster
 
 # The 64 commands, most legs down first, then by the bit pattern (leg 1 = lowest bit).
 COMMANDS = tuple(
@@ -112,6 +112,7 @@ def _supported_subsets(able: int) -> tuple:
 
 
 _SUPPORTED_SUBSETS = tuple(_supported_subsets(a) for a in range(64))
+_BOTH_SIDES = _SUPPORTED_SUBSETS[63]  # COMMANDS with a leg down on each side
 
 
 @lru_cache(maxsize=1 << 16)
@@ -149,17 +150,32 @@ class KinematicModel:
         h = self.hip_spacing
         self.hip_x = (h, 0.0, -h, -h, 0.0, h)
         self._memo: dict = {}
+        self._falls: set = set()
 
     def step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
         """(stable, dx, next state) of the plant stepped at speed ``v_d`` and turn ``turn``; after
-        a fall the state is unchanged."""
-        key = (state, tuple(command), v_d, tuple(leg_ok), turn)
+        a fall the state is unchanged.
+
+        Whether a step falls (Eq. 2-3) depends on the state, the command and the legs that can bear
+        load, not on the speed or the turn: a fall seen once is remembered for every speed and turn
+        (the searches try the same commands from a state at several turns; about two thirds of
+        their model steps fall)."""
+        command = tuple(command)
+        leg_ok = tuple(leg_ok)
+        key = (state, command, v_d, leg_ok, turn)
         memo = self._memo
         out = memo.get(key)
         if out is None:
             if len(memo) >= STEP_MEMO:
                 memo.clear()
-            out = memo[key] = self._step(state, command, v_d, leg_ok, turn)
+                self._falls.clear()
+            falls = (state, command, leg_ok)
+            if falls in self._falls:
+                out = memo[key] = (False, 0.0, state)
+            else:
+                out = memo[key] = self._step(state, command, v_d, leg_ok, turn)
+                if not out[0]:
+                    self._falls.add(falls)
         return out
 
     def _step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
@@ -284,9 +300,9 @@ class Search:
     def _stable_moves(self, state) -> list:
         """(command, next state) of the stable steps that change the state, furthest first."""
         out = []
-        for c in COMMANDS:
-            if not any(c[:3]) or not any(c[3:]) or self.budget <= 0:
-                continue
+        for c in _BOTH_SIDES:
+            if self.budget <= 0:
+                break
             stable, dx, nxt = self._step(state, c)
             if stable and nxt != state:
                 out.append((-dx, len(out), c, nxt))
