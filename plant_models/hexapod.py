@@ -107,9 +107,9 @@ class StepResult(NamedTuple):
 
 
 def _side_span(a: float, b: float, c: float, sa, sb, sc):
-    """(min, max) of the feet a, b, c whose stance flag is set, or None: ``min()``/``max()`` of
-    them in leg order (the first of equal values), written out because the controller's look-ahead
-    steps the plant millions of times."""
+    """(min, max) of those of one side's three values a, b, c (feet or travels, in leg order) whose
+    flag is set, or None: ``min()``/``max()`` of them (the first of equal values), written out
+    because the controller's look-ahead steps the plant millions of times."""
     if sa:
         lo = hi = a
         if sb:
