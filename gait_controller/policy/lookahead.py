@@ -160,8 +160,10 @@ class KinematicModel:
         load, not on the speed or the turn: a fall seen once is remembered for every speed and turn
         (the searches try the same commands from a state at several turns; about two thirds of
         their model steps fall)."""
-        command = tuple(command)
-        leg_ok = tuple(leg_ok)
+        if command.__class__ is not tuple:
+            command = tuple(command)
+        if leg_ok.__class__ is not tuple:
+            leg_ok = tuple(leg_ok)
         key = (state, command, v_d, leg_ok, turn)
         memo = self._memo
         out = memo.get(key)
@@ -220,21 +222,18 @@ class Search:
         self.cycles = 1  # the slower side's cycles a good walk must last (TURN_CYCLES in rule T6)
         self.failed: dict = {}  # state -> largest depth it was shown unable to walk
         self.m = model.max_leglim
+        # the travel a good step takes from a left and a right stance leg (good_commands)
+        a_left, a_right = 1.0 - turn, 1.0 + turn
+        self._need = (v * a_left * self.m - DX_TOLERANCE * a_left * self.m, v * a_right * self.m - DX_TOLERANCE * a_right * self.m)
 
-    def _step(self, state, command):
-        self.budget -= 1
-        return self.model.step(state, command, self.v_d, self.leg_ok, self.turn)
-
-    def good_commands(self, state) -> list:
+    def good_commands(self, state) -> tuple:
         """Commands that can make a good step from ``state`` (a necessary condition), in order."""
-        a_left, a_right = 1.0 - self.turn, 1.0 + self.turn
-        need_left = self.v * a_left * self.m - DX_TOLERANCE * a_left * self.m
-        need_right = self.v * a_right * self.m - DX_TOLERANCE * a_right * self.m
-        return list(_good_commands(tuple(state[0]), need_left, need_right, self.leg_ok))
+        return _good_commands(tuple(state[0]), self._need[0], self._need[1], self.leg_ok)
 
     def good(self, state, command):
         """The next state if ``command`` makes a good step, else None."""
-        stable, dx, nxt = self._step(state, command)
+        self.budget -= 1
+        stable, dx, nxt = self.model.step(state, command, self.v_d, self.leg_ok, self.turn)
         if stable and dx >= self.v - DX_TOLERANCE:
             return nxt
         return None
@@ -247,8 +246,7 @@ class Search:
         first = self.propose(state) if self.propose is not None else None
         order = self.good_commands(state)
         if first is not None and first in order:
-            order.remove(first)
-            order.insert(0, first)
+            order = (first,) + tuple(c for c in order if c != first)
         for c in order:
             if self.budget <= 0:
                 return False
@@ -300,10 +298,12 @@ class Search:
     def _stable_moves(self, state) -> list:
         """(command, next state) of the stable steps that change the state, furthest first."""
         out = []
+        step, v_d, ok, turn = self.model.step, self.v_d, self.leg_ok, self.turn
         for c in _BOTH_SIDES:
             if self.budget <= 0:
                 break
-            stable, dx, nxt = self._step(state, c)
+            self.budget -= 1
+            stable, dx, nxt = step(state, c, v_d, ok, turn)
             if stable and nxt != state:
                 out.append((-dx, len(out), c, nxt))
         out.sort()
