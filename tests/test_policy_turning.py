@@ -222,7 +222,8 @@ def default_policy(tmp_path_factory):
 def walk(policy, segments, leg=None, leg_at=0):
     """Play ``segments`` [(steps, v_d, turn)] in process (policy + Python plant), leg ``leg`` lost
     from step ``leg_at`` on.  Per segment: (v_cmd, turn_cmd, falls, steps until every step to the
-    segment's end is good, i.e. sigma = 1 at the commanded (v, turn); None if never)."""
+    segment's end is good, i.e. sigma = 1 at the commanded (v, turn); None if never).  ``policy``
+    is a GaitPolicy or a :class:`NativeController`."""
     policy.reset()
     p = HexapodPlant()
     last = (True, 0.0)
@@ -243,6 +244,46 @@ def walk(policy, segments, leg=None, leg_at=0):
 
 
 STEPS = [(0.0, 0.5, -0.5, 1.0, 0.0, -1.0, 0.25, -0.25, 0.0)]
+
+
+class NativeController:
+    """The native controller FMU (the C twin of the policy) driven as :func:`walk` drives a
+    GaitPolicy: ``decide`` is one gait step (set the inputs, doStep, read the outputs)."""
+
+    def __init__(self, path):
+        self.path = path
+        self.fmu = None
+
+    def reset(self):
+        from scenarios.master import FmuInstance
+
+        self.close()
+        self.fmu = FmuInstance(self.path, "controller")
+        self.fmu.initialize({})
+        self.names = self.fmu.names("output")
+        self.k = 0
+
+    def decide(self, v_d, leglim, stable, dx, turn=0.0):
+        from types import SimpleNamespace
+
+        self.fmu.set({"v_d": v_d, "turn": turn, **{f"leglim_{j + 1}": x for j, x in enumerate(leglim)}, "stable": stable, "dx": dx})
+        self.fmu.do_step(float(self.k), 1.0)
+        self.k += 1
+        got = self.fmu.get(self.names)
+        return SimpleNamespace(stance=tuple(got[f"p_{j}"] for j in range(1, 7)), v_cmd=got["v_cmd"], turn_cmd=got["turn_cmd"])
+
+    def close(self):
+        if self.fmu is not None:
+            self.fmu.close()
+            self.fmu = None
+
+
+@pytest.fixture
+def native_controller(default_native):
+    """The native controller FMU of the same default bank as ``default_policy``."""
+    c = NativeController(default_native["GaitController"])
+    yield c
+    c.close()
 
 
 def test_the_default_bank_holds_turning_networks_and_the_turn_limits(default_policy):
@@ -330,17 +371,20 @@ def test_policy_state_round_trip_keeps_the_turn(default_policy):
 
 
 @pytest.mark.parametrize("leg", [3, 4])
-def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(default_policy, leg):
+def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(native_controller, leg):
     """A rear leg lost at step 101 at its best walkable speed 0.25 (straight, as in leg-failure-3
     and -4), then the turn steps.  T6's longer horizon: zero falls after the loss (before it: 5
     falls for leg 3, 14 for leg 4, braced from the first turn on), and every segment ends walking the
     strides it commands, at T2's cap of the turn asked: ±0.25 at 0.16, ±0.5 and the capped ±1 at
     0.11.  No five-legged gait at (0.11, ±0.5) starts from the straight gait's states within 3 steps
     at that turn (benchmarks/turn_entry.py): T8 walks a way into it (steps at the turn, straight or
-    on the spot), which T5 alone held straight (that failed with T8 off)."""
-    _bank, pol = default_policy
+    on the spot), which T5 alone held straight (that failed with T8 off).
+
+    Walked by the native controller, the policy's C twin (about 2 s a walk, against about a
+    minute for the Python policy's T8 searches); that the Python policy decides the same, T8
+    included, is checked on the rear-leg profiles of tests/test_native_turning_policy.py."""
     segs = [(101, 0.25, 0.0)] + [(30, 0.25, k) for k in STEPS[0]]
-    res = walk(pol, segs, leg=leg, leg_at=101)
+    res = walk(native_controller, segs, leg=leg, leg_at=101)
     assert all(falls == 0 for _v, _k, falls, _s in res[2:]), res
     for (v_cmd, turn_cmd, falls, settle), asked in zip(res[1:], STEPS[0]):
         assert settle is not None and settle <= 14, (leg, v_cmd, turn_cmd, settle)
