@@ -304,10 +304,11 @@ def test_the_default_bank_holds_turning_networks_and_the_turn_limits(default_pol
 def test_turn_steps_on_six_legs_reach_the_strides_within_three_steps_without_a_fall(default_policy, v):
     _bank, pol = default_policy
     segs = [(30, v, k) for k in STEPS[0]]
-    for v_cmd, turn_cmd, falls, settle in walk(pol, segs):
+    for (v_cmd, turn_cmd, falls, settle), asked in zip(walk(pol, segs), STEPS[0]):
         assert falls == 0
         assert settle is not None and settle <= 3, (v, turn_cmd, settle)
-        assert turn_cmd in STEPS[0]
+        # the settle counts each step at its own command: the command must be the turn asked
+        assert turn_cmd == asked, (v, asked, turn_cmd)
 
 
 def test_a_turn_ramp_and_a_turn_beyond_the_speed_limit_are_walked_smoothly(default_policy):
@@ -327,9 +328,13 @@ def test_turn_steps_with_a_leg_lost_reach_the_strides_within_three_steps_without
     _bank, pol = default_policy
     segs = [(60, 0.5, 0.0)] + [(30, 0.5, k) for k in STEPS[0]]
     res = walk(pol, segs, leg=leg, leg_at=60)
-    for v_cmd, turn_cmd, falls, settle in res[2:]:
-        assert falls == 0, (leg, turn_cmd)
-        assert settle is not None and settle <= 3, (leg, v_cmd, turn_cmd, settle)
+    for i, ((v_cmd, turn_cmd, falls, settle), asked) in enumerate(zip(res[1:], STEPS[0])):
+        if i > 0:  # res[1], the segment the leg is lost in, may fall
+            assert falls == 0, (leg, turn_cmd)
+            assert settle is not None and settle <= 3, (leg, v_cmd, turn_cmd, settle)
+        # walked at the turn asked (a held straight walk would settle at once too); T2 halves
+        # +-1 where the table says that no speed holds it with this leg lost
+        assert turn_cmd == asked or (abs(asked) == 1.0 and turn_cmd == asked / 2), (leg, asked, turn_cmd)
 
 
 def test_straight_decisions_do_not_see_the_turning_networks(default_policy):
