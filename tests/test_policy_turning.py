@@ -414,3 +414,19 @@ def test_the_exact_entry_check_finds_where_a_rear_leg_can_start_a_turn(default_p
     assert alive > 0 and 0 in steps and None in steps, (steps, size, alive)
     steps, size, alive = entry_steps(model, starts, 0.11, 0.5, ok, 0)
     assert size > len(starts) and alive == 0 and steps == [None] * 5, (steps, size, alive)
+
+
+def test_the_entry_check_with_other_moves_finds_the_two_states_t8_enters_from(default_policy):
+    """benchmarks/turn_entry.py --moves (the docs' evidence for T8): from leg 3's straight gait at
+    0.25, with stable steps at (0.11, 0.5), straight or on the spot, 2 of its 5 states reach a state
+    with a good walk without end at (0.11, 0.5) within 2 steps, and none within 1 (at the turn alone
+    none does at once: the test above)."""
+    from benchmarks.turn_entry import entry_steps, straight_states
+
+    bank, _pol = default_policy
+    model = KinematicModel(transition)
+    ok = (True, True, False, True, True, True)
+    starts = straight_states(bank, 3)
+    steps, size, alive = entry_steps(model, starts, 0.11, 0.5, ok, 2, moves=(0.5, 0.0, 1.0, -1.0))
+    assert sorted(steps, key=lambda s: -1 if s is None else s) == [None, None, None, 2, 2], (steps, size, alive)
+    assert alive > 0 and size > alive
