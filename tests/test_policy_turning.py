@@ -4,7 +4,10 @@ Format: ``turn`` on networks and ``turn_limits`` on banks, old files loading as 
 the nearest trained turn, the caps (six legs exact, a failed leg by the table, the turn capped
 only where no speed holds it), straight decisions unchanged by turning networks in the bank.
 Behaviour: the default bank with the look-ahead, in process with the Python plant, through turn
-steps and ramps, on six legs and with a leg lost: zero falls, strides reached within 3 steps.
+steps and ramps, on six legs and with a leg lost: zero falls, strides reached within 3 steps, at
+the turn asked; with a rear leg lost the same walk on the native controller (the C twin, which
+tests/test_native_turning_policy.py holds to the Python policy), whose T8 searches take a minute
+a walk in Python.
 """
 
 from __future__ import annotations
