@@ -388,7 +388,7 @@ def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(native_controlle
     at that turn (benchmarks/turn_entry.py): T8 walks a way into it (steps at the turn, straight or
     on the spot), which T5 alone held straight (that failed with T8 off).
 
-    Walked by the native controller, the policy's C twin (about 2 s a walk, against about a
+    Walked by the native controller, the policy's C twin (about 1.3 s a walk, against about a
     minute for the Python policy's T8 searches); that the Python policy decides the same, T8
     included, is checked on the rear-leg profiles of tests/test_native_turning_policy.py."""
     segs = [(101, 0.25, 0.0)] + [(30, 0.25, k) for k in STEPS[0]]
