@@ -342,44 +342,35 @@ def transition(hip_x, max_leglim: float, leglim, stance_now, leg_ok, command, v_
         return StepResult(False, 0.0, lim_p, lim_l, sply, overlap, new, 0.0, 0.0), leglim
 
     if turn == 0.0:
-        dx = min(v_d, lim_p, lim_l)
-        travel = dx * m
-        # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
-        after = [
-            max(l0 - travel, 0.0) if n0 else m,
-            max(l1 - travel, 0.0) if n1 else m,
-            max(l2 - travel, 0.0) if n2 else m,
-            max(l3 - travel, 0.0) if n3 else m,
-            max(l4 - travel, 0.0) if n4 else m,
-            max(l5 - travel, 0.0) if n5 else m,
-        ]
-        return StepResult(True, dx, lim_p, lim_l, sply, overlap, new, dx, dx), after
-
-    # Turning: one scale factor sigma on both sides' strides (a stable step has stance legs on
-    # both sides, so lim_L and lim_R exist).
-    s_left = v_d * (1.0 - turn)
-    s_right = v_d * (1.0 + turn)
-    lim_left = down_left[0] / m
-    lim_right = down_right[0] / m
-    if v_d == 0.0:
-        sigma = 0.0
+        dx = d_left = d_right = min(v_d, lim_p, lim_l)
+        travel_left = travel_right = dx * m
     else:
-        sigma = min(1.0, lim_p / v_d)
-        if s_left != 0.0:
-            sigma = min(sigma, lim_left / s_left)
-        if s_right != 0.0:
-            sigma = min(sigma, lim_right / s_right)
-    d_left = sigma * s_left
-    d_right = sigma * s_right
-    dx = sigma * v_d
-    tl = d_left * m
-    tr = d_right * m
+        # Turning: one scale factor sigma on both sides' strides (a stable step has stance legs on
+        # both sides, so lim_L and lim_R exist).
+        s_left = v_d * (1.0 - turn)
+        s_right = v_d * (1.0 + turn)
+        lim_left = down_left[0] / m
+        lim_right = down_right[0] / m
+        if v_d == 0.0:
+            sigma = 0.0
+        else:
+            sigma = min(1.0, lim_p / v_d)
+            if s_left != 0.0:
+                sigma = min(sigma, lim_left / s_left)
+            if s_right != 0.0:
+                sigma = min(sigma, lim_right / s_right)
+        d_left = sigma * s_left
+        d_right = sigma * s_right
+        dx = sigma * v_d
+        travel_left = d_left * m
+        travel_right = d_right * m
+    # Eq. 6; the clamp absorbs the last-bit rounding of (lim_l * m) when dx == lim_l.
     after = [
-        max(l0 - tl, 0.0) if n0 else m,
-        max(l1 - tl, 0.0) if n1 else m,
-        max(l2 - tl, 0.0) if n2 else m,
-        max(l3 - tr, 0.0) if n3 else m,
-        max(l4 - tr, 0.0) if n4 else m,
-        max(l5 - tr, 0.0) if n5 else m,
+        max(l0 - travel_left, 0.0) if n0 else m,
+        max(l1 - travel_left, 0.0) if n1 else m,
+        max(l2 - travel_left, 0.0) if n2 else m,
+        max(l3 - travel_right, 0.0) if n3 else m,
+        max(l4 - travel_right, 0.0) if n4 else m,
+        max(l5 - travel_right, 0.0) if n5 else m,
     ]
     return StepResult(True, dx, lim_p, lim_l, sply, overlap, new, d_left, d_right), after
