@@ -681,10 +681,24 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             if (cands != stack_cands) free(cands);
             return;
         }
+        if (turn_cmd != 0.0) {
+            /* T9 walk straight rather than stand: T7's way to the straight walk at T2's straight
+             * speed; a straight first step is the walk so far (T5 may hold it), one on the spot not */
+            double v0, k0;
+            int is_cell;
+            group_for(bank, s, v_d, 0.0, &v0, &k0, &is_cell);
+            sc = escape_memo(bank, failed, &s->model_state, v0, 0.0, ok, 0, 0.0, &k);
+            if (sc >= 0) {
+                way_decision(d, failed, sc, v0, k, k != 0.0);
+                if (cands != stack_cands) free(cands);
+                return;
+            }
+        }
     }
-    if (found < 0 && failed != 0 && s->decisions - s->last_probe >= POLICY_PROBE_EVERY) {
-        /* R10 probe: stuck with a leg believed failed; if the leg were repaired a good walk would
-         * start: try it (a fall tells the leg is still out, R2 explains it). */
+    if (found < 0 && failed != 0 && stayed && s->decisions - s->last_probe >= POLICY_PROBE_EVERY) {
+        /* R10 probe: stuck braced (the robot stayed) with a leg believed failed; if the leg were
+         * repaired a good walk would start: try it (a fall tells the leg is still out, R2 explains
+         * it). */
         LaSearch probe;
         int all_ok[RBF_NUM_LEGS], phow, pc;
         double vh = py_min(v_d, speed_limit(1.0, turn));

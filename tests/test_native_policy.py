@@ -292,7 +292,9 @@ def test_native_lookahead_policy_equals_policy_py_in_closed_loop(build):
     with_failure = _compare_decisions(path, policy, recorded())
     c = policy.counts
     assert len(seen) == 1500
-    assert c["network"] > 500 and c["plan"] + c["recover"] > 10 and c["brace"] > 0 and c["probe"] > 0, c
+    # (no R10 probe here: a probe needs the robot stuck where it stood, and these braces move it;
+    # the knife-edge test above has probes)
+    assert c["network"] > 500 and c["plan"] + c["recover"] > 10 and c["brace"] > 0, c
     assert sum(not st for _, _, st, _ in seen) > 10, "falls happened"
     assert with_failure > 100, with_failure
     assert policy.capped > 50, policy.capped  # the plant walked at a failure's capped speed

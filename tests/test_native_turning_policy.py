@@ -367,10 +367,13 @@ def test_hexapod_walk_fmu_walks_the_native_pairs_turning_walk(native_turning, h)
     assert {"turn_cmd", "v_cmd", "heading", "world_x", "world_y", "decided_by", "p_1", "x"} <= set(compared), compared
     for k, (a, b) in enumerate(zip(got, want), start=1):
         assert _hex({n: a[n] for n in compared}) == _hex({n: b[n] for n in compared}), f"h = {h} T: gait step {k} differs"
-    # Teeth: it turned both ways (turn_cmd followed turn, and -1 once: T7's turn on the spot out of
-    # the trap leg 3's loss at 0.33 leads to), and the leg failure made a fall.
-    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5, -1.0}
-    assert sum(b["turn_cmd"] == -1.0 for b in want) == 1
+    # Teeth: it turned both ways (turn_cmd followed turn; on the spot twice at -1 and once at +1:
+    # T8's ways into 0.25 and -0.5 with leg 3 lost), the leg failure made a fall, and where leg 3's
+    # loss at 0.33 left it stuck at 0.25 it walked straight (T9) instead of standing braced.
+    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5, -1.0, 1.0}
+    assert [sum(b["turn_cmd"] == k for b in want) for k in (-1.0, 1.0)] == [2, 1]
+    assert (want[161]["turn_cmd"], want[161]["v_cmd"], want[161]["decided_by"]) == (0.0, 0.25, 3)
+    assert not any(b["decided_by"] == 4 for b in want[100:])  # no brace after the loss
     assert max(abs(b["heading"]) for b in want) > 0.3 and want[-1]["falls"] > 0, want[-1]
 
 

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import json
 import random
+from types import SimpleNamespace
 
 import pytest
 
+from benchmarks import rear_leg_turns
 from gait_controller.core.bank import BankError, NetworkRecord, bank_from_dict, bank_to_dict, load_bank
 from gait_controller.training.bankbuild import MIRROR, mirror_network
 from gait_controller.training.bankbuild_turn import cell_speeds
@@ -249,36 +251,13 @@ def walk(policy, segments, leg=None, leg_at=0):
 STEPS = [(0.0, 0.5, -0.5, 1.0, 0.0, -1.0, 0.25, -0.25, 0.0)]
 
 
-class NativeController:
+class NativeController(rear_leg_turns.NativeController):
     """The native controller FMU (the C twin of the policy) driven as :func:`walk` drives a
     GaitPolicy: ``decide`` is one gait step (set the inputs, doStep, read the outputs)."""
 
-    def __init__(self, path):
-        self.path = path
-        self.fmu = None
-
-    def reset(self):
-        from scenarios.master import FmuInstance
-
-        self.close()
-        self.fmu = FmuInstance(self.path, "controller")
-        self.fmu.initialize({})
-        self.names = self.fmu.names("output")
-        self.k = 0
-
     def decide(self, v_d, leglim, stable, dx, turn=0.0):
-        from types import SimpleNamespace
-
-        self.fmu.set({"v_d": v_d, "turn": turn, **{f"leglim_{j + 1}": x for j, x in enumerate(leglim)}, "stable": stable, "dx": dx})
-        self.fmu.do_step(float(self.k), 1.0)
-        self.k += 1
-        got = self.fmu.get(self.names)
-        return SimpleNamespace(stance=tuple(got[f"p_{j}"] for j in range(1, 7)), v_cmd=got["v_cmd"], turn_cmd=got["turn_cmd"])
-
-    def close(self):
-        if self.fmu is not None:
-            self.fmu.close()
-            self.fmu = None
+        stance, v_cmd, turn_cmd, _source = super().decide(v_d, leglim, stable, dx, turn)
+        return SimpleNamespace(stance=stance, v_cmd=v_cmd, turn_cmd=turn_cmd)
 
 
 @pytest.fixture
@@ -433,3 +412,20 @@ def test_the_entry_check_with_other_moves_finds_the_two_states_t8_enters_from(de
     steps, size, alive = entry_steps(model, starts, 0.11, 0.5, ok, 2, moves=(0.5, 0.0, 1.0, -1.0))
     assert sorted(steps, key=lambda s: -1 if s is None else s) == [None, None, None, 2, 2], (steps, size, alive)
     assert alive > 0 and size > alive
+
+
+@pytest.mark.parametrize("seed", [1013, 1015])
+def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_controller, seed):
+    """benchmarks/rear_leg_turns.py's random walks 1013 and 1015 (leg 4 lost at 108 at 0.3, leg 3 at
+    108 at 0.3, then 8 turns): before T9 and R10's wait for a stuck robot, 3 and 5 probe falls after
+    the loss segment and 1 and 3 segments that ended standing braced; with them, none."""
+    c = rear_leg_turns.NativeController(native_controller.path)
+    try:
+        w = rear_leg_turns.walk(c, seed)
+    finally:
+        c.close()
+    s = rear_leg_turns.summary([w])
+    assert s["segments"] == rear_leg_turns.SEGMENTS == len(w["segments"])
+    assert s["falls"] == 0 and s["fall_sources"] == {}, w
+    assert s["never"] == 0, w
+    assert all(seg["at_the_turn"] is None or seg["at_the_turn"] >= seg["steps_to_strides"] for seg in w["segments"]), w

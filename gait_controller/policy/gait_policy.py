@@ -75,9 +75,14 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
        the last able leg of a side behind the centre of gravity with no travel left, which can
        be neither lifted nor pushed); R9 steers clear of them where it can.  Its checks are a
        pure function of state and speed, so they are memoised (not part of the FMU state).
-    R10 *probe*: stuck braced with a leg believed failed, every :data:`PROBE_EVERY` decisions the
-       policy tries the step that would start a good walk were the leg repaired; a fall says it
-       is still out (and is explained as such), a good step that it is back.
+    R10 *probe*: stuck braced with a leg believed failed (the robot is where it was at the last
+       decision, and T7 and T9 find no way), every :data:`PROBE_EVERY` decisions the policy tries
+       the step that would start a good walk were the leg repaired; a fall says it is still out
+       (and is explained as such), a good step that it is back.  A robot that moves needs no
+       probe: every step commands the failed leg down, so the next furthering step shows a repair
+       (R2).  (Before T9 a probe also came at the first decision that found nothing, before the
+       brace and T7's way out: with a rear leg lost, 44 falls in 100 random turning walks of
+       benchmarks/rear_leg_turns.py, all of them probes.)
     R2 then also uses the model (:meth:`GaitPolicy._explain`): when the plant does not do what
        the model predicted, the first hypothesis that reproduces the observation exactly becomes
        the belief, in the order: legs last seen failing, no failed leg, legs never seen either
@@ -172,6 +177,14 @@ above operation for operation, so every straight decision is what it was before 
        is found.  With a rear leg lost no gait at (0.11, ±0.5) starts within 3 steps at that turn
        from the straight gait's states (benchmarks/turn_entry.py), and T5 alone kept the robot
        straight through every ±0.5 asked; with T8 it walks them (docs/beyond-the-paper.md).
+    T9 *walk straight rather than stand* (with a leg believed failed only): where T7 finds no way
+       out at a turn != 0, the policy looks for T7's way to the straight walk at T2's straight
+       speed for that failure (steps straight or on the spot); its first step decides (source
+       "recover"), and a straight one is what the plant was "last told to walk", so T5 may hold
+       the straight walk and T8 look for a way into the turn from it at the next decisions.
+       Before T9 the robot stood braced (and R10 probed) wherever the turn asked could not be
+       reached: 46 of 800 turn segments ended standing in the random walks of
+       benchmarks/rear_leg_turns.py, none with T9.
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -635,10 +648,18 @@ class GaitPolicy:
                 # T7 *a way out of a trap*: the first step of the shortest way (at turn_cmd, or on
                 # the spot) to a good walk at (v, turn_cmd)
                 return self._take_way(way, v, failed, way[1] != turn_cmd)
+            if turn_cmd != 0.0:
+                # T9 *walk straight rather than stand*: T7's way to the straight walk at T2's
+                # straight speed; a straight first step is the walk so far (T5 may hold it)
+                _, v0, _ = self._group(v_d, 0.0)
+                way = self._escape(state, v0, 0.0, ok)
+                if way is not None:
+                    return self._take_way(way, v0, failed, way[1] != 0.0)
         if found is None:
-            if failed is not None and self._n - self._last_probe >= PROBE_EVERY:
-                # R10 *probe*: stuck with a leg believed failed; if the leg were repaired a good
-                # walk would start: try it (a fall tells the leg is still out, R2 explains it).
+            if failed is not None and self._stayed and self._n - self._last_probe >= PROBE_EVERY:
+                # R10 *probe*: stuck braced (the robot stayed) with a leg believed failed; if the
+                # leg were repaired a good walk would start: try it (a fall tells the leg is still
+                # out, R2 explains it).
                 vh = min(v_d, speed_limit(1.0, turn))
                 probe = Search(self.model, vh, vh, self._leg_ok(None), None, turn).walk_from(state)
                 if probe is not None:
