@@ -7,7 +7,8 @@ Behaviour: the default bank with the look-ahead, in process with the Python plan
 steps and ramps, on six legs and with a leg lost: zero falls, strides reached within 3 steps, at
 the turn asked; with a rear leg lost the same walk on the native controller (the C twin, which
 tests/test_native_turning_policy.py holds to the Python policy), whose T8 searches take a minute
-a walk in Python.
+a walk in Python; two random walks of benchmarks/rear_leg_turns.py that fell and stood braced before
+T9.
 """
 
 from __future__ import annotations
