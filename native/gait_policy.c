@@ -557,6 +557,14 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
+/* T6: the good walk of a turning search with a leg believed failed lasts LA_TURN_CYCLES whole
+ * cycles of the slower side's legs, up to LA_TURN_HORIZON steps; otherwise one cycle, up to
+ * LA_MAX_HORIZON (py: _t6_limits) */
+static void t6_limits(int turning, int *cap, int *cycles) {
+    *cap = turning ? LA_TURN_HORIZON : LA_MAX_HORIZON;
+    *cycles = turning ? LA_TURN_CYCLES : 1;
+}
+
 /* py: _escape(state, v, turn_cmd, ok, held): T7's (has_held 0: held None) or T8's (command, turn)
  * or -1, memoised in R9's cache (a pure cache) under leg -failed (T7) or -failed - 6 with vf = held
  * (T8): result 0 = none, else 1 + command + 64 * t, t = 0 for turn_cmd, 1 for +1, 2 for -1, 3 for
@@ -569,8 +577,9 @@ static int escape_memo(const RbfBank *bank, int failed, const LaState *state, do
     int r = la_cache_get(bank->lookahead_work, state, v, vf, leg, turn_cmd);
     if (r < 0) {
         double k = 0.0;
-        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, t6 ? LA_TURN_HORIZON : LA_MAX_HORIZON, has_held, held,
-                          t6 ? LA_TURN_CYCLES : 1, &k);
+        int cap, cycles;
+        t6_limits(t6, &cap, &cycles);
+        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, cap, has_held, held, cycles, &k);
         r = c < 0 ? 0 : 1 + c + 64 * (k == turn_cmd ? 0 : (has_held && k == held) ? 3 : k == 1.0 ? 1 : 2);
         la_cache_set(bank->lookahead_work, state, v, vf, leg, turn_cmd, r);
     }
@@ -591,12 +600,8 @@ static void way_decision(PolicyDecision *d, int failed, int cmd, double v, doubl
     d->turn_cmd = k;
 }
 
-/* T6: the good walk of a turning search with a leg believed failed lasts LA_TURN_CYCLES whole
- * cycles of the slower side's legs, up to LA_TURN_HORIZON steps (py: _t6) */
-static void t6(LaSearch *search) {
-    search->max_horizon = LA_TURN_HORIZON;
-    search->cycles = LA_TURN_CYCLES;
-}
+/* T6 on a search (a leg believed failed, turning): t6_limits (py: _t6) */
+static void t6(LaSearch *search) { t6_limits(1, &search->max_horizon, &search->cycles); }
 
 /* py: _look_ahead(v_d, v, group, candidates, turn, turn_cmd): the model steps at T2's v and
  * turn_cmd; R9 and R10 at the turn asked for */

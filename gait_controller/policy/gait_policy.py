@@ -691,8 +691,8 @@ class GaitPolicy:
         if key not in memo:
             if len(memo) >= RECOVER_MEMO:
                 memo.clear()
-            t6 = turn_cmd != 0.0
-            memo[key] = escape(self.model, state, v, turn_cmd, ok, TURN_HORIZON if t6 else MAX_HORIZON, held, TURN_CYCLES if t6 else 1)
+            cap, cycles = _t6_limits(turn_cmd != 0.0)
+            memo[key] = escape(self.model, state, v, turn_cmd, ok, cap, held, cycles)
         return memo[key]
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
@@ -810,11 +810,16 @@ class GaitPolicy:
         self.counts = {k: int(v) for k, v in state["counts"].items()}
 
 
-def _t6(search: Search) -> None:
+def _t6_limits(turning: bool) -> tuple[int, int]:
     """T6: the good walk of a turning search with a leg believed failed lasts TURN_CYCLES whole
-    cycles of the slower side's legs, up to TURN_HORIZON steps."""
-    search.max_horizon = TURN_HORIZON
-    search.cycles = TURN_CYCLES
+    cycles of the slower side's legs, up to TURN_HORIZON steps; otherwise one cycle, up to
+    MAX_HORIZON.  (horizon cap, cycles); the searches' and T7's and T8's checks' one source."""
+    return (TURN_HORIZON, TURN_CYCLES) if turning else (MAX_HORIZON, 1)
+
+
+def _t6(search: Search) -> None:
+    """T6 on a search (a leg believed failed, turning): :func:`_t6_limits`."""
+    search.max_horizon, search.cycles = _t6_limits(True)
 
 
 def _state_json(state) -> dict:
