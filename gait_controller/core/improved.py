@@ -155,7 +155,8 @@ lattice states only 0.7-5.5 % of the phase pairings of the two sides walk for ev
 kappa +-0.25), and the learner still meets 22-44 dead ends, about a random search's count, before it
 finds one.  The look-back alone with a random one-leg pick (``"one"``), without the early-lift
 penalty, the ablations of the dead-end changes and the rest that was tried (a new-rule floor, the
-look-back over a side's rules, a side-age pick...): docs/beyond-the-paper.md, "Learning to turn".
+look-back over a side's rules, a side-age pick, a tabular TD critic...):
+docs/beyond-the-paper.md, "Learning to turn".
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
