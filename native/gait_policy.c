@@ -557,6 +557,22 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
+/* py: safe after a fall with several explanations: the step is stable were another one true,
+ * and recoverable then (accept_suspects) */
+static int safe_suspects(void *ctx, const LaState *st0, int c, const LaState *st) {
+    const AcceptCtx *a = (const AcceptCtx *)ctx;
+    int k;
+    for (k = -1; k < a->s->suspect_count; k++) {
+        int ok_j[RBF_NUM_LEGS];
+        double dx;
+        LaState nxt;
+        leg_ok_for(k < 0 ? a->s->failed_leg : a->s->suspects[k], ok_j);
+        if (!la_model_step(st0, c, a->v, ok_j, a->turn_cmd, &dx, &nxt) || dx <= 0.0) return 0;
+    }
+    (void)st;
+    return 1;
+}
+
 /* T6: the good walk of a turning search with a leg believed failed lasts LA_TURN_CYCLES whole
  * cycles of the slower side's legs, up to LA_TURN_HORIZON steps; otherwise one cycle, up to
  * LA_MAX_HORIZON (py: _t6_limits) */
@@ -643,7 +659,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         if (failed == 0 && steady && any && v <= top)
             found = la_choose(&search, &s->model_state, cands, ncand, accept_tolerant, &actx, &how);
         else if (s->suspect_count > 0)
-            found = la_choose(&search, &s->model_state, cands, ncand, accept_suspects, &actx, &how);
+            found = la_choose_safe(&search, &s->model_state, cands, ncand, accept_suspects, &actx, safe_suspects, &actx, &how);
         else
             found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }

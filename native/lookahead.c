@@ -507,6 +507,26 @@ done:
     return result;
 }
 
+/* py: Search.choose(state, candidates, accept, safe): with safe, first a good step it accepts,
+ * then the shortest recovery whose first step it accepts, then as la_choose */
+int la_choose_safe(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx,
+                   LaAccept safe, void *sctx, int *how) {
+    LaMove moves[64];
+    int found, depth, n, k;
+    found = walk_from(s, state, candidates, ncandidates, safe, sctx, how);
+    if (found >= 0) return found;
+    for (depth = 1; depth <= LA_RECOVERY_DEPTH; depth++) {
+        n = stable_moves(s, state, moves);
+        for (k = 0; k < n; k++) {
+            if (safe(sctx, state, moves[k].command, &moves[k].next) && reaches(s, &moves[k].next, depth - 1)) {
+                *how = LA_RECOVER;
+                return moves[k].command;
+            }
+        }
+    }
+    return la_choose(s, state, candidates, ncandidates, accept, actx, how);
+}
+
 int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how) {
     LaMove moves[64];
     int found, depth, n, k;

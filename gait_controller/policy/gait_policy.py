@@ -70,7 +70,12 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
        still reach a good walk at that speed within two stable steps, and from whose end state
        such a tolerant step exists again (the next decision will not know of a failure either).
        After a fall with several explanations (R2), a step is preferred from which the robot
-       could recover were one of the other explanations true.  A gait may walk the speed
+       could recover were one of the other explanations true; before it, a step that cannot
+       fall whichever explanation is true and moves the robot under each (a good step with a
+       walk after it, else the first step of the shortest recovery): it tells the explanations
+       apart (R2's evidence) without the fall a wrong belief's step would take.  (Without it,
+       26 of the 100 rear-leg losses of benchmarks/rear_leg_turns.py fell again right after
+       the first fall, 30 falls; with it 14 walks, 14 falls.)  A gait may walk the speed
        and still run into states from which a lost leg cannot be recovered (a rear leg at 0.25:
        the last able leg of a side behind the centre of gravity with no travel left, which can
        be neither lifted nor pushed); R9 steers clear of them where it can.  Its checks are a
@@ -604,7 +609,7 @@ class GaitPolicy:
         if failed is not None and turn_cmd != 0.0:
             _t6(search)  # T6: a leg lost, turning: whole (slow) cycles
         cands = [tuple(s and ok[j] for j, s in enumerate(c)) for _, _, c in candidates]
-        accept = None
+        accept = safe = None
         # R9 at a steady speed and turn only; its speed is v (= v_d at κ = 0: six legs are not capped)
         steady = self._last is None or (v_d == self._last_v and turn == self._last_turn)
         if failed is None and steady and self.for_failure and v <= max(self._limit(leg, turn)[0] for leg in self.for_failure):
@@ -623,7 +628,14 @@ class GaitPolicy:
                     if not self._recoverable(self.model.step(st0, c, v, ok_j, turn_cmd)[2], vf, vf, leg, ok_j, kl):
                         return False
                 return True
-        found = search.choose(state, cands, accept)
+
+            def safe(st0, c, st):
+                for leg in (failed,) + self._suspects:
+                    stable, dx, _ = self.model.step(st0, c, v, self._leg_ok(leg), turn_cmd)
+                    if not stable or dx <= 0.0:
+                        return False
+                return True
+        found = search.choose(state, cands, accept, safe)
         hv, hk = self._last_walk
         if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
             way = self._escape(state, v, turn_cmd, ok, hk)

@@ -279,9 +279,18 @@ class Search:
         """A good walk of the horizon starts from ``state`` within ``depth`` stable steps."""
         return self._reaches(state, depth)
 
-    def choose(self, state, candidates=(), accept=None):
+    def choose(self, state, candidates=(), accept=None, safe=None):
         """The command to give now and who chose it ("network", "plan", "recover"), or None.
-        With ``accept``, a good step it accepts is looked for first."""
+        With ``accept``, a good step it accepts is looked for first; with ``safe`` before that, a
+        good step it accepts, then the shortest recovery whose first step it accepts."""
+        if safe is not None:
+            found = self.walk_from(state, candidates, safe)
+            if found is not None:
+                return found
+            for depth in range(1, RECOVERY_DEPTH + 1):
+                for c, nxt in self._stable_moves(state):
+                    if safe(state, c, nxt) and self._reaches(nxt, depth - 1):
+                        return c, "recover"
         if accept is not None:
             found = self.walk_from(state, candidates, accept)
             if found is not None:
