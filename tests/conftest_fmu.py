@@ -287,15 +287,15 @@ def run_libcosim_ssp(ssp: Path, scenario, step_ns: int | None, per_gait: int, st
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def state_roundtrip_after_leg_failure(paths: dict[str, Path], v_d: float = 0.33, leg: int = 1) -> list[dict]:
-    """Walk 100 gait steps, fail `leg`, walk 4 (a fall must follow), save the pair's FMU states, walk 60;
+def state_roundtrip_after_leg_failure(paths: dict[str, Path], v_d: float = 0.33, leg: int = 1, after: int = 4) -> list[dict]:
+    """Walk 100 gait steps, fail `leg`, walk `after` (a fall must follow), save the pair's FMU states, walk 60;
     then restore and walk 60 again, and deserialise into a fresh pair and walk 60: both must equal
     the first 60.  Returns those 60 steps (the policy's memory is what such a state must carry)."""
     pair = Pair(paths, {}, v_d=v_d)
     try:
         pair.step(100)
         pair.p.set({f"leg_ok_{leg}": False})
-        recovery = pair.step(4)
+        recovery = pair.step(after)
         assert any(not s["plant"]["stable"] for s in recovery), "the failure should have caused a fall by now"
         return pair.replay_from_saved_state(60, v_d)
     finally:

@@ -306,10 +306,12 @@ def test_native_fmu_state_holds_the_policy_memory_mid_recovery(build, policy):
     failed leg, known falls, the look-ahead's model state and prediction): saved right after
     leg 1 failed, the run after a restore (and in a fresh instance from the bytes) equals the run
     after the save, and equals pythonfmu's."""
-    runs = {name: state_roundtrip_after_leg_failure(build[policy][name], v_d=0.33, leg=1) for name in ("native", "py")}
+    runs = {name: state_roundtrip_after_leg_failure(build[policy][name], v_d=0.33, leg=1, after=5) for name in ("native", "py")}
     assert runs["native"] == runs["py"]
     # Teeth: after the restore the network serving leg 1 decides; a state without the policy's
-    # belief would play the six-legged network R1 picks.
+    # belief would play the six-legged network R1 picks.  (Saved 5 steps after the failure: at the
+    # 5th the look-ahead plays a six-legged network's command, vetted with leg 1 believed out, on
+    # the way R9's step that cannot fall under any explanation of the loss's fall took.)
     bank = build[policy]["bank"]
     leg1 = next(r for r in bank if r.failed_leg == 1).network.rule_count
     six = next(r for r in sorted(bank, key=lambda r: r.v_d) if r.failed_leg is None and r.v_d >= 0.33).network.rule_count

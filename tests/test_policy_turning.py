@@ -430,3 +430,34 @@ def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_
     assert s["falls"] == 0 and s["fall_sources"] == {}, w
     assert s["never"] == 0, w
     assert all(seg["at_the_turn"] is None or seg["at_the_turn"] >= seg["steps_to_strides"] for seg in w["segments"]), w
+
+
+@pytest.mark.parametrize("seed", [1005, 1073])
+def test_a_wrong_first_explanation_of_a_rear_leg_loss_costs_no_second_fall(default_policy, native_controller, seed):
+    """benchmarks/rear_leg_turns.py's walks 1005 and 1073 (leg 4 lost at 0.3 and at 0.25): the
+    loss's fall has several explanations (R2) and the belief, the first of them, is the wrong leg.
+    The step after it was good under the belief and fell under the truth (2 falls in the loss
+    segment); R9's step that cannot fall under any of the explanations and moves the robot under
+    each tells them apart instead: 1 fall, and after that step the lost leg is believed.
+    The native controller decides the same."""
+    bank, pol = default_policy
+    leg, at, v, _turns = rear_leg_turns.draw(seed)
+    n = at + rear_leg_turns.SEGMENT_STEPS
+    pol.reset()
+    p = HexapodPlant()
+    last, fell_at, seen = (True, 0.0), None, []
+    for k in range(n):
+        p.leg_ok = [not (k >= at and j + 1 == leg) for j in range(6)]
+        d = pol.decide(v, p.leglim, *last, turn=0.0)
+        if fell_at is not None and k <= fell_at + 2:
+            seen.append((pol.failed_leg, pol._suspects))
+        res = p.step(d.stance, d.v_cmd, d.turn_cmd)
+        last = (res.stable, res.dx)
+        if not res.stable and fell_at is None:
+            fell_at = k
+    assert fell_at is not None and at <= fell_at <= at + 1
+    (belief, suspects), *_rest = seen
+    assert belief != leg and leg in suspects, seen  # the situation: the first explanation is wrong
+    assert seen[-1][0] == leg, seen  # after the one step, the lost leg is believed
+    assert p.falls == 1
+    assert walk(native_controller, [(n, v, 0.0)], leg=leg, leg_at=at) == walk(pol, [(n, v, 0.0)], leg=leg, leg_at=at)
