@@ -93,38 +93,51 @@ class _Python:
         pass
 
 
-def walk(controller, seed: int) -> dict:
-    """One walk: its draw and, per turn segment, falls, fall sources and the two settle figures."""
+def walk(controller, seed: int, record: bool = False) -> dict:
+    """One walk: its draw and, per turn segment, falls, fall sources and the two settle figures;
+    with ``record`` also, per step of the segment, ``states``: the plant state at its decision
+    (leglim in units, stance: the controller model's state; the first is the segment's first
+    state), ``good`` (σ = 1 at the step's own command) and ``commands`` (v_cmd, turn_cmd); and
+    ``held``, the last step's (v_cmd, turn_cmd) before the segment."""
     from plant_models import HexapodPlant
 
     leg, at, v, turns = draw(seed)
     segments = [(at + SEGMENT_STEPS, 0.0)] + [(SEGMENT_STEPS, k) for k in turns]
     controller.reset()
     p = HexapodPlant()
-    last, k, out = (True, 0.0), 0, []
+    last, k, out, states, held = (True, 0.0), 0, [], [], [(0.0, 0.0)]
     for n, turn in segments:
         steps = []
+        states.append([])
         for _ in range(n):
+            states[-1].append((list(p.leglim_units), list(p.stance)))
             p.leg_ok = [not (k >= at and j + 1 == leg) for j in range(6)]
             stance, v_cmd, turn_cmd, source = controller.decide(v, p.leglim, *last, turn)
             res = p.step(stance, v_cmd, turn_cmd)
             last, k = (res.stable, res.dx), k + 1
-            steps.append((res.stable and abs(res.dx - v_cmd) <= 1e-9 and v_cmd > 0.0, turn_cmd, res.stable, source))
+            steps.append((res.stable and abs(res.dx - v_cmd) <= 1e-9 and v_cmd > 0.0, turn_cmd, res.stable, source, v_cmd))
         out.append(steps)
+        held.append((v_cmd, turn_cmd))
     rows = []
-    for steps, asked in zip(out[1:], turns):
+    for steps, asked, st, before in zip(out[1:], turns, states[1:], held[1:]):
         capped = asked / 2 if abs(asked) == 1.0 else asked
-        rows.append({
+        row = {
             "turn": asked,
-            "falls": sum(not stable for _g, _k, stable, _s in steps),
-            "fall_sources": [SOURCES[s] for _g, _k, stable, s in steps if not stable],
-            "steps_to_strides": _settle([g for g, *_ in steps]),
-            "at_the_turn": _settle([g and kc == capped for g, kc, *_ in steps]),
-        })
-    return {"seed": seed, "leg": leg, "lost_at": at, "v_d": v, "loss_segment_falls": sum(not s for *_, s, _x in out[0]), "segments": rows}
+            "falls": sum(not stable for _g, _k, stable, _s, _v in steps),
+            "fall_sources": [SOURCES[s] for _g, _k, stable, s, _v in steps if not stable],
+            "steps_to_strides": settle([g for g, *_ in steps]),
+            "at_the_turn": settle([g and kc == capped for g, kc, *_ in steps]),
+        }
+        if record:
+            row.update(states=st, held=list(before), good=[g for g, *_ in steps],
+                       commands=[[vc, kc] for _g, kc, _st, _s, vc in steps])
+        rows.append(row)
+    return {"seed": seed, "leg": leg, "lost_at": at, "v_d": v, "loss_segment_falls": sum(not s for _g, _k, s, _x, _v in out[0]), "segments": rows}
 
 
-def _settle(good: list[bool]):
+def settle(good: list[bool]):
+    """Steps to strides of a segment whose steps are ``good``: the first step (1-based) of the
+    run of good steps that ends the segment, None if its last step is not good."""
     run = 0
     for g in good:
         run = run + 1 if g else 0

@@ -61,6 +61,56 @@ def _stable_next(model, state, v, turn, ok):
     return out
 
 
+class Viable:
+    """The states with an infinite good walk at (``v``, ``turn``) with the working legs ``ok``,
+    decided state by state and remembered: the answer depends on the state and those three only,
+    so one Viable serves every start at that combination.
+
+    ``viable(state)`` runs a depth-first search of the good steps (stable, σ = 1) from the state:
+    a good step into a state known viable, or back onto the search's own path (a cycle), makes
+    the whole path viable and ends the search; a state whose good steps all lead to known dead
+    states is dead.  A dead answer is therefore exact (its whole graph of good steps was followed
+    to the end), and so is a viable one (a cycle of good steps is a walk without end)."""
+
+    def __init__(self, model, v, turn, ok):
+        self.search = Search(model, v, v, tuple(ok), None, turn)
+        self.search.budget = 1 << 62
+        self.alive: set = set()
+        self.dead: set = set()
+
+    def viable(self, state) -> bool:
+        alive, dead, search = self.alive, self.dead, self.search
+        if state in alive:
+            return True
+        if state in dead:
+            return False
+        path, on_path = [], set()
+        stack = [(state, iter(search.good_commands(state)))]
+        path.append(state)
+        on_path.add(state)
+        while stack:
+            st, cmds = stack[-1]
+            for c in cmds:
+                nxt = search.good(st, c)
+                if nxt is None or nxt in dead:
+                    continue
+                if nxt in alive or nxt in on_path:
+                    alive.update(path)
+                    return True
+                stack.append((nxt, iter(search.good_commands(nxt))))
+                path.append(nxt)
+                on_path.add(nxt)
+                if len(dead) + len(path) > MAX_STATES:
+                    raise RuntimeError(f"more than {MAX_STATES} states")
+                break
+            else:
+                stack.pop()
+                path.pop()
+                on_path.discard(st)
+                dead.add(st)
+        return False
+
+
 def viable_states(model, starts, v, turn, ok) -> tuple[set, int]:
     """(states among those reachable from ``starts`` by good steps that have an infinite good walk,
     size of the good-step graph)."""
@@ -99,6 +149,32 @@ def entry_steps(model, starts, v, turn, ok, depth: int, moves=None):
         layers.append(per)
     alive, size = viable_states(model, set().union(*(set().union(*p) for p in layers)), v, turn, ok)
     return [next((d for d, lay in enumerate(per) if lay & alive), None) for per in layers], size, len(alive)
+
+
+def entry_depth(model, start, moves, viable: Viable, ok, depth: int, max_states: int | None = None):
+    """(d, cut): the fewest stable steps d (0..``depth``), each at one of ``moves`` ((v, turn)
+    pairs), from ``start`` to a state that ``viable`` holds viable, or None; ``cut`` is True when
+    the search stopped before ``depth`` because more than ``max_states`` states were reached
+    (then None means "not within the layers searched").  Entry at step d + 1 of a segment: d
+    stable steps, then good ones for ever."""
+    seen, layer = {start}, [start]
+    for d in range(depth + 1):
+        if any(viable.viable(s) for s in layer):
+            return d, False
+        if d == depth:
+            break
+        nxt = set()
+        for s in layer:
+            for v, k in moves:
+                nxt |= _stable_next(model, s, v, k, ok)
+        nxt -= seen
+        if not nxt:
+            break
+        if max_states is not None and len(seen) + len(nxt) > max_states:
+            return None, True
+        seen |= nxt
+        layer = sorted(nxt)
+    return None, False
 
 
 def main(argv=None) -> int:
