@@ -114,7 +114,10 @@ def examine(exact: Exact, w: dict, i: int, seg: dict, max_depth: int = MAX_DEPTH
     held = tuple(seg["held"])
     moves = exact.moves(target, held, v_straight)
     t = time.perf_counter()
-    fig, searched, cut = exact.minimum(state_of(seg["states"][0]), target, moves, ok, max_depth=max_depth, max_states=max_states)
+    try:
+        fig, searched, cut = exact.minimum(state_of(seg["states"][0]), target, moves, ok, max_depth=max_depth, max_states=max_states)
+    except RuntimeError:  # a viable check past turn_entry.MAX_STATES: undecided
+        fig, searched, cut = None, -1, True
     at = at_the_target(exact, w, seg)
     out = {"seed": w["seed"], "leg": leg, "v_d": w["v_d"], "segment": i + 1, "from": held[1], "turn": seg["turn"],
            "target": list(target), "steps_to_strides": seg["steps_to_strides"], "at_the_turn": seg["at_the_turn"],
@@ -125,7 +128,10 @@ def examine(exact: Exact, w: dict, i: int, seg: dict, max_depth: int = MAX_DEPTH
         # and the state its good walk starts from viable (else the walk ends after the segment)
         used = {tuple(c) for c, st, nxt in zip(seg["commands"][: at - 1], seg["states"], seg["states"][1:]) if st != nxt}
         out["outside_moves"] = sorted(used - set(moves))
-        out["walk_viable"] = exact.viable_set(target, ok).viable(state_of(seg["states"][at - 1]))
+        try:
+            out["walk_viable"] = exact.viable_set(target, ok).viable(state_of(seg["states"][at - 1]))
+        except RuntimeError:
+            out["walk_viable"] = None
     return out
 
 
@@ -138,6 +144,8 @@ def _label(r) -> str:
     "(cut)" where the deeper search stopped at --max-states."""
     if r["exact"] is not None:
         return str(r["exact"])
+    if r["searched_to"] < 0:
+        return "undecided"
     return f"> {r['searched_to'] + 1}" + (" (cut)" if r["cut"] else "")
 
 
@@ -148,8 +156,8 @@ def _group(rows: list[dict]) -> dict:
     for r in rows:
         by[_label(r)] = by.get(_label(r), 0) + 1
     return {"n": len(rows), "possible_within_3": sum(not _over3(r["exact"]) for r in rows),
-            "impossible_within_3": sum(_over3(r["exact"]) for r in rows),
-            "undecided_within_3": 0,  # the depth-2 search is exact (no bound): kept to say so
+            "impossible_within_3": sum(_over3(r["exact"]) and r["searched_to"] >= 0 for r in rows),
+            "undecided_within_3": sum(r["searched_to"] < 0 for r in rows),  # a viable check past turn_entry.MAX_STATES
             "minimum_not_pinned": sum(r["exact"] is None and r["cut"] for r in rows),
             "by_exact_minimum": dict(sorted(by.items(), key=lambda kv: (len(kv[0]), kv[0])))}
 
@@ -163,6 +171,19 @@ def classify(rows: list[dict]) -> dict:
     for r in slow_target:
         key = f"exact {_label(r)}, policy {r['at_the_target'] if r['at_the_target'] is not None else 'never'}"
         pairs[key] = pairs.get(key, 0) + 1
+    # the policy's own walk bounds the minimum from above where the check's premises hold (its
+    # steps before the walk at moves searched, the walk without end): exact <= at the target
+    premised = [r for r in slow_target if r["at_the_target"] is not None and not r["outside_moves"] and r["walk_viable"] and r["searched_to"] >= 0]
+    at_min = [r for r in premised if r["at_the_target"] == r["exact"]
+              or r["exact"] is None and r["at_the_target"] == r["searched_to"] + 2]
+    over: dict[str, int] = {}
+    for r in premised:
+        if r["exact"] is not None:
+            key = str(r["at_the_target"] - r["exact"])
+        else:
+            lo = r["searched_to"] + 2
+            key = "0" if r["at_the_target"] == lo else f"0-{r['at_the_target'] - lo}"
+        over[key] = over.get(key, 0) + 1
     below = [r for r in rows if r["at_the_target"] is not None and r["exact"] is not None and r["at_the_target"] < r["exact"]
              or r["at_the_target"] is not None and r["exact"] is None and r["at_the_target"] <= r["searched_to"] + 1]
     return {
@@ -170,6 +191,10 @@ def classify(rows: list[dict]) -> dict:
         "slow_at_the_turn": _group(slow_turn),
         "slow_to_the_strides": _group(slow_strides),
         "slow_at_the_target_exact_vs_policy": dict(sorted(pairs.items())),
+        "slow_at_the_target_bounded_by_the_policy": len(premised),
+        "slow_at_the_target_policy_at_the_minimum": len(at_min),
+        "slow_at_the_target_policy_minus_minimum": dict(sorted(over.items(), key=lambda kv: (len(kv[0]), kv[0]))),
+        "control_policy_at_the_minimum": sum(r["at_the_target"] == r["exact"] for r in ctrl),
         "control": _group(ctrl),
         "below_the_minimum": [_name(r) for r in below],
         "below_with_premises": [_name(r) for r in below if not r["outside_moves"] and r["walk_viable"]],
@@ -260,6 +285,9 @@ def report(total: dict, rows: list[dict]) -> None:
               f"{g['impossible_within_3']} (minimum not pinned, --max-states: {g['minimum_not_pinned']})")
         print(f"    exact minima: {g['by_exact_minimum']}")
     print(f"  slow at the target, exact vs the policy: {total['slow_at_the_target_exact_vs_policy']}")
+    print(f"  the policy's figure bounds the minimum (premises hold) in {total['slow_at_the_target_bounded_by_the_policy']}; "
+          f"the policy at the minimum in {total['slow_at_the_target_policy_at_the_minimum']}; policy - minimum: "
+          f"{total['slow_at_the_target_policy_minus_minimum']}; control at the minimum: {total['control_policy_at_the_minimum']}")
     print(f"  at the target below the exact minimum: {len(total['below_the_minimum'])} {total['below_the_minimum']}")
     print(f"    of them with the check's premises (moves searched, a walk without end): {total['below_with_premises'] or 'none'}")
     print(f"  policy steps outside the moves: {total['outside_moves']} segments; good runs to the end that end after it: {total['walk_not_viable']}")

@@ -84,7 +84,7 @@ class Viable:
             return True
         if state in dead:
             return False
-        path, on_path = [], set()
+        path, on_path, fresh = [], set(), 0
         stack = [(state, iter(search.good_commands(state)))]
         path.append(state)
         on_path.add(state)
@@ -100,7 +100,8 @@ class Viable:
                 stack.append((nxt, iter(search.good_commands(nxt))))
                 path.append(nxt)
                 on_path.add(nxt)
-                if len(dead) + len(path) > MAX_STATES:
+                fresh += 1  # the states this call has entered (the memo kept across calls is not bounded)
+                if fresh > MAX_STATES:
                     raise RuntimeError(f"more than {MAX_STATES} states")
                 break
             else:
