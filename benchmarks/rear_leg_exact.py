@@ -18,7 +18,7 @@ The exact figure is d + 1 for the fewest stable steps d to a viable state (1 = g
 first step), the count of the benchmark's *at the target* figure: the step from which every step
 of the segment is good at the target's speed and turn.  Searched to 2 stable steps (within 3)
 for every segment examined, with no bound on the states: "within 3 at the target or not" is
-decided for each; where 2 find none, on to ``--max-depth`` (5; 2 = no deeper search) with at
+decided for each; where 2 find none, on to ``--max-depth`` (default 2: no deeper search; 3-5 can take minutes per segment) with at
 most ``--max-states`` states reached, for the minimum itself ("> n" where none is found, "cut"
 where the bound stopped the search).
 
@@ -33,7 +33,7 @@ The bank for T2's limits is the controller FMU's own (``resources/gait_bank.json
 ``--bank`` names one; ``--out`` writes each segment's figures as a JSON line as it is done.
 
     python -m benchmarks.rear_leg_exact [--build-dir DIR] [--walks 100] [--seed 1000] [--control 60]
-        [--max-depth 5] [--max-states 300000] [--bank BANK.json] [--out SEGS.jsonl] [--json]
+        [--max-depth 2] [--max-states 300000] [--bank BANK.json] [--out SEGS.jsonl] [--json]
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from benchmarks.rear_leg_turns import NativeController, settle, walk
 from benchmarks.turn_entry import Viable, entry_depth
 
 DEPTH = 2
-MAX_DEPTH = 5
+MAX_DEPTH = DEPTH
 MAX_STATES = 300_000
 
 

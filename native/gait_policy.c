@@ -145,17 +145,31 @@ static int futile(const PolicyState *s, const int stance[RBF_NUM_LEGS]) {
  * at turn last_turn_cmd (at turn 1 the left stance legs do not move, at -1 the right ones: they tell
  * nothing). */
 static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
-    int j, moved[2];
-    s->suspect_count = 0; /* py: self._suspects = () */
+    int j, k, moved[2], first_failing = 0, bearing[RBF_NUM_LEGS + 1] = {0}, nsusp = s->suspect_count, susp[RBF_NUM_LEGS];
+    for (k = 0; k < nsusp; k++) susp[k] = s->suspects[k];
+    s->suspect_count = 0; /* py: suspects, self._suspects = self._suspects, () */
     moved[0] = s->last_turn_cmd < 1.0; /* (left, right) stance legs pushed */
     moved[1] = s->last_turn_cmd > -1.0;
     for (j = 0; j < RBF_NUM_LEGS; j++) {
         if (!s->last_command[j] || !moved[j >= 3]) continue;
         s->evidence[j] = x[j] >= 1.0 ? -1 : 1; /* seen failing / seen bearing load */
         if (x[j] >= 1.0) {
-            if (s->failed_leg == 0) s->failed_leg = j + 1;
-        } else if (s->failed_leg == j + 1) {
-            s->failed_leg = 0; /* it bore load: repaired */
+            if (first_failing == 0) first_failing = j + 1;
+        } else {
+            bearing[j + 1] = 1;
+        }
+    }
+    if (s->failed_leg != 0 && bearing[s->failed_leg]) s->failed_leg = 0; /* it bore load: repaired, or not the leg that failed */
+    if (s->failed_leg == 0) {
+        if (first_failing != 0) {
+            s->failed_leg = first_failing;
+        } else {
+            /* the first other explanation of the last fall that this step did not rule out */
+            for (k = 0; k < nsusp; k++) {
+                if (bearing[susp[k]]) continue;
+                if (s->failed_leg == 0) s->failed_leg = susp[k];
+                else s->suspects[s->suspect_count++] = susp[k];
+            }
         }
     }
 }
@@ -367,7 +381,7 @@ static int reveal(int failed_leg, int c) { return failed_leg ? c | 1 << (failed_
  * failed) reproduces what the plant did (failed_leg updated); 0 when as predicted or unexplained. */
 static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaState *out) {
     static const int weight[3] = {0, 2, 3};
-    int cmd, k, n, ok[RBF_NUM_LEGS], order[RBF_NUM_LEGS + 1], key[RBF_NUM_LEGS + 1];
+    int cmd, k, n, ok[RBF_NUM_LEGS], order[2 * RBF_NUM_LEGS + 1], key[RBF_NUM_LEGS + 1];
     int nfits = 0, first_leg = 0, nsusp = 0, suspects[RBF_NUM_LEGS + 1];
     if (!s->has_model_state || !s->has_pred) return 0;
     if (stable == s->pred_stable && (!stable || la_state_shows(&s->pred, x))) return 0; /* as predicted */
@@ -391,6 +405,18 @@ static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaS
         }
         order[p] = o;
         key[p] = kk;
+    }
+    {
+        /* py: before them, the other explanations of the last fall (no furthering step since) */
+        int merged[2 * RBF_NUM_LEGS + 1], m = 0, i, q;
+        for (i = 0; i < s->suspect_count; i++) merged[m++] = s->suspects[i];
+        for (i = 0; i < n; i++) {
+            int listed = 0;
+            for (q = 0; q < s->suspect_count; q++) listed |= order[i] == s->suspects[q];
+            if (!listed) merged[m++] = order[i];
+        }
+        n = m;
+        for (i = 0; i < n; i++) order[i] = merged[i];
     }
     for (k = 0; k < n; k++) {
         int leg = order[k], st;

@@ -461,3 +461,19 @@ def test_a_wrong_first_explanation_of_a_rear_leg_loss_costs_no_second_fall(defau
     assert seen[-1][0] == leg, seen  # after the one step, the lost leg is believed
     assert p.falls == 1
     assert walk(native_controller, [(n, v, 0.0)], leg=leg, leg_at=at) == walk(pol, [(n, v, 0.0)], leg=leg, leg_at=at)
+
+
+@pytest.mark.parametrize("leg", [5, 6])
+def test_a_step_that_shows_the_belief_wrong_passes_it_to_a_suspect(default_policy, native_controller, leg):
+    """Leg 5 or 6 lost at step 60 at v_d 0.3 (the turn-step runs' loss segment): the fall's first
+    explanation is a leg that bears load at the next furthering step, while the lost leg, lifted
+    then, fits that step as "no leg failed" does.  Before R2 put the fall's other explanations
+    first (and passed a refuted belief to them) the belief became "no leg failed" there and the
+    robot fell 3 (leg 5) and 2 (leg 6) times in the 30 steps; now once.  Native decides the same."""
+    _bank, pol = default_policy
+    segs = [(60, 0.3, 0.0), (30, 0.3, 0.0)]
+    res = walk(pol, segs, leg=leg, leg_at=60)
+    assert res[0][2] == 0 and res[1][2] == 1, res
+    assert res[1][3] is not None and res[1][3] <= 5, res
+    assert pol.failed_leg == leg
+    assert walk(native_controller, segs, leg=leg, leg_at=60) == res

@@ -92,8 +92,14 @@ Three policies, chosen by the bank (``policy`` key of the bank file, :mod:`gait_
        the model predicted, the first hypothesis that reproduces the observation exactly becomes
        the belief, in the order: legs last seen failing, no failed leg, legs never seen either
        way, legs last seen bearing load (each group by leg number; only legs of the command's
-       stance; "seen" = R2's evidence from a stable step with dx > 0).  So a failure is known at
-       the first surprise, a fall included, and a wrong guess is corrected at the next one.
+       stance; "seen" = R2's evidence from a stable step with dx > 0), and before all of them
+       the other explanations of the last fall (its *suspects*, until a stable step with dx > 0:
+       "no failed leg" cannot explain that fall).  So a failure is known at the first surprise,
+       a fall included, and a wrong guess is corrected at the next one.  A stable step with
+       dx > 0 in which the believed leg bore load passes the belief to the first leg seen
+       failing, else to the first suspect that did not bear load.  (Before the suspects came
+       first, walks with leg 5 or 6 lost at 0.3 fell 3 and 2 times where they now fall once:
+       the step that told the belief wrong left it at "no failed leg".)
        R3's brace after a fall is used only for a fall nothing explains, and standing stuck is
        left to R8 (the model knows whether the state changed).
 
@@ -554,6 +560,9 @@ class GaitPolicy:
         # either way, legs last seen bearing load (ties by leg number).
         order = sorted((None,) + tuple(j + 1 for j in range(NUM_LEGS) if cmd[j]),
                        key=lambda leg: 1 if leg is None else (0, 2, 3)[ev[leg - 1] + 1] * 10 + leg)
+        # Before them, the other explanations of the last fall (no furthering step since): "no
+        # leg failed" cannot explain that fall, and a suspect leg the command lifted fits as it does.
+        order = list(self._suspects) + [leg for leg in order if leg not in self._suspects]
         fits = []
         for leg in order:
             if leg == self._pred_failed:
@@ -754,18 +763,27 @@ class GaitPolicy:
     def _update_failure(self, last_cmd, x) -> None:
         """R2: a stable step with dx > 0 has just happened after command ``last_cmd`` (at the
         turn of the last decision; at κ = 1 the left stance legs do not move, at κ = -1 the right
-        ones, so those tell nothing)."""
-        self._suspects = ()
+        ones, so those tell nothing).  A believed leg that bore load is out of the belief (it was
+        repaired, or it was not the leg that failed); then the first leg seen failing, else the
+        first other explanation of the last fall (R2's suspects) that did not bear load, is."""
+        suspects, self._suspects = self._suspects, ()
         moved = (self._last_turn_cmd < 1.0, self._last_turn_cmd > -1.0)  # (left, right) stance legs pushed
+        failing, bearing = [], set()
         for j in range(NUM_LEGS):
             if not last_cmd[j] or not moved[j >= 3]:
                 continue
             self._evidence[j] = -1 if x[j] >= 1.0 else 1  # seen failing / seen bearing load
-            if x[j] >= 1.0:
-                if self.failed_leg is None:
-                    self.failed_leg = j + 1
-            elif self.failed_leg == j + 1:
-                self.failed_leg = None  # it bore load: repaired
+            (failing.append if x[j] >= 1.0 else bearing.add)(j + 1)
+        if self.failed_leg in bearing:
+            self.failed_leg = None  # it bore load: repaired, or not the leg that failed
+        if self.failed_leg is None:
+            if failing:
+                self.failed_leg = failing[0]
+            else:
+                # the first other explanation of the last fall that this step did not rule out
+                left = tuple(leg for leg in suspects if leg not in bearing)
+                if left:
+                    self.failed_leg, self._suspects = left[0], left[1:]
 
     @staticmethod
     def _ranked(group: list[_Entry], v: float) -> list[_Entry]:
