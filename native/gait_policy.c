@@ -143,7 +143,8 @@ static int futile(const PolicyState *s, const int stance[RBF_NUM_LEGS]) {
 
 /* py: _update_failure (R2), after a stable step with dx > 0 that followed command last_command
  * at turn last_turn_cmd (at turn 1 the left stance legs do not move, at -1 the right ones: they tell
- * nothing). */
+ * nothing).  A believed leg that bore load leaves the belief; then the first leg seen failing, else
+ * the first suspect of the last fall that did not bear load, is believed. */
 static void update_failure(PolicyState *s, const double x[RBF_NUM_LEGS]) {
     int j, k, moved[2], first_failing = 0, bearing[RBF_NUM_LEGS + 1] = {0}, nsusp = s->suspect_count, susp[RBF_NUM_LEGS];
     for (k = 0; k < nsusp; k++) susp[k] = s->suspects[k];
@@ -377,8 +378,9 @@ static void from_mask(int c, int stance[RBF_NUM_LEGS]) {
 /* py: _reveal: the failed leg is commanded down */
 static int reveal(int failed_leg, int c) { return failed_leg ? c | 1 << (failed_leg - 1) : c; }
 
-/* py: _explain(x, stable): 1 and *out when a belief (none, or one leg of the command's stance
- * failed) reproduces what the plant did (failed_leg updated); 0 when as predicted or unexplained. */
+/* py: _explain(x, stable): 1 and *out when a belief (the last fall's suspects first, then none or
+ * one leg of the command's stance failed) reproduces what the plant did (failed_leg updated); 0 when
+ * as predicted or unexplained. */
 static int explain(PolicyState *s, const double x[RBF_NUM_LEGS], int stable, LaState *out) {
     static const int weight[3] = {0, 2, 3};
     int cmd, k, n, ok[RBF_NUM_LEGS], order[2 * RBF_NUM_LEGS + 1], key[RBF_NUM_LEGS + 1];
@@ -583,8 +585,8 @@ static int accept_suspects(void *ctx, const LaState *st0, int c, const LaState *
     return 1;
 }
 
-/* py: safe after a fall with several explanations: the step is stable were another one true,
- * and recoverable then (accept_suspects) */
+/* py: safe after a fall with several explanations: the step is stable, with dx > 0, under the
+ * belief and under every other explanation (R9's step that cannot fall) */
 static int safe_suspects(void *ctx, const LaState *st0, int c, const LaState *st) {
     const AcceptCtx *a = (const AcceptCtx *)ctx;
     int k;

@@ -97,6 +97,8 @@ void la_search_init(LaSearch *s, LaMemo *memo, double v_d, double v, const int l
 /* py: Search.choose(state, candidates, accept): the command (mask) and *how, or -1 (None);
  * accept may be NULL. */
 int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how);
+/* py: Search.choose(state, candidates, accept, safe): first a good step safe accepts, then the
+ * shortest recovery whose first step safe accepts, then as la_choose. */
 int la_choose_safe(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx,
                    LaAccept safe, void *sctx, int *how);
 

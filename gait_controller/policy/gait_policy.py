@@ -545,9 +545,10 @@ class GaitPolicy:
 
     def _explain(self, x, stable: bool):
         """R2 with the model: when the plant did not do what the model predicted, find what
-        explains what it did: no leg failed, or one leg of the command's stance failed (the same
-        step replayed on the model that way gives the same stability and, if stable, the very
-        leg positions).  The first explanation in the evidence order (see the module docstring)
+        explains what it did: no leg failed, or one leg of the command's stance (or a suspect of
+        the last fall) failed (the same step replayed on the model that way gives the same
+        stability and, if stable, the very leg positions).  The first explanation in the
+        evidence order (see the module docstring)
         becomes the belief, the others the suspects, and the state it predicts is returned.  A
         wrong belief shows as the next surprise and is explained again."""
         if self._state is None or self._pred is None:
