@@ -245,8 +245,9 @@ def main(argv=None) -> int:
         controller.close()
     t1 = time.perf_counter()
     segs = [(w, i, s) for w in walks for i, s in enumerate(w["segments"])]
-    slow = [x for x in segs if _over3(x[2]["steps_to_strides"]) or _over3(at_the_target(exact, x[0], x[2]))]
-    fast = [x for x in segs if x not in slow]
+    is_slow = [_over3(s["steps_to_strides"]) or _over3(at_the_target(exact, w, s)) for w, _i, s in segs]
+    slow = [x for x, f in zip(segs, is_slow) if f]
+    fast = [x for x, f in zip(segs, is_slow) if not f]
     sample = random.Random(a.seed).sample(fast, min(a.control, len(fast)))
     todo = sorted(slow + sample, key=lambda x: (x[0]["seed"], x[1]))  # walk by walk: a run cut short is the first walks
     from tqdm import tqdm

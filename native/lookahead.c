@@ -507,43 +507,40 @@ done:
     return result;
 }
 
-/* py: Search.choose(state, candidates, accept, safe): with safe, first a good step it accepts,
- * then the shortest recovery whose first step it accepts, then as la_choose */
-int la_choose_safe(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx,
-                   LaAccept safe, void *sctx, int *how) {
+/* py: Search._recovery(state, first): the first step of the shortest recovery whose step first
+ * accepts (NULL: any), *how = LA_RECOVER; or -1 */
+static int recovery(LaSearch *s, const LaState *state, LaAccept first, void *fctx, int *how) {
     LaMove moves[64];
-    int found, depth, n, k;
-    found = walk_from(s, state, candidates, ncandidates, safe, sctx, how);
-    if (found >= 0) return found;
-    for (depth = 1; depth <= LA_RECOVERY_DEPTH; depth++) {
-        n = stable_moves(s, state, moves);
-        for (k = 0; k < n; k++) {
-            if (safe(sctx, state, moves[k].command, &moves[k].next) && reaches(s, &moves[k].next, depth - 1)) {
-                *how = LA_RECOVER;
-                return moves[k].command;
-            }
-        }
-    }
-    return la_choose(s, state, candidates, ncandidates, accept, actx, how);
-}
-
-int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how) {
-    LaMove moves[64];
-    int found, depth, n, k;
-    if (accept) { /* py: with accept, a good step it accepts is looked for first */
-        found = walk_from(s, state, candidates, ncandidates, accept, actx, how);
-        if (found >= 0) return found;
-    }
-    found = walk_from(s, state, candidates, ncandidates, NULL, NULL, how);
-    if (found >= 0) return found;
+    int depth, n, k;
     for (depth = 1; depth <= LA_RECOVERY_DEPTH; depth++) { /* shortest recovery first */
         n = stable_moves(s, state, moves);
         for (k = 0; k < n; k++) {
-            if (reaches(s, &moves[k].next, depth - 1)) {
+            if ((!first || first(fctx, state, moves[k].command, &moves[k].next)) && reaches(s, &moves[k].next, depth - 1)) {
                 *how = LA_RECOVER;
                 return moves[k].command;
             }
         }
     }
     return -1;
+}
+
+/* py: Search.choose(state, candidates, accept, safe): with safe, first a good step it accepts,
+ * then the shortest recovery whose first step it accepts, then as la_choose */
+int la_choose_safe(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx,
+                   LaAccept safe, void *sctx, int *how) {
+    int found = walk_from(s, state, candidates, ncandidates, safe, sctx, how);
+    if (found < 0) found = recovery(s, state, safe, sctx, how);
+    if (found >= 0) return found;
+    return la_choose(s, state, candidates, ncandidates, accept, actx, how);
+}
+
+int la_choose(LaSearch *s, const LaState *state, const int *candidates, int ncandidates, LaAccept accept, void *actx, int *how) {
+    int found;
+    if (accept) { /* py: with accept, a good step it accepts is looked for first */
+        found = walk_from(s, state, candidates, ncandidates, accept, actx, how);
+        if (found >= 0) return found;
+    }
+    found = walk_from(s, state, candidates, ncandidates, NULL, NULL, how);
+    if (found >= 0) return found;
+    return recovery(s, state, NULL, NULL, how);
 }

@@ -284,13 +284,9 @@ class Search:
         With ``accept``, a good step it accepts is looked for first; with ``safe`` before that, a
         good step it accepts, then the shortest recovery whose first step it accepts."""
         if safe is not None:
-            found = self.walk_from(state, candidates, safe)
+            found = self.walk_from(state, candidates, safe) or self._recovery(state, safe)
             if found is not None:
                 return found
-            for depth in range(1, RECOVERY_DEPTH + 1):
-                for c, nxt in self._stable_moves(state):
-                    if safe(state, c, nxt) and self._reaches(nxt, depth - 1):
-                        return c, "recover"
         if accept is not None:
             found = self.walk_from(state, candidates, accept)
             if found is not None:
@@ -298,9 +294,15 @@ class Search:
         found = self.walk_from(state, candidates)
         if found is not None:
             return found
+        return self._recovery(state)
+
+    def _recovery(self, state, first=None):
+        """(command, "recover"): the first step of the shortest recovery (at most RECOVERY_DEPTH
+        stable steps to a state a good walk starts from) whose step ``first(state, command, next
+        state)`` accepts, if given; or None."""
         for depth in range(1, RECOVERY_DEPTH + 1):  # shortest recovery first
             for c, nxt in self._stable_moves(state):
-                if self._reaches(nxt, depth - 1):
+                if (first is None or first(state, c, nxt)) and self._reaches(nxt, depth - 1):
                     return c, "recover"
         return None
 
