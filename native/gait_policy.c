@@ -609,30 +609,27 @@ static void t6_limits(int turning, int *cap, int *cycles) {
     *cycles = turning ? LA_TURN_CYCLES : 1;
 }
 
-/* py: _escape(state, v, turn_cmd, ok, held): T7's (has_held 0: held None) or T8's (command, turn)
- * or -1, memoised in R9's cache (a pure cache) under leg -failed (T7) or -failed - 6 with vf = held
- * (T8): result 0 = none, else 1 + command + 64 * t, t = 0 for turn_cmd, 1 for +1, 2 for -1, 3 for
- * held */
+/* py: _escape(state, v, turn_cmd, ok): T7's and T9's (command, turn) or -1, memoised in R9's cache
+ * (a pure cache) under leg -failed: result 0 = none, else 1 + command + 64 * t, t = 0 for turn_cmd,
+ * 1 for +1, 2 for -1 */
 static int escape_memo(const RbfBank *bank, int failed, const LaState *state, double v, double turn_cmd, const int ok[RBF_NUM_LEGS],
-                       int has_held, double held, double *turn_out) {
-    double spin[4] = {0.0, 1.0, -1.0, held}; /* t = 1, 2, 3 */
-    double vf = has_held ? held : v;
-    int leg = has_held ? -failed - RBF_NUM_LEGS : -failed, t6 = turn_cmd != 0.0;
-    int r = la_cache_get(bank->lookahead_work, state, v, vf, leg, turn_cmd);
+                       double *turn_out) {
+    double spin[3] = {0.0, 1.0, -1.0}; /* t = 1, 2 */
+    int r = la_cache_get(bank->lookahead_work, state, v, v, -failed, turn_cmd);
     if (r < 0) {
         double k = 0.0;
         int cap, cycles;
-        t6_limits(t6, &cap, &cycles);
-        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, cap, has_held, held, cycles, &k);
-        r = c < 0 ? 0 : 1 + c + 64 * (k == turn_cmd ? 0 : (has_held && k == held) ? 3 : k == 1.0 ? 1 : 2);
-        la_cache_set(bank->lookahead_work, state, v, vf, leg, turn_cmd, r);
+        t6_limits(turn_cmd != 0.0, &cap, &cycles);
+        int c = la_escape(bank->lookahead_work, state, v, turn_cmd, ok, cap, cycles, &k);
+        r = c < 0 ? 0 : 1 + c + 64 * (k == turn_cmd ? 0 : k == 1.0 ? 1 : 2);
+        la_cache_set(bank->lookahead_work, state, v, v, -failed, turn_cmd, r);
     }
     if (r == 0) return -1;
     *turn_out = (r - 1) / 64 == 0 ? turn_cmd : spin[(r - 1) / 64];
     return (r - 1) % 64;
 }
 
-/* T7's and T8's decision: the first step (cmd) of a way, walked at (v, k); not a walk T5 holds
+/* T7's, T9's and T10's decision: the first step (cmd) of a way, walked at (v, k); not a walk T5 holds
  * where spun (py: _take_way) */
 static void way_decision(PolicyDecision *d, int failed, int cmd, double v, double k, int spun) {
     int stance[RBF_NUM_LEGS];
@@ -644,6 +641,23 @@ static void way_decision(PolicyDecision *d, int failed, int cmd, double v, doubl
     d->turn_cmd = k;
 }
 
+/* py: _moves(v, turn_cmd, hv, hk, v_d, v0): T10's moves, in order: the turn, the held turn at v and
+ * at its own speed (if not above v_d), on the spot +1 and -1, straight at v and at T2's straight
+ * speed v0; each once, speed > 0 */
+static int t10_moves(double v, double turn_cmd, double hv, double hk, double v_d, double v0, double out[7][2]) {
+    double all[7][2] = {{v, turn_cmd}, {v, hk}, {hv, hk}, {v, 1.0}, {v, -1.0}, {v, 0.0}, {v0, 0.0}};
+    int n = 0, i, k, known;
+    for (i = 0; i < 7; i++) {
+        if (i == 2 && !(hv <= v_d)) continue; /* the held walk at its own speed only if not above v_d */
+        if (!(all[i][0] > 0.0)) continue;
+        for (known = 0, k = 0; k < n; k++) known |= out[k][0] == all[i][0] && out[k][1] == all[i][1];
+        if (known) continue;
+        out[n][0] = all[i][0];
+        out[n++][1] = all[i][1];
+    }
+    return n;
+}
+
 /* T6 on a search (a leg believed failed, turning): t6_limits (py: _t6) */
 static void t6(LaSearch *search) { t6_limits(1, &search->max_horizon, &search->cycles); }
 
@@ -653,7 +667,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
                        const int *cand_rank, const int *cand_net, const int *cand_cmd, int ncand, int stayed, PolicyDecision *d) {
     LaSearch search;
     ProposeCtx ctx;
-    int ok[RBF_NUM_LEGS], stance[RBF_NUM_LEGS], stack_cands[64], *cands, k, found, how = LA_PLAN, failed = s->failed_leg;
+    int ok[RBF_NUM_LEGS], stance[RBF_NUM_LEGS], stack_cands[64], *cands, k, found, how = LA_PLAN, failed = s->failed_leg, t10;
     leg_ok_for(failed, ok);
     ctx.pick = &bank->networks[pick];
     ctx.failed_leg = failed;
@@ -691,18 +705,28 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         else
             found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }
-    if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
-        /* T8 a way into a turn: the first step of the shortest way (at turn_cmd, at the held turn,
-         * or on the spot) to a good walk at (v, turn_cmd); not a walk T5 holds */
-        LaSearch held;
-        int hhow = LA_PLAN, hc, wc;
-        double hv = s->last_walk_v, hk = s->last_walk_turn, wk = 0.0;
-        wc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 1, hk, &wk);
+    t10 = failed != 0 && (turn_cmd != 0.0 || s->last_walk_turn != 0.0) && (found < 0 || (how == LA_RECOVER && s->suspect_count == 0));
+    if (t10) {
+        /* T10 the shortest way by any move: where no good step walks on, turning (or turned) with a
+         * leg lost, the first step of the shortest way to a good walk at (v, turn_cmd) whose steps
+         * may also change speed or turn; not a walk T5 holds */
+        double moves[7][2], v0, k0;
+        int nm, m = 0, wc, is_cell, cap, cycles;
+        group_for(bank, s, v_d, 0.0, &v0, &k0, &is_cell);
+        nm = t10_moves(v, turn_cmd, s->last_walk_v, s->last_walk_turn, v_d, v0, moves);
+        t6_limits(turn_cmd != 0.0, &cap, &cycles);
+        wc = la_escape_by(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, (const double(*)[2])moves, nm, LA_ENTRY_BUDGET, cap,
+                          cycles, LA_ESCAPE_NODE_BUDGET, &m);
         if (wc >= 0) {
-            way_decision(d, failed, wc, v, wk, 1);
+            way_decision(d, failed, wc, moves[m][0], moves[m][1], 1);
             if (cands != stack_cands) free(cands);
             return;
         }
+    }
+    if (found < 0 && failed != 0 && turn_cmd != s->last_walk_turn && s->last_walk_v <= v_d) {
+        LaSearch held;
+        int hhow = LA_PLAN, hc;
+        double hv = s->last_walk_v, hk = s->last_walk_turn;
         /* T5 hold the turn: with a leg lost, a new turn that no good walk (nor a recovery to one)
          * can be reached at from here is not started: the last commanded speed and turn are kept
          * while they walk, and the new turn is tried again at the next decision. */
@@ -724,7 +748,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         /* T7 a way out of a trap (the robot is where it was at the last decision): the first step
          * of the shortest way (at turn_cmd, or on the spot) to a good walk at (v, turn_cmd) */
         double k = 0.0;
-        int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, 0, 0.0, &k);
+        int sc = escape_memo(bank, failed, &s->model_state, v, turn_cmd, ok, &k);
         if (sc >= 0) {
             way_decision(d, failed, sc, v, k, k != turn_cmd);
             if (cands != stack_cands) free(cands);
@@ -736,7 +760,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             double v0, k0;
             int is_cell;
             group_for(bank, s, v_d, 0.0, &v0, &k0, &is_cell);
-            sc = escape_memo(bank, failed, &s->model_state, v0, 0.0, ok, 0, 0.0, &k);
+            sc = escape_memo(bank, failed, &s->model_state, v0, 0.0, ok, &k);
             if (sc >= 0) {
                 way_decision(d, failed, sc, v0, k, k != 0.0);
                 if (cands != stack_cands) free(cands);

@@ -436,27 +436,39 @@ typedef struct {
     int first, first_turn, depth; /* first: the way's first command (-1 at the start), first_turn its index */
 } LaEscapeNode;
 
-int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon,
-              int has_held, double held, int cycles, double *turn_out) {
-    /* py: turns = (turn,) + ((held,) if held is not None and held != turn else ());
-     * turns += tuple(k for k in (1.0, -1.0) if k not in turns) */
-    double turns[4];
-    int nturns = 0, t, k, n, how, result = -1;
-    long left = LA_ESCAPE_NODE_BUDGET, check = has_held ? LA_ENTRY_BUDGET : LA_ESCAPE_BUDGET; /* py: check */
+int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon, int cycles,
+              double *turn_out) {
+    /* py: turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn) */
+    double moves[3][2];
+    int n = 0, t, m = 0, c;
+    moves[n][0] = v;
+    moves[n++][1] = turn;
+    for (t = 0; t < 2; t++) {
+        double spin = t == 0 ? 1.0 : -1.0;
+        if (spin == turn) continue;
+        moves[n][0] = v;
+        moves[n++][1] = spin;
+    }
+    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, LA_ESCAPE_BUDGET, max_horizon, cycles,
+                     LA_ESCAPE_NODE_BUDGET, &m);
+    if (c >= 0) *turn_out = moves[m][1];
+    return c;
+}
+
+int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
+                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, long budget, int *move_out) {
+    int t, k, n, how, result = -1;
+    long left = budget;
     size_t head = 0, tail = 0, seen_count = 1;
     LaMemo *seen = la_work_memo(work, 1);
     LaEscapeNode *queue = (LaEscapeNode *)malloc(sizeof(LaEscapeNode) * (size_t)LA_ESCAPE_STATES);
     LaSearch moves_search, goal;
-    LaMove moves[64];
+    LaMove found[64];
     if (!queue) return -1; /* cannot happen: 0.8 MB */
-    turns[nturns++] = turn;
-    if (has_held && held != turn) turns[nturns++] = held;
-    for (t = 0; t < 2; t++) {
-        double spin = t == 0 ? 1.0 : -1.0;
-        int known = 0;
-        for (k = 0; k < nturns; k++) known |= turns[k] == spin;
-        if (!known) turns[nturns++] = spin;
-    }
+    /* py: one search for every check: what it shows unable to walk holds for all */
+    la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
+    goal.max_horizon = max_horizon;
+    goal.cycles = cycles;
     /* py: seen = {state} (memo 1 emptied: depth 1 = seen) */
     memo_clear(seen);
     memo_set(seen, state, 1);
@@ -468,33 +480,30 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
     while (head < tail) {
         LaEscapeNode node = queue[head++];
         if (node.depth >= LA_ESCAPE_DEPTH) break;
-        for (t = 0; t < nturns; t++) {
-            la_search_init(&moves_search, la_work_memo(work, 2), v, v, leg_ok, NULL, NULL, turns[t]);
-            n = stable_moves(&moves_search, &node.state, moves);
+        for (t = 0; t < nmoves; t++) {
+            la_search_init(&moves_search, la_work_memo(work, 2), moves[t][0], moves[t][0], leg_ok, NULL, NULL, moves[t][1]);
+            n = stable_moves(&moves_search, &node.state, found);
             left -= LA_NODE_BUDGET - moves_search.budget;
             for (k = 0; k < n; k++) {
                 long b0;
                 int f, ft, walk;
-                if (memo_get(seen, &moves[k].next) >= 1) continue;
+                if (memo_get(seen, &found[k].next) >= 1) continue;
                 if (seen_count >= LA_ESCAPE_STATES || left <= 0) goto done;
-                memo_set(seen, &moves[k].next, 1);
+                memo_set(seen, &found[k].next, 1);
                 seen_count++;
-                f = node.first >= 0 ? node.first : moves[k].command;
+                f = node.first >= 0 ? node.first : found[k].command;
                 ft = node.first >= 0 ? node.first_turn : t;
-                la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
                 b0 = left < check ? left : check; /* py: min(check, left) */
                 goal.budget = b0;
-                goal.max_horizon = max_horizon;
-                goal.cycles = cycles;
-                walk = walk_from(&goal, &moves[k].next, NULL, 0, NULL, NULL, &how);
+                walk = walk_from(&goal, &found[k].next, NULL, 0, NULL, NULL, &how);
                 left -= b0 - goal.budget;
                 if (walk >= 0) {
                     result = f;
-                    *turn_out = turns[ft];
+                    *move_out = ft;
                     goto done;
                 }
                 /* seen_count <= LA_ESCAPE_STATES - 1 here, and tail < seen_count: room in the queue */
-                queue[tail].state = moves[k].next;
+                queue[tail].state = found[k].next;
                 queue[tail].first = f;
                 queue[tail].first_turn = ft;
                 queue[tail].depth = node.depth + 1;

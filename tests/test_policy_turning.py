@@ -432,6 +432,25 @@ def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_
     assert all(seg["at_the_turn"] is None or seg["at_the_turn"] >= seg["steps_to_strides"] for seg in w["segments"]), w
 
 
+@pytest.mark.parametrize("seed,segment,within", [(1003, 5, 3), (1051, 1, 4)])
+def test_a_way_by_any_move_walks_the_turn_asked_with_a_rear_leg_lost(native_controller, seed, segment, within):
+    """benchmarks/rear_leg_turns.py's walks 1003 (leg 4 lost at 0.3; its 5th turn segment, +1 walked
+    at (0.11, 0.5) after -0.5) and 1051 (leg 3 lost at 0.25; its 1st, +0.5 from straight).  Before
+    T10 the first took 18 steps to the turn asked and the second never walked it (T5 held the
+    straight walk for 30 steps): T8's ways, all at the turn's speed and without a straight step,
+    found none.  T10's moves also step straight at the failure's speed and at the held walk's:
+    the turn asked within 3 and 4 steps.  Every segment of both walks walks its turn, none falls."""
+    c = rear_leg_turns.NativeController(native_controller.path)
+    try:
+        w = rear_leg_turns.walk(c, seed)
+    finally:
+        c.close()
+    s = rear_leg_turns.summary([w])
+    assert s["falls"] == 0 and s["never_at_the_turn"] == 0, w
+    at = w["segments"][segment - 1]["at_the_turn"]
+    assert at is not None and at <= within, w
+
+
 @pytest.mark.parametrize("seed", [1005, 1073])
 def test_a_wrong_first_explanation_of_a_rear_leg_loss_costs_no_second_fall(default_policy, native_controller, seed):
     """benchmarks/rear_leg_turns.py's walks 1005 and 1073 (leg 4 lost at 0.3 and at 0.25): the

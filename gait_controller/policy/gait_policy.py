@@ -157,7 +157,7 @@ above operation for operation, so every straight decision is what it was before 
        look for lasts :data:`~gait_controller.policy.lookahead.TURN_CYCLES` (2) whole cycles of the
        slower side's legs, 2 (floor(1/s) + 2) steps, at most
        :data:`~gait_controller.policy.lookahead.TURN_HORIZON` (48), not one cycle capped at
-       MAX_HORIZON (12); so do T5's at a held turn != 0 and T7's and T8's checks.  With a rear leg
+       MAX_HORIZON (12); so do T5's at a held turn != 0 and T7's, T9's and T10's checks.  With a rear leg
        lost the turning gaits are slow (0.11 at κ ±0.5: the slower side's legs stay down 18 steps);
        a walk of 12 steps there has not come through a whole cycle of its legs (it was entered, ran
        into a dead end two steps later, and the robot braced), and one of a single cycle may still
@@ -179,23 +179,28 @@ above operation for operation, so every straight decision is what it was before 
        (24 degrees at v 0.25); a path pursuit steers that back, a walk told to go straight goes on
        in the new direction.  A step on the spot is not what the plant was "last told to walk"
        (T5 never holds it).
-    T8 *a way into a turn* (with a leg believed failed only): where T5 would act (the turn to
-       command changed and R7-R8 find nothing at it), the policy first looks for the shortest way
-       into the new turn with T7's search, its steps at turn_cmd, at the turn T5 would hold, or on
-       the spot (:func:`~gait_controller.policy.lookahead.escape` with ``held``).  Its first step
-       decides (source "recover"); no step of the way is what the plant was "last told to walk",
-       so the next decision tries the new turn again, and T5 holds the old walk only where no way
-       is found.  With a rear leg lost no gait at (0.11, ±0.5) starts within 3 steps at that turn
-       from the straight gait's states (benchmarks/turn_entry.py), and T5 alone kept the robot
-       straight through every ±0.5 asked; with T8 it walks them (docs/beyond-the-paper.md).
+    T8 *a way into a turn*: folded into T10 (its moves, the new turn, the held one and on the spot
+       at v_cmd, are among T10's, and it acted only where T10 now does).
     T9 *walk straight rather than stand* (with a leg believed failed only): where T7 finds no way
        out at a turn != 0, the policy looks for T7's way to the straight walk at T2's straight
        speed for that failure (steps straight or on the spot); its first step decides (source
        "recover"), and a straight one is what the plant was "last told to walk", so T5 may hold
-       the straight walk and T8 look for a way into the turn from it at the next decisions.
+       the straight walk and T10 look for a way into the turn from it at the next decisions.
        Before T9 the robot stood braced (and R10 probed) wherever the turn asked could not be
        reached: 46 of 800 turn segments ended standing in the random walks of
        benchmarks/rear_leg_turns.py, none with T9.
+    T10 *the shortest way by any move* (with a leg believed failed only, turning or last told to
+       walk a turn): where R7 finds no good step to a walk at (v_cmd, turn_cmd) (R8 would recover,
+       or nothing would), the policy takes the first step of the shortest way, of at most
+       ESCAPE_DEPTH stable steps, to a state from which a good walk at (v_cmd, turn_cmd) starts,
+       each step at one of :meth:`_moves`: the turn, the held turn (the walk so far) at v_cmd and at
+       its own speed, on the spot ±1, straight at v_cmd and at T2's straight speed
+       (:func:`~gait_controller.policy.lookahead.escape_by`, checks of ENTRY_BUDGET; with
+       suspects of a fall R8's safe recovery keeps its place).  R8 recovers at turn_cmd alone,
+       and T8 at v_cmd alone: with a rear leg lost the way into a slow turn often passes through
+       a straight step at the failure's speed, or the held turn (benchmarks/rear_leg_exact.py
+       showed 82 of 216 segments slow at the turn could have reached it within 3 steps with
+       these moves).  Its steps are not a walk T5 holds, so the next decision tries the turn again.
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -205,7 +210,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape
+from .lookahead import COMMANDS, ENTRY_BUDGET, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape, escape_by
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -647,12 +652,17 @@ class GaitPolicy:
                 return True
         found = search.choose(state, cands, accept, safe)
         hv, hk = self._last_walk
-        if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
-            way = self._escape(state, v, turn_cmd, ok, hk)
+        t10 = failed is not None and (turn_cmd != 0.0 or hk != 0.0) and (found is None or (found[1] == "recover" and not self._suspects))
+        if t10:
+            # T10 *the shortest way by any move*: where no good step walks on, turning (or turned)
+            # with a leg lost, the first step of the shortest way to a good walk at (v, turn_cmd)
+            # whose steps may also change speed or turn; not a walk T5 holds
+            _, v0, _ = self._group(v_d, 0.0)
+            way = self._way(state, v, turn_cmd, ok, self._moves(v, turn_cmd, hv, hk, v_d, v0))
             if way is not None:
-                # T8 *a way into a turn*: the first step of the shortest way (at turn_cmd, at the
-                # held turn, or on the spot) to a good walk at (v, turn_cmd); not a walk T5 holds
-                return self._take_way(way, v, failed, True)
+                cmd, (vm, km) = way
+                return self._take_way((cmd, km), vm, failed, True)
+        if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
             # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
             # one) can be reached at from here is not started: the last commanded speed and turn
             # are kept while they walk, and the new turn is tried again at the next decision.
@@ -698,23 +708,45 @@ class GaitPolicy:
         return Decision(cmd, 0, how, None, failed)
 
     def _take_way(self, way, v: float, failed: int, spun: bool) -> Decision:
-        """T7's and T8's decision: the way's first step (command, κ), walked at (v, κ); where
+        """T7's, T9's and T10's decision: the way's first step (command, κ), walked at (v, κ); where
         ``spun``, not a walk T5 holds."""
         cmd, k = way
         self._hold, self._spun = (v, k), spun
         return Decision(self._reveal(cmd), 0, "recover", None, failed)
 
-    def _escape(self, state, v: float, turn_cmd: float, ok, held: float | None = None):
-        """T7 (``held`` None) and T8 (``held`` the turn T5 would hold):
-        :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's cap T6's (both
-        act with a leg believed failed only); memoised (a pure function)."""
-        key = (state, v, turn_cmd, tuple(ok), held)
+    @staticmethod
+    def _moves(v: float, turn_cmd: float, hv: float, hk: float, v_d: float, v0: float) -> tuple:
+        """T10's moves, in order: the turn, the held turn at v and at its own speed (if not above
+        v_d), on the spot +1 and -1, straight at v and at T2's straight speed v0; each once, speed > 0."""
+        out = []
+        held = ((v, hk), (hv, hk)) if hv <= v_d else ((v, hk),)
+        for m in ((v, turn_cmd),) + held + ((v, 1.0), (v, -1.0), (v, 0.0), (v0, 0.0)):
+            if m[0] > 0.0 and m not in out:
+                out.append(m)
+        return tuple(out)
+
+    def _way(self, state, v: float, turn_cmd: float, ok, moves):
+        """T10: :func:`~gait_controller.policy.lookahead.escape_by` at (v, turn_cmd) over ``moves``,
+        checks of ENTRY_BUDGET, the horizon T6's; memoised (a pure function)."""
+        key = (state, v, turn_cmd, tuple(ok), moves)
         memo = self._escape_memo
         if key not in memo:
             if len(memo) >= RECOVER_MEMO:
                 memo.clear()
             cap, cycles = _t6_limits(turn_cmd != 0.0)
-            memo[key] = escape(self.model, state, v, turn_cmd, ok, cap, held, cycles)
+            memo[key] = escape_by(self.model, state, v, turn_cmd, ok, moves, ENTRY_BUDGET, cap, cycles)
+        return memo[key]
+
+    def _escape(self, state, v: float, turn_cmd: float, ok):
+        """T7 and T9: :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's
+        cap T6's (they act with a leg believed failed only); memoised (a pure function)."""
+        key = (state, v, turn_cmd, tuple(ok))
+        memo = self._escape_memo
+        if key not in memo:
+            if len(memo) >= RECOVER_MEMO:
+                memo.clear()
+            cap, cycles = _t6_limits(turn_cmd != 0.0)
+            memo[key] = escape(self.model, state, v, turn_cmd, ok, cap, cycles)
         return memo[key]
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:
@@ -844,7 +876,7 @@ class GaitPolicy:
 def _t6_limits(turning: bool) -> tuple[int, int]:
     """T6: the good walk of a turning search with a leg believed failed lasts TURN_CYCLES whole
     cycles of the slower side's legs, up to TURN_HORIZON steps; otherwise one cycle, up to
-    MAX_HORIZON.  (horizon cap, cycles); the searches' and T7's and T8's checks' one source."""
+    MAX_HORIZON.  (horizon cap, cycles); the searches' and T7's, T9's and T10's checks' one source."""
     return (TURN_HORIZON, TURN_CYCLES) if turning else (MAX_HORIZON, 1)
 
 

@@ -329,45 +329,56 @@ class Search:
         return any(self._reaches(nxt, depth - 1) for _, nxt in self._stable_moves(state))
 
 
-def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_horizon: int = MAX_HORIZON,
-           held: float | None = None, cycles: int = 1):
-    """T7's and T8's search: ``(command, κ)``, the first step of the shortest way out of ``state`` to a
-    state from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap,
-    ``cycles`` its cycles) starts: at most ESCAPE_DEPTH stable steps at speed ``v``, each at
-    ``turn``, at ``held`` (T8: the turn the plant was last told to walk, when given) or on the spot
-    (κ = +1 or -1, one side standing; a step at κ = ±1 needs no travel of that side's legs).
-    Breadth first, each state once, its moves in the order: turn, held, then +1, then -1 (each turn
-    once), each by R8's recovery order (furthest first, then COMMANDS); a state's check is a search
-    of at most ESCAPE_BUDGET model steps (ENTRY_BUDGET with ``held``: T8's).  None when no such way is found within ESCAPE_STATES
-    visited states and ESCAPE_NODE_BUDGET model steps (the moves' steps and the checks' together).
-    A pure function of its arguments (native/lookahead.c ``la_escape`` is its twin)."""
-    turns = (turn,) + ((held,) if held is not None and held != turn else ())
-    turns += tuple(k for k in (1.0, -1.0) if k not in turns)
-    check = ESCAPE_BUDGET if held is None else ENTRY_BUDGET
+def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_horizon: int = MAX_HORIZON, cycles: int = 1):
+    """T7's search: ``(command, κ)``, the first step of the shortest way out of ``state`` to a state
+    from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap, ``cycles`` its
+    cycles) starts: :func:`escape_by` with steps at speed ``v``, each at ``turn`` or on the spot (κ =
+    +1 or -1, one side standing; a step at κ = ±1 needs no travel of that side's legs), in the
+    order: turn, then +1, then -1 (each turn once); a state's check is a search of at most
+    ESCAPE_BUDGET model steps.  A pure function of its arguments (native/lookahead.c ``la_escape``
+    is its twin)."""
+    turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn)
+    way = escape_by(model, state, v, turn, leg_ok, tuple((v, k) for k in turns), ESCAPE_BUDGET, max_horizon, cycles)
+    return None if way is None else (way[0], way[1][1])
+
+
+def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves, check: int,
+              max_horizon: int = MAX_HORIZON, cycles: int = 1, budget: int = ESCAPE_NODE_BUDGET):
+    """``(command, (v_m, κ_m))``: the first step of the shortest way out of ``state`` to a state
+    from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap, ``cycles`` its
+    cycles) starts, and the move (speed, turn) it is taken at: at most ESCAPE_DEPTH stable steps,
+    each at one of ``moves`` ((speed, turn) pairs, tried in that order).  Breadth first, each state
+    once, each move's steps by R8's recovery order (furthest first, then COMMANDS); a state's check
+    is a search of at most ``check`` model steps, one search for all the checks (a state it showed
+    unable to walk stays so; sharing it made the rear-leg turn walks' searches no dearer with the
+    more moves of T10 than T8's were with fewer).  None when no such way is found within
+    ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET model steps (the moves' steps and the
+    checks' together, ``budget``).  A pure function of its arguments (native/lookahead.c
+    ``la_escape_by`` is its twin)."""
     seen = {state}
     queue = [(state, None, 0)]
-    left = ESCAPE_NODE_BUDGET
+    left = budget
+    goal = Search(model, v, v, leg_ok, None, turn)  # one search for every check: what it shows unable to walk holds for all
+    goal.max_horizon = max_horizon
+    goal.cycles = cycles
     i = 0
     while i < len(queue):
         st, first, depth = queue[i]
         i += 1
         if depth >= ESCAPE_DEPTH:
             break
-        for k in turns:
-            moves = Search(model, v, v, leg_ok, None, k)
-            found = moves._stable_moves(st)
-            left -= NODE_BUDGET - moves.budget
+        for m in moves:
+            search = Search(model, m[0], m[0], leg_ok, None, m[1])
+            found = search._stable_moves(st)
+            left -= NODE_BUDGET - search.budget
             for c, nxt in found:
                 if nxt in seen:
                     continue
                 if len(seen) >= ESCAPE_STATES or left <= 0:
                     return None
                 seen.add(nxt)
-                f = first if first is not None else (c, k)
-                goal = Search(model, v, v, leg_ok, None, turn)
+                f = first if first is not None else (c, m)
                 goal.budget = min(check, left)
-                goal.max_horizon = max_horizon
-                goal.cycles = cycles
                 walk = goal.walk_from(nxt)
                 left -= min(check, left) - goal.budget
                 if walk is not None:
