@@ -84,7 +84,7 @@ typedef struct {
     double v_cmd;     /* the speed the plant is to walk this step at (py: Decision.v_cmd, T2's cap) */
     double turn_cmd;  /* the turn the plant is to walk this step at (py: Decision.turn_cmd, T3) */
     int held;         /* T5 kept the last (v_cmd, turn_cmd), set in v_cmd and turn_cmd (py: GaitPolicy._hold) */
-    int spun;         /* T7 turns on the spot or T8 steps into a turn: not a walk T5 holds (py: GaitPolicy._spun) */
+    int spun;         /* T7 turns on the spot or T10 steps along a way: not a walk T5 holds (py: GaitPolicy._spun) */
 } PolicyDecision;
 
 /* Check the bank can be played with its policy and group its networks (six legs by trained turn:

@@ -25,7 +25,7 @@
 #define LA_ESCAPE_DEPTH 5          /* lookahead.ESCAPE_DEPTH (rule T7) */
 #define LA_ESCAPE_STATES 10000     /* lookahead.ESCAPE_STATES */
 #define LA_ESCAPE_BUDGET 2000      /* lookahead.ESCAPE_BUDGET */
-#define LA_ENTRY_BUDGET 20000      /* lookahead.ENTRY_BUDGET (rule T8's checks) */
+#define LA_ENTRY_BUDGET 20000      /* lookahead.ENTRY_BUDGET (rule T10's checks) */
 #define LA_ESCAPE_NODE_BUDGET 300000L /* lookahead.ESCAPE_NODE_BUDGET */
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
 #define LA_MAX_LEGLIM 10.0

@@ -128,7 +128,7 @@ PROFILES = {
     "speed-changes-while-turning": [(25, v, -0.5, None) for v in (0.2, 0.4, 0.6, 0.9, 0.3)] + [(25, 0.9, 0.5, None)],
     "leg-failure-while-turning": [(40, 0.33, 0.25, None), (60, 0.33, 0.25, 3), (20, 0.33, -0.5, 3), (40, 0.33, -0.5, None)],
     "leg-failure-at-full-turn": [(20, 0.25, 1.0, None), (40, 0.25, 1.0, 5), (20, 0.25, -1.0, 5), (20, 0.25, -1.0, None)],
-    # T6 (the longer horizon with a leg lost, turning), T8's way into a turn a rear leg cannot enter
+    # T6 (the longer horizon with a leg lost, turning), T10's way into a turn a rear leg cannot enter
     # directly (0.5 with leg 4 lost) and T5 holding the straight walk until it starts
     "rear-leg-failure-turn-steps": [(40, 0.25, 0.5, None), (61, 0.25, 0.0, None), (30, 0.25, 0.0, 4)]
     + [(30, 0.25, k, 4) for k in (0.5, -0.25, 0.25, 0.0)],
@@ -175,7 +175,7 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
     if policy_name == "lookahead" and profile == "rear-leg-lost-at-speed":
         # T7 turned on the spot (turn_cmd -1 while straight was asked): the walk went on after it
         spins = [(k, d[3]) for k, d in enumerate(seen["decisions"]) if abs(d[3]) == 1.0]
-        # (T7 after each loss; T8's way into +0.25 at 100 starts with two steps at +1)
+        # (T7 after each loss; T10's way into +0.25 at 100 starts with two steps at +1)
         assert [t for k, t in spins if 60 <= k < 100] == [-1.0] and [t for k, t in spins if 230 <= k < 250] == [1.0, 1.0]
         assert [t for k, t in spins if 100 <= k < 130] == [1.0, 1.0] and len(spins) == 5, spins
         assert seen["failed"] > 0, seen  # R2 believed the failure
@@ -183,7 +183,7 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
         # (without T7: braced from each loss to its repair, no good step)
         assert stats["falls"] <= 4 and stats["good_with_leg_out"] >= 120, stats
     if policy_name == "lookahead" and profile == "rear-leg-failure-turn-steps":
-        # T8: the turn 0.5 asked with leg 4 lost (boundaries 131-160) is walked, at T2's (0.11, 0.5),
+        # T10: the turn 0.5 asked with leg 4 lost (boundaries 131-160) is walked, at T2's (0.11, 0.5),
         # by the segment's end (T5 alone held it straight: no gait at (0.11, 0.5) starts from there)
         tail = [(d[2], d[3]) for d in seen["decisions"][150:161]]
         assert tail == [(0.11, 0.5)] * 11, tail
@@ -215,7 +215,7 @@ def test_native_equals_python_on_random_turning_inputs(banks, policy_name):
     c = policy.counts
     assert len(seen["turns"]) >= 6, seen
     # a turning cell's network decided (adaptive); the look-ahead, whose turns here mostly come with a
-    # failure believed, walks them by T8's ways and R8's plans instead (its profiles above check
+    # failure believed, walks them by T10's ways and R8's plans instead (its profiles above check
     # the turning cells: turn-changes, turn-sweep)
     if policy_name == "adaptive":
         assert len(seen["cells"]) >= 2, seen
@@ -368,7 +368,7 @@ def test_hexapod_walk_fmu_walks_the_native_pairs_turning_walk(native_turning, h)
     for k, (a, b) in enumerate(zip(got, want), start=1):
         assert _hex({n: a[n] for n in compared}) == _hex({n: b[n] for n in compared}), f"h = {h} T: gait step {k} differs"
     # Teeth: it turned both ways (turn_cmd followed turn; on the spot twice at -1 and once at +1:
-    # T8's ways into 0.25 and -0.5 with leg 3 lost), the leg failure made a fall, and where leg 3's
+    # T10's ways into 0.25 and -0.5 with leg 3 lost), the leg failure made a fall, and where leg 3's
     # loss at 0.33 left it stuck at 0.25 it walked straight (T9) instead of standing braced.
     assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5, -1.0, 1.0}
     assert [sum(b["turn_cmd"] == k for b in want) for k in (-1.0, 1.0)] == [2, 1]

@@ -6,7 +6,7 @@ only where no speed holds it), straight decisions unchanged by turning networks 
 Behaviour: the default bank with the look-ahead, in process with the Python plant, through turn
 steps and ramps, on six legs and with a leg lost: zero falls, strides reached within 3 steps, at
 the turn asked; with a rear leg lost the same walk on the native controller (the C twin, which
-tests/test_native_turning_policy.py holds to the Python policy), whose T8 searches take a minute
+tests/test_native_turning_policy.py holds to the Python policy), whose T10 searches take a minute
 a walk in Python; two random walks of benchmarks/rear_leg_turns.py that fell and stood braced before
 T9.
 """
@@ -365,11 +365,11 @@ def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(native_controlle
     falls for leg 3, 14 for leg 4, braced from the first turn on), and every segment ends walking the
     strides it commands, at T2's cap of the turn asked: ±0.25 at 0.16, ±0.5 and the capped ±1 at
     0.11.  No five-legged gait at (0.11, ±0.5) starts from the straight gait's states within 3 steps
-    at that turn (benchmarks/turn_entry.py): T8 walks a way into it (steps at the turn, straight or
-    on the spot), which T5 alone held straight (that failed with T8 off).
+    at that turn (benchmarks/turn_entry.py): T10 (T8 before it) walks a way into it (steps at the
+    turn, straight or on the spot), which T5 alone held straight (that failed with T8 off).
 
     Walked by the native controller, the policy's C twin (about 1.3 s a walk, against about a
-    minute for the Python policy's T8 searches); that the Python policy decides the same, T8
+    minute for the Python policy's T10 searches); that the Python policy decides the same, T10
     included, is checked on the rear-leg profiles of tests/test_native_turning_policy.py."""
     segs = [(101, 0.25, 0.0)] + [(30, 0.25, k) for k in STEPS[0]]
     res = walk(native_controller, segs, leg=leg, leg_at=101)
