@@ -415,17 +415,22 @@ def test_the_entry_check_with_other_moves_finds_the_two_states_t8_enters_from(de
     assert alive > 0 and size > alive
 
 
-@pytest.mark.parametrize("seed", [1013, 1015])
-def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_controller, seed):
-    """benchmarks/rear_leg_turns.py's random walks 1013 and 1015 (leg 4 lost at 108 at 0.3, leg 3 at
-    108 at 0.3, then 8 turns): before T9 and R10's wait for a stuck robot, 3 and 5 probe falls after
-    the loss segment and 1 and 3 segments that ended standing braced; with them, none."""
+def _random_walk(native_controller, seed):
+    """benchmarks/rear_leg_turns.py's walk ``seed`` on the native controller: (walk, its summary)."""
     c = rear_leg_turns.NativeController(native_controller.path)
     try:
         w = rear_leg_turns.walk(c, seed)
     finally:
         c.close()
-    s = rear_leg_turns.summary([w])
+    return w, rear_leg_turns.summary([w])
+
+
+@pytest.mark.parametrize("seed", [1013, 1015])
+def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_controller, seed):
+    """benchmarks/rear_leg_turns.py's random walks 1013 and 1015 (leg 4 lost at 108 at 0.3, leg 3 at
+    108 at 0.3, then 8 turns): before T9 and R10's wait for a stuck robot, 3 and 5 probe falls after
+    the loss segment and 1 and 3 segments that ended standing braced; with them, none."""
+    w, s = _random_walk(native_controller, seed)
     assert s["segments"] == rear_leg_turns.SEGMENTS == len(w["segments"])
     assert s["falls"] == 0 and s["fall_sources"] == {}, w
     assert s["never"] == 0, w
@@ -438,14 +443,10 @@ def test_a_way_by_any_move_walks_the_turn_asked_with_a_rear_leg_lost(native_cont
     at (0.11, 0.5) after -0.5) and 1051 (leg 3 lost at 0.25; its 1st, +0.5 from straight).  Before
     T10 the first took 18 steps to the turn asked and the second never walked it (T5 held the
     straight walk for 30 steps): T8's ways, all at the turn's speed and without a straight step,
-    found none.  T10's moves also step straight at the failure's speed and at the held walk's:
-    the turn asked within 3 and 4 steps.  Every segment of both walks walks its turn, none falls."""
-    c = rear_leg_turns.NativeController(native_controller.path)
-    try:
-        w = rear_leg_turns.walk(c, seed)
-    finally:
-        c.close()
-    s = rear_leg_turns.summary([w])
+    came late or not at all.  T10's moves also step straight at the failure's speed and at the held
+    walk's: the turn asked within 3 and 4 steps.  Every segment of both walks walks its turn, none
+    falls."""
+    w, s = _random_walk(native_controller, seed)
     assert s["falls"] == 0 and s["never_at_the_turn"] == 0, w
     at = w["segments"][segment - 1]["at_the_turn"]
     assert at is not None and at <= within, w
