@@ -65,8 +65,9 @@ TURN_CYCLES = 2
 NODE_BUDGET = 20000  # model steps per decision
 RECOVERY_DEPTH = 2
 # T7 and T10 (gait_policy; T10 took over T8): a way out of a trap or into a turn may take up to
-# ESCAPE_DEPTH stable steps; its search visits at most ESCAPE_STATES states, checks each with at most ESCAPE_BUDGET
-# model steps and stops after ESCAPE_NODE_BUDGET model steps in all.  Measured: the traps a rear leg
+# ESCAPE_DEPTH stable steps; its search visits at most ESCAPE_STATES states, checks each with at
+# most ESCAPE_BUDGET (T7) or ENTRY_BUDGET (T10) model steps and stops after ESCAPE_NODE_BUDGET
+# model steps in all.  Measured: the traps a rear leg
 # lost at speed leaves take 2 to 5 steps, found (with a check of 2 000, before T8) within 3 119 to
 # 107 690 model steps (0.02-0.75 s in Python, the first time).  T8's checks are of T6's walks of two
 # slow cycles (40 steps at (0.11, ±0.5)) and need ENTRY_BUDGET: with 2 000 no way into ±0.5 was
@@ -351,10 +352,10 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     once, each move's steps by R8's recovery order (furthest first, then COMMANDS); a state's check
     is a search of at most ``check`` model steps, one search for all the checks (a state it showed
     unable to walk stays so; with it the native controller's searches cost no more with T10's
-    moves than T8's did with fewer on the rear-leg turn walks, the Python twin's about 1.5 times).  None when no such way is found within
-    ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET model steps (the moves' steps and the
-    checks' together, ``budget``).  A pure function of its arguments (native/lookahead.c
-    ``la_escape_by`` is its twin)."""
+    moves than T8's did with fewer on the rear-leg turn walks, the Python twin's about 1.5 times).
+    None when no such way is found within ESCAPE_STATES visited states and ``budget`` model steps
+    (the moves' steps and the checks' together).  A pure function of its arguments
+    (native/lookahead.c ``la_escape_by`` is its twin)."""
     seen = {state}
     queue = [(state, None, 0)]
     left = budget
