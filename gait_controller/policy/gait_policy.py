@@ -199,8 +199,9 @@ above operation for operation, so every straight decision is what it was before 
        suspects of a fall R8's safe recovery keeps its place).  R8 recovers at turn_cmd alone,
        and T8 at v_cmd alone: with a rear leg lost the way into a slow turn often passes through
        a straight step at the failure's speed, or the held turn (benchmarks/rear_leg_exact.py on
-       the code before T10, walks 1000-1049 and part of 1050-1077: 82 of the 216 segments more than 3 steps
-       at the turn asked could have walked it within 3 with these moves).  Its steps are not a walk T5 holds, so the next decision tries the turn again.
+       the code before T10, walks 1000-1049 and part of 1050-1077: 82 of the 216 segments more
+       than 3 steps at the turn asked could have walked it within 3 with these moves).  Its steps
+       are not a walk T5 holds, so the next decision tries the turn again.
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
