@@ -716,7 +716,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         nm = t10_moves(v, turn_cmd, s->last_walk_v, s->last_walk_turn, v_d, v0, moves);
         t6_limits(turn_cmd != 0.0, &cap, &cycles);
         wc = la_escape_by(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, (const double(*)[2])moves, nm, LA_ENTRY_BUDGET, cap,
-                          cycles, LA_ESCAPE_NODE_BUDGET, &m);
+                          cycles, &m);
         if (wc >= 0) {
             way_decision(d, failed, wc, moves[m][0], moves[m][1], 1);
             if (cands != stack_cands) free(cands);

@@ -449,16 +449,15 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
         moves[n][0] = v;
         moves[n++][1] = spin;
     }
-    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, LA_ESCAPE_BUDGET, max_horizon, cycles,
-                     LA_ESCAPE_NODE_BUDGET, &m);
+    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, LA_ESCAPE_BUDGET, max_horizon, cycles, &m);
     if (c >= 0) *turn_out = moves[m][1];
     return c;
 }
 
 int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
-                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, long budget, int *move_out) {
+                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out) {
     int t, k, n, how, result = -1;
-    long left = budget;
+    long left = LA_ESCAPE_NODE_BUDGET;
     size_t head = 0, tail = 0, seen_count = 1;
     LaMemo *seen = la_work_memo(work, 1);
     LaEscapeNode *queue = (LaEscapeNode *)malloc(sizeof(LaEscapeNode) * (size_t)LA_ESCAPE_STATES);

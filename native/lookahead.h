@@ -117,12 +117,12 @@ int la_reaches(LaSearch *s, const LaState *state, int depth);
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon, int cycles,
               double *turn_out);
 
-/* py: lookahead.escape_by(model, state, v, turn, leg_ok, moves, check, max_horizon, cycles, budget)
+/* py: lookahead.escape_by(model, state, v, turn, leg_ok, moves, check, max_horizon, cycles)
  * (rules T7, T9, T10): the first step of the shortest way, each step at one of the nmoves (speed, turn)
  * moves, to a good walk at (v, turn); its command returned (-1: none) and its move's index in
  * *move_out.  Memos as la_escape's. */
 int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
-                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, long budget, int *move_out);
+                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out);
 
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);

@@ -333,7 +333,7 @@ class GaitPolicy:
         # the model and the bank's failure groups, fixed for the policy's life, so they outlive
         # reset(): a second run of the same policy finds its searches' results.
         self._recover_memo: dict = {}  # R9's results
-        self._escape_memo: dict = {}  # T7's results (a pure cache, like R9's)
+        self._escape_memo: dict = {}  # T7's, T9's and T10's results (a pure cache, like R9's)
         self._stance_memo: dict = {}  # (entry, x) -> the network's command (None: R5)
         self.reset()
 
@@ -729,25 +729,24 @@ class GaitPolicy:
     def _way(self, state, v: float, turn_cmd: float, ok, moves):
         """T10: :func:`~gait_controller.policy.lookahead.escape_by` at (v, turn_cmd) over ``moves``,
         checks of ENTRY_BUDGET, the horizon T6's; memoised (a pure function)."""
+        cap, cycles = _t6_limits(turn_cmd != 0.0)
         key = (state, v, turn_cmd, tuple(ok), moves)
-        memo = self._escape_memo
-        if key not in memo:
-            if len(memo) >= RECOVER_MEMO:
-                memo.clear()
-            cap, cycles = _t6_limits(turn_cmd != 0.0)
-            memo[key] = escape_by(self.model, state, v, turn_cmd, ok, moves, ENTRY_BUDGET, cap, cycles)
-        return memo[key]
+        return self._memoised(key, escape_by, state, v, turn_cmd, ok, moves, ENTRY_BUDGET, cap, cycles)
 
     def _escape(self, state, v: float, turn_cmd: float, ok):
         """T7 and T9: :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's
         cap T6's (they act with a leg believed failed only); memoised (a pure function)."""
-        key = (state, v, turn_cmd, tuple(ok))
+        cap, cycles = _t6_limits(turn_cmd != 0.0)
+        return self._memoised((state, v, turn_cmd, tuple(ok)), escape, state, v, turn_cmd, ok, cap, cycles)
+
+    def _memoised(self, key, search, *args):
+        """``search(self.model, *args)`` remembered under ``key`` (T7's, T9's and T10's searches
+        are pure functions; the memo is cleared when full)."""
         memo = self._escape_memo
         if key not in memo:
             if len(memo) >= RECOVER_MEMO:
                 memo.clear()
-            cap, cycles = _t6_limits(turn_cmd != 0.0)
-            memo[key] = escape(self.model, state, v, turn_cmd, ok, cap, cycles)
+            memo[key] = search(self.model, *args)
         return memo[key]
 
     def _tolerant(self, st0, c, st, v_d: float, turn: float = 0.0) -> bool:

@@ -344,7 +344,7 @@ def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_hori
 
 
 def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves, check: int,
-              max_horizon: int = MAX_HORIZON, cycles: int = 1, budget: int = ESCAPE_NODE_BUDGET):
+              max_horizon: int = MAX_HORIZON, cycles: int = 1):
     """``(command, (v_m, κ_m))``: the first step of the shortest way out of ``state`` to a state
     from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap, ``cycles`` its
     cycles) starts, and the move (speed, turn) it is taken at: at most ESCAPE_DEPTH stable steps,
@@ -353,12 +353,12 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     is a search of at most ``check`` model steps, one search for all the checks (a state it showed
     unable to walk stays so; with it the native controller's searches cost no more with T10's
     moves than T8's did with fewer on the rear-leg turn walks, the Python twin's about 1.5 times).
-    None when no such way is found within ESCAPE_STATES visited states and ``budget`` model steps
-    (the moves' steps and the checks' together).  A pure function of its arguments
+    None when no such way is found within ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET
+    model steps (the moves' steps and the checks' together).  A pure function of its arguments
     (native/lookahead.c ``la_escape_by`` is its twin)."""
     seen = {state}
     queue = [(state, None, 0)]
-    left = budget
+    left = ESCAPE_NODE_BUDGET
     goal = Search(model, v, v, leg_ok, None, turn)  # one search for every check: what it shows unable to walk holds for all
     goal.max_horizon = max_horizon
     goal.cycles = cycles
