@@ -77,7 +77,7 @@ CONTROLLER_TABLE: list[VarSpec] = (
     + [VarSpec(f"p_{i}", "Boolean", "output", True, f"stroke of leg {i} in the next configuration: true = power stroke (stance), false = return stroke", "boolean") for i in LEGS]
     + [
         VarSpec("v_cmd", "Real", "output", 0.0, "speed commanded to the plant (its v_d input): v_d, or less where the policy caps it (the fastest speed that holds the strides at this turn, a failed leg's best walkable speed), fraction of max_leglim", "1", 0.0, 1.0),
-        VarSpec("turn_cmd", "Real", "output", 0.0, "turn commanded to the plant (its turn input): turn, or nearer 0 where a failed leg cannot walk that turn at any speed (or walks its way into it), or +-1 for a step on the spot with a leg lost (on the way out of a trap or into the turn asked)", "1", -1.0, 1.0),
+        VarSpec("turn_cmd", "Real", "output", 0.0, "turn commanded to the plant (its turn input): turn, or nearer 0 where a failed leg cannot walk that turn at any speed; with a leg lost, for some steps on the way out of a trap or into the turn asked, also the turn walked before, straight (0) or +-1 (a step on the spot)", "1", -1.0, 1.0),
         VarSpec("rule_count", "Integer", "output", 0, "rules in the network that made the decision; 0 where no network decided (standing still, a brace, a step the look-ahead planned, a probe)", "count"),
         VarSpec("decided_by", "Integer", "output", DECIDED_BY["stand"], DECIDED_BY_TEXT, "1"),
         VarSpec("decisions", "Integer", "output", 0, "gait decisions made so far (the number of the command now shown; the plant's decision input)", "count"),
