@@ -658,6 +658,23 @@ static int t10_moves(double v, double turn_cmd, double hv, double hk, double v_d
     return n;
 }
 
+/* py: _foresee(state, steps, v, turn_cmd, ok): T10's way kept, each step with the state the model
+ * foresees before it; the walk's steps (move -1) at (v, turn_cmd) and not spun */
+static void foresee(PolicyState *s, const LaWay *way, const double moves[][2], double v, double turn_cmd, const int ok[RBF_NUM_LEGS]) {
+    LaState st = s->model_state;
+    int q;
+    for (q = 0; q < way->n; q++) {
+        double vm = way->move[q] >= 0 ? moves[way->move[q]][0] : v, km = way->move[q] >= 0 ? moves[way->move[q]][1] : turn_cmd, dx;
+        s->kept_state[q] = st;
+        s->kept_command[q] = way->command[q];
+        s->kept_vm[q] = vm;
+        s->kept_km[q] = km;
+        s->kept_spun[q] = way->move[q] >= 0;
+        la_model_step(&st, way->command[q], vm, ok, km, &dx, &st);
+    }
+    s->kept_n = way->n;
+}
+
 /* T6 on a search (a leg believed failed, turning): t6_limits (py: _t6) */
 static void t6(LaSearch *search) { t6_limits(1, &search->max_horizon, &search->cycles); }
 
@@ -706,19 +723,42 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             found = la_choose(&search, &s->model_state, cands, ncand, NULL, NULL, &how);
     }
     t10 = failed != 0 && (turn_cmd != 0.0 || s->last_walk_turn != 0.0) && (found < 0 || (how == LA_RECOVER && s->suspect_count == 0));
+    {
+        /* py: kept, self._kept = self._kept, None */
+        int kn = s->kept_n, i = s->kept_i;
+        s->kept_n = 0;
+        if (t10 && kn > 0 && s->kept_failed == failed && s->kept_v == v && s->kept_turn == turn_cmd && s->kept_at == s->decisions && i < kn &&
+            la_same_state(&s->kept_state[i], &s->model_state)) {
+            /* T10 keeps its way: the next step of the way (and of the walk its check found) while
+             * the robot is where it foresaw, for the same walk asked */
+            s->kept_n = kn;
+            s->kept_i = i + 1;
+            s->kept_at = s->decisions + 1;
+            way_decision(d, failed, s->kept_command[i], s->kept_vm[i], s->kept_km[i], s->kept_spun[i]);
+            if (cands != stack_cands) free(cands);
+            return;
+        }
+    }
     if (t10) {
         /* T10 the shortest way by any move: where no good step walks on, turning (or turned) with a
          * leg lost, the first step of the shortest way to a good walk at (v, turn_cmd) whose steps
          * may also change speed or turn; not a walk T5 holds */
         double moves[7][2], v0, k0;
         int nm, m = 0, wc, is_cell, cap, cycles;
+        LaWay way;
         group_for(bank, s, v_d, 0.0, &v0, &k0, &is_cell);
         nm = t10_moves(v, turn_cmd, s->last_walk_v, s->last_walk_turn, v_d, v0, moves);
         t6_limits(turn_cmd != 0.0, &cap, &cycles);
         wc = la_escape_by(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, (const double(*)[2])moves, nm, LA_ENTRY_BUDGET, cap,
-                          cycles, &m);
+                          cycles, &m, &way);
         if (wc >= 0) {
-            way_decision(d, failed, wc, moves[m][0], moves[m][1], 1);
+            foresee(s, &way, (const double(*)[2])moves, v, turn_cmd, ok);
+            s->kept_failed = failed;
+            s->kept_v = v;
+            s->kept_turn = turn_cmd;
+            s->kept_at = s->decisions + 1;
+            s->kept_i = 1;
+            way_decision(d, failed, s->kept_command[0], s->kept_vm[0], s->kept_km[0], s->kept_spun[0]);
             if (cands != stack_cands) free(cands);
             return;
         }

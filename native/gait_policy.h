@@ -72,6 +72,14 @@ typedef struct {
     int evidence[RBF_NUM_LEGS];          /* _evidence: -1 last seen failing, 1 bearing load, 0 not seen */
     int suspect_count;                   /* _suspects: other explanations of the last fall (R2) */
     int suspects[RBF_NUM_LEGS];
+    /* _kept: T10's way kept (kept_n = 0: none): for failed leg kept_failed, the walk at (kept_v,
+     * kept_turn), decision kept_at, at step kept_i of its kept_n steps */
+    int kept_n, kept_i, kept_failed;
+    long long kept_at;
+    double kept_v, kept_turn;
+    LaState kept_state[LA_WAY_MAX];
+    int kept_command[LA_WAY_MAX], kept_spun[LA_WAY_MAX];
+    double kept_vm[LA_WAY_MAX], kept_km[LA_WAY_MAX];
 } PolicyState;
 
 typedef struct {

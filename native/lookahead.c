@@ -273,6 +273,7 @@ void la_search_init(LaSearch *s, LaMemo *work, double v_d, double v, const int l
     s->cycles = 1;
     s->memo = work;
     s->m = LA_MAX_LEGLIM;
+    s->path = NULL;
     memo_clear(work);
 }
 
@@ -350,7 +351,10 @@ static int can_walk(LaSearch *s, const LaState *state, int n) {
     }
     for (k = 0; k < count; k++) {
         if (s->budget <= 0) return 0;
-        if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, n - 1)) return 1;
+        if (good(s, state, order[k], &nxt) && can_walk(s, &nxt, n - 1)) {
+            if (s->path && n < LA_WAY_MAX) s->path[n] = order[k]; /* py: self.path[n] = c */
+            return 1;
+        }
     }
     if (s->budget > 0) { /* a search cut by the budget proves nothing */
         prev = memo_get(s->memo, state);
@@ -434,6 +438,7 @@ int la_reaches(LaSearch *s, const LaState *state, int depth) { return reaches(s,
 typedef struct {
     LaState state;
     int first, first_turn, depth; /* first: the way's first command (-1 at the start), first_turn its index */
+    int parent, command, move;    /* the entry it was reached from (-1 at the start) and by which step */
 } LaEscapeNode;
 
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon, int cycles,
@@ -449,14 +454,42 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
         moves[n][0] = v;
         moves[n++][1] = spin;
     }
-    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, LA_ESCAPE_BUDGET, max_horizon, cycles, &m);
+    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, LA_ESCAPE_BUDGET, max_horizon, cycles, &m, NULL);
     if (c >= 0) *turn_out = moves[m][1];
     return c;
 }
 
+typedef char la_way_fits[LA_WAY_MAX >= LA_ESCAPE_DEPTH + LA_TURN_HORIZON ? 1 : -1]; /* way_steps never truncates */
+
+/* py: _way_steps(queue, i, command, move, walk, path, h): the way to queue entry i's state and its
+ * last step, then the check's walk (walk, then path[h] .. path[1]) */
+static void way_steps(const LaEscapeNode *queue, size_t i, int command, int move, int walk, const int *path, int h, LaWay *out) {
+    int rc[LA_WAY_MAX], rm[LA_WAY_MAX], n = 0, q;
+    rc[n] = command;
+    rm[n++] = move;
+    while (i > 0 && n < LA_WAY_MAX) {
+        rc[n] = queue[i].command;
+        rm[n++] = queue[i].move;
+        i = (size_t)queue[i].parent;
+    }
+    out->n = 0;
+    for (q = n - 1; q >= 0; q--) { /* py: way.reverse() */
+        out->command[out->n] = rc[q];
+        out->move[out->n++] = rm[q];
+    }
+    if (out->n < LA_WAY_MAX) {
+        out->command[out->n] = walk;
+        out->move[out->n++] = -1;
+    }
+    for (q = h; q >= 1 && out->n < LA_WAY_MAX; q--) {
+        out->command[out->n] = path[q];
+        out->move[out->n++] = -1;
+    }
+}
+
 int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
-                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out) {
-    int t, k, n, how, result = -1;
+                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out, LaWay *way_out) {
+    int t, k, n, how, result = -1, h, path[LA_WAY_MAX];
     long left = LA_ESCAPE_NODE_BUDGET;
     size_t head = 0, tail = 0, seen_count = 1;
     LaMemo *seen = la_work_memo(work, 1);
@@ -468,6 +501,8 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
     la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
     goal.max_horizon = max_horizon;
     goal.cycles = cycles;
+    goal.path = path;
+    h = la_horizon(v, turn, max_horizon, cycles) - 1;
     /* py: seen = {state} (memo 1 emptied: depth 1 = seen) */
     memo_clear(seen);
     memo_set(seen, state, 1);
@@ -475,6 +510,7 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
     queue[tail].first = -1;
     queue[tail].first_turn = 0;
     queue[tail].depth = 0;
+    queue[tail].parent = -1;
     tail++;
     while (head < tail) {
         LaEscapeNode node = queue[head++];
@@ -499,6 +535,7 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
                 if (walk >= 0) {
                     result = f;
                     *move_out = ft;
+                    if (way_out) way_steps(queue, head - 1, found[k].command, t, walk, path, h, way_out);
                     goto done;
                 }
                 /* seen_count <= LA_ESCAPE_STATES - 1 here, and tail < seen_count: room in the queue */
@@ -506,6 +543,9 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
                 queue[tail].first = f;
                 queue[tail].first_turn = ft;
                 queue[tail].depth = node.depth + 1;
+                queue[tail].parent = (int)(head - 1);
+                queue[tail].command = found[k].command;
+                queue[tail].move = t;
                 tail++;
             }
         }

@@ -25,8 +25,8 @@
 #define LA_ESCAPE_DEPTH 5          /* lookahead.ESCAPE_DEPTH (rule T7) */
 #define LA_ESCAPE_STATES 10000     /* lookahead.ESCAPE_STATES */
 #define LA_ESCAPE_BUDGET 2000      /* lookahead.ESCAPE_BUDGET */
-#define LA_ENTRY_BUDGET 20000      /* lookahead.ENTRY_BUDGET (rule T10's checks) */
-#define LA_ESCAPE_NODE_BUDGET 300000L /* lookahead.ESCAPE_NODE_BUDGET */
+#define LA_ENTRY_BUDGET 100000      /* lookahead.ENTRY_BUDGET (rule T10's checks) */
+#define LA_ESCAPE_NODE_BUDGET 1000000L /* lookahead.ESCAPE_NODE_BUDGET */
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
 #define LA_MAX_LEGLIM 10.0
 #define LA_ALL_DOWN 63
@@ -73,7 +73,18 @@ typedef struct {
     int cycles;      /* py: Search.cycles (1; LA_TURN_CYCLES in rule T6) */
     LaMemo *memo;
     double m;
+    int *path; /* py: Search.path: can_walk's good walk found, its command at each depth (NULL: not kept) */
 } LaSearch;
+
+/* py: escape_by's steps: the whole way, then the good walk of the horizon its check found from the
+ * way's end; move[i] the index of the step's move, -1 for the walk's steps (at the search's goal).
+ * At most LA_ESCAPE_DEPTH + LA_TURN_HORIZON steps. */
+#define LA_WAY_MAX 64
+typedef struct {
+    int n;
+    int command[LA_WAY_MAX];
+    int move[LA_WAY_MAX];
+} LaWay;
 
 /* lookahead.COMMANDS: most legs down first, then by the bit pattern. */
 extern const int LA_COMMANDS[64];
@@ -120,9 +131,10 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
 /* py: lookahead.escape_by(model, state, v, turn, leg_ok, moves, check, max_horizon, cycles)
  * (rules T7, T9, T10): the first step of the shortest way, each step at one of the nmoves (speed, turn)
  * moves, to a good walk at (v, turn); its command returned (-1: none) and its move's index in
- * *move_out.  Memos as la_escape's. */
+ * *move_out, and where way_out is not NULL its steps (py: the result's third item).  Memos as
+ * la_escape's. */
 int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
-                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out);
+                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out, LaWay *way_out);
 
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);

@@ -437,15 +437,18 @@ def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_
     assert all(seg["at_the_turn"] is None or seg["at_the_turn"] >= seg["steps_to_strides"] for seg in w["segments"]), w
 
 
-@pytest.mark.parametrize("seed,segment,within", [(1003, 5, 3), (1051, 1, 4)])
+@pytest.mark.parametrize("seed,segment,within", [(1002, 4, 3), (1003, 4, 3), (1051, 1, 4)])
 def test_a_way_by_any_move_walks_the_turn_asked_with_a_rear_leg_lost(native_controller, seed, segment, within):
-    """benchmarks/rear_leg_turns.py's walks 1003 (leg 4 lost at 0.3; its 5th turn segment, +1 walked
-    at (0.11, 0.5) after -0.5) and 1051 (leg 3 lost at 0.25; its 1st, +0.5 from straight).  Before
-    T10 the first took 18 steps to the turn asked and the second never walked it (T5 held the
-    straight walk for 30 steps): T8's ways, all at the turn's speed and without a straight step,
-    came late or not at all.  T10's moves also step straight at the failure's speed and at the held
-    walk's: the turn asked within 3 and 4 steps.  Every segment of both walks walks its turn, none
-    falls."""
+    """benchmarks/rear_leg_turns.py's walks 1002 and 1003 (leg 4 lost at 0.25 and 0.3; their 4th
+    turn segments, -0.5 after +0.5) and 1051 (leg 3 lost at 0.25; its 1st, +0.5 from straight).
+    1051's: before T10 it never walked the turn asked (T5 held the straight walk for 30 steps): T8's
+    ways, all at the turn's speed and without a straight step, came late or not at all; T10's moves
+    also step straight at the failure's speed and at the held walk's: within 4 steps.  1002's and
+    1003's could be at the turn from step 3 (benchmarks/rear_leg_exact.py); with T10's checks of
+    20 000 model steps they took 9 and 7 (T5 held +0.5 while T10 found no way), with checks of
+    100 000 but the way not kept 1002's never got there (the robot stood, stepping between two
+    states, each a way's first step from the other), and with the way kept they take 3.  Every
+    segment of the three walks walks its turn, none falls."""
     w, s = _random_walk(native_controller, seed)
     assert s["falls"] == 0 and s["never_at_the_turn"] == 0, w
     at = w["segments"][segment - 1]["at_the_turn"]
@@ -497,3 +500,47 @@ def test_a_step_that_shows_the_belief_wrong_passes_it_to_a_suspect(default_polic
     assert res[1][3] is not None and res[1][3] <= 5, res
     assert pol.failed_leg == leg
     assert walk(native_controller, segs, leg=leg, leg_at=60) == res
+
+
+def test_a_kept_way_survives_the_policy_state_round_trip(default_policy):
+    """T10 keeps its way (the way's steps, then the walk its check found) across decisions, so the
+    controller's FMU state must carry it: benchmarks/rear_leg_turns.py's walk 1002 in process
+    until a way is kept and under way, its state through JSON into a fresh policy, then both go
+    on alike, keeping to the way, with the kept way read back field by field."""
+    bank, pol = default_policy
+    leg, at, v, turns = rear_leg_turns.draw(1002)
+    asked = [0.0] * (at + rear_leg_turns.SEGMENT_STEPS) + [k for k in turns for _ in range(rear_leg_turns.SEGMENT_STEPS)]
+    pol.reset()
+    p = HexapodPlant()
+    last, k = (True, 0.0), 0
+    while pol._kept is None or pol._kept[4] < 2:
+        assert k < len(asked), "no way was kept in walk 1002"
+        p.leg_ok = [not (k >= at and j + 1 == leg) for j in range(6)]
+        d = pol.decide(v, p.leglim, *last, turn=asked[k])
+        r = p.step(d.stance, d.v_cmd, d.turn_cmd)
+        last, k = (r.stable, r.dx), k + 1
+    saved = json.loads(json.dumps(pol.get_state()))
+    assert saved["kept"]["step"] == 2 and len(saved["kept"]["steps"]) > 2
+    other = GaitPolicy(bank, bank.policy, KinematicModel(transition))
+    other.set_state(saved)
+    assert other.get_state() == saved
+    plants = []
+    for _ in range(2):
+        q = HexapodPlant()
+        q.restore_state(p.get_state())
+        plants.append(q)
+    runs, kept_steps = [], 0
+    for policy, q in zip((pol, other), plants):
+        out, lst = [], last
+        for n in range(k, k + 8):
+            q.leg_ok = [not (n >= at and j + 1 == leg) for j in range(6)]
+            before = policy._kept
+            d = policy.decide(v, q.leglim, *lst, turn=asked[n])
+            kept_steps += before is not None and policy._kept is not None and policy._kept[4] == before[4] + 1
+            r = q.step(d.stance, d.v_cmd, d.turn_cmd)
+            lst = (r.stable, r.dx)
+            out.append((d.stance, d.v_cmd, d.turn_cmd, d.source, r.stable, r.dx))
+        runs.append(out)
+    assert runs[0] == runs[1]
+    assert kept_steps >= 2, kept_steps  # both took the way's next step at least once
+    assert pol.get_state() == other.get_state()

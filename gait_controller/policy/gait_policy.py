@@ -201,7 +201,12 @@ above operation for operation, so every straight decision is what it was before 
        a straight step at the failure's speed, or the held turn (benchmarks/rear_leg_exact.py on
        the code before T10, walks 1000-1049 and part of 1050-1077: 82 of the 216 segments more
        than 3 steps at the turn asked could have walked it within 3 with these moves).  Its steps
-       are not a walk T5 holds, so the next decision tries the turn again.
+       are not a walk T5 holds.  The way is kept: while R7 still finds no good step and the
+       robot is where the model foresaw, for the same failed leg and (v_cmd, turn_cmd), the next
+       decisions take the way's next steps and then the good walk its check found (a fresh search
+       from a state on the way may, within its budget, step back to where the robot came from:
+       measured, with checks of 100 000 model steps and the way not kept, 42 of the 800 random
+       rear-leg segments stood stepping between two states to their end).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -355,6 +360,9 @@ class GaitPolicy:
         self._spun = False  # T7: this decision turns on the spot (_hold is its turn; not state either)
         self._stayed = False  # T7: this decision's model state is the last one's (not state: set in decide)
         self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
+        # T10: the way kept (failed leg, v, turn_cmd, the decision it serves, the step it is at,
+        # its steps (state, command, v_m, κ_m, spun)), or None
+        self._kept = None
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
@@ -654,6 +662,15 @@ class GaitPolicy:
         found = search.choose(state, cands, accept, safe)
         hv, hk = self._last_walk
         t10 = failed is not None and (turn_cmd != 0.0 or hk != 0.0) and (found is None or (found[1] == "recover" and not self._suspects))
+        kept, self._kept = self._kept, None
+        if t10 and kept is not None:
+            # T10 keeps its way: the next step of the way (and of the walk its check found) while
+            # the robot is where it foresaw, for the same walk asked
+            leg, kv, kk, n, i, steps = kept
+            if leg == failed and kv == v and kk == turn_cmd and n == self._n and i < len(steps) and steps[i][0] == state:
+                _, cmd, vm, km, spun = steps[i]
+                self._kept = (leg, kv, kk, n + 1, i + 1, steps)
+                return self._take_way((cmd, km), vm, failed, spun)
         if t10:
             # T10 *the shortest way by any move*: where no good step walks on, turning (or turned)
             # with a leg lost, the first step of the shortest way to a good walk at (v, turn_cmd)
@@ -661,8 +678,10 @@ class GaitPolicy:
             _, v0, _ = self._group(v_d, 0.0)
             way = self._way(state, v, turn_cmd, ok, self._moves(v, turn_cmd, hv, hk, v_d, v0))
             if way is not None:
-                cmd, (vm, km) = way
-                return self._take_way((cmd, km), vm, failed, True)
+                steps = self._foresee(state, way[2], v, turn_cmd, ok)
+                self._kept = (failed, v, turn_cmd, self._n + 1, 1, steps)
+                _, cmd, vm, km, spun = steps[0]
+                return self._take_way((cmd, km), vm, failed, spun)
         if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
             # T5 *hold the turn*: with a leg lost, a new turn that no good walk (nor a recovery to
             # one) can be reached at from here is not started: the last commanded speed and turn
@@ -707,6 +726,16 @@ class GaitPolicy:
             i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
+
+    def _foresee(self, state, steps, v: float, turn_cmd: float, ok) -> tuple:
+        """T10's way kept: its steps (command, move) as (the state the model foresees before the
+        step, command, v_m, κ_m, spun), the walk's steps at (v, turn_cmd) and not spun."""
+        out = []
+        for cmd, move in steps:
+            vm, km = move if move is not None else (v, turn_cmd)
+            out.append((state, cmd, vm, km, move is not None))
+            state = self.model.step(state, cmd, vm, ok, km)[2]
+        return tuple(out)
 
     def _take_way(self, way, v: float, failed: int, spun: bool) -> Decision:
         """T7's, T9's and T10's decision: the way's first step (command, κ), walked at (v, κ); where
@@ -836,6 +865,12 @@ class GaitPolicy:
             "turn": self._last_turn,
             "turn_cmd": self._last_turn_cmd,
             "last_walk": list(self._last_walk),
+            "kept": None if self._kept is None else {
+                "failed_leg": self._kept[0], "v": self._kept[1], "turn_cmd": self._kept[2], "decision": self._kept[3],
+                "step": self._kept[4],
+                "steps": [{"state": _state_json(st), "command": list(c), "v": vm, "turn": km, "spun": sp}
+                          for st, c, vm, km, sp in self._kept[5]],
+            },
             "model": None if self._state is None else {
                 "state": _state_json(self._state),
                 "predicted": None if self._pred is None else _state_json(self._pred),
@@ -860,6 +895,11 @@ class GaitPolicy:
         self._last_turn = float(state.get("turn", 0.0))  # states from before turning walked straight
         self._last_turn_cmd = float(state.get("turn_cmd", 0.0))
         self._last_walk = tuple(float(v) for v in state.get("last_walk", (0.0, 0.0)))
+        kept = state.get("kept")
+        self._kept = None if kept is None else (
+            int(kept["failed_leg"]), float(kept["v"]), float(kept["turn_cmd"]), int(kept["decision"]), int(kept["step"]),
+            tuple((_state_from_json(k["state"]), tuple(bool(b) for b in k["command"]), float(k["v"]), float(k["turn"]), bool(k["spun"]))
+                  for k in kept["steps"]))
         model = state.get("model")
         self._state = None if model is None else _state_from_json(model["state"])
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])

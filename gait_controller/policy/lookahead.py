@@ -72,11 +72,14 @@ RECOVERY_DEPTH = 2
 # 107 690 model steps (0.02-0.75 s in Python, the first time).  T8's checks are of T6's walks of two
 # slow cycles (40 steps at (0.11, ±0.5)) and need ENTRY_BUDGET: with 2 000 no way into ±0.5 was
 # found from a rear leg's straight gait.  The ways into ±0.5 found used up to 299 218 model steps.
+# T10's checks of 100 000 and 1 000 000 in all (with its way kept) reach the turn asked within 3
+# steps in 550 of the 800 random rear-leg segments of benchmarks/rear_leg_turns.py, against 541
+# with 20 000 and 300 000 (533 with those and the way not kept), at 1.6 times the native time.
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
 ESCAPE_BUDGET = 2000
-ENTRY_BUDGET = 20_000
-ESCAPE_NODE_BUDGET = 300_000
+ENTRY_BUDGET = 100_000
+ESCAPE_NODE_BUDGET = 1_000_000
 # Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
 # same commands again and again: one speed-steps run makes 1.4 million model steps, 0.23 million
@@ -222,6 +225,7 @@ class Search:
         self.max_horizon = MAX_HORIZON  # the horizon's cap (TURN_HORIZON in rule T6)
         self.cycles = 1  # the slower side's cycles a good walk must last (TURN_CYCLES in rule T6)
         self.failed: dict = {}  # state -> largest depth it was shown unable to walk
+        self.path = None  # a dict: can_walk's good walk found, its command at each depth (escape_by's)
         self.m = model.max_leglim
         # the travel a good step takes from a left and a right stance leg (good_commands)
         a_left, a_right = 1.0 - turn, 1.0 + turn
@@ -253,6 +257,8 @@ class Search:
                 return False
             nxt = self.good(state, c)
             if nxt is not None and self.can_walk(nxt, n - 1):
+                if self.path is not None:
+                    self.path[n] = c
                 return True
         if self.budget > 0:  # a search cut by the budget proves nothing
             self.failed[state] = max(self.failed.get(state, 0), n)
@@ -343,9 +349,22 @@ def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_hori
     return None if way is None else (way[0], way[1][1])
 
 
+def _way_steps(queue, i: int, command, move, walk, path, h: int) -> tuple:
+    """escape_by's steps: the way to queue entry ``i``'s state and its last step (command, move),
+    then the check's good walk from there (``walk``, then ``path``'s commands from depth h down),
+    each (command, move), the move None for the walk's steps (taken at the search's goal)."""
+    way = [(command, move)]
+    while i > 0:
+        _, _, _, parent, c, m = queue[i]
+        way.append((c, m))
+        i = parent
+    way.reverse()
+    return tuple(way) + ((walk, None),) + tuple((path[q], None) for q in range(h, 0, -1))
+
+
 def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves, check: int,
               max_horizon: int = MAX_HORIZON, cycles: int = 1):
-    """``(command, (v_m, κ_m))``: the first step of the shortest way out of ``state`` to a state
+    """``(command, (v_m, κ_m), steps)``: the first step of the shortest way out of ``state`` to a state
     from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap, ``cycles`` its
     cycles) starts, and the move (speed, turn) it is taken at: at most ESCAPE_DEPTH stable steps,
     each at one of ``moves`` ((speed, turn) pairs, tried in that order).  Breadth first, each state
@@ -354,17 +373,21 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     unable to walk stays so; with it the native controller's searches cost no more with T10's
     moves than T8's did with fewer on the rear-leg turn walks, the Python twin's about 1.5 times).
     None when no such way is found within ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET
-    model steps (the moves' steps and the checks' together).  A pure function of its arguments
-    (native/lookahead.c ``la_escape_by`` is its twin)."""
+    model steps (the moves' steps and the checks' together).  ``steps`` is the whole way, then the
+    good walk of the horizon the check found from its end, as (command, move) pairs, the move
+    None for the walk's steps (at ``(v, turn)``): what rule T10 keeps to.  A pure function of its
+    arguments (native/lookahead.c ``la_escape_by`` is its twin)."""
     seen = {state}
-    queue = [(state, None, 0)]
+    queue = [(state, None, 0, -1, None, None)]  # state, first step, depth, parent, its step (command, move)
     left = ESCAPE_NODE_BUDGET
     goal = Search(model, v, v, leg_ok, None, turn)  # one search for every check: what it shows unable to walk holds for all
     goal.max_horizon = max_horizon
     goal.cycles = cycles
+    goal.path = {}
+    h = horizon(v, turn, max_horizon, cycles) - 1
     i = 0
     while i < len(queue):
-        st, first, depth = queue[i]
+        st, first, depth = queue[i][:3]
         i += 1
         if depth >= ESCAPE_DEPTH:
             break
@@ -383,6 +406,6 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
                 walk = goal.walk_from(nxt)
                 left -= min(check, left) - goal.budget
                 if walk is not None:
-                    return f
-                queue.append((nxt, f, depth + 1))
+                    return f + (_way_steps(queue, i - 1, c, m, walk[0], goal.path, h),)
+                queue.append((nxt, f, depth + 1, i - 1, c, m))
     return None
