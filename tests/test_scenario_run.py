@@ -380,7 +380,9 @@ def test_leg_failure_logs_that_the_robot_stands_still_and_when_it_walks_again(bu
     """Issue 11 point 6: with legs 1 and 3 out at v_d 0.7 (two legs of one side: the bank has no
     network for that, and leg 2 alone cannot hold the left side up) the robot stands braced,
     probing for a repair (a fall every 10 steps); /log says so once, and again when it walks after
-    the repair.  (The library's leg-failure, leg 3 alone, walks on since policy rule T7.)"""
+    the repair.  (The library's leg-failure, leg 3 alone, walks on since policy rule T7.)  Since
+    the ways' total search budget is 1 000 000 model steps (300 000 before; T7 shares T10's), T7's
+    ways out of the first traps walk it on longer: it stands from gait step 113 (the bound was 110)."""
     sc = loads_scenario('name = "two-legs-out"\nsteps = 300\n'
                         'faults = [[101, 1, false], [101, 3, false], [201, 1, true], [201, 3, true]]\n'
                         '[speed]\nconstant = 0.7\n', "two-legs-out.toml")
@@ -391,7 +393,7 @@ def test_leg_failure_logs_that_the_robot_stands_still_and_when_it_walks_again(bu
     again = [(t, level, m) for t, level, m in log["logs"] if m.startswith("walks again")]
     assert len(still) == 1 and still[0][1] == 3 and len(again) == 1 and again[0][1] == 2, log["logs"]
     first, last = map(int, re.search(r"steps (\d+)-(\d+)\)$", again[0][2]).groups())
-    assert 101 <= first <= 110 and 201 <= last + 1 <= 210  # while the leg is out, until just after the repair
+    assert 101 <= first <= 115 and 201 <= last + 1 <= 210  # while the leg is out, until just after the repair
     assert still[0][2].startswith(f"no furthering in gait steps {first}-{first + 9} (v_d now 0.7)")
     episode = [s for s in log["steps"] if first <= s.step <= last]
     assert all(s.dx == 0.0 for s in episode) and sum(not s.stable for s in episode) >= 5  # the probes' falls

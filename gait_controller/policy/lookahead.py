@@ -75,6 +75,7 @@ RECOVERY_DEPTH = 2
 # T10's checks of 100 000 and 1 000 000 in all (with its way kept) reach the turn asked within 3
 # steps in 550 of the 800 random rear-leg segments of benchmarks/rear_leg_turns.py, against 541
 # with 20 000 and 300 000 (533 with those and the way not kept), at 1.6 times the native time.
+# The total is T7's and T9's too (their checks stay at ESCAPE_BUDGET).
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
 ESCAPE_BUDGET = 2000
