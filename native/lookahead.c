@@ -437,8 +437,8 @@ int la_reaches(LaSearch *s, const LaState *state, int depth) { return reaches(s,
 
 typedef struct {
     LaState state;
-    int first, first_turn, depth; /* first: the way's first command (-1 at the start), first_turn its index */
-    int parent, command, move;    /* the entry it was reached from (-1 at the start) and by which step */
+    int depth;
+    int parent, command, move; /* the entry it was reached from (-1 at the start) and by which step (command, move index) */
 } LaEscapeNode;
 
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon, int cycles,
@@ -507,8 +507,6 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
     memo_clear(seen);
     memo_set(seen, state, 1);
     queue[tail].state = *state;
-    queue[tail].first = -1;
-    queue[tail].first_turn = 0;
     queue[tail].depth = 0;
     queue[tail].parent = -1;
     tail++;
@@ -521,27 +519,25 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
             left -= LA_NODE_BUDGET - moves_search.budget;
             for (k = 0; k < n; k++) {
                 long b0;
-                int f, ft, walk;
+                int walk;
                 if (memo_get(seen, &found[k].next) >= 1) continue;
                 if (seen_count >= LA_ESCAPE_STATES || left <= 0) goto done;
                 memo_set(seen, &found[k].next, 1);
                 seen_count++;
-                f = node.first >= 0 ? node.first : found[k].command;
-                ft = node.first >= 0 ? node.first_turn : t;
                 b0 = left < check ? left : check; /* py: min(check, left) */
                 goal.budget = b0;
                 walk = walk_from(&goal, &found[k].next, NULL, 0, NULL, NULL, &how);
                 left -= b0 - goal.budget;
-                if (walk >= 0) {
-                    result = f;
-                    *move_out = ft;
-                    if (way_out) way_steps(queue, head - 1, found[k].command, t, walk, path, h, way_out);
+                if (walk >= 0) { /* py: steps = _way_steps(...); steps[0] + (steps,) */
+                    LaWay way;
+                    way_steps(queue, head - 1, found[k].command, t, walk, path, h, &way);
+                    result = way.command[0];
+                    *move_out = way.move[0];
+                    if (way_out) *way_out = way;
                     goto done;
                 }
                 /* seen_count <= LA_ESCAPE_STATES - 1 here, and tail < seen_count: room in the queue */
                 queue[tail].state = found[k].next;
-                queue[tail].first = f;
-                queue[tail].first_turn = ft;
                 queue[tail].depth = node.depth + 1;
                 queue[tail].parent = (int)(head - 1);
                 queue[tail].command = found[k].command;

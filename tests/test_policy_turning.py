@@ -513,7 +513,7 @@ def test_a_kept_way_survives_the_policy_state_round_trip(default_policy):
     pol.reset()
     p = HexapodPlant()
     last, k = (True, 0.0), 0
-    while pol._kept is None or pol._kept[4] < 2:
+    while pol._kept is None or pol._kept.step < 2:
         assert k < len(asked), "no way was kept in walk 1002"
         p.leg_ok = [not (k >= at and j + 1 == leg) for j in range(6)]
         d = pol.decide(v, p.leglim, *last, turn=asked[k])
@@ -536,7 +536,7 @@ def test_a_kept_way_survives_the_policy_state_round_trip(default_policy):
             q.leg_ok = [not (n >= at and j + 1 == leg) for j in range(6)]
             before = policy._kept
             d = policy.decide(v, q.leglim, *lst, turn=asked[n])
-            kept_steps += before is not None and policy._kept is not None and policy._kept[4] == before[4] + 1
+            kept_steps += before is not None and policy._kept is not None and policy._kept.step == before.step + 1
             r = q.step(d.stance, d.v_cmd, d.turn_cmd)
             lst = (r.stable, r.dx)
             out.append((d.stance, d.v_cmd, d.turn_cmd, d.source, r.stable, r.dx))

@@ -266,6 +266,20 @@ class _Entry:
     turn: float = 0.0
 
 
+@dataclass(frozen=True)
+class _Kept:
+    """T10's way kept: for failed leg ``leg`` and the walk at (``v``, ``turn_cmd``), the next
+    ``decision`` takes ``steps[step]``; each step (the state the model foresees before it,
+    command, v_m, κ_m, spun)."""
+
+    leg: int
+    v: float
+    turn_cmd: float
+    decision: int
+    step: int
+    steps: tuple
+
+
 def _entries(records) -> list[_Entry]:
     out = []
     for r in records:
@@ -360,9 +374,7 @@ class GaitPolicy:
         self._spun = False  # T7: this decision turns on the spot (_hold is its turn; not state either)
         self._stayed = False  # T7: this decision's model state is the last one's (not state: set in decide)
         self._last_walk = (0.0, 0.0)  # T5: (v_cmd, turn_cmd) of the last decision that was not a probe
-        # T10: the way kept (failed leg, v, turn_cmd, the decision it serves, the step it is at,
-        # its steps (state, command, v_m, κ_m, spun)), or None
-        self._kept = None
+        self._kept: _Kept | None = None  # T10's way kept
         self._suspects: tuple[int, ...] = ()  # other explanations of the last fall (R2)
         self._evidence = [0] * NUM_LEGS  # per leg: -1 last seen failing, 1 bearing load, 0 not seen
         self._pred_failed: int | None = None  # the failed-leg belief the prediction was made under
@@ -666,10 +678,11 @@ class GaitPolicy:
         if t10 and kept is not None:
             # T10 keeps its way: the next step of the way (and of the walk its check found) while
             # the robot is where it foresaw, for the same walk asked
-            leg, kv, kk, n, i, steps = kept
-            if leg == failed and kv == v and kk == turn_cmd and n == self._n and i < len(steps) and steps[i][0] == state:
-                _, cmd, vm, km, spun = steps[i]
-                self._kept = (leg, kv, kk, n + 1, i + 1, steps)
+            i = kept.step
+            if (kept.leg == failed and kept.v == v and kept.turn_cmd == turn_cmd and kept.decision == self._n
+                    and i < len(kept.steps) and kept.steps[i][0] == state):
+                _, cmd, vm, km, spun = kept.steps[i]
+                self._kept = replace(kept, decision=self._n + 1, step=i + 1)
                 return self._take_way((cmd, km), vm, failed, spun)
         if t10:
             # T10 *the shortest way by any move*: where no good step walks on, turning (or turned)
@@ -679,7 +692,7 @@ class GaitPolicy:
             way = self._way(state, v, turn_cmd, ok, self._moves(v, turn_cmd, hv, hk, v_d, v0))
             if way is not None:
                 steps = self._foresee(state, way[2], v, turn_cmd, ok)
-                self._kept = (failed, v, turn_cmd, self._n + 1, 1, steps)
+                self._kept = _Kept(failed, v, turn_cmd, self._n + 1, 1, steps)
                 _, cmd, vm, km, spun = steps[0]
                 return self._take_way((cmd, km), vm, failed, spun)
         if found is None and failed is not None and turn_cmd != hk and hv <= v_d:
@@ -866,10 +879,10 @@ class GaitPolicy:
             "turn_cmd": self._last_turn_cmd,
             "last_walk": list(self._last_walk),
             "kept": None if self._kept is None else {
-                "failed_leg": self._kept[0], "v": self._kept[1], "turn_cmd": self._kept[2], "decision": self._kept[3],
-                "step": self._kept[4],
+                "failed_leg": self._kept.leg, "v": self._kept.v, "turn_cmd": self._kept.turn_cmd, "decision": self._kept.decision,
+                "step": self._kept.step,
                 "steps": [{"state": _state_json(st), "command": list(c), "v": vm, "turn": km, "spun": sp}
-                          for st, c, vm, km, sp in self._kept[5]],
+                          for st, c, vm, km, sp in self._kept.steps],
             },
             "model": None if self._state is None else {
                 "state": _state_json(self._state),
@@ -896,7 +909,7 @@ class GaitPolicy:
         self._last_turn_cmd = float(state.get("turn_cmd", 0.0))
         self._last_walk = tuple(float(v) for v in state.get("last_walk", (0.0, 0.0)))
         kept = state.get("kept")
-        self._kept = None if kept is None else (
+        self._kept = None if kept is None else _Kept(
             int(kept["failed_leg"]), float(kept["v"]), float(kept["turn_cmd"]), int(kept["decision"]), int(kept["step"]),
             tuple((_state_from_json(k["state"]), tuple(bool(b) for b in k["command"]), float(k["v"]), float(k["turn"]), bool(k["spun"]))
                   for k in kept["steps"]))

@@ -356,7 +356,7 @@ def _way_steps(queue, i: int, command, move, walk, path, h: int) -> tuple:
     each (command, move), the move None for the walk's steps (taken at the search's goal)."""
     way = [(command, move)]
     while i > 0:
-        _, _, _, parent, c, m = queue[i]
+        _, _, parent, c, m = queue[i]
         way.append((c, m))
         i = parent
     way.reverse()
@@ -371,15 +371,14 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     each at one of ``moves`` ((speed, turn) pairs, tried in that order).  Breadth first, each state
     once, each move's steps by R8's recovery order (furthest first, then COMMANDS); a state's check
     is a search of at most ``check`` model steps, one search for all the checks (a state it showed
-    unable to walk stays so; with it the native controller's searches cost no more with T10's
-    moves than T8's did with fewer on the rear-leg turn walks, the Python twin's about 1.5 times).
+    unable to walk stays so).
     None when no such way is found within ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET
     model steps (the moves' steps and the checks' together).  ``steps`` is the whole way, then the
     good walk of the horizon the check found from its end, as (command, move) pairs, the move
     None for the walk's steps (at ``(v, turn)``): what rule T10 keeps to.  A pure function of its
     arguments (native/lookahead.c ``la_escape_by`` is its twin)."""
     seen = {state}
-    queue = [(state, None, 0, -1, None, None)]  # state, first step, depth, parent, its step (command, move)
+    queue = [(state, 0, -1, None, None)]  # state, depth, the entry it was reached from, by which step (command, move)
     left = ESCAPE_NODE_BUDGET
     goal = Search(model, v, v, leg_ok, None, turn)  # one search for every check: what it shows unable to walk holds for all
     goal.max_horizon = max_horizon
@@ -388,7 +387,7 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     h = horizon(v, turn, max_horizon, cycles) - 1
     i = 0
     while i < len(queue):
-        st, first, depth = queue[i][:3]
+        st, depth = queue[i][:2]
         i += 1
         if depth >= ESCAPE_DEPTH:
             break
@@ -402,11 +401,11 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
                 if len(seen) >= ESCAPE_STATES or left <= 0:
                     return None
                 seen.add(nxt)
-                f = first if first is not None else (c, m)
                 goal.budget = min(check, left)
                 walk = goal.walk_from(nxt)
                 left -= min(check, left) - goal.budget
                 if walk is not None:
-                    return f + (_way_steps(queue, i - 1, c, m, walk[0], goal.path, h),)
-                queue.append((nxt, f, depth + 1, i - 1, c, m))
+                    steps = _way_steps(queue, i - 1, c, m, walk[0], goal.path, h)
+                    return steps[0] + (steps,)
+                queue.append((nxt, depth + 1, i - 1, c, m))
     return None
