@@ -85,6 +85,11 @@ ESCAPE_NODE_BUDGET = 1_000_000
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
 # same commands again and again: one speed-steps run makes 1.4 million model steps, 0.23 million
 # of them distinct.
+# escape_by's checks (T10's are of up to 100 000 model steps) step states that are mostly new, and
+# skip the memo (KinematicModel.step_unmemoised): measured on 150 of the random turning inputs of
+# tests/test_native_turning_policy.py, the in-process look-ahead takes 88 and 78 s against 112 and
+# 111 s through the memo (two runs each, the same decisions); the speed-steps and
+# path-with-leg-failure scenarios are unchanged within the noise.
 STEP_MEMO = 1 << 16  # about 40 MB when full (and its fall set, cleared with it); a bigger memo measured no faster
 
 # The 64 commands, most legs down first, then by the bit pattern (leg 1 = lowest bit).
@@ -185,6 +190,15 @@ class KinematicModel:
                     self._falls.add(falls)
         return out
 
+    def step_unmemoised(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
+        """:meth:`step` without its memo, for searches whose states are mostly new (rule T10's
+        checks: a memo that is hit about one time in five costs more than it saves)."""
+        if command.__class__ is not tuple:
+            command = tuple(command)
+        if leg_ok.__class__ is not tuple:
+            leg_ok = tuple(leg_ok)
+        return self._step(state, command, v_d, leg_ok, turn)
+
     def _step(self, state, command, v_d: float, leg_ok, turn: float = 0.0):
         leglim, stance = state
         res, after = self.transition(self.hip_x, self.max_leglim, leglim, stance, leg_ok, command, v_d, turn)
@@ -221,6 +235,7 @@ class Search:
         self.v = v
         self.turn = turn  # the model steps at this turn (the decision's turn_cmd)
         self.leg_ok = tuple(leg_ok)
+        self.step = model.step  # the model's step (escape_by's checks step it without the memo)
         self.propose = propose  # state -> the network's command there (or None)
         self.budget = NODE_BUDGET
         self.max_horizon = MAX_HORIZON  # the horizon's cap (TURN_HORIZON in rule T6)
@@ -239,7 +254,7 @@ class Search:
     def good(self, state, command):
         """The next state if ``command`` makes a good step, else None."""
         self.budget -= 1
-        stable, dx, nxt = self.model.step(state, command, self.v_d, self.leg_ok, self.turn)
+        stable, dx, nxt = self.step(state, command, self.v_d, self.leg_ok, self.turn)
         if stable and dx >= self.v - DX_TOLERANCE:
             return nxt
         return None
@@ -317,7 +332,7 @@ class Search:
     def _stable_moves(self, state) -> list:
         """(command, next state) of the stable steps that change the state, furthest first."""
         out = []
-        step, v_d, ok, turn = self.model.step, self.v_d, self.leg_ok, self.turn
+        step, v_d, ok, turn = self.step, self.v_d, self.leg_ok, self.turn
         for c in _BOTH_SIDES:
             if self.budget <= 0:
                 break
@@ -384,6 +399,7 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     goal.max_horizon = max_horizon
     goal.cycles = cycles
     goal.path = {}
+    goal.step = model.step_unmemoised
     h = horizon(v, turn, max_horizon, cycles) - 1
     i = 0
     while i < len(queue):
@@ -409,3 +425,4 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
                     return steps[0] + (steps,)
                 queue.append((nxt, depth + 1, i - 1, c, m))
     return None
+
