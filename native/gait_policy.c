@@ -675,6 +675,17 @@ static void foresee(PolicyState *s, const LaWay *way, const double moves[][2], d
     s->kept_n = way->n;
 }
 
+/* py: _runs_low(kept, v, turn_cmd): T10's kept way down to its walk's last half (every step
+ * left, kept_i = i on, the walk's, not spun, and at most half the horizon) */
+static int runs_low(const PolicyState *s, int kn, int i, double v, double turn_cmd) {
+    int cap, cycles, q;
+    t6_limits(turn_cmd != 0.0, &cap, &cycles);
+    if (2 * (kn - i) > la_horizon(v, turn_cmd, cap, cycles)) return 0;
+    for (q = i; q < kn; q++)
+        if (s->kept_spun[q]) return 0;
+    return 1;
+}
+
 /* T6 on a search (a leg believed failed, turning): t6_limits (py: _t6) */
 static void t6(LaSearch *search) { t6_limits(1, &search->max_horizon, &search->cycles); }
 
@@ -731,6 +742,20 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             la_same_state(&s->kept_state[i], &s->model_state)) {
             /* T10 keeps its way: the next step of the way (and of the walk its check found) while
              * the robot is where it foresaw, for the same walk asked */
+            if (!s->kept_renewed && runs_low(s, kn, i, v, turn_cmd)) {
+                /* the renewal: half the walk walked, a fresh walk from here is kept instead (if a
+                 * check finds one), so that the walk does not run into its end */
+                LaWay way;
+                int cap, cycles;
+                s->kept_renewed = 1;
+                t6_limits(turn_cmd != 0.0, &cap, &cycles);
+                if (la_renew_walk(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, LA_ENTRY_BUDGET, cap, cycles, &way)) {
+                    foresee(s, &way, NULL, v, turn_cmd, ok); /* sets kept_n */
+                    kn = s->kept_n;
+                    i = 0;
+                    s->kept_renewed = 0;
+                }
+            }
             s->kept_n = kn;
             s->kept_i = i + 1;
             s->kept_at = s->decisions + 1;
@@ -758,6 +783,7 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             s->kept_turn = turn_cmd;
             s->kept_at = s->decisions + 1;
             s->kept_i = 1;
+            s->kept_renewed = 0;
             way_decision(d, failed, s->kept_command[0], s->kept_vm[0], s->kept_km[0], s->kept_spun[0]);
             if (cands != stack_cands) free(cands);
             return;

@@ -73,8 +73,9 @@ typedef struct {
     int suspect_count;                   /* _suspects: other explanations of the last fall (R2) */
     int suspects[RBF_NUM_LEGS];
     /* _kept: T10's way kept (kept_n = 0: none): for failed leg kept_failed, the walk at (kept_v,
-     * kept_turn), decision kept_at, at step kept_i of its kept_n steps */
-    int kept_n, kept_i, kept_failed;
+     * kept_turn), decision kept_at, at step kept_i of its kept_n steps; kept_renewed: its renewal
+     * was tried (py: _Kept.renewed) */
+    int kept_n, kept_i, kept_failed, kept_renewed;
     long long kept_at;
     double kept_v, kept_turn;
     LaState kept_state[LA_WAY_MAX];

@@ -551,6 +551,28 @@ done:
     return result;
 }
 
+int la_renew_walk(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], long check, int max_horizon,
+                  int cycles, LaWay *way_out) {
+    int how, h, q, walk, path[LA_WAY_MAX];
+    LaSearch goal;
+    la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
+    goal.max_horizon = max_horizon;
+    goal.cycles = cycles;
+    goal.path = path;
+    goal.budget = check;
+    walk = walk_from(&goal, state, NULL, 0, NULL, NULL, &how);
+    if (walk < 0) return 0;
+    h = la_horizon(v, turn, max_horizon, cycles) - 1;
+    way_out->n = 0;
+    way_out->command[way_out->n] = walk;
+    way_out->move[way_out->n++] = -1;
+    for (q = h; q >= 1 && way_out->n < LA_WAY_MAX; q--) { /* py: goal.path[q] for q in range(h, 0, -1) */
+        way_out->command[way_out->n] = path[q];
+        way_out->move[way_out->n++] = -1;
+    }
+    return 1;
+}
+
 /* py: Search._recovery(state, first): the first step of the shortest recovery whose step first
  * accepts (NULL: any), *how = LA_RECOVER; or -1 */
 static int recovery(LaSearch *s, const LaState *state, LaAccept first, void *fctx, int *how) {

@@ -136,6 +136,12 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
 int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
                  const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out, LaWay *way_out);
 
+/* py: lookahead.renew_walk(model, state, v, turn, leg_ok, check, max_horizon, cycles) (rule T10's
+ * renewal of a kept walk): 1 and the good walk of the horizon found from state by one search of at
+ * most check model steps in *way_out (every move -1), or 0.  Uses the work's memo 0. */
+int la_renew_walk(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], long check, int max_horizon,
+                  int cycles, LaWay *way_out);
+
 /* py: state != other (== on the doubles) */
 int la_same_state(const LaState *a, const LaState *b);
 

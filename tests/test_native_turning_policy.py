@@ -28,6 +28,7 @@ from conftest_fmu import with_bank
 from test_native_policy import _knife_edge_inputs, _python_refusal, _random_inputs
 
 from gait_controller.core.bank import bank_from_dict
+from gait_controller.policy import gait_policy
 from gait_controller.policy.gait_policy import DECIDED_BY, GaitPolicy
 from gait_controller.policy.lookahead import KinematicModel
 from plant_models.hexapod import HexapodPlant, transition
@@ -159,10 +160,19 @@ def _profile_inputs(policy: _Driven, profile, stats: dict):
 
 @pytest.mark.parametrize("policy_name", POLICIES)
 @pytest.mark.parametrize("profile", sorted(PROFILES))
-def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
+def test_native_equals_python_on_turning_profiles(banks, policy_name, profile, monkeypatch):
     path = banks[policy_name]["fmu"]
     policy = _policy(banks, policy_name, _Driven)
     stats = {"falls": 0}
+    renewals = []  # T10's renewals of a kept walk: (decision, a fresh walk found)
+    renew = gait_policy.renew_walk
+
+    def counted(*args):
+        walk = renew(*args)
+        renewals.append((policy._n, walk is not None))
+        return walk
+
+    monkeypatch.setattr(gait_policy, "renew_walk", counted)
     seen = _compare(path, policy, _profile_inputs(policy, PROFILES[profile], stats))
     assert seen["boundaries"] == sum(s for s, *_ in PROFILES[profile])
     # Teeth: the walk turned (the plant's heading moved), and the turns asked for reached the
@@ -187,6 +197,8 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile):
         # by the segment's end (T5 alone held it straight: no gait at (0.11, 0.5) starts from there)
         tail = [(d[2], d[3]) for d in seen["decisions"][150:161]]
         assert tail == [(0.11, 0.5)] * 11, tail
+        # the kept walk into it was renewed halfway (at decision 156), native alike
+        assert (156, True) in renewals, renewals
     if policy_name != "nearest" and profile == "speed-changes-while-turning":
         assert seen["capped"] > 0, seen  # T2: v_d 0.9 at kappa -0.5 is walked at 0.9 / 1.5 at most
 

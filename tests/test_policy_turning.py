@@ -455,6 +455,21 @@ def test_a_way_by_any_move_walks_the_turn_asked_with_a_rear_leg_lost(native_cont
     assert at is not None and at <= within, w
 
 
+@pytest.mark.parametrize("seed,segment", [(1015, 5), (1021, 2)])
+def test_a_kept_walk_is_renewed_halfway_so_that_it_does_not_run_into_its_end(native_controller, seed, segment):
+    """benchmarks/rear_leg_turns.py's walks 1015 (leg 3 lost at 0.3; its 5th segment, +0.5 after
+    +1) and 1021 (leg 3 lost at 0.25; its 2nd, +1 after +0.5): the robot walks T2's (0.11, 0.5) into
+    the segment on a walk T10 kept, from a state with a good walk at (0.11, 0.5) without end
+    (benchmarks/rear_leg_exact.py: 1 step).  Before the renewal the kept walk of two slow cycles
+    ran to its end, into a state from which R7 and T10's checks found no good walk, and T10's next
+    way stepped twice on the spot: 17 steps at the turn asked in both.  Renewed halfway (a fresh
+    walk from where the robot is), it walks on at the turn from the segment's first step."""
+    w, s = _random_walk(native_controller, seed)
+    assert s["falls"] == 0 and s["never_at_the_turn"] == 0, w
+    at = w["segments"][segment - 1]["at_the_turn"]
+    assert at is not None and at <= 3, w
+
+
 @pytest.mark.parametrize("seed", [1005, 1073])
 def test_a_wrong_first_explanation_of_a_rear_leg_loss_costs_no_second_fall(default_policy, native_controller, seed):
     """benchmarks/rear_leg_turns.py's walks 1005 and 1073 (leg 4 lost at 0.3 and at 0.25): the
@@ -522,7 +537,10 @@ def test_a_kept_way_survives_the_policy_state_round_trip(default_policy):
     saved = json.loads(json.dumps(pol.get_state()))
     assert saved["kept"]["step"] == 2 and len(saved["kept"]["steps"]) > 2
     other = GaitPolicy(bank, bank.policy, KinematicModel(transition))
-    other.set_state(saved)
+    was = saved["kept"]["renewed"]
+    for renewed in (not was, was):  # the renewal's flag read back too
+        other.set_state({**saved, "kept": {**saved["kept"], "renewed": renewed}})
+        assert other._kept.renewed is renewed
     assert other.get_state() == saved
     plants = []
     for _ in range(2):

@@ -206,7 +206,15 @@ above operation for operation, so every straight decision is what it was before 
        decisions take the way's next steps and then the good walk its check found (a fresh search
        from a state on the way may, within its budget, step back to where the robot came from:
        measured, with checks of 100 000 model steps and the way not kept, 42 of the 800 random
-       rear-leg segments stood stepping between two states to their end).
+       rear-leg segments stood stepping between two states to their end).  *The walk is renewed*
+       once it is down to its last half (the steps left all the walk's, at most half the
+       horizon): a check of ENTRY_BUDGET from where the robot is
+       (:func:`~gait_controller.policy.lookahead.renew_walk`) finds a fresh walk of the horizon,
+       kept instead (and renewed in its turn); where none is found the old walk goes on, not
+       renewed again.  A walk of the horizon may end in a state from which no walk goes on: run to
+       its end, it left R7 and T10's checks nothing but a way that stepped on the spot (measured:
+       at the turn asked within 3 in 565 of the 800 random segments, against 550 without the
+       renewal).
 
 Rule_count is that of the network that decided (0 for a brace, a planned or recovery step, a probe,
 or standing still); :data:`DECIDED_BY` codes the source for the controller's decided_by output.
@@ -216,7 +224,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, ENTRY_BUDGET, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape, escape_by
+from .lookahead import COMMANDS, ENTRY_BUDGET, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape, escape_by, horizon, renew_walk
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -278,6 +286,7 @@ class _Kept:
     decision: int
     step: int
     steps: tuple
+    renewed: bool = False  # its renewal was tried (once per kept walk)
 
 
 def _entries(records) -> list[_Entry]:
@@ -681,6 +690,15 @@ class GaitPolicy:
             i = kept.step
             if (kept.leg == failed and kept.v == v and kept.turn_cmd == turn_cmd and kept.decision == self._n
                     and i < len(kept.steps) and kept.steps[i][0] == state):
+                if not kept.renewed and self._runs_low(kept, v, turn_cmd):
+                    # the renewal: half the walk walked, a fresh walk from here is kept instead
+                    # (if a check finds one), so that the walk does not run into its end
+                    kept = replace(kept, renewed=True)
+                    cap, cycles = _t6_limits(turn_cmd != 0.0)
+                    walk = renew_walk(self.model, state, v, turn_cmd, ok, ENTRY_BUDGET, cap, cycles)
+                    if walk is not None:
+                        kept = _Kept(failed, v, turn_cmd, self._n, 0, self._foresee(state, tuple((c, None) for c in walk), v, turn_cmd, ok))
+                        i = 0
                 _, cmd, vm, km, spun = kept.steps[i]
                 self._kept = replace(kept, decision=self._n + 1, step=i + 1)
                 return self._take_way((cmd, km), vm, failed, spun)
@@ -739,6 +757,14 @@ class GaitPolicy:
             i, e, _ = candidates[next(n for n, c in enumerate(cands) if c == found[0])]
             return Decision(cmd, e.network.rule_count, "network", e.v_d, failed, i > 0)
         return Decision(cmd, 0, how, None, failed)
+
+    @staticmethod
+    def _runs_low(kept: _Kept, v: float, turn_cmd: float) -> bool:
+        """T10's kept way is down to its walk's last half: every step left is the walk's (at
+        (v, turn_cmd), not spun) and they are at most half the horizon."""
+        left = kept.steps[kept.step:]
+        cap, cycles = _t6_limits(turn_cmd != 0.0)
+        return 2 * len(left) <= horizon(v, turn_cmd, cap, cycles) and not any(st[4] for st in left)
 
     def _foresee(self, state, steps, v: float, turn_cmd: float, ok) -> tuple:
         """T10's way kept: its steps (command, move) as (the state the model foresees before the
@@ -880,7 +906,7 @@ class GaitPolicy:
             "last_walk": list(self._last_walk),
             "kept": None if self._kept is None else {
                 "failed_leg": self._kept.leg, "v": self._kept.v, "turn_cmd": self._kept.turn_cmd, "decision": self._kept.decision,
-                "step": self._kept.step,
+                "step": self._kept.step, "renewed": self._kept.renewed,
                 "steps": [{"state": _state_json(st), "command": list(c), "v": vm, "turn": km, "spun": sp}
                           for st, c, vm, km, sp in self._kept.steps],
             },
@@ -912,7 +938,8 @@ class GaitPolicy:
         self._kept = None if kept is None else _Kept(
             int(kept["failed_leg"]), float(kept["v"]), float(kept["turn_cmd"]), int(kept["decision"]), int(kept["step"]),
             tuple((_state_from_json(k["state"]), tuple(bool(b) for b in k["command"]), float(k["v"]), float(k["turn"]), bool(k["spun"]))
-                  for k in kept["steps"]))
+                  for k in kept["steps"]),
+            bool(kept.get("renewed", False)))
         model = state.get("model")
         self._state = None if model is None else _state_from_json(model["state"])
         self._pred = None if model is None or model["predicted"] is None else _state_from_json(model["predicted"])

@@ -74,7 +74,8 @@ RECOVERY_DEPTH = 2
 # found from a rear leg's straight gait.  The ways into ±0.5 found used up to 299 218 model steps.
 # T10's checks of 100 000 and 1 000 000 in all (with its way kept) reach the turn asked within 3
 # steps in 550 of the 800 random rear-leg segments of benchmarks/rear_leg_turns.py, against 541
-# with 20 000 and 300 000 (533 with those and the way not kept), at 1.6 times the native time.
+# with 20 000 and 300 000 (533 with those and the way not kept), at 1.6 times the native time;
+# with the kept walk renewed (renew_walk, a check of ENTRY_BUDGET) 565.
 # The total is T7's and T9's too (their checks stay at ESCAPE_BUDGET).
 ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
@@ -426,3 +427,21 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
                 queue.append((nxt, depth + 1, i - 1, c, m))
     return None
 
+
+def renew_walk(model: KinematicModel, state, v: float, turn: float, leg_ok, check: int,
+               max_horizon: int = MAX_HORIZON, cycles: int = 1):
+    """Rule T10's renewal of a kept walk: a good walk at ``(v, turn)`` of the horizon
+    (``max_horizon`` its cap, ``cycles`` its cycles) from ``state``, found by one search of at most
+    ``check`` model steps (escape_by's check, from the state itself), as its commands; or None.
+    A pure function of its arguments (native/lookahead.c ``la_renew_walk`` is its twin)."""
+    goal = Search(model, v, v, leg_ok, None, turn)
+    goal.max_horizon = max_horizon
+    goal.cycles = cycles
+    goal.path = {}
+    goal.step = model.step_unmemoised
+    goal.budget = check
+    walk = goal.walk_from(state)
+    if walk is None:
+        return None
+    h = horizon(v, turn, max_horizon, cycles) - 1
+    return (walk[0],) + tuple(goal.path[q] for q in range(h, 0, -1))
