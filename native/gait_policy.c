@@ -774,8 +774,9 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         group_for(bank, s, v_d, 0.0, &v0, &k0, &is_cell);
         nm = t10_moves(v, turn_cmd, s->last_walk_v, s->last_walk_turn, v_d, v0, moves);
         t6_limits(turn_cmd != 0.0, &cap, &cycles);
-        wc = la_escape_by(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, (const double(*)[2])moves, nm, LA_ENTRY_BUDGET, cap,
-                          cycles, &m, &way);
+        static const long checks[2] = {LA_ENTRY_BUDGET, LA_ENTRY_RETRY_BUDGET}; /* py: (ENTRY_BUDGET, ENTRY_RETRY_BUDGET) */
+        wc = la_escape_by(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, (const double(*)[2])moves, nm, checks, 2, cap, cycles, &m,
+                          &way);
         if (wc >= 0) {
             foresee(s, &way, (const double(*)[2])moves, v, turn_cmd, ok);
             s->kept_failed = failed;

@@ -454,7 +454,8 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
         moves[n][0] = v;
         moves[n++][1] = spin;
     }
-    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, LA_ESCAPE_BUDGET, max_horizon, cycles, &m, NULL);
+    static const long checks[1] = {LA_ESCAPE_BUDGET};
+    c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, checks, 1, max_horizon, cycles, &m, NULL);
     if (c >= 0) *turn_out = moves[m][1];
     return c;
 }
@@ -487,22 +488,16 @@ static void way_steps(const LaEscapeNode *queue, size_t i, int command, int move
     }
 }
 
-int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
-                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out, LaWay *way_out) {
-    int t, k, n, how, result = -1, h, path[LA_WAY_MAX];
+/* py: _escape_pass(model, state, leg_ok, moves, check, goal, h): one pass of la_escape_by with
+ * checks of check model steps; the command of the way's first step (-1: none) */
+static int escape_pass(LaWork *work, const LaState *state, const int leg_ok[LA_NUM_LEGS], const double moves[][2], int nmoves, long check,
+                       LaSearch *goal, const int *path, int h, LaEscapeNode *queue, int *move_out, LaWay *way_out) {
+    int t, k, n, how, result = -1;
     long left = LA_ESCAPE_NODE_BUDGET;
     size_t head = 0, tail = 0, seen_count = 1;
     LaMemo *seen = la_work_memo(work, 1);
-    LaEscapeNode *queue = (LaEscapeNode *)malloc(sizeof(LaEscapeNode) * (size_t)LA_ESCAPE_STATES);
-    LaSearch moves_search, goal;
+    LaSearch moves_search;
     LaMove found[64];
-    if (!queue) return -1; /* cannot happen: 0.8 MB */
-    /* py: one search for every check: what it shows unable to walk holds for all */
-    la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
-    goal.max_horizon = max_horizon;
-    goal.cycles = cycles;
-    goal.path = path;
-    h = la_horizon(v, turn, max_horizon, cycles) - 1;
     /* py: seen = {state} (memo 1 emptied: depth 1 = seen) */
     memo_clear(seen);
     memo_set(seen, state, 1);
@@ -521,20 +516,20 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
                 long b0;
                 int walk;
                 if (memo_get(seen, &found[k].next) >= 1) continue;
-                if (seen_count >= LA_ESCAPE_STATES || left <= 0) goto done;
+                if (seen_count >= LA_ESCAPE_STATES || left <= 0) return -1;
                 memo_set(seen, &found[k].next, 1);
                 seen_count++;
                 b0 = left < check ? left : check; /* py: min(check, left) */
-                goal.budget = b0;
-                walk = walk_from(&goal, &found[k].next, NULL, 0, NULL, NULL, &how);
-                left -= b0 - goal.budget;
+                goal->budget = b0;
+                walk = walk_from(goal, &found[k].next, NULL, 0, NULL, NULL, &how);
+                left -= b0 - goal->budget;
                 if (walk >= 0) { /* py: steps = _way_steps(...); steps[0] + (steps,) */
                     LaWay way;
                     way_steps(queue, head - 1, found[k].command, t, walk, path, h, &way);
                     result = way.command[0];
                     *move_out = way.move[0];
                     if (way_out) *way_out = way;
-                    goto done;
+                    return result;
                 }
                 /* seen_count <= LA_ESCAPE_STATES - 1 here, and tail < seen_count: room in the queue */
                 queue[tail].state = found[k].next;
@@ -546,7 +541,24 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
             }
         }
     }
-done:
+    return result;
+}
+
+int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
+                 const double moves[][2], int nmoves, const long *checks, int nchecks, int max_horizon, int cycles, int *move_out,
+                 LaWay *way_out) {
+    int h, q, result = -1, path[LA_WAY_MAX];
+    LaEscapeNode *queue = (LaEscapeNode *)malloc(sizeof(LaEscapeNode) * (size_t)LA_ESCAPE_STATES);
+    LaSearch goal;
+    if (!queue) return -1; /* cannot happen: 0.8 MB */
+    /* py: one search for every check: what it shows unable to walk holds for all */
+    la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
+    goal.max_horizon = max_horizon;
+    goal.cycles = cycles;
+    goal.path = path;
+    h = la_horizon(v, turn, max_horizon, cycles) - 1;
+    for (q = 0; q < nchecks && result < 0; q++) /* py: for check in checks: the next pass where none was found */
+        result = escape_pass(work, state, leg_ok, moves, nmoves, checks[q], &goal, path, h, queue, move_out, way_out);
     free(queue);
     return result;
 }

@@ -26,6 +26,7 @@
 #define LA_ESCAPE_STATES 10000     /* lookahead.ESCAPE_STATES */
 #define LA_ESCAPE_BUDGET 2000      /* lookahead.ESCAPE_BUDGET */
 #define LA_ENTRY_BUDGET 100000      /* lookahead.ENTRY_BUDGET (rule T10's checks) */
+#define LA_ENTRY_RETRY_BUDGET 10000 /* lookahead.ENTRY_RETRY_BUDGET (rule T10's second pass) */
 #define LA_ESCAPE_NODE_BUDGET 1000000L /* lookahead.ESCAPE_NODE_BUDGET */
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
 #define LA_MAX_LEGLIM 10.0
@@ -128,13 +129,15 @@ int la_reaches(LaSearch *s, const LaState *state, int depth);
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon, int cycles,
               double *turn_out);
 
-/* py: lookahead.escape_by(model, state, v, turn, leg_ok, moves, check, max_horizon, cycles)
+/* py: lookahead.escape_by(model, state, v, turn, leg_ok, moves, checks, max_horizon, cycles)
  * (rules T7, T9, T10): the first step of the shortest way, each step at one of the nmoves (speed, turn)
  * moves, to a good walk at (v, turn); its command returned (-1: none) and its move's index in
- * *move_out, and where way_out is not NULL its steps (py: the result's third item).  Memos as
+ * *move_out, and where way_out is not NULL its steps (py: the result's third item).  One pass per
+ * check budget of checks[0 .. nchecks - 1], the next only where a pass found none.  Memos as
  * la_escape's. */
 int la_escape_by(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS],
-                 const double moves[][2], int nmoves, long check, int max_horizon, int cycles, int *move_out, LaWay *way_out);
+                 const double moves[][2], int nmoves, const long *checks, int nchecks, int max_horizon, int cycles, int *move_out,
+                 LaWay *way_out);
 
 /* py: lookahead.renew_walk(model, state, v, turn, leg_ok, check, max_horizon, cycles) (rule T10's
  * renewal of a kept walk): 1 and the good walk of the horizon found from state by one search of at

@@ -195,7 +195,8 @@ above operation for operation, so every straight decision is what it was before 
        ESCAPE_DEPTH stable steps, to a state from which a good walk at (v_cmd, turn_cmd) starts,
        each step at one of :meth:`_moves`: the turn, the held turn (the walk so far) at v_cmd and at
        its own speed, on the spot ±1, straight at v_cmd and at T2's straight speed
-       (:func:`~gait_controller.policy.lookahead.escape_by`, checks of ENTRY_BUDGET; with
+       (:func:`~gait_controller.policy.lookahead.escape_by`, checks of ENTRY_BUDGET, then where
+       that pass finds no way a second of ENTRY_RETRY_BUDGET; with
        suspects of a fall R8's safe recovery keeps its place).  R8 recovers at turn_cmd alone,
        and T8 at v_cmd alone: with a rear leg lost the way into a slow turn often passes through
        a straight step at the failure's speed, or the held turn (benchmarks/rear_leg_exact.py on
@@ -224,7 +225,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .lookahead import COMMANDS, ENTRY_BUDGET, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape, escape_by, horizon, renew_walk
+from .lookahead import COMMANDS, ENTRY_BUDGET, ENTRY_RETRY_BUDGET, MAX_HORIZON, TURN_CYCLES, TURN_HORIZON, KinematicModel, Search, escape, escape_by, horizon, renew_walk
 from ..core.network import NUM_LEGS, RBFNetwork
 
 POLICIES = ("nearest", "adaptive", "lookahead")
@@ -796,10 +797,11 @@ class GaitPolicy:
 
     def _way(self, state, v: float, turn_cmd: float, ok, moves):
         """T10: :func:`~gait_controller.policy.lookahead.escape_by` at (v, turn_cmd) over ``moves``,
-        checks of ENTRY_BUDGET, the horizon T6's; memoised (a pure function)."""
+        checks of ENTRY_BUDGET, then of ENTRY_RETRY_BUDGET, the horizon T6's; memoised (a pure
+        function)."""
         cap, cycles = _t6_limits(turn_cmd != 0.0)
         key = (state, v, turn_cmd, tuple(ok), moves)
-        return self._memoised(key, escape_by, state, v, turn_cmd, ok, moves, ENTRY_BUDGET, cap, cycles)
+        return self._memoised(key, escape_by, state, v, turn_cmd, ok, moves, (ENTRY_BUDGET, ENTRY_RETRY_BUDGET), cap, cycles)
 
     def _escape(self, state, v: float, turn_cmd: float, ok):
         """T7 and T9: :func:`~gait_controller.policy.lookahead.escape` at (v, turn_cmd), the horizon's

@@ -81,6 +81,11 @@ ESCAPE_DEPTH = 5
 ESCAPE_STATES = 10_000
 ESCAPE_BUDGET = 2000
 ENTRY_BUDGET = 100_000
+# T10's second pass, where its first (checks of ENTRY_BUDGET) found no way: checks of
+# ENTRY_RETRY_BUDGET, on a total of its own.  The first pass's failing checks near the start may
+# take the whole total (63 checks at depth 1, most of them failing after a full search, in walk
+# 1013's first segment); with the smaller checks the same total reaches the states further out.
+ENTRY_RETRY_BUDGET = 10_000
 ESCAPE_NODE_BUDGET = 1_000_000
 # Model steps remembered per KinematicModel (a pure cache, cleared when full).  The searches of
 # successive decisions, and R9's checks from neighbouring states, step the same states with the
@@ -362,7 +367,7 @@ def escape(model: KinematicModel, state, v: float, turn: float, leg_ok, max_hori
     ESCAPE_BUDGET model steps.  A pure function of its arguments (native/lookahead.c ``la_escape``
     is its twin)."""
     turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn)
-    way = escape_by(model, state, v, turn, leg_ok, tuple((v, k) for k in turns), ESCAPE_BUDGET, max_horizon, cycles)
+    way = escape_by(model, state, v, turn, leg_ok, tuple((v, k) for k in turns), (ESCAPE_BUDGET,), max_horizon, cycles)
     return None if way is None else (way[0], way[1][1])
 
 
@@ -379,7 +384,7 @@ def _way_steps(queue, i: int, command, move, walk, path, h: int) -> tuple:
     return tuple(way) + ((walk, None),) + tuple((path[q], None) for q in range(h, 0, -1))
 
 
-def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves, check: int,
+def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves, checks: tuple,
               max_horizon: int = MAX_HORIZON, cycles: int = 1):
     """``(command, (v_m, κ_m), steps)``: the first step of the shortest way out of ``state`` to a state
     from which a good walk at ``(v, turn)`` (of the horizon, ``max_horizon`` its cap, ``cycles`` its
@@ -387,21 +392,33 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     each at one of ``moves`` ((speed, turn) pairs, tried in that order).  Breadth first, each state
     once, each move's steps by R8's recovery order (furthest first, then COMMANDS); a state's check
     is a search of at most ``check`` model steps, one search for all the checks (a state it showed
-    unable to walk stays so).
-    None when no such way is found within ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET
-    model steps (the moves' steps and the checks' together).  ``steps`` is the whole way, then the
+    unable to walk stays so).  One pass per ``check`` of ``checks``, in order, each of at most
+    ESCAPE_STATES visited states and ESCAPE_NODE_BUDGET model steps (the moves' steps and the
+    checks' together); the next pass only where a pass found no way (T10's second pass of smaller
+    checks gets further from the start on the same total).
+    None when no pass finds a way.  ``steps`` is the whole way, then the
     good walk of the horizon the check found from its end, as (command, move) pairs, the move
     None for the walk's steps (at ``(v, turn)``): what rule T10 keeps to.  A pure function of its
     arguments (native/lookahead.c ``la_escape_by`` is its twin)."""
-    seen = {state}
-    queue = [(state, 0, -1, None, None)]  # state, depth, the entry it was reached from, by which step (command, move)
-    left = ESCAPE_NODE_BUDGET
     goal = Search(model, v, v, leg_ok, None, turn)  # one search for every check: what it shows unable to walk holds for all
     goal.max_horizon = max_horizon
     goal.cycles = cycles
     goal.path = {}
     goal.step = model.step_unmemoised
     h = horizon(v, turn, max_horizon, cycles) - 1
+    for check in checks:
+        way = _escape_pass(model, state, leg_ok, moves, check, goal, h)
+        if way is not None:
+            return way
+    return None
+
+
+def _escape_pass(model: KinematicModel, state, leg_ok, moves, check: int, goal: Search, h: int):
+    """One pass of :func:`escape_by` with checks of ``check`` model steps (``goal`` the checks'
+    search, ``h`` its walk's depth)."""
+    seen = {state}
+    queue = [(state, 0, -1, None, None)]  # state, depth, the entry it was reached from, by which step (command, move)
+    left = ESCAPE_NODE_BUDGET
     i = 0
     while i < len(queue):
         st, depth = queue[i][:2]
