@@ -437,10 +437,14 @@ def test_a_rear_leg_lost_then_random_turns_never_stands_braced_nor_falls(native_
     assert all(seg["at_the_turn"] is None or seg["at_the_turn"] >= seg["steps_to_strides"] for seg in w["segments"]), w
 
 
-@pytest.mark.parametrize("seed,segment,within", [(1002, 4, 3), (1003, 4, 3), (1051, 1, 4)])
+@pytest.mark.parametrize("seed,segment,within", [(1002, 4, 3), (1003, 4, 3), (1051, 1, 4), (1013, 1, 3)])
 def test_a_way_by_any_move_walks_the_turn_asked_with_a_rear_leg_lost(native_controller, seed, segment, within):
     """benchmarks/rear_leg_turns.py's walks 1002 and 1003 (leg 4 lost at 0.25 and 0.3; their 4th
-    turn segments, -0.5 after +0.5) and 1051 (leg 3 lost at 0.25; its 1st, +0.5 from straight).
+    turn segments, -0.5 after +0.5), 1051 (leg 3 lost at 0.25; its 1st, +0.5 from straight) and
+    1013 (leg 4 lost at 0.3; its 1st, -1 from straight).  1013's could be at the turn from step 3
+    (benchmarks/rear_leg_exact.py, a way of 2 stable steps); T10's first pass, checks of 100 000,
+    spends its whole total on the states one step out and finds no way (T5 held the straight walk:
+    7 steps at the turn); its second pass, checks of 10 000, finds it: 3.
     1051's: before T10 it never walked the turn asked (T5 held the straight walk for 30 steps): T8's
     ways, all at the turn's speed and without a straight step, came late or not at all; T10's moves
     also step straight at the failure's speed and at the held walk's: within 4 steps.  1002's and
