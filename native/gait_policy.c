@@ -768,13 +768,13 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
         /* T10 the shortest way by any move: where no good step walks on, turning (or turned) with a
          * leg lost, the first step of the shortest way to a good walk at (v, turn_cmd) whose steps
          * may also change speed or turn; not a walk T5 holds */
+        static const long checks[2] = {LA_ENTRY_BUDGET, LA_ENTRY_RETRY_BUDGET}; /* py: (ENTRY_BUDGET, ENTRY_RETRY_BUDGET) */
         double moves[7][2], v0, k0;
         int nm, m = 0, wc, is_cell, cap, cycles;
         LaWay way;
         group_for(bank, s, v_d, 0.0, &v0, &k0, &is_cell);
         nm = t10_moves(v, turn_cmd, s->last_walk_v, s->last_walk_turn, v_d, v0, moves);
         t6_limits(turn_cmd != 0.0, &cap, &cycles);
-        static const long checks[2] = {LA_ENTRY_BUDGET, LA_ENTRY_RETRY_BUDGET}; /* py: (ENTRY_BUDGET, ENTRY_RETRY_BUDGET) */
         wc = la_escape_by(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, (const double(*)[2])moves, nm, checks, 2, cap, cycles, &m,
                           &way);
         if (wc >= 0) {

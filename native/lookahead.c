@@ -444,6 +444,7 @@ typedef struct {
 int la_escape(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon, int cycles,
               double *turn_out) {
     /* py: turns = (turn,) + tuple(k for k in (1.0, -1.0) if k != turn) */
+    static const long checks[1] = {LA_ESCAPE_BUDGET};
     double moves[3][2];
     int n = 0, t, m = 0, c;
     moves[n][0] = v;
@@ -454,7 +455,6 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
         moves[n][0] = v;
         moves[n++][1] = spin;
     }
-    static const long checks[1] = {LA_ESCAPE_BUDGET};
     c = la_escape_by(work, state, v, turn, leg_ok, (const double(*)[2])moves, n, checks, 1, max_horizon, cycles, &m, NULL);
     if (c >= 0) *turn_out = moves[m][1];
     return c;
