@@ -462,6 +462,30 @@ int la_escape(LaWork *work, const LaState *state, double v, double turn, const i
 
 typedef char la_way_fits[LA_WAY_MAX >= LA_ESCAPE_DEPTH + LA_TURN_HORIZON ? 1 : -1]; /* way_steps never truncates */
 
+/* py: _walk_steps(walk, path, h): a check's good walk (walk, then path[h] .. path[1]) appended to
+ * out, move -1 */
+static void walk_steps(int walk, const int *path, int h, LaWay *out) {
+    int q;
+    if (out->n < LA_WAY_MAX) {
+        out->command[out->n] = walk;
+        out->move[out->n++] = -1;
+    }
+    for (q = h; q >= 1 && out->n < LA_WAY_MAX; q--) {
+        out->command[out->n] = path[q];
+        out->move[out->n++] = -1;
+    }
+}
+
+/* py: _check_search(model, v, turn, leg_ok, max_horizon, cycles): the search of la_escape_by's and
+ * la_renew_walk's checks (memo 0), its path kept in path */
+static void check_search_init(LaSearch *goal, LaWork *work, double v, double turn, const int leg_ok[LA_NUM_LEGS], int max_horizon,
+                              int cycles, int *path) {
+    la_search_init(goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
+    goal->max_horizon = max_horizon;
+    goal->cycles = cycles;
+    goal->path = path;
+}
+
 /* py: _way_steps(queue, i, command, move, walk, path, h): the way to queue entry i's state and its
  * last step, then the check's walk (walk, then path[h] .. path[1]) */
 static void way_steps(const LaEscapeNode *queue, size_t i, int command, int move, int walk, const int *path, int h, LaWay *out) {
@@ -478,20 +502,13 @@ static void way_steps(const LaEscapeNode *queue, size_t i, int command, int move
         out->command[out->n] = rc[q];
         out->move[out->n++] = rm[q];
     }
-    if (out->n < LA_WAY_MAX) {
-        out->command[out->n] = walk;
-        out->move[out->n++] = -1;
-    }
-    for (q = h; q >= 1 && out->n < LA_WAY_MAX; q--) {
-        out->command[out->n] = path[q];
-        out->move[out->n++] = -1;
-    }
+    walk_steps(walk, path, h, out);
 }
 
 /* py: _escape_pass(model, state, leg_ok, moves, check, goal, h): one pass of la_escape_by with
  * checks of check model steps; the command of the way's first step (-1: none) */
 static int escape_pass(LaWork *work, const LaState *state, const int leg_ok[LA_NUM_LEGS], const double moves[][2], int nmoves, long check,
-                       LaSearch *goal, const int *path, int h, LaEscapeNode *queue, int *move_out, LaWay *way_out) {
+                       LaSearch *goal, int h, LaEscapeNode *queue, int *move_out, LaWay *way_out) {
     int t, k, n, how, result = -1;
     long left = LA_ESCAPE_NODE_BUDGET;
     size_t head = 0, tail = 0, seen_count = 1;
@@ -525,7 +542,7 @@ static int escape_pass(LaWork *work, const LaState *state, const int leg_ok[LA_N
                 left -= b0 - goal->budget;
                 if (walk >= 0) { /* py: steps = _way_steps(...); steps[0] + (steps,) */
                     LaWay way;
-                    way_steps(queue, head - 1, found[k].command, t, walk, path, h, &way);
+                    way_steps(queue, head - 1, found[k].command, t, walk, goal->path, h, &way);
                     result = way.command[0];
                     *move_out = way.move[0];
                     if (way_out) *way_out = way;
@@ -552,36 +569,24 @@ int la_escape_by(LaWork *work, const LaState *state, double v, double turn, cons
     LaSearch goal;
     if (!queue) return -1; /* cannot happen: 0.8 MB */
     /* py: one search for every check: what it shows unable to walk holds for all */
-    la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
-    goal.max_horizon = max_horizon;
-    goal.cycles = cycles;
-    goal.path = path;
+    check_search_init(&goal, work, v, turn, leg_ok, max_horizon, cycles, path);
     h = la_horizon(v, turn, max_horizon, cycles) - 1;
     for (q = 0; q < nchecks && result < 0; q++) /* py: for check in checks: the next pass where none was found */
-        result = escape_pass(work, state, leg_ok, moves, nmoves, checks[q], &goal, path, h, queue, move_out, way_out);
+        result = escape_pass(work, state, leg_ok, moves, nmoves, checks[q], &goal, h, queue, move_out, way_out);
     free(queue);
     return result;
 }
 
 int la_renew_walk(LaWork *work, const LaState *state, double v, double turn, const int leg_ok[LA_NUM_LEGS], long check, int max_horizon,
                   int cycles, LaWay *way_out) {
-    int how, h, q, walk, path[LA_WAY_MAX];
+    int how, walk, path[LA_WAY_MAX];
     LaSearch goal;
-    la_search_init(&goal, la_work_memo(work, 0), v, v, leg_ok, NULL, NULL, turn);
-    goal.max_horizon = max_horizon;
-    goal.cycles = cycles;
-    goal.path = path;
+    check_search_init(&goal, work, v, turn, leg_ok, max_horizon, cycles, path);
     goal.budget = check;
     walk = walk_from(&goal, state, NULL, 0, NULL, NULL, &how);
     if (walk < 0) return 0;
-    h = la_horizon(v, turn, max_horizon, cycles) - 1;
     way_out->n = 0;
-    way_out->command[way_out->n] = walk;
-    way_out->move[way_out->n++] = -1;
-    for (q = h; q >= 1 && way_out->n < LA_WAY_MAX; q--) { /* py: goal.path[q] for q in range(h, 0, -1) */
-        way_out->command[way_out->n] = path[q];
-        way_out->move[way_out->n++] = -1;
-    }
+    walk_steps(walk, path, la_horizon(v, turn, max_horizon, cycles) - 1, way_out);
     return 1;
 }
 

@@ -698,7 +698,7 @@ class GaitPolicy:
                     cap, cycles = _t6_limits(turn_cmd != 0.0)
                     walk = renew_walk(self.model, state, v, turn_cmd, ok, ENTRY_BUDGET, cap, cycles)
                     if walk is not None:
-                        kept = _Kept(failed, v, turn_cmd, self._n, 0, self._foresee(state, tuple((c, None) for c in walk), v, turn_cmd, ok))
+                        kept = _Kept(failed, v, turn_cmd, self._n, 0, self._foresee(state, walk, v, turn_cmd, ok))
                         i = 0
                 _, cmd, vm, km, spun = kept.steps[i]
                 self._kept = replace(kept, decision=self._n + 1, step=i + 1)

@@ -381,7 +381,25 @@ def _way_steps(queue, i: int, command, move, walk, path, h: int) -> tuple:
         way.append((c, m))
         i = parent
     way.reverse()
-    return tuple(way) + ((walk, None),) + tuple((path[q], None) for q in range(h, 0, -1))
+    return tuple(way) + _walk_steps(walk, path, h)
+
+
+def _walk_steps(walk, path, h: int) -> tuple:
+    """A check's good walk as (command, None) steps: its first command ``walk``, then ``path``'s
+    commands from depth h down (escape_by's and renew_walk's)."""
+    return ((walk, None),) + tuple((path[q], None) for q in range(h, 0, -1))
+
+
+def _check_search(model: KinematicModel, v: float, turn: float, leg_ok, max_horizon: int, cycles: int) -> Search:
+    """The search of escape_by's and renew_walk's checks: good walks at ``(v, turn)`` of the
+    horizon (``max_horizon`` its cap, ``cycles`` its cycles), its path kept, the model stepped
+    without its memo."""
+    goal = Search(model, v, v, leg_ok, None, turn)
+    goal.max_horizon = max_horizon
+    goal.cycles = cycles
+    goal.path = {}
+    goal.step = model.step_unmemoised
+    return goal
 
 
 def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves, checks: tuple,
@@ -400,11 +418,7 @@ def escape_by(model: KinematicModel, state, v: float, turn: float, leg_ok, moves
     good walk of the horizon the check found from its end, as (command, move) pairs, the move
     None for the walk's steps (at ``(v, turn)``): what rule T10 keeps to.  A pure function of its
     arguments (native/lookahead.c ``la_escape_by`` is its twin)."""
-    goal = Search(model, v, v, leg_ok, None, turn)  # one search for every check: what it shows unable to walk holds for all
-    goal.max_horizon = max_horizon
-    goal.cycles = cycles
-    goal.path = {}
-    goal.step = model.step_unmemoised
+    goal = _check_search(model, v, turn, leg_ok, max_horizon, cycles)  # one search for every check: what it shows unable to walk holds for all
     h = horizon(v, turn, max_horizon, cycles) - 1
     for check in checks:
         way = _escape_pass(model, state, leg_ok, moves, check, goal, h)
@@ -449,16 +463,12 @@ def renew_walk(model: KinematicModel, state, v: float, turn: float, leg_ok, chec
                max_horizon: int = MAX_HORIZON, cycles: int = 1):
     """Rule T10's renewal of a kept walk: a good walk at ``(v, turn)`` of the horizon
     (``max_horizon`` its cap, ``cycles`` its cycles) from ``state``, found by one search of at most
-    ``check`` model steps (escape_by's check, from the state itself), as its commands; or None.
-    A pure function of its arguments (native/lookahead.c ``la_renew_walk`` is its twin)."""
-    goal = Search(model, v, v, leg_ok, None, turn)
-    goal.max_horizon = max_horizon
-    goal.cycles = cycles
-    goal.path = {}
-    goal.step = model.step_unmemoised
+    ``check`` model steps (escape_by's check, from the state itself), as (command, None) steps
+    like the end of escape_by's; or None.  A pure function of its arguments (native/lookahead.c
+    ``la_renew_walk`` is its twin)."""
+    goal = _check_search(model, v, turn, leg_ok, max_horizon, cycles)
     goal.budget = check
     walk = goal.walk_from(state)
     if walk is None:
         return None
-    h = horizon(v, turn, max_horizon, cycles) - 1
-    return (walk[0],) + tuple(goal.path[q] for q in range(h, 0, -1))
+    return _walk_steps(walk[0], goal.path, horizon(v, turn, max_horizon, cycles) - 1)
