@@ -25,9 +25,19 @@
 #define LA_ESCAPE_DEPTH 5          /* lookahead.ESCAPE_DEPTH (rule T7) */
 #define LA_ESCAPE_STATES 10000     /* lookahead.ESCAPE_STATES */
 #define LA_ESCAPE_BUDGET 2000      /* lookahead.ESCAPE_BUDGET */
+/* T10's budgets and the searches' total.  The shipped builds take them as written; a test build
+ * may scale them down (-DLA_ENTRY_BUDGET=... with the Python constants patched alike:
+ * tests/test_native_turning_policy.py), so that its open-loop comparison meets the budgets' edges
+ * at a tenth of the cost. */
+#ifndef LA_ENTRY_BUDGET
 #define LA_ENTRY_BUDGET 100000      /* lookahead.ENTRY_BUDGET (rule T10's checks) */
+#endif
+#ifndef LA_ENTRY_RETRY_BUDGET
 #define LA_ENTRY_RETRY_BUDGET 10000 /* lookahead.ENTRY_RETRY_BUDGET (rule T10's second pass) */
+#endif
+#ifndef LA_ESCAPE_NODE_BUDGET
 #define LA_ESCAPE_NODE_BUDGET 1000000L /* lookahead.ESCAPE_NODE_BUDGET */
+#endif
 #define LA_HIP_SPACING 12.0    /* KinematicModel(transition) defaults */
 #define LA_MAX_LEGLIM 10.0
 #define LA_ALL_DOWN 63

@@ -94,6 +94,32 @@ def with_bank(src: Path, dest: Path, bank: dict | Path) -> Path:
     return with_resource(src, dest, content)
 
 
+def native_rebuilt_with(src: Path, dest: Path, defines: dict[str, str]) -> Path:
+    """A copy of a native controller FMU whose linux64 binary is compiled from the FMU's own
+    sources/ with ``-DNAME=value`` for each of ``defines`` (the budgets lookahead.h lets a build
+    set); the other platforms' binaries are left out, so the copy cannot pass for the shipped one."""
+    import tempfile
+    import zipfile
+
+    from fmu_src.native_build import CONTROLLER, LINUX64, compile_command
+
+    lib = f"{CONTROLLER.model}{LINUX64.suffix}"
+    with tempfile.TemporaryDirectory(prefix="hexgait_rebuilt_") as tmp:
+        with zipfile.ZipFile(src) as z:
+            z.extractall(tmp)
+        cmd = compile_command(CONTROLLER, lib)
+        cmd[1:1] = [f"-D{name}={value}" for name, value in defines.items()]
+        proc = subprocess.run(cmd, cwd=Path(tmp) / "sources", capture_output=True, text=True)
+        assert proc.returncode == 0, f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}"
+        with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                if item.filename.startswith("binaries/"):
+                    continue
+                zout.writestr(item, zin.read(item))
+            zout.write(Path(tmp) / "sources" / lib, f"binaries/{LINUX64.name}/{lib}")
+    return dest
+
+
 class Pair:
     """Controller + plant stepped by hand, Gauss-Seidel with h = T (for state and learning tests)."""
 

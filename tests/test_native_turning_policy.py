@@ -21,10 +21,11 @@ from __future__ import annotations
 
 import json
 import random
+import re
 from pathlib import Path
 
 import pytest
-from conftest_fmu import with_bank
+from conftest_fmu import native_rebuilt_with, with_bank
 from test_native_policy import _knife_edge_inputs, _python_refusal, _random_inputs
 
 from gait_controller.core.bank import bank_from_dict
@@ -215,11 +216,58 @@ def _with_turns(rng: random.Random, inputs):
     return out
 
 
+# Rule T10's budgets and the searches' total, a tenth of lookahead.py's, for the open-loop
+# comparison below: its random states mostly have no way into their turn, and both T10 passes then
+# run to their totals (at the shipped budgets 69 such searches took 406 of the Python policy's 483 s
+# on these inputs).  Scaled alike in both twins, the same code meets the same edges (checks cut,
+# totals spent) sooner; the shipped budgets are compared by the closed-loop profiles above and
+# test_the_native_budgets_are_the_python_ones.
+SCALED_BUDGETS = {"ENTRY_BUDGET": 10_000, "ENTRY_RETRY_BUDGET": 1_000, "ESCAPE_NODE_BUDGET": 100_000}
+
+
+@pytest.fixture(scope="module")
+def scaled_controller(banks, tmp_path_factory) -> Path:
+    """The default bank's native controller, compiled with SCALED_BUDGETS."""
+    dest = tmp_path_factory.mktemp("scaled") / "GaitController.fmu"
+    return native_rebuilt_with(banks["lookahead"]["fmu"], dest, {f"LA_{k}": f"{v}L" for k, v in SCALED_BUDGETS.items()})
+
+
+def _scale_python_budgets(monkeypatch) -> None:
+    """SCALED_BUDGETS in the Python twin (gait_policy imports the check budgets by name)."""
+    from gait_controller.policy import lookahead
+
+    for name, value in SCALED_BUDGETS.items():
+        monkeypatch.setattr(lookahead, name, value)
+        if hasattr(gait_policy, name):
+            monkeypatch.setattr(gait_policy, name, value)
+
+
+def test_the_native_budgets_are_the_python_ones():
+    """Every constant of native/lookahead.h and gait_policy.h that names its Python twin has its
+    value (the budgets above included: the open-loop test scales them, so it would not see them
+    differ)."""
+    from gait_controller.policy import lookahead
+
+    native = Path(__file__).parent.parent / "native"
+    seen = set()
+    for header, module, prefix in (("lookahead.h", lookahead, "lookahead"), ("gait_policy.h", gait_policy, "policy")):
+        text = (native / header).read_text(encoding="utf-8")
+        pairs = re.findall(r"#define (\w+) ([-\d.e]+)L?\s*/\* " + prefix + r"\.(\w+)", text)
+        for c_name, value, py_name in pairs:
+            assert float(value) == getattr(module, py_name), (header, c_name, value, py_name)
+            seen.add(py_name)
+    assert {*SCALED_BUDGETS, "ESCAPE_BUDGET", "NODE_BUDGET", "TURN_HORIZON", "FALL_MEMORY", "TOLERANCE_BUDGET"} <= seen, seen
+
+
 @pytest.mark.parametrize("policy_name", ["lookahead", "adaptive"])
-def test_native_equals_python_on_random_turning_inputs(banks, policy_name):
+def test_native_equals_python_on_random_turning_inputs(banks, scaled_controller, monkeypatch, policy_name):
     """Open loop: the knife-edge and random boundaries of tests/test_native_policy.py with turns
-    held and changed (falls, repeats, standstills, failures and repairs, v_d = 0)."""
+    held and changed (falls, repeats, standstills, failures and repairs, v_d = 0); the look-ahead
+    at SCALED_BUDGETS in both twins."""
     path = banks[policy_name]["fmu"]
+    if policy_name == "lookahead":
+        path = scaled_controller
+        _scale_python_budgets(monkeypatch)
     policy = _policy(banks, policy_name)
     rng = random.Random(5)
     inputs = _with_turns(rng, _knife_edge_inputs(random.Random(7), 250)) + _with_turns(rng, _random_inputs(random.Random(11), 250))
