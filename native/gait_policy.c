@@ -675,12 +675,11 @@ static void foresee(PolicyState *s, const LaWay *way, const double moves[][2], d
     s->kept_n = way->n;
 }
 
-/* py: _runs_low(kept, v, turn_cmd): T10's kept way down to its walk's last half (every step
- * left, kept_i = i on, the walk's, not spun, and at most half the horizon) */
-static int runs_low(const PolicyState *s, int kn, int i, double v, double turn_cmd) {
-    int cap, cycles, q;
-    t6_limits(turn_cmd != 0.0, &cap, &cycles);
-    if (2 * (kn - i) > la_horizon(v, turn_cmd, cap, cycles)) return 0;
+/* py: _runs_low(kept, h): T10's kept way down to its walk's last half (every step left,
+ * kept_i = i on, the walk's, not spun, and at most half of h, the walk's horizon) */
+static int runs_low(const PolicyState *s, int kn, int i, int h) {
+    int q;
+    if (2 * (kn - i) > h) return 0;
     for (q = i; q < kn; q++)
         if (s->kept_spun[q]) return 0;
     return 1;
@@ -742,13 +741,13 @@ static void look_ahead(const RbfBank *bank, PolicyState *s, double v_d, double v
             la_same_state(&s->kept_state[i], &s->model_state)) {
             /* T10 keeps its way: the next step of the way (and of the walk its check found) while
              * the robot is where it foresaw, for the same walk asked */
-            if (!s->kept_renewed && runs_low(s, kn, i, v, turn_cmd)) {
+            int cap, cycles;
+            t6_limits(turn_cmd != 0.0, &cap, &cycles);
+            if (!s->kept_renewed && runs_low(s, kn, i, la_horizon(v, turn_cmd, cap, cycles))) {
                 /* the renewal: half the walk walked, a fresh walk from here is kept instead (if a
                  * check finds one), so that the walk does not run into its end */
                 LaWay way;
-                int cap, cycles;
                 s->kept_renewed = 1;
-                t6_limits(turn_cmd != 0.0, &cap, &cycles);
                 if (la_renew_walk(bank->lookahead_work, &s->model_state, v, turn_cmd, ok, LA_ENTRY_BUDGET, cap, cycles, &way)) {
                     foresee(s, &way, NULL, v, turn_cmd, ok); /* sets kept_n */
                     kn = s->kept_n;

@@ -691,11 +691,11 @@ class GaitPolicy:
             i = kept.step
             if (kept.leg == failed and kept.v == v and kept.turn_cmd == turn_cmd and kept.decision == self._n
                     and i < len(kept.steps) and kept.steps[i][0] == state):
-                if not kept.renewed and self._runs_low(kept, v, turn_cmd):
+                cap, cycles = _t6_limits(turn_cmd != 0.0)
+                if not kept.renewed and self._runs_low(kept, horizon(v, turn_cmd, cap, cycles)):
                     # the renewal: half the walk walked, a fresh walk from here is kept instead
                     # (if a check finds one), so that the walk does not run into its end
                     kept = replace(kept, renewed=True)
-                    cap, cycles = _t6_limits(turn_cmd != 0.0)
                     walk = renew_walk(self.model, state, v, turn_cmd, ok, ENTRY_BUDGET, cap, cycles)
                     if walk is not None:
                         kept = _Kept(failed, v, turn_cmd, self._n, 0, self._foresee(state, walk, v, turn_cmd, ok))
@@ -760,12 +760,11 @@ class GaitPolicy:
         return Decision(cmd, 0, how, None, failed)
 
     @staticmethod
-    def _runs_low(kept: _Kept, v: float, turn_cmd: float) -> bool:
+    def _runs_low(kept: _Kept, h: int) -> bool:
         """T10's kept way is down to its walk's last half: every step left is the walk's (at
-        (v, turn_cmd), not spun) and they are at most half the horizon."""
+        (v, turn_cmd), not spun) and they are at most half of ``h``, the walk's horizon."""
         left = kept.steps[kept.step:]
-        cap, cycles = _t6_limits(turn_cmd != 0.0)
-        return 2 * len(left) <= horizon(v, turn_cmd, cap, cycles) and not any(st[4] for st in left)
+        return 2 * len(left) <= h and not any(st[4] for st in left)
 
     def _foresee(self, state, steps, v: float, turn_cmd: float, ok) -> tuple:
         """T10's way kept: its steps (command, move) as (the state the model foresees before the
