@@ -188,13 +188,14 @@ static void draw_one(PyRandom *rng, int legs[NL]) {
     }
 }
 
-/* py: GaitLearner._pick_one_lifted (forced_blame_pick 1 "sync", 2 "one"): of the given legs, one
- * becomes the only leg given: drawn (idx[min(int(uniform(0, n)), n - 1)], only when n >= 2) among
- * those with a partner among them on their own side at the same travel (to 1e-9) ("sync", when
- * there are such legs), else among all of them. */
+/* py: GaitLearner._pick_one_lifted (forced_blame_pick 1 "sync", 2 "one", 3 "front"): of the given
+ * legs, one becomes the only leg given: drawn (idx[min(int(uniform(0, n)), n - 1)], only when n >= 2)
+ * among those with a partner among them on their own side at the same travel (to 1e-9) ("sync" and
+ * "front", when there are such legs), else among all of them; "front" keeps of these only the
+ * front-most leg of each side (legs 1, 2, 3; 6, 5, 4) before the draw. */
 static void pick_one_lifted(PyRandom *rng, int kind, int legs[NL], const double x[NL]) {
     int idx[NL], n = 0, j, m;
-    if (kind == 1)
+    if (kind == 1 || kind == 3)
         for (j = 0; j < NL; j++) {
             int in_step = 0;
             if (!legs[j]) continue;
@@ -205,6 +206,12 @@ static void pick_one_lifted(PyRandom *rng, int kind, int legs[NL], const double 
     if (n > 0) /* the legs in step, else all the given legs */
         for (j = 0; j < NL; j++) legs[j] = 0;
     for (j = 0; j < n; j++) legs[idx[j]] = 1;
+    if (kind == 3) { /* per side only the front-most: 0 then 1 then 2 (left), 5 then 4 then 3 (right) */
+        for (j = 0; j < 3; j++)
+            if (legs[j]) { for (m = j + 1; m < 3; m++) legs[m] = 0; break; }
+        for (j = 5; j >= 3; j--)
+            if (legs[j]) { for (m = j - 1; m >= 3; m--) legs[m] = 0; break; }
+    }
     draw_one(rng, legs);
 }
 
@@ -244,8 +251,11 @@ void learner_per_leg_reward(const RbfLearnerParams *p, const RewardTerms *t, PyR
             for (j = 0; j < NL; j++) out[j] = main;
         }
     }
-    for (j = 0; j < NL; j++)
-        if (x[j] >= need[j] - tol) out[j] += st[j] ? p->stance_bonus : -p->stance_bonus;
+    { /* py: turn_stance_bonus at a turn where set, else stance_bonus */
+        double bonus = (turn != 0.0 && p->turn_stance_bonus > 0.0) ? p->turn_stance_bonus : p->stance_bonus;
+        for (j = 0; j < NL; j++)
+            if (x[j] >= need[j] - tol) out[j] += st[j] ? bonus : -bonus;
+    }
     if (stagnating && p->stagnant_lift_penalty < 0.0 && turn != 0.0 && stable && !(dx < v_d - tol))
         for (j = 0; j < NL; j++) /* py: a good step's leg lifted with travel for it */
             if (!st[j] && x[j] >= need[j] - tol) out[j] = p->stagnant_lift_penalty;

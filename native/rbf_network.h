@@ -44,7 +44,9 @@ typedef struct {
     double early_lift_penalty; /* per_leg, turning only, < 0: a full step's credit for a leg lifted with travel for it */
     double fall_flip;          /* per_leg, turning only, > 0: a fall's blamed legs flip in the winning rule (learner_fall_flip) */
     int forced_blame_pick;     /* per_leg, turning only: a forced fall blames 0 a random share of the lifted legs ("share"),
-                                * 1 one of them, in step with another if any ("sync"), 2 one of them ("one") */
+                                * 1 one of them, in step with another if any ("sync"), 2 one of them ("one"),
+                                * 3 as "sync", the front-most of a side only ("front") */
+    double turn_stance_bonus;  /* per_leg, turning only, > 0: the stance bonus at a turn instead of stance_bonus */
     char unsupported[160]; /* why the native learner cannot run with these ("" = it can) */
 } RbfLearnerParams;
 

@@ -119,6 +119,8 @@ def test_per_leg_credit_names_the_side_that_limited_the_turn():
     Straight, leg 3 (0.3 < 0.5) would limit; turning, leg 3 has travel for its 0.25 and leg 4
     (0.6 < 0.75) limits: sigma = 0.8, dx = 0.4, d_R = 0.6.
     """
+    import dataclasses
+
     x = (1.0, 1.0, 0.3, 0.6, 1.0, 1.0)
     plant = HexapodPlant()
     plant.set_state(list(x), [True] * 6)
@@ -128,9 +130,16 @@ def test_per_leg_credit_names_the_side_that_limited_the_turn():
     assert learner.decide(x) == (True,) * 6  # a new rule at a new input starts with every leg down
     out = learner.outcome_reward(res.stable, res.dx, 0.5, 0.5)
     p = IMPROVED
+    b = p.turn_stance_bonus  # at a turn the improved mode's stance bonus is turn_stance_bonus
+    assert b > 0.0 and b != p.stance_bonus
     # leg 4 limited (no bonus: it had no travel for its stride); every other leg had travel: +bonus
-    assert out == [p.stance_bonus, p.stance_bonus, p.stance_bonus, p.limiter_penalty, p.stance_bonus, p.stance_bonus]
-    # the same answer read as a straight step (stride 0.5 for every leg) would blame leg 3 instead
+    assert out == [b, b, b, p.limiter_penalty, b, b]
+    # turn_stance_bonus 0: the stance bonus at a turn is stance_bonus
+    plain = GaitLearner(dataclasses.replace(IMPROVED, turn_stance_bonus=0.0).for_speed(0.5, 0.5), SeededRandom(1))
+    plain.decide(x)
+    assert plain.outcome_reward(res.stable, res.dx, 0.5, 0.5) == [p.stance_bonus] * 3 + [p.limiter_penalty] + [p.stance_bonus] * 2
+    # the same answer read as a straight step (stride 0.5 for every leg) would blame leg 3 instead,
+    # and going straight the bonus is stance_bonus
     straight = GaitLearner(IMPROVED.for_speed(0.5), SeededRandom(1))
     straight.decide(x)
     s_out = straight.outcome_reward(res.stable, res.dx, 0.5)
@@ -507,11 +516,12 @@ def test_early_lift_penalty_replaces_a_full_steps_credit_for_a_leg_lifted_with_t
         learner._pending = (learner._pending[0], (False, True, True, True, True, False))
         out = learner.outcome_reward(True, 0.3, 0.3, turn)
         main = 3.0
+        bonus = IMPROVED.turn_stance_bonus if turn else IMPROVED.stance_bonus
         # leg 1 lifted with travel: the penalty (turning) or the main term, less the stance bonus either way
-        assert out[0] == (-1.5 if expect_penalty else main) - IMPROVED.stance_bonus
+        assert out[0] == (-1.5 if expect_penalty else main) - bonus
         # leg 6 lifted without a step of travel (0.1 < s_R 0.45, or < 0.3 straight): the main term, no bonus
         assert out[5] == main
-        assert out[1] == main + (IMPROVED.stance_bonus if 0.2 >= (0.15 if turn else 0.3) else 0.0)
+        assert out[1] == main + (bonus if 0.2 >= (0.15 if turn else 0.3) else 0.0)
 
 
 def _python_equals_c(v_d, seed, params, turn, max_steps):
@@ -541,7 +551,7 @@ def test_bound_cells_python_equals_c(v_d, seed, turn):
         IMPROVED, dataclasses.replace(IMPROVED, lookback_pick="one"),
         dataclasses.replace(IMPROVED, lookback_pick="all", early_lift_penalty=0.0))]
     assert runs[0] != runs[2] and runs[1] != runs[2]
-    if (v_d, seed, turn) in ((0.3, 5, 0.5), (0.2, 5, -0.25)):  # here the sync pick changes the run too
+    if (v_d, seed, turn) in ((0.3, 2, 0.5), (0.4, 0, 0.25), (0.3, 5, 0.5)):  # here the sync pick changes the run too
         assert runs[0] != runs[1]
 
 
@@ -552,18 +562,19 @@ def test_dead_end_fields_only_in_the_bound_cells_and_never_straight():
     from gait_controller.training.loop import task_params
 
     slow = task_params(IMPROVED, 0.3, 0.5)  # optimum = per-side bound
-    assert (slow.fall_flip, slow.forced_blame_pick) == (0.05, "sync")
+    assert (slow.fall_flip, slow.forced_blame_pick, slow.turn_stance_bonus) == (0.05, "front", 2.0)
     below = task_params(IMPROVED, 0.5, 0.25)  # optimum below the bound: off there
-    assert (below.fall_flip, below.forced_blame_pick) == (0.0, "share")
+    assert (below.fall_flip, below.forced_blame_pick, below.turn_stance_bonus) == (0.0, "share", 0.0)
     assert task_params(IMPROVED, 0.3) == IMPROVED.for_speed(0.3)  # straight: left as given ...
-    off = dataclasses.replace(IMPROVED, fall_flip=0.0, forced_blame_pick="share")
+    off = dataclasses.replace(IMPROVED, fall_flip=0.0, forced_blame_pick="share", turn_stance_bonus=0.0)
     for v_d, seed in ((0.3, 1), (0.1, 4)):  # ... and inert: the straight run is the one without them
         a, b = train(v_d, seed, IMPROVED), train(v_d, seed, off)
         assert [r.stance for r in a.history] == [r.stance for r in b.history] and a.network.weights == b.network.weights
     d = LearnerParams()
-    assert (d.fall_flip, d.forced_blame_pick) == (0.0, "share")  # defaults = before
-    old = {k: v for k, v in IMPROVED.to_dict().items() if k not in ("fall_flip", "forced_blame_pick")}
-    assert LearnerParams.from_dict(old).fall_flip == 0.0  # records without the fields load, as before them
+    assert (d.fall_flip, d.forced_blame_pick, d.turn_stance_bonus) == (0.0, "share", 0.0)  # defaults = before
+    old = {k: v for k, v in IMPROVED.to_dict().items() if k not in ("fall_flip", "forced_blame_pick", "turn_stance_bonus")}
+    back = LearnerParams.from_dict(old)  # records without the fields load, as before them
+    assert (back.fall_flip, back.forced_blame_pick, back.turn_stance_bonus) == (0.0, "share", 0.0)
 
 
 def _forced_fall(params, seed=0):
@@ -580,13 +591,14 @@ def test_forced_blame_sync_blames_one_of_the_legs_in_step():
     import dataclasses
 
     blamed = {}
-    for pick in ("share", "one", "sync"):
+    for pick in ("share", "one", "sync", "front"):
         seen = set()
         for seed in range(16):
             _, out = _forced_fall(dataclasses.replace(IMPROVED, forced_blame_pick=pick), seed)
             seen.add(tuple(j for j in range(6) if out[j] < 0.0))
         blamed[pick] = seen
     assert blamed["sync"] == {(0,), (2,)}  # one of the in-step legs 1 and 3, never 4
+    assert blamed["front"] == {(0,)}  # of the in-step legs 1 and 3 the front one, 1
     assert blamed["one"] == {(0,), (2,), (3,)}
     assert any(len(b) > 1 for b in blamed["share"])  # the 70 % share: several at once
     # straight, the pick is never used: the share as before, draw for draw
@@ -600,6 +612,32 @@ def test_forced_blame_sync_blames_one_of_the_legs_in_step():
             seen.append(learner.outcome_reward(False, 0.0, 0.3, 0.0))
         straight.append(seen)
     assert straight[0] == straight[1] and any(sum(v < 0.0 for v in out) > 1 for out in straight[0])
+
+
+def test_forced_blame_front_keeps_the_front_most_leg_of_each_side():
+    """"front": the candidates of "sync" (the lifted legs in step on their side, else every lifted
+    leg), of them only the front-most of each side (legs 1, 2, 3 and 6, 5, 4 front to rear), then
+    the draw between the two sides."""
+    import dataclasses
+
+    params = dataclasses.replace(IMPROVED, forced_blame_pick="front").for_speed(0.3, 0.5)  # s_L 0.15, s_R 0.45
+
+    def blamed(x, stance, seeds=range(24)):
+        seen = set()
+        for seed in seeds:
+            learner = GaitLearner(params, SeededRandom(seed))
+            learner.decide(x)
+            learner._pending = (learner._pending[0], stance)
+            out = learner.outcome_reward(False, 0.0, 0.3, 0.5)
+            seen.add(tuple(j for j in range(6) if out[j] < 0.0))
+        return seen
+
+    # legs 2, 3 in step on the left (0.1), legs 4, 5 in step on the right (0.4): leg 2 or leg 5
+    assert blamed([1.0, 0.1, 0.1, 0.4, 0.4, 1.0], (True, False, False, False, False, True)) == {(1,), (4,)}
+    # no two lifted legs in step: every lifted leg is a candidate, the front-most per side (1 and 5)
+    assert blamed([0.05, 1.0, 0.1, 0.2, 0.3, 1.0], (False, True, False, False, False, True)) == {(0,), (4,)}
+    # one side only (legs 4 and 6 in step on the right): leg 6, no draw
+    assert blamed([1.0, 1.0, 1.0, 0.2, 1.0, 0.2], (True, True, True, False, True, False)) == {(5,)}
 
 
 def test_fall_flip_turns_a_blamed_leg_at_once():
@@ -642,8 +680,9 @@ def test_fall_flip_state_round_trips():
 
 @pytest.mark.parametrize("v_d,seed,turn", [(0.3, 0, 0.5), (0.2, 1, -0.25), (0.4, 1, 0.25), (0.3, 0, -0.5)])
 def test_dead_end_fields_python_equals_c(v_d, seed, turn):
-    """The fall flip and the one-leg forced blame (its draw): Python <-> C bit for
-    bit at kappa != 0, every decision and the final network; and each changes the run."""
+    """The fall flip, the one-leg forced blame (its draw, its front pick) and the turning stance
+    bonus: Python <-> C bit for bit at kappa != 0, every decision and the final network; and each
+    changes the run."""
     import dataclasses
 
     from gait_controller.training import fastpath
@@ -652,5 +691,6 @@ def test_dead_end_fields_python_equals_c(v_d, seed, turn):
         pytest.skip("no C compiler for the fast path")
     runs = [_python_equals_c(v_d, seed, params, turn, 400) for params in (
         IMPROVED, dataclasses.replace(IMPROVED, fall_flip=0.0), dataclasses.replace(IMPROVED, forced_blame_pick="share"),
-        dataclasses.replace(IMPROVED, forced_blame_pick="one"))]
+        dataclasses.replace(IMPROVED, forced_blame_pick="one"), dataclasses.replace(IMPROVED, forced_blame_pick="sync"),
+        dataclasses.replace(IMPROVED, turn_stance_bonus=0.0))]
     assert all(r != runs[0] for r in runs[1:])

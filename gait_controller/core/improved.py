@@ -110,7 +110,7 @@ only there by ``training.loop.task_params`` (the learner is told this much by th
   and 0.4), where the best gait keeps every leg down while it has travel.
 
 In every other turning cell (the optimum is the per-side bound: each leg down while it has travel)
-the look-back credit stays on with two changes, and two more help leave a dead end (all four off
+the look-back credit stays on with two changes, and four more help leave a dead end (all six off
 where the optimum is below the bound, ``training.loop.task_params``); the slow
 cells there (v_d 0.2 and 0.3 at kappa +-0.25, +-0.5, and 0.4 at +-0.25) are slow because the two
 sides' stance periods differ, their phases drift, and a side whose legs are in step (the same whole
@@ -130,15 +130,31 @@ steps of travel) or in the wrong order meets a step where legs that must lift to
   state, and the sign rule's step (0.25 for a fall) repeated the same fall 1-4 times until the
   blamed weights crossed 0.  After a fall, a blamed leg whose weight in the winning rule still gives
   the stroke it tried is set to 0.05 on the other side, so the next decision differs at once;
-- ``forced_blame_pick = "sync"``: in a fall no lifted leg could have prevented (none had a step of
-  travel), one lifted leg is blamed (pushed to stay down) instead of a random 70 % of them, drawn
-  among those in step with another lifted leg of their side (the same travel) when there are such.
+- ``forced_blame_pick = "sync"`` (first; "front" now, below): in a fall no lifted leg could have
+  prevented (none had a step of travel), one lifted leg is blamed (pushed to stay down) instead of a
+  random 70 % of them, drawn among those in step with another lifted leg of their side (the same travel) when there are such.
   The way out of such a fall is a short step with one spent leg down; it then lifts a step after its
   partners, out of step with them, where the share brought most of them down and up together.
   With both, the mean bad episode (falls and short steps in a row) is 1.8 instead of 3.0 steps at
   v_d 0.3, kappa 0.5 (seeds 0-29), and the median seed meets 32 dead ends instead of 55.5.  Each alone
   is a small gain (seeds 0-99 at the ten slow cells, sum of the ten medians 4072 before: the one-leg
-  blame alone 3853, the flip alone 4054; both 3075).
+  blame alone 3853, the flip alone 4054; both 3075);
+- ``forced_blame_pick = "front"`` (since): of those candidates the leg kept down is the front-most
+  of its side (legs 1, 2, 3 on the left, 6, 5, 4 on the right, front to rear; a draw only between
+  the two sides).  The spent legs of a side stand at the rear end of their travel, the front one's
+  foot still ahead of the others'.  It is a fixed rule about the robot's geometry, the same in
+  every cell, not the exact search's answer; what it does is give each side a rear-to-front lift
+  order (the rear leg of a dead end lifts a step before the front one), which is the order of the
+  exact optimum in these cells (``hexgait optimal --vd 0.3 --turn 0.5``), the metachronal wave of
+  walking insects.  A random pick made the learner try both orders about at random: that, not the
+  credit, was what kept the ten cells slow;
+- ``turn_stance_bonus = 2`` (since): at a turn the stance bonus (a leg down with travel for the step
+  gets it, such a leg lifted loses it) is 2 instead of ``stance_bonus`` 1.  In these cells the best
+  gait keeps every leg down while it has travel; the larger bonus holds a gait in the front pick's
+  order down longer.  Alone it does nothing measurable (seeds 0-99 at the ten slow cells, sum of
+  the ten medians 3204.5 against 3075); with the front pick 1065.5 against 1607 with the front pick
+  alone (1.5: 1381.5, 2.5: 1236.5, 3: 1346).  Where the optimum is below the bound it is off: there
+  it cost convergence ((0.5, -0.5): 98 of 100).
 
 In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_penalty = -0.5``,
 ``stagnant_lift_window = 50``): after 50 good steps in a row whose legs down stay below
@@ -146,17 +162,16 @@ In every turning cell (kappa != 0): a stagnant-lift credit (``stagnant_lift_pena
 -0.5 instead of the main term less the stance bonus, so that a stable gait that lifts legs early
 (3.5 legs down at v_d 0.5, kappa 0.5, optimum 3.8) does not stay reinforced for ever.
 
-100 seeds at the ten slow cells: 100 % converge (82-100 % before the look-back changes),
-medians 245.5-385 steps (294-526 before the two dead-end changes, 290-1006 before the look-back
-changes); seeds 0-199: 2000 of 2000, medians 276-369.5 (1993 of 2000, 321.5-506 before the dead-end
-changes).  With all of these, 23 of the 33 reachable cells of the turning goal meet it (the 17 of
-before and the six below-bound cells); the ten slow cells miss it on the median only: in the exact
-lattice states only 0.7-5.5 % of the phase pairings of the two sides walk for ever (one at v_d 0.4,
-kappa +-0.25), and the learner still meets 22-44 dead ends, about a random search's count, before it
-finds one.  The look-back alone with a random one-leg pick (``"one"``), without the early-lift
-penalty, the ablations of the dead-end changes and the rest that was tried (a new-rule floor, the
-look-back over a side's rules, a side-age pick, a tabular TD critic...):
-docs/beyond-the-paper.md, "Learning to turn".
+100 seeds at the ten slow cells (v_d 0.2 and 0.3 at kappa +-0.25, +-0.5, 0.4 at +-0.25): 100 %
+converge, medians 91-125.5 steps (245.5-385 with the "sync" pick and the stance bonus 1, 294-526
+before the two dead-end changes, 290-1006 before the look-back changes); seeds 100-199 and 200-299:
+1000 of 1000 each, medians 91-114.5 and 100-116.5.  With all of these, all 33 reachable cells of the
+turning goal meet it on seeds 0-99 (>= 99 % converged, medians 55-175).  Without the fall flip the
+ten medians sum to 1154.5, without the early-lift penalty 1423 (98 of 100 at (0.3, -0.25)), without
+the look-back 1269 (medians 231.5 and 299 at (0.3, +-0.5)): each is still needed.  The ablations
+before the front pick and the rest that was tried (a new-rule floor, the look-back over a side's
+rules, a side-age pick, a tabular TD critic, the told order...): docs/beyond-the-paper.md,
+"Learning to turn".
 
 Using it elsewhere: call ``learner.outcome_reward(stable, dx, v_d, turn)`` and pass the result to
 ``reinforce`` (paper mode: it is Eq. 13 itself), build the learner with
@@ -194,5 +209,6 @@ IMPROVED = LearnerParams(
     lookback_pick="sync",
     early_lift_penalty=-1.0,
     fall_flip=0.05,
-    forced_blame_pick="sync",
+    forced_blame_pick="front",
+    turn_stance_bonus=2.0,
 )

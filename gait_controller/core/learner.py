@@ -140,8 +140,15 @@ class LearnerParams:
     # drawn with uniform(0, n); "sync": the same, drawn among the lifted legs in step with another
     # lifted leg of their side (the same travel, to 1e-9) when there are such legs, so that one of
     # the legs that ran out together stays down and the others lift: they leave the dead end out of
-    # step.  The blamed leg is pushed to stay down; the others keep their lift.  (FORCED_BLAME_PICKS.)
+    # step.  "front": the legs "sync" would draw among, of which only the front-most of each side
+    # (legs 1, 2, 3 on the left and 6, 5, 4 on the right, front to rear) is kept, then the draw (a
+    # side's spent legs stand at the rear end of their travel: the front one's foot is still ahead
+    # of the others, the rear ones' behind).  The blamed leg is pushed to stay down; the others keep
+    # their lift.  (FORCED_BLAME_PICKS.)
     forced_blame_pick: str = "share"
+    # per_leg, turning only (kappa != 0), > 0: the stance bonus at a turn, instead of stance_bonus
+    # (a leg down with travel for the step gets it, such a leg lifted loses it).  0 = stance_bonus.
+    turn_stance_bonus: float = 0.0
 
     def for_speed(self, v_d: float, turn: float = 0.0) -> "LearnerParams":
         """The parameters a run at speed v_d and turn kappa uses (paper mode: itself, unchanged)."""
@@ -166,7 +173,7 @@ PAPER = LearnerParams()
 LOOKBACK_PICKS = ("all", "one", "sync")
 """The values of LearnerParams.lookback_pick (the C core numbers them 0, 1, 2 in this order)."""
 
-FORCED_BLAME_PICKS = ("share", "sync", "one")
+FORCED_BLAME_PICKS = ("share", "sync", "one", "front")
 """The values of LearnerParams.forced_blame_pick (the C core numbers them 0, 1, 2 in this order)."""
 
 
@@ -361,8 +368,9 @@ class GaitLearner:
         - stable, ``dx < v_d`` and some stance legs' travel ``x_j <= d_j`` (they set lim_l, Eq. 4,
           or lim_L / lim_R when turning): ``limiter_penalty`` for those legs, 0 for the others;
         - otherwise the main term of Eq. 13 for every leg;
-        - plus ``stance_bonus`` for a leg down that had travel ``x_j >= s_j`` for the step, minus it
-          for such a leg lifted (a leg lifted with less travel is not charged).
+        - plus ``stance_bonus`` (at a turn ``turn_stance_bonus`` where that is set) for a leg down
+          that had travel ``x_j >= s_j`` for the step, minus it for such a leg lifted (a leg lifted
+          with less travel is not charged).
         """
         if self._pending is None:
             raise LearnerError("outcome_reward() called without a decision to credit")
@@ -397,9 +405,10 @@ class GaitLearner:
             out = [p.early_lift_penalty if (not s and x[j] >= need[j] - tol) else main for j, s in enumerate(stance)]
         else:
             out = [main] * NUM_LEGS
+        bonus = p.turn_stance_bonus if turn != 0.0 and p.turn_stance_bonus > 0.0 else p.stance_bonus
         for j, s in enumerate(stance):
             if x[j] >= need[j] - tol:
-                out[j] += p.stance_bonus if s else -p.stance_bonus
+                out[j] += bonus if s else -bonus
         if p.stagnant_lift_penalty < 0.0 and turn != 0.0:
             if stable and not dx < v_d - tol and self._stagnating(v_d, turn):
                 for j, s in enumerate(stance):
@@ -433,15 +442,23 @@ class GaitLearner:
         return kind
 
     def _pick_one_lifted(self, legs: list[bool], x) -> list[bool]:
-        """forced_blame_pick "sync" / "one": of the given legs, one, drawn with uniform(0, n) (only when
-        n >= 2) among those in step with another of them on their own side (the same travel, to
-        1e-9; "sync", when there are such legs), else among all of them."""
+        """forced_blame_pick "sync" / "one" / "front": of the given legs, one, drawn with uniform(0, n)
+        (only when n >= 2) among those in step with another of them on their own side (the same
+        travel, to 1e-9; "sync" and "front", when there are such legs), else among all of them;
+        "front" keeps of these only the front-most leg of each side before the draw."""
+        kind = self._forced_pick()
         synced = [False] * NUM_LEGS
-        if self._forced_pick() == "sync":
+        if kind in ("sync", "front"):
             for j in range(NUM_LEGS):
                 side = range(0, 3) if j < 3 else range(3, 6)
                 synced[j] = legs[j] and any(m != j and legs[m] and abs(x[m] - x[j]) <= 1e-9 for m in side)
-        return self._draw_one(synced if any(synced) else legs)
+        cand = synced if any(synced) else list(legs)
+        if kind == "front":
+            for side in ((0, 1, 2), (5, 4, 3)):  # each side front to rear
+                first = next((j for j in side if cand[j]), None)
+                for j in side:
+                    cand[j] = j == first
+        return self._draw_one(cand)
 
     def _stagnating(self, v_d: float, turn: float) -> bool:
         """stagnant_lift_penalty: were the last stagnant_lift_window steps all good, with fewer legs down

@@ -114,6 +114,7 @@ KERNEL_FIELDS = frozenset(
         "early_lift_penalty",
         "fall_flip",
         "forced_blame_pick",
+        "turn_stance_bonus",
     }
 )
 REWARDS = {"paper": 0, "per_leg": 1}
@@ -169,6 +170,7 @@ class LearnerParamsC(ctypes.Structure):
         ("early_lift_penalty", ctypes.c_double),
         ("fall_flip", ctypes.c_double),
         ("forced_blame_pick", ctypes.c_int),
+        ("turn_stance_bonus", ctypes.c_double),
         ("unsupported", ctypes.c_char * 160),
     ]
 
@@ -424,6 +426,7 @@ def c_learner_params(params: LearnerParams) -> LearnerParamsC:
         early_lift_penalty=getattr(params, "early_lift_penalty", 0.0),
         fall_flip=getattr(params, "fall_flip", 0.0),
         forced_blame_pick=FORCED_BLAME_PICKS[getattr(params, "forced_blame_pick", "share")],
+        turn_stance_bonus=getattr(params, "turn_stance_bonus", 0.0),
     )
 
 

@@ -118,8 +118,8 @@ def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> Learner
 
     - where the exact optimum is below the per-side bound (the best gait must lift a leg that still
       has travel): the look-back credit as first written (``lookback_pick = "all"``, no
-      ``early_lift_penalty``, no ``fall_flip``, the ``forced_blame_pick`` share) and the failure
-      trace (``trace_steps``, ``trace_penalty``);
+      ``early_lift_penalty``, no ``fall_flip``, the ``forced_blame_pick`` share, no
+      ``turn_stance_bonus``) and the failure trace (``trace_steps``, ``trace_penalty``);
     - elsewhere (the optimum is the per-side bound): :func:`bound_cell_params`, no failure trace.
 
     Going straight the parameters are left as given (all of these act only at a turn).  The
@@ -128,12 +128,13 @@ def task_params(params: LearnerParams, v_d: float, turn: float = 0.0) -> Learner
     """
     run = params.for_speed(v_d, turn)
     traced = run.trace_steps > 0 and run.trace_penalty < 0.0
-    dead_end = run.fall_flip > 0.0 or run.forced_blame_pick != "share"
+    dead_end = run.fall_flip > 0.0 or run.forced_blame_pick != "share" or run.turn_stance_bonus > 0.0
     if turn == 0.0 or not (run.lookback_penalty < 0.0 or run.early_lift_penalty < 0.0 or traced or dead_end):
         return run
     if legs_target_bound(v_d, turn) < turning_legs_down_bound(v_d, turn):
         if run.lookback_pick != "all" or run.early_lift_penalty != 0.0 or dead_end:
-            run = replace(run, lookback_pick="all", early_lift_penalty=0.0, fall_flip=0.0, forced_blame_pick="share")
+            run = replace(run, lookback_pick="all", early_lift_penalty=0.0, fall_flip=0.0, forced_blame_pick="share",
+                          turn_stance_bonus=0.0)
         return run
     if traced:
         run = replace(run, trace_steps=0, trace_penalty=0.0)
