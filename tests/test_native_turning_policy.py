@@ -186,20 +186,21 @@ def test_native_equals_python_on_turning_profiles(banks, policy_name, profile, m
     if policy_name == "lookahead" and profile == "rear-leg-lost-at-speed":
         # T7 turned on the spot (turn_cmd -1 while straight was asked): the walk went on after it
         spins = [(k, d[3]) for k, d in enumerate(seen["decisions"]) if abs(d[3]) == 1.0]
-        # (T7 after each loss; T10's way into +0.25 at 100 starts with two steps at +1)
+        # (after each loss, and one step at -1 into +0.25 at 100; two at +1 there when T2 turned a
+        # rear leg's loss at the fastest speeds)
         assert [t for k, t in spins if 60 <= k < 100] == [-1.0] and [t for k, t in spins if 230 <= k < 250] == [1.0, 1.0]
-        assert [t for k, t in spins if 100 <= k < 130] == [1.0, 1.0] and len(spins) == 5, spins
+        assert [t for k, t in spins if 100 <= k < 130] == [-1.0] and len(spins) == 4, spins
         assert seen["failed"] > 0, seen  # R2 believed the failure
         # each loss's fall and one more, then it walks: good steps at 0.25 and through both turns
         # (without T7: braced from each loss to its repair, no good step)
         assert stats["falls"] <= 4 and stats["good_with_leg_out"] >= 120, stats
     if policy_name == "lookahead" and profile == "rear-leg-failure-turn-steps":
-        # T10: the turn 0.5 asked with leg 4 lost (boundaries 131-160) is walked, at T2's (0.11, 0.5),
+        # T10: the turn 0.5 asked with leg 4 lost (boundaries 131-160) is walked, at T2's (0.08, 0.5),
         # by the segment's end (T5 alone held it straight: no gait at (0.11, 0.5) starts from there)
         tail = [(d[2], d[3]) for d in seen["decisions"][150:161]]
-        assert tail == [(0.11, 0.5)] * 11, tail
-        # the kept walk into it was renewed halfway (at decision 156), native alike
-        assert (156, True) in renewals, renewals
+        assert tail == [(0.08, 0.5)] * 11, tail
+        # the kept walk into it was renewed halfway (at decision 159), native alike
+        assert (159, True) in renewals, renewals
     if policy_name != "nearest" and profile == "speed-changes-while-turning":
         assert seen["capped"] > 0, seen  # T2: v_d 0.9 at kappa -0.5 is walked at 0.9 / 1.5 at most
 
@@ -427,11 +428,12 @@ def test_hexapod_walk_fmu_walks_the_native_pairs_turning_walk(native_turning, h)
     assert {"turn_cmd", "v_cmd", "heading", "world_x", "world_y", "decided_by", "p_1", "x"} <= set(compared), compared
     for k, (a, b) in enumerate(zip(got, want), start=1):
         assert _hex({n: a[n] for n in compared}) == _hex({n: b[n] for n in compared}), f"h = {h} T: gait step {k} differs"
-    # Teeth: it turned both ways (turn_cmd followed turn; on the spot twice at -1 and once at +1:
-    # T10's ways into 0.25 and -0.5 with leg 3 lost), the leg failure made a fall, and where leg 3's
-    # loss at 0.33 left it stuck at 0.25 it walked straight (T9) instead of standing braced.
-    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5, -1.0, 1.0}
-    assert [sum(b["turn_cmd"] == k for b in want) for k in (-1.0, 1.0)] == [2, 1]
+    # Teeth: it turned both ways (turn_cmd followed turn), with leg 3 lost at T2's rear-leg turn
+    # speeds (0.12 at 0.25, 0.08 at -0.5; no step on the spot: at the fastest speeds, 0.16 and 0.11,
+    # T10's ways into them took two at -1 and one at +1), the leg failure made a fall, and where
+    # leg 3's loss at 0.33 left it stuck at 0.25 it walked straight (T9) instead of standing braced.
+    assert {b["turn_cmd"] for b in want} == {0.0, 0.25, 0.5, -0.5}
+    assert {(0.12, 0.25), (0.08, -0.5)} <= {(b["v_cmd"], b["turn_cmd"]) for b in want}
     assert (want[161]["turn_cmd"], want[161]["v_cmd"], want[161]["decided_by"]) == (0.0, 0.25, 3)
     assert not any(b["decided_by"] == 4 for b in want[100:])  # no brace after the loss
     assert max(abs(b["heading"]) for b in want) > 0.3 and want[-1]["falls"] > 0, want[-1]

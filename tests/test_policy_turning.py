@@ -152,6 +152,17 @@ def test_the_table_is_mirror_symmetric_and_matches_the_exact_search_where_it_is_
     # the cells the search answers within seconds (the rest: python -m benchmarks.turn_limits --check)
     for leg, k in ((1, 0.25), (1, 1.0), (2, 0.5), (2, -0.25), (2, 1.0)):
         assert exact_limit(leg, k) == FAILURE_TURN_LIMITS[leg, k], (leg, k)
+    # T2's speeds: the exact table's, except with a rear leg lost (3, and 4 as its mirror), about
+    # 3/4 of the fastest at +-0.25 and +-0.5
+    from gait_controller.policy.turn_limits import REAR_LEG_TURN_SPEEDS
+
+    for (leg, k), v in lim.items():
+        src = (leg, k) if leg <= 3 else (7 - leg, -k)
+        if leg in (3, 4) and abs(k) in (0.25, 0.5):
+            assert v == REAR_LEG_TURN_SPEEDS[src] < FAILURE_TURN_LIMITS[src], (leg, k, v)
+        else:
+            assert v == FAILURE_TURN_LIMITS[src], (leg, k, v)
+    assert lim[3, 0.5] == lim[4, -0.5] == 0.08 and lim[3, -0.25] == lim[4, 0.25] == 0.12
 
 
 def test_r2_at_full_turn_the_still_side_tells_nothing_about_failures():
@@ -377,7 +388,8 @@ def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(native_controlle
     for (v_cmd, turn_cmd, falls, settle), asked in zip(res[1:], STEPS[0]):
         assert settle is not None and settle <= 14, (leg, v_cmd, turn_cmd, settle)
         # the strides commanded are T2's at the turn asked: straight 0.25, or the table's speed
-        want = {0.0: (0.25, 0.0), 0.25: (0.16, 0.25), -0.25: (0.16, -0.25)}.get(asked, (0.11, 0.5 if asked > 0 else -0.5))
+        # (3/4 of the fastest with a rear leg lost: REAR_LEG_TURN_SPEEDS)
+        want = {0.0: (0.25, 0.0), 0.25: (0.12, 0.25), -0.25: (0.12, -0.25)}.get(asked, (0.08, 0.5 if asked > 0 else -0.5))
         assert (v_cmd, turn_cmd) == want, (asked, res)
 
 
@@ -523,17 +535,17 @@ def test_a_step_that_shows_the_belief_wrong_passes_it_to_a_suspect(default_polic
 
 def test_a_kept_way_survives_the_policy_state_round_trip(default_policy):
     """T10 keeps its way (the way's steps, then the walk its check found) across decisions, so the
-    controller's FMU state must carry it: benchmarks/rear_leg_turns.py's walk 1002 in process
+    controller's FMU state must carry it: benchmarks/rear_leg_turns.py's walk 1000 in process
     until a way is kept and under way, its state through JSON into a fresh policy, then both go
     on alike, keeping to the way, with the kept way read back field by field."""
     bank, pol = default_policy
-    leg, at, v, turns = rear_leg_turns.draw(1002)
+    leg, at, v, turns = rear_leg_turns.draw(1000)
     asked = [0.0] * (at + rear_leg_turns.SEGMENT_STEPS) + [k for k in turns for _ in range(rear_leg_turns.SEGMENT_STEPS)]
     pol.reset()
     p = HexapodPlant()
     last, k = (True, 0.0), 0
     while pol._kept is None or pol._kept.step < 2:
-        assert k < len(asked), "no way was kept in walk 1002"
+        assert k < len(asked), "no way was kept in walk 1000"
         p.leg_ok = [not (k >= at and j + 1 == leg) for j in range(6)]
         d = pol.decide(v, p.leglim, *last, turn=asked[k])
         r = p.step(d.stance, d.v_cmd, d.turn_cmd)

@@ -36,6 +36,16 @@ FAILURE_TURN_LIMITS: dict[tuple[int, float], float] = {
 # turn-limits:end
 
 
+# The speeds rule T2 turns at where they are below the fastest: with a rear leg lost (leg 3, and leg
+# 4 as its mirror) the fastest turning gaits are single rigid gaits, entered within 3 steps from few
+# states (from none of the straight gait's at (0.11, ±0.5): benchmarks.turn_entry), so a turn change
+# there took up to 12 steps to the turn asked.  About 3/4 of the fastest (0.08 of 0.11 at ±0.5, 0.12
+# of 0.16 at ±0.25, on the 0.01 grid) the gaits have slack: over the 800 random turn changes of
+# benchmarks.rear_leg_turns, 777 reach the turn asked within 3 steps and 785 the commanded strides
+# (575 and 687 at the fastest), at most 5 steps, no fall; 0.09 and 0.14 gave 547 and 642, at most 14.
+REAR_LEG_TURN_SPEEDS: dict[tuple[int, float], float] = {(3, -0.5): 0.08, (3, -0.25): 0.12, (3, 0.25): 0.12, (3, 0.5): 0.08}
+
+
 def exact_limit(leg: int, turn: float) -> float:
     """The exact search's answer for one cell (0.0 where no grid speed holds σ = 1, or where the
     search's graph grows beyond its limit before one is found)."""
@@ -49,11 +59,12 @@ def exact_limit(leg: int, turn: float) -> float:
 
 
 def turn_limits(legs=range(1, 7), turns=TURNS) -> list[tuple[int, float, float]]:
-    """``(failed_leg, turn, v_max)`` for the bank's ``turn_limits``: legs 1-3 from the table, legs
+    """``(failed_leg, turn, v_max)`` for the bank's ``turn_limits``, the speeds rule T2 turns at:
+    legs 1-3 from the table (the fastest, or :data:`REAR_LEG_TURN_SPEEDS` where that is set), legs
     4-6 their mirror images."""
     out = []
     for leg in legs:
         for k in turns:
             src = (leg, k) if leg in LEARNT_LEGS else (7 - leg, -k)
-            out.append((leg, k, FAILURE_TURN_LIMITS[src]))
+            out.append((leg, k, REAR_LEG_TURN_SPEEDS.get(src, FAILURE_TURN_LIMITS[src])))
     return out
