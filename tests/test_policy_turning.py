@@ -374,9 +374,10 @@ def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(native_controlle
     """A rear leg lost at step 101 at its best walkable speed 0.25 (straight, as in leg-failure-3
     and -4), then the turn steps.  T6's longer horizon: zero falls after the loss (before it: 5
     falls for leg 3, 14 for leg 4, braced from the first turn on), and every segment ends walking the
-    strides it commands, at T2's cap of the turn asked: ±0.25 at 0.16, ±0.5 and the capped ±1 at
-    0.11.  No five-legged gait at (0.11, ±0.5) starts from the straight gait's states within 3 steps
-    at that turn (benchmarks/turn_entry.py): T10 (T8 before it) walks a way into it (steps at the
+    strides it commands, at T2's speed of the turn asked: ±0.25 at 0.12, ±0.5 and the capped ±1 at
+    0.08 (3/4 of the fastest, 0.16 and 0.11), within 3 steps of each turn change.  No five-legged
+    gait at the fastest (0.11, ±0.5) starts from the straight gait's states within 3 steps at that
+    turn (benchmarks/turn_entry.py): there T10 (T8 before it) walked a way into it (steps at the
     turn, straight or on the spot), which T5 alone held straight (that failed with T8 off).
 
     Walked by the native controller, the policy's C twin (about 1.3 s a walk, against about a
@@ -385,8 +386,10 @@ def test_turn_steps_with_a_rear_leg_lost_walk_on_without_a_fall(native_controlle
     segs = [(101, 0.25, 0.0)] + [(30, 0.25, k) for k in STEPS[0]]
     res = walk(native_controller, segs, leg=leg, leg_at=101)
     assert all(falls == 0 for _v, _k, falls, _s in res[2:]), res
-    for (v_cmd, turn_cmd, falls, settle), asked in zip(res[1:], STEPS[0]):
-        assert settle is not None and settle <= 14, (leg, v_cmd, turn_cmd, settle)
+    for n, ((v_cmd, turn_cmd, falls, settle), asked) in enumerate(zip(res[1:], STEPS[0])):
+        # the first segment holds the loss (its fall at step 101); every turn change after it
+        # reaches the strides within 3 steps (up to 14 when T2 turned at the fastest speeds)
+        assert settle is not None and settle <= (4 if n == 0 else 3), (leg, v_cmd, turn_cmd, settle)
         # the strides commanded are T2's at the turn asked: straight 0.25, or the table's speed
         # (3/4 of the fastest with a rear leg lost: REAR_LEG_TURN_SPEEDS)
         want = {0.0: (0.25, 0.0), 0.25: (0.12, 0.25), -0.25: (0.12, -0.25)}.get(asked, (0.08, 0.5 if asked > 0 else -0.5))
