@@ -132,7 +132,8 @@ steps of travel) or in the wrong order meets a step where legs that must lift to
   the stroke it tried is set to 0.05 on the other side, so the next decision differs at once;
 - ``forced_blame_pick = "sync"`` (first; "front" now, below): in a fall no lifted leg could have
   prevented (none had a step of travel), one lifted leg is blamed (pushed to stay down) instead of a
-  random 70 % of them, drawn among those in step with another lifted leg of their side (the same travel) when there are such.
+  random 70 % of them, drawn among those in step with another lifted leg of their side (the same
+  travel) when there are such.
   The way out of such a fall is a short step with one spent leg down; it then lifts a step after its
   partners, out of step with them, where the share brought most of them down and up together.
   With both, the mean bad episode (falls and short steps in a row) is 1.8 instead of 3.0 steps at
@@ -146,8 +147,9 @@ steps of travel) or in the wrong order meets a step where legs that must lift to
   every cell, not the exact search's answer; what it does is give each side a rear-to-front lift
   order (the rear leg of a dead end lifts a step before the front one), which is the order of the
   exact optimum in these cells (``hexgait optimal --vd 0.3 --turn 0.5``), the metachronal wave of
-  walking insects.  A random pick made the learner try both orders about at random: that, not the
-  credit, was what kept the ten cells slow;
+  walking insects.  A random pick made the learner try both orders about at random: that was most
+  of what kept the ten cells slow (the front pick alone takes the sum of their ten medians from 3075
+  to 1607, seeds 0-99);
 - ``turn_stance_bonus = 2`` (since): at a turn the stance bonus (a leg down with travel for the step
   gets it, such a leg lifted loses it) is 2 instead of ``stance_bonus`` 1.  In these cells the best
   gait keeps every leg down while it has travel; the larger bonus holds a gait in the front pick's

@@ -174,7 +174,7 @@ LOOKBACK_PICKS = ("all", "one", "sync")
 """The values of LearnerParams.lookback_pick (the C core numbers them 0, 1, 2 in this order)."""
 
 FORCED_BLAME_PICKS = ("share", "sync", "one", "front")
-"""The values of LearnerParams.forced_blame_pick (the C core numbers them 0, 1, 2 in this order)."""
+"""The values of LearnerParams.forced_blame_pick (the C core numbers them 0, 1, 2, 3 in this order)."""
 
 
 def stride_per_leg(v_d: float, turn: float = 0.0) -> tuple[float, ...]:
